@@ -1,0 +1,17 @@
+"""teachable: incremental imitation learning with estimation of uncertainty.
+
+Teach a robot a movement skill from a few demonstrations; the skill knows how uncertain it is
+(ProMP weights predicted by a Gaussian process over contexts), and uses that to stay safe and to
+learn with little human effort. After "Incremental Imitation Learning with Estimation of
+Uncertainty" (TU Darmstadt, 2017).
+"""
+
+from .gp.kernels import squared_exponential
+from .gp.solver import NotPositiveDefiniteError
+from .promp import ProMPEncoder
+from .skill import Demonstration, Prediction, Skill
+
+__version__ = "0.1.0"
+
+__all__ = ["Skill", "Prediction", "Demonstration", "ProMPEncoder", "squared_exponential",
+           "NotPositiveDefiniteError", "__version__"]

@@ -1,0 +1,227 @@
+"""Input validation shared by every public entry point.
+
+Each ``check_*`` function returns a clean, C-contiguous float64 *copy* of its input, so that no
+public function ever writes into (or keeps a view of) the caller's arrays. Error messages follow
+one shape: ``"Expected <name> with shape (...), got (...)"``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "check_array",
+    "check_context",
+    "check_contexts",
+    "check_trajectory",
+    "check_times",
+    "check_positive",
+    "check_nonnegative",
+    "check_random_state",
+]
+
+
+def _as_float_array(value, name: str) -> np.ndarray:
+    try:
+        array = np.array(value, dtype=float, copy=True)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"Expected {name} to be an array of numbers, got {type(value).__name__}: "
+                         f"{error}") from None
+    return array
+
+
+def _check_finite(array: np.ndarray, name: str) -> None:
+    if not np.all(np.isfinite(array)):
+        bad = int(np.count_nonzero(~np.isfinite(array)))
+        raise ValueError(f"Expected {name} with finite values, got {bad} NaN or inf entries")
+
+
+def check_array(value, name: str, ndim: int, shape_hint: str) -> np.ndarray:
+    """Return a finite float64 copy of ``value`` with ``ndim`` dimensions.
+
+    Parameters
+    ----------
+    value : array-like
+        The input.
+    name : str
+        Argument name used in error messages.
+    ndim : int
+        Required number of dimensions.
+    shape_hint : str
+        Human-readable expected shape, e.g. ``"(n_steps, n_dims)"``.
+    """
+    array = _as_float_array(value, name)
+    if array.ndim != ndim:
+        raise ValueError(f"Expected {name} with shape {shape_hint}, got {array.shape}")
+    if array.size == 0:
+        raise ValueError(f"Expected {name} with shape {shape_hint} and no empty axis, "
+                         f"got {array.shape}")
+    _check_finite(array, name)
+    return np.ascontiguousarray(array)
+
+
+def check_context(context, n_context_dims: int | None = None, name: str = "context") -> np.ndarray:
+    """Validate one context.
+
+    Parameters
+    ----------
+    context : array-like, shape (n_context_dims,) or scalar
+        A scalar is read as a 1-D context.
+    n_context_dims : int, optional
+        Required size (the size of the first context a skill was given).
+
+    Returns
+    -------
+    context : ndarray, shape (n_context_dims,)
+    """
+    array = _as_float_array(context, name)
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or array.size == 0:
+        raise ValueError(f"Expected {name} with shape (n_context_dims,), got {array.shape}")
+    if n_context_dims is not None and array.shape[0] != n_context_dims:
+        raise ValueError(f"Expected {name} with shape ({n_context_dims},) like the skill's "
+                         f"earlier contexts, got {array.shape}")
+    _check_finite(array, name)
+    return array
+
+
+def check_contexts(contexts, n_context_dims: int | None = None,
+                   name: str = "contexts") -> np.ndarray:
+    """Validate a batch of contexts.
+
+    Parameters
+    ----------
+    contexts : array-like, shape (n_contexts, n_context_dims) or (n_contexts,)
+        A 1-D array is read as ``n_contexts`` one-dimensional contexts when the skill's contexts
+        are 1-D (or unknown), and as a single context otherwise.
+
+    Returns
+    -------
+    contexts : ndarray, shape (n_contexts, n_context_dims)
+    """
+    array = _as_float_array(contexts, name)
+    if array.ndim == 1:
+        if n_context_dims in (None, 1):
+            array = array.reshape(-1, 1)
+        elif array.shape[0] == n_context_dims:
+            array = array.reshape(1, -1)
+    if array.ndim != 2 or array.shape[0] == 0 or array.shape[1] == 0:
+        raise ValueError(f"Expected {name} with shape (n_contexts, n_context_dims), "
+                         f"got {array.shape}")
+    if n_context_dims is not None and array.shape[1] != n_context_dims:
+        raise ValueError(f"Expected {name} with shape (n_contexts, {n_context_dims}), "
+                         f"got {array.shape}")
+    _check_finite(array, name)
+    return np.ascontiguousarray(array)
+
+
+def check_trajectory(trajectory, n_dims: int | None = None, name: str = "trajectory",
+                     min_steps: int = 2) -> np.ndarray:
+    """Validate one trajectory.
+
+    Parameters
+    ----------
+    trajectory : array-like, shape (n_steps, n_dims)
+        A 1-D array is read as a one-dimensional trajectory of shape (n_steps, 1).
+    n_dims : int, optional
+        Required number of dimensions.
+    min_steps : int
+        Fewest samples accepted.
+
+    Returns
+    -------
+    trajectory : ndarray, shape (n_steps, n_dims)
+    """
+    array = _as_float_array(trajectory, name)
+    if array.ndim == 1:
+        array = array.reshape(-1, 1)
+    if array.ndim != 2:
+        raise ValueError(f"Expected {name} with shape (n_steps, n_dims), got {array.shape}")
+    if array.shape[0] < min_steps or array.shape[1] == 0:
+        raise ValueError(f"Expected {name} with shape (n_steps, n_dims) and at least "
+                         f"{min_steps} steps, got {array.shape}")
+    if n_dims is not None and array.shape[1] != n_dims:
+        raise ValueError(f"Expected {name} with shape (n_steps, {n_dims}), got {array.shape}")
+    _check_finite(array, name)
+    return np.ascontiguousarray(array)
+
+
+def check_times(times, n_steps: int, name: str = "times") -> np.ndarray:
+    """Validate time stamps of a trajectory: shape (n_steps,), finite, strictly increasing."""
+    array = _as_float_array(times, name)
+    if array.shape != (n_steps,):
+        raise ValueError(f"Expected {name} with shape ({n_steps},) like the trajectory, "
+                         f"got {array.shape}")
+    _check_finite(array, name)
+    if np.any(np.diff(array) <= 0):
+        raise ValueError(f"Expected {name} strictly increasing, got a step of "
+                         f"{float(np.min(np.diff(array)))}")
+    return array
+
+
+def check_positive(value, name: str) -> float:
+    """Return ``value`` as a float, raising unless it is finite and > 0."""
+    number = _scalar(value, name)
+    if not number > 0:
+        raise ValueError(f"Expected {name} > 0, got {value!r}")
+    return number
+
+
+def check_nonnegative(value, name: str) -> float:
+    """Return ``value`` as a float, raising unless it is finite and >= 0."""
+    number = _scalar(value, name)
+    if not number >= 0:
+        raise ValueError(f"Expected {name} >= 0, got {value!r}")
+    return number
+
+
+def check_int(value, name: str, minimum: int) -> int:
+    """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"Expected {name} to be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"Expected {name} >= {minimum}, got {value}")
+    return int(value)
+
+
+def _scalar(value, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"Expected {name} to be a number, got {value!r}") from None
+    if not np.isfinite(number):
+        raise ValueError(f"Expected {name} to be finite, got {value!r}")
+    return number
+
+
+def check_random_state(random_state: int | np.random.Generator | None) -> np.random.Generator:
+    """Turn ``random_state`` into a :class:`numpy.random.Generator`.
+
+    Parameters
+    ----------
+    random_state : int, Generator or None
+        A seed, an existing generator (returned as is), or None for fresh OS entropy.
+    """
+    if isinstance(random_state, np.random.Generator):
+        return random_state
+    if random_state is None or isinstance(random_state, (int, np.integer)):
+        return np.random.default_rng(random_state)
+    raise ValueError(f"Expected random_state to be an int, a numpy Generator or None, "
+                     f"got {type(random_state).__name__}")
+
+
+def check_index(index, size: int, name: str = "index") -> int:
+    """Validate a position into a collection of ``size`` items (negative indices allowed)."""
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+        raise ValueError(f"Expected {name} to be an integer, got {index!r}")
+    if not -size <= index < size:
+        raise IndexError(f"Expected {name} in [0, {size}), got {index}")
+    return int(index) % size
+
+
+def as_sequence(values: Sequence | np.ndarray) -> list:
+    """Return ``values`` as a list (used for ragged collections of trajectories)."""
+    return list(values)

@@ -1,0 +1,342 @@
+"""Gaussian-process regression of many outputs that share one kernel (thesis §3.1).
+
+Every ProMP weight of every dimension is one GP output; all P = N·D outputs share the kernel and
+the noise ``sigma_s^2``, hence one Cholesky factor ``L`` of ``A = K(C, C) + sigma_s^2 I``:
+
+* posterior mean      ``mu(c) = m + k(c, C) A^-1 (W - 1 m^T)``          (thesis §3.1, mu_f(c*))
+* posterior variance  ``s^2(c) = k(c, c) - |L^-1 k(C, c)|^2``           (thesis §3.1, Sigma_f(c*))
+
+and the posterior covariance of the whole weight vector is ``s^2(c) I``: one scalar per context.
+The model keeps ``Z = L^-1 W`` and ``u = L^-1 1`` so that the mean at any context is
+``m + v^T (Z - u m^T)`` with ``v = L^-1 k(C, c)``, the same ``v`` that gives the variance.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import cho_solve
+from scipy.optimize import minimize
+from sklearn.base import clone
+from sklearn.gaussian_process.kernels import Kernel
+
+from .._validation import check_nonnegative, check_random_state
+from .kernels import check_kernel
+from .solver import IncrementalCholesky, NotPositiveDefiniteError
+
+__all__ = ["SharedKernelGP", "PriorMean"]
+
+PriorMean = Literal["zero", "mean"]
+
+#: Bounds of log(noise) when the noise is fitted by marginal likelihood.
+NOISE_BOUNDS = (1e-10, 1e2)
+
+
+class SharedKernelGP:
+    """GP regression with one kernel shared by P outputs, updated incrementally.
+
+    Parameters
+    ----------
+    kernel : sklearn Kernel, optional
+        Covariance function over contexts. Default: the thesis' squared exponential,
+        ``ConstantKernel(1.0) * RBF(1.0)``.
+    noise : float
+        Observation noise variance sigma_s^2 added to the diagonal (scikit-learn's ``alpha``).
+    prior_mean : {"zero", "mean"}
+        "zero" is the thesis' prior; "mean" uses the mean of the training outputs (recomputed on
+        every change), so far from the data the prediction is the average output.
+
+    Attributes
+    ----------
+    X_ : ndarray, shape (m, n_context_dims)
+        Training inputs.
+    Y_ : ndarray, shape (m, P)
+        Training outputs.
+    """
+
+    def __init__(self, kernel: Kernel | None = None, noise: float = 1e-4,
+                 prior_mean: PriorMean = "zero") -> None:
+        self.kernel = check_kernel(kernel)
+        self.noise = check_nonnegative(noise, "noise")
+        if prior_mean not in ("zero", "mean"):
+            raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {prior_mean!r}")
+        self.prior_mean = prior_mean
+        self._solver = IncrementalCholesky()
+        self.X_: np.ndarray | None = None
+        self.Y_: np.ndarray | None = None
+        self._Z: np.ndarray | None = None   # L^-1 Y, shape (m, P)
+        self._u: np.ndarray | None = None   # L^-1 1, shape (m,)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n_samples(self) -> int:
+        """Number of training points m."""
+        return 0 if self.X_ is None else self.X_.shape[0]
+
+    @property
+    def factor(self) -> np.ndarray:
+        """The Cholesky factor L of ``K(C, C) + noise I``, shape (m, m)."""
+        return self._solver.factor
+
+    def _diagonal(self, x: np.ndarray) -> np.ndarray:
+        return self.kernel.diag(x) + self.noise
+
+    def mean_vector(self) -> np.ndarray | None:
+        """The prior mean m of the outputs, shape (P,), or None while unknown."""
+        if self.Y_ is None:
+            return None
+        if self.prior_mean == "mean":
+            return self.Y_.mean(axis=0)
+        return np.zeros(self.Y_.shape[1])
+
+    def _check_point(self, x: np.ndarray, y: np.ndarray) -> None:
+        if self.X_ is not None:
+            if x.shape != (self.X_.shape[1],):
+                raise ValueError(f"Expected context with shape ({self.X_.shape[1]},), "
+                                 f"got {x.shape}")
+            if y.shape != (self.Y_.shape[1],):
+                raise ValueError(f"Expected outputs with shape ({self.Y_.shape[1]},), "
+                                 f"got {y.shape}")
+
+    def _refresh_solves(self) -> None:
+        """Recompute ``Z = L^-1 Y`` and ``u = L^-1 1`` (O(m^2 P)), after a remove/insert."""
+        if self.n_samples == 0:
+            self._Z = self._u = None
+            return
+        self._Z = self._solver.solve_lower(self.Y_)
+        self._u = self._solver.solve_lower(np.ones(self.n_samples))
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, X: np.ndarray, Y: np.ndarray) -> SharedKernelGP:
+        """Fit to all data at once (a fresh O(m^3) factorisation).
+
+        Parameters
+        ----------
+        X : ndarray, shape (m, n_context_dims)
+        Y : ndarray, shape (m, P)
+        """
+        X = np.array(X, dtype=float)
+        Y = np.array(Y, dtype=float)
+        if X.ndim != 2 or Y.ndim != 2 or X.shape[0] != Y.shape[0]:
+            raise ValueError(f"Expected X (m, n_context_dims) and Y (m, P) with the same m, "
+                             f"got {X.shape} and {Y.shape}")
+        if X.shape[0] == 0:
+            self.X_ = self.Y_ = self._Z = self._u = None
+            self._solver = IncrementalCholesky()
+            return self
+        matrix = self.kernel(X) + self.noise * np.eye(X.shape[0])
+        solver = IncrementalCholesky()
+        solver.reset(matrix)
+        self._solver, self.X_, self.Y_ = solver, X, Y
+        self._refresh_solves()
+        return self
+
+    def add(self, x: np.ndarray, y: np.ndarray) -> None:
+        """Append one training point in O(m^2 + m P).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n_context_dims,)
+        y : ndarray, shape (P,)
+
+        Raises
+        ------
+        NotPositiveDefiniteError
+            If the enlarged kernel matrix is not positive definite; the model is then unchanged.
+        """
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        self._check_point(x, y)
+        if self.X_ is None:
+            self.fit(x[None, :], y[None, :])
+            return
+        column = self.kernel(self.X_, x[None, :])[:, 0]
+        row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]))
+        # Forward substitution gains one row: z_new = (y - l^T Z) / d.
+        self._Z = np.vstack([self._Z, (y - row @ self._Z) / pivot])
+        self._u = np.append(self._u, (1.0 - row @ self._u) / pivot)
+        self.X_ = np.vstack([self.X_, x])
+        self.Y_ = np.vstack([self.Y_, y])
+
+    def remove(self, index: int) -> None:
+        """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve)."""
+        self._solver.remove(index)
+        self.X_ = np.delete(self.X_, index, axis=0)
+        self.Y_ = np.delete(self.Y_, index, axis=0)
+        if self.n_samples == 0:
+            self.X_ = self.Y_ = None
+        self._refresh_solves()
+
+    def replace(self, index: int, x: np.ndarray | None, y: np.ndarray) -> None:
+        """Replace training point ``index``; with the same input only the outputs change and the
+        factor is kept, otherwise the point is removed and re-inserted at ``index`` (O(m^2))."""
+        y = np.asarray(y, dtype=float)
+        x = self.X_[index] if x is None else np.asarray(x, dtype=float)
+        self._check_point(x, y)
+        if np.array_equal(x, self.X_[index]):
+            Y = self.Y_.copy()
+            Y[index] = y
+            self.Y_ = Y
+            self._refresh_solves()
+            return
+        X_rest = np.delete(self.X_, index, axis=0)
+        column = np.empty(self.n_samples)
+        column[np.arange(self.n_samples) != index] = self.kernel(X_rest, x[None, :])[:, 0]
+        column[index] = self._diagonal(x[None, :])[0]
+        backup = self._solver.copy()
+        self._solver.remove(index)
+        try:
+            self._solver.insert(index, column)
+        except NotPositiveDefiniteError:
+            self._solver = backup
+            raise
+        X = self.X_.copy()
+        X[index] = x
+        Y = self.Y_.copy()
+        Y[index] = y
+        self.X_, self.Y_ = X, Y
+        self._refresh_solves()
+
+    # ------------------------------------------------------------------ prediction
+    def solve_against(self, X: np.ndarray) -> np.ndarray:
+        """``V = L^-1 K(C, X)``, shape (m, K): the triangular solves a prediction needs."""
+        if self.n_samples == 0:
+            return np.zeros((0, X.shape[0]))
+        return self._solver.solve_lower(self.kernel(self.X_, X))
+
+    def predict(self, X: np.ndarray, return_mean: bool = True,
+                n_outputs: int = 1) -> tuple[np.ndarray | None, np.ndarray]:
+        """Posterior mean and variance at contexts ``X``.
+
+        Parameters
+        ----------
+        X : ndarray, shape (K, n_context_dims)
+        return_mean : bool
+            If False skip the mean (variance-only scoring of many candidates).
+        n_outputs : int
+            Number of outputs of the prior prediction when there is no data yet.
+
+        Returns
+        -------
+        mean : ndarray, shape (K, P), or None if ``return_mean`` is False
+        variance : ndarray, shape (K,)
+            ``s^2``, the same for every output; clipped at zero against round-off.
+        """
+        X = np.asarray(X, dtype=float)
+        prior_variance = self.kernel.diag(X)
+        if self.n_samples == 0:
+            mean = np.zeros((X.shape[0], n_outputs)) if return_mean else None
+            return mean, np.maximum(prior_variance, 0.0)
+        V = self.solve_against(X)
+        variance = np.maximum(prior_variance - np.einsum("mk,mk->k", V, V), 0.0)
+        mean = self.mean_from_solves(V) if return_mean else None
+        return mean, variance
+
+    def mean_from_solves(self, V: np.ndarray) -> np.ndarray:
+        """Posterior mean from ``V = L^-1 K(C, X)``, shape (K, P)."""
+        m = self.mean_vector()
+        if self.prior_mean == "zero":
+            return V.T @ self._Z
+        return m[None, :] + V.T @ (self._Z - np.outer(self._u, m))
+
+    def posterior_covariance(self, X1: np.ndarray, X2: np.ndarray) -> np.ndarray:
+        """Posterior covariance ``k(X1, X2) - V1^T V2`` of one output, shape (K1, K2)."""
+        X1 = np.asarray(X1, dtype=float)
+        X2 = np.asarray(X2, dtype=float)
+        prior = self.kernel(X1, X2)
+        if self.n_samples == 0:
+            return prior
+        return prior - self.solve_against(X1).T @ self.solve_against(X2)
+
+    # ------------------------------------------------------------------ hyperparameters
+    def _theta(self, fit_noise: bool) -> np.ndarray:
+        theta = self.kernel.theta
+        return np.append(theta, np.log(max(self.noise, NOISE_BOUNDS[0]))) if fit_noise else theta
+
+    def log_marginal_likelihood(self, theta: np.ndarray | None = None, eval_gradient: bool = False,
+                                fit_noise: bool = False):
+        """Log marginal likelihood summed over all P outputs.
+
+        ``log p(Y) = -1/2 tr(Y_c^T A^-1 Y_c) - P/2 log|A| - m P/2 log 2 pi`` with ``Y_c`` the
+        outputs minus the prior mean (for "mean" the data mean is held fixed at its value).
+
+        Parameters
+        ----------
+        theta : ndarray, optional
+            Log-hyperparameters: ``kernel.theta``, followed by ``log(noise)`` if ``fit_noise``.
+            Default: the current ones.
+        eval_gradient : bool
+            Also return the gradient with respect to ``theta``.
+        fit_noise : bool
+            Whether ``theta`` includes ``log(noise)``.
+        """
+        if self.n_samples == 0:
+            raise ValueError("the log marginal likelihood needs data: add a demonstration first")
+        theta = self._theta(fit_noise) if theta is None else np.asarray(theta, dtype=float)
+        n_kernel = len(self.kernel.theta)
+        kernel = self.kernel.clone_with_theta(theta[:n_kernel])
+        noise = float(np.exp(theta[n_kernel])) if fit_noise else self.noise
+        X, Y = self.X_, self.Y_ - self.mean_vector()[None, :]
+        m, P = Y.shape
+        if eval_gradient:
+            K, K_gradient = kernel(X, eval_gradient=True)
+        else:
+            K = kernel(X)
+        A = K + noise * np.eye(m)
+        try:
+            L = np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:
+            return (-np.inf, np.zeros_like(theta)) if eval_gradient else -np.inf
+        alpha = cho_solve((L, True), Y)
+        value = (-0.5 * np.sum(Y * alpha) - P * np.sum(np.log(np.diag(L)))
+                 - 0.5 * m * P * np.log(2 * np.pi))
+        if not eval_gradient:
+            return float(value)
+        # d/dtheta_j = 1/2 tr((alpha alpha^T - P A^-1) dA/dtheta_j)   (Rasmussen & Williams 5.9)
+        inner = alpha @ alpha.T - P * cho_solve((L, True), np.eye(m))
+        gradient = 0.5 * np.einsum("ij,jik->k", inner, K_gradient)
+        if fit_noise:
+            gradient = np.append(gradient, 0.5 * noise * np.trace(inner))
+        return float(value), gradient
+
+    def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
+                            random_state: int | np.random.Generator | None = None) -> float:
+        """Maximise the log marginal likelihood over the kernel's (non-fixed) hyperparameters
+        and, if ``fit_noise``, the noise; refactor with the optimum.
+
+        Returns
+        -------
+        log_marginal_likelihood : float
+            The value at the optimum.
+        """
+        if self.n_samples == 0:
+            raise ValueError("fit_hyperparameters needs data: add a demonstration first")
+        rng = check_random_state(random_state)
+        bounds = self.kernel.bounds
+        if fit_noise:
+            bounds = np.vstack([bounds, np.log(NOISE_BOUNDS)]) if len(bounds) else \
+                np.log([NOISE_BOUNDS])
+        if len(bounds) == 0:
+            return self.log_marginal_likelihood()
+
+        def objective(theta):
+            value, gradient = self.log_marginal_likelihood(theta, True, fit_noise)
+            if not np.isfinite(value):
+                return 1e25, np.zeros_like(theta)
+            return -value, -gradient
+
+        starts = [np.clip(self._theta(fit_noise), bounds[:, 0], bounds[:, 1])]
+        starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(n_restarts)]
+        best = None
+        for start in starts:
+            result = minimize(objective, start, jac=True, method="L-BFGS-B", bounds=bounds)
+            if best is None or result.fun < best.fun:
+                best = result
+        n_kernel = len(self.kernel.theta)
+        kernel = clone(self.kernel).clone_with_theta(best.x[:n_kernel])
+        noise = float(np.exp(best.x[n_kernel])) if fit_noise else self.noise
+        X, Y = self.X_, self.Y_
+        self.kernel, self.noise = kernel, noise
+        self.fit(X, Y)
+        return float(-best.fun)

@@ -1,0 +1,18 @@
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def smooth_trajectory(context, n_samples=60, n_dims=None):
+    """A smooth, bowed path from the origin to `context` (nonlinear in the context)."""
+    context = np.atleast_1d(np.asarray(context, dtype=float))
+    n_dims = n_dims or max(len(context), 2)
+    s = np.linspace(0.0, 1.0, n_samples)
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    goal = np.resize(context, n_dims)
+    bow = 0.3 * np.sin(np.pi * s)[:, None] * np.cos(np.arange(n_dims) + goal.sum())[None, :]
+    return shape[:, None] * goal[None, :] + bow

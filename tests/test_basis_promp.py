@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from teachable.basis import gaussian_basis, phase
+from teachable.promp import ProMPEncoder, resample, trajectory_from_weights, weights_from_trajectory
+
+
+def test_basis_rows_sum_to_one_and_peak_at_centres():
+    phi = gaussian_basis(phase(101), 5)
+    np.testing.assert_allclose(phi.sum(axis=1), 1.0, atol=1e-14)
+    assert phi.shape == (101, 5)
+    # normalisation shifts interior peaks slightly; each stays within 2 % of its centre i / 4
+    assert np.all(np.abs(np.argmax(phi, axis=0) - [0, 25, 50, 75, 100]) <= 2)
+
+
+def test_basis_narrow_width_does_not_underflow():
+    phi = gaussian_basis(phase(50), 20, width=1e-6)
+    assert np.all(np.isfinite(phi))
+    np.testing.assert_allclose(phi.sum(axis=1), 1.0)
+
+
+def test_ridge_weights_match_closed_form(rng):
+    enc = ProMPEncoder(n_basis=7, n_steps=40, ridge=1e-3)
+    tau = rng.normal(size=(40, 3))
+    phi = enc.basis
+    expected = np.linalg.solve(phi.T @ phi + 1e-3 * np.eye(7), phi.T @ tau)
+    np.testing.assert_allclose(weights_from_trajectory(tau, phi, 1e-3), expected, rtol=1e-10)
+
+
+@pytest.mark.parametrize("n_dims", [1, 2, 3, 7])
+def test_round_trip_smooth_trajectory(n_dims):
+    enc = ProMPEncoder(n_basis=20, n_steps=50, ridge=1e-8)
+    s = enc.phase
+    tau = np.column_stack([np.sin(2 * s + d) + s**2 * d for d in range(n_dims)])
+    decoded = enc.decode(enc.encode(tau))
+    # 20 smooth bases reproduce a smooth stroke to well below 1 % of its range
+    assert np.max(np.abs(decoded - tau)) < 5e-3 * np.ptp(tau)
+
+
+def test_different_lengths_and_time_stamps_give_the_same_weights():
+    enc = ProMPEncoder(n_basis=10, n_steps=50, ridge=1e-6)
+    long = np.linspace(0, 1, 1000)
+    short = np.linspace(0, 1, 80)
+    f = lambda s: np.column_stack([np.sin(3 * s), s**2])  # noqa: E731
+    w_long = enc.encode(f(long))
+    w_short = enc.encode(f(short))
+    # time stamps in seconds, non-uniform, with an offset
+    t = 3.0 + 2.0 * np.sort(np.random.default_rng(0).uniform(0, 1, 300))
+    t[0], t[-1] = 3.0, 5.0
+    w_times = enc.encode(f((t - 3.0) / 2.0), times=t)
+    np.testing.assert_allclose(w_long, w_short, atol=2e-3)
+    np.testing.assert_allclose(w_long, w_times, atol=2e-3)
+
+
+def test_resample_does_not_touch_input_and_checks_times():
+    tau = np.arange(20.0).reshape(10, 2)
+    before = tau.copy()
+    out = resample(tau, 5)
+    out[:] = -1
+    np.testing.assert_array_equal(tau, before)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        resample(tau, 5, times=np.zeros(10))
+    with pytest.raises(ValueError, match=r"Expected times with shape \(10,\)"):
+        resample(tau, 5, times=np.arange(3.0))
+
+
+def test_decode_checks_shapes():
+    enc = ProMPEncoder(n_basis=5, n_steps=10)
+    with pytest.raises(ValueError, match=r"Expected weights with shape \(5, n_dims\), got \(4, 2\)"):
+        trajectory_from_weights(np.zeros((4, 2)), enc.basis)
+    with pytest.raises(ValueError, match="finite"):
+        enc.encode(np.array([[0.0, np.nan], [1.0, 1.0]]))

@@ -1,0 +1,176 @@
+import numpy as np
+import pytest
+from conftest import smooth_trajectory
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, DotProduct
+
+from teachable import NotPositiveDefiniteError, Skill
+
+
+def taught_skill(rng, n=6, **kwargs):
+    skill = Skill(n_basis=5, n_steps=50, ridge=1e-4, **kwargs)
+    contexts = rng.uniform(-1, 1, (n, 2))
+    for c in contexts:
+        skill.add_demonstration(c, smooth_trajectory(c, n_samples=int(rng.integers(30, 90))))
+    return skill, contexts
+
+
+def test_prediction_matches_sklearn_and_naive_trajectory_covariance(rng):
+    kernel = ConstantKernel(0.8) * RBF(0.6)
+    skill, contexts = taught_skill(rng, kernel=kernel, noise=1e-3, promp_noise=2e-3)
+    W = np.array([d.weights.ravel() for d in skill.demonstrations])
+    gpr = GaussianProcessRegressor(kernel, alpha=1e-3, optimizer=None).fit(contexts, W)
+    for c in rng.uniform(-1.5, 1.5, (5, 2)):
+        p = skill.predict(c)
+        mean_w, std_w = gpr.predict(c[None], return_std=True)
+        np.testing.assert_allclose(p.weight_mean.ravel(), mean_w[0], atol=1e-8)
+        assert p.weight_variance == pytest.approx(std_w[0, 0] ** 2, abs=1e-8)
+        # thesis §3.1: Sigma_tau = sigma_ProMP^2 I + Phi Sigma_w Phi^T, built naively per dim
+        phi = skill.encoder.basis
+        sigma_w = np.diag(std_w[0].reshape(5, 2)[:, 0] ** 2)
+        naive = 2e-3 * np.eye(50) + phi @ sigma_w @ phi.T
+        np.testing.assert_allclose(p.covariance, naive, atol=1e-8)
+        np.testing.assert_allclose(p.variance, np.repeat(np.diag(naive)[:, None], 2, 1),
+                                   atol=1e-8)
+        np.testing.assert_allclose(p.mean, phi @ mean_w[0].reshape(5, 2), atol=1e-8)
+        naive_unc = np.mean(np.sqrt(np.sum(p.variance, axis=1)))
+        assert p.uncertainty == pytest.approx(naive_unc, rel=1e-12)
+
+
+def test_batch_uncertainty_equals_single_predictions(rng):
+    skill, _ = taught_skill(rng)
+    X = rng.uniform(-2, 2, (40, 2))
+    batch = skill.uncertainty(X)
+    single = [skill.predict(x).uncertainty for x in X]
+    np.testing.assert_allclose(batch, single, rtol=1e-12)
+    means = skill.predict_mean(X[:3])
+    np.testing.assert_allclose(means[1], skill.predict(X[1]).mean, atol=1e-12)
+
+
+def test_uncertainty_low_at_demonstrations_and_prior_far_away(rng):
+    skill, contexts = taught_skill(rng)
+    at_demo = skill.uncertainty(contexts)
+    far = skill.uncertainty(np.array([[50.0, 50.0], [-40.0, 10.0]]))
+    prior = Skill(n_basis=5, n_steps=50, n_dims=2).uncertainty(np.zeros((1, 2)))
+    assert np.all(at_demo < 0.05)
+    np.testing.assert_allclose(far, prior[0], rtol=1e-9)
+    # and it rises monotonically along a ray leaving the data
+    ray = np.outer(np.linspace(1.5, 3.0, 10), [1.0, 1.0])
+    assert np.all(np.diff(skill.uncertainty(ray)) > 0)
+
+
+def test_empty_skill_predicts_prior():
+    skill = Skill(n_basis=4, n_steps=20, n_dims=3)
+    p = skill.predict([0.0, 1.0])
+    assert p.mean.shape == (20, 3)
+    np.testing.assert_array_equal(p.mean, 0.0)
+    assert p.weight_variance == pytest.approx(1.0)
+
+
+def test_replace_and_remove_equal_fresh_skill(rng):
+    skill, contexts = taught_skill(rng)
+    new_traj = smooth_trajectory([0.3, -0.2], 45) + 0.1
+    skill.replace_demonstration(2, new_traj)
+    skill.replace_demonstration(4, new_traj, context=[0.9, 0.9])
+    removed = skill.remove_demonstration(0)
+    assert removed.context.shape == (2,)
+    fresh = Skill(n_basis=5, n_steps=50, ridge=1e-4)
+    for d in skill.demonstrations:
+        fresh.add_demonstration(d.context, d.trajectory)
+    X = rng.uniform(-1, 1, (10, 2))
+    np.testing.assert_allclose(skill.predict_mean(X), fresh.predict_mean(X), atol=1e-10)
+    np.testing.assert_allclose(skill.uncertainty(X), fresh.uncertainty(X), atol=1e-10)
+
+
+def test_sample_statistics(rng):
+    skill, _ = taught_skill(rng, n=3)
+    p = skill.predict([2.0, 0.0])
+    samples = skill.sample([2.0, 0.0], n_samples=4000, random_state=0)
+    assert samples.shape == (4000, 50, 2)
+    # 4000 samples: standard error of the mean ~ std / 63, of the variance ~ var * 0.022
+    np.testing.assert_allclose(samples.mean(0), p.mean, atol=5 * p.std.max() / 63)
+    np.testing.assert_allclose(samples.var(0), p.variance, rtol=0.1)
+    np.testing.assert_array_equal(skill.sample([2.0, 0.0], 2, random_state=7),
+                                  skill.sample([2.0, 0.0], 2, random_state=7))
+
+
+def test_save_load_round_trip(tmp_path, rng):
+    skill, _ = taught_skill(rng, kernel=ConstantKernel(0.7) * RBF([0.5, 0.9]), prior_mean="mean")
+    skill.fit_hyperparameters()
+    path = tmp_path / "skill.npz"
+    skill.save(path)
+    loaded = Skill.load(path)
+    X = rng.uniform(-2, 2, (15, 2))
+    np.testing.assert_allclose(loaded.predict_mean(X), skill.predict_mean(X), atol=1e-12)
+    np.testing.assert_allclose(loaded.uncertainty(X), skill.uncertainty(X), atol=1e-12)
+    assert loaded.get_config() == skill.get_config()
+    (tmp_path / "junk.npz").write_bytes(b"not a skill")
+    with pytest.raises(ValueError, match="Expected a skill file"):
+        Skill.load(tmp_path / "junk.npz")
+
+
+def test_never_writes_into_caller_arrays(rng):
+    skill = Skill()
+    context = np.array([0.2, 0.4])
+    traj = smooth_trajectory(context, 50)
+    c0, t0 = context.copy(), traj.copy()
+    skill.add_demonstration(context, traj)
+    skill.predict(context).mean[:] = 99.0
+    np.testing.assert_array_equal(context, c0)
+    np.testing.assert_array_equal(traj, t0)
+    traj[:] = 5.0   # changing the caller's array afterwards does not change the skill
+    assert not np.allclose(skill.demonstrations[0].trajectory, 5.0)
+    with pytest.raises(ValueError):
+        skill.demonstrations[0].trajectory[0, 0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize("context, trajectory, message", [
+    ([0.0, np.nan], np.zeros((5, 2)), "Expected context with finite values"),
+    ([0.0, 0.0, 0.0], np.zeros((5, 2)), r"Expected context with shape \(2,\)"),
+    ([0.0, 0.0], np.zeros((5, 3)), r"Expected trajectory with shape \(n_steps, 2\), got \(5, 3\)"),
+    ([0.0, 0.0], np.zeros((1, 2)), "at least 2 steps"),
+    ([0.0, 0.0], np.zeros((5, 2, 1)), r"Expected trajectory with shape \(n_steps, n_dims\)"),
+    ([0.0, 0.0], [[0.0, np.inf]] * 4, "Expected trajectory with finite values"),
+    ("abc", np.zeros((5, 2)), "Expected context to be an array of numbers"),
+])
+def test_bad_input_is_rejected_and_loses_nothing(context, trajectory, message):
+    skill = Skill()
+    skill.add_demonstration([0.5, 0.5], np.ones((10, 2)))
+    with pytest.raises(ValueError, match=message):
+        skill.add_demonstration(context, trajectory)
+    assert skill.n_demonstrations == 1
+
+
+def test_bad_parameters():
+    with pytest.raises(ValueError, match="Expected n_basis >= 1, got 0"):
+        Skill(n_basis=0)
+    with pytest.raises(ValueError, match="Expected noise >= 0"):
+        Skill(noise=-1.0)
+    with pytest.raises(ValueError, match="Expected kernel to be a sklearn"):
+        Skill(kernel="rbf")
+    with pytest.raises(ValueError, match="prior_mean"):
+        Skill(prior_mean="median")
+    with pytest.raises(IndexError, match=r"Expected index in \[0, 0\)"):
+        Skill().replace_demonstration(0, np.zeros((3, 2)))
+
+
+def test_duplicate_contexts_keep_factor_positive_definite(rng):
+    skill = Skill()
+    for _ in range(3):
+        skill.add_demonstration([0.1, 0.1], smooth_trajectory([0.1, 0.1]) + rng.normal(0, 0.01))
+    p = skill.predict([0.1, 0.1])
+    assert np.all(np.isfinite(p.mean)) and p.uncertainty < 0.05
+
+
+def test_singular_kernel_is_reraised_with_hint_and_skill_unchanged():
+    skill = Skill(kernel=DotProduct(sigma_0=0.0), noise=0.0)
+    skill.add_demonstration([1.0], np.ones((5, 2)))
+    with pytest.raises(NotPositiveDefiniteError, match="increase `noise`.*unchanged"):
+        skill.add_demonstration([2.0], np.ones((5, 2)))  # rank-one kernel: singular
+    assert skill.n_demonstrations == 1
+    assert skill.predict([1.0]).mean.shape == (50, 2)
+
+
+def test_fit_hyperparameters_on_empty_skill_says_what_to_call():
+    with pytest.raises(ValueError, match="add_demonstration"):
+        Skill().fit_hyperparameters()
