@@ -139,7 +139,8 @@ def test_log_marginal_likelihood_matches_sklearn_and_gradient(rng):
 
 def test_fit_hyperparameters_increases_likelihood_and_agrees_with_sklearn(rng):
     X = rng.uniform(-2, 2, (25, 1))
-    Y = np.column_stack([np.sin(2 * X[:, 0]), np.cos(2 * X[:, 0])]) + 0.05 * rng.normal(size=(25, 2))
+    Y = np.column_stack([np.sin(2 * X[:, 0]), np.cos(2 * X[:, 0])])
+    Y += 0.05 * rng.normal(size=(25, 2))
     gp = SharedKernelGP(ConstantKernel(1.0) * RBF(5.0), noise=1.0).fit(X, Y)
     before = gp.log_marginal_likelihood()
     after = gp.fit_hyperparameters(fit_noise=True, n_restarts=2, random_state=0)

@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Fresh machine -> the main job: set up, then run the reproduction of the thesis' experiments.
+# Extra arguments go to `teachable reproduce` (e.g. --seeds 50 for the full run).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh sim
+.venv/bin/teachable demo --out results/demo

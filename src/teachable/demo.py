@@ -1,0 +1,57 @@
+"""``teachable demo``: teach a 2-D skill from a few drawn paths and draw what it learned."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+from .plotting import plot_basis, plot_prediction_band, plt, save
+from .skill import Skill
+
+
+def demo_path(goal: np.ndarray, n_samples: int = 80) -> np.ndarray:
+    """A smooth bowed path from the origin to ``goal`` with minimum-jerk timing."""
+    s = np.linspace(0.0, 1.0, n_samples)
+    progress = 10 * s**3 - 15 * s**4 + 6 * s**5
+    normal = np.array([-goal[1], goal[0]]) / max(np.linalg.norm(goal), 1e-9)
+    bow = 0.25 * np.linalg.norm(goal) * np.sin(np.pi * progress)
+    return progress[:, None] * goal[None, :] + bow[:, None] * normal[None, :]
+
+
+def run_demo(out: Path) -> list[Path]:
+    """Teach from three demonstrations, write the two figures, return their paths."""
+    skill = Skill(n_basis=20, n_steps=50, ridge=1e-4,
+                  kernel=ConstantKernel(1.0, "fixed") * RBF(1.5, "fixed"))
+    goals = np.array([[4.0, 1.0], [3.0, 3.0], [1.0, 4.0]])
+    for goal in goals:
+        skill.add_demonstration(goal, demo_path(goal))
+    first = skill.demonstrations[0]
+    paths = [save(plot_basis(skill.encoder.basis, first.weights[:, 0], first.trajectory[:, 0]),
+                  out / "basis.png")]
+    figure, ax = plt.subplots(figsize=(6, 6))
+    for goal in goals:
+        path = demo_path(goal)
+        ax.plot(path[:, 0], path[:, 1], color="0.6", lw=3)
+    for goal, color in zip([[3.5, 2.0], [2.0, 5.5], [6.0, -1.0]], ["C0", "C1", "C3"],
+                           strict=True):
+        prediction = skill.predict(goal)
+        plot_prediction_band(ax, prediction.mean, prediction.std, color=color,
+                             label=f"goal {goal}: unc = {prediction.uncertainty:.3f}")
+        ax.plot(*goal, "x", color=color, ms=10)
+    ax.plot(0, 0, "ko", label="start")
+    ax.set_aspect("equal")
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title("Predicted paths, 2-sigma bands (grey: the three demonstrations)")
+    paths.append(save(figure, out / "prediction.png"))
+    return paths
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("demo", help="teach a 2-D skill from 3 demonstrations and "
+                                                "write figures")
+    parser.add_argument("--out", type=Path, default=Path("results/demo"),
+                        help="output folder (default: results/demo)")
+    parser.set_defaults(func=lambda args: [print(f"wrote {p}") for p in run_demo(args.out)]
+                        and 0)
