@@ -15,6 +15,7 @@ from . import __version__
 #: Modules contributing sub-commands (imported lazily so that optional extras stay optional).
 COMMAND_MODULES = [
     "teachable.demo",
+    "teachable.experiments.cli",
 ]
 
 

@@ -29,6 +29,7 @@ from ._validation import (
     check_random_state,
     check_trajectory,
 )
+from .gp.candidates import CandidateSet
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 from .gp.regressor import PriorMean, SharedKernelGP
 from .gp.solver import NotPositiveDefiniteError
@@ -376,6 +377,30 @@ class Skill:
         noise = np.sqrt(self.promp_noise) * rng.standard_normal(
             (n_samples, *prediction.mean.shape))
         return np.einsum("tn,knd->ktd", self.encoder.basis, weights) + noise
+
+    def candidate_set(self, contexts, chunk_size: int = 2048) -> CandidateSet:
+        """Fixed candidate contexts whose scores follow this skill incrementally.
+
+        The set keeps ``V = L^-1 K(C, X*)`` (m x K) between calls; after
+        :meth:`add_demonstration` its ``uncertainty()`` costs O(K m + K T) instead of the
+        O(K m^2 + K T) of :meth:`uncertainty`, with the same values (see
+        :mod:`teachable.gp.candidates`).
+
+        Parameters
+        ----------
+        contexts : array-like, shape (K, n_context_dims)
+        chunk_size : int
+            Candidates per block (bounds every temporary).
+
+        Returns
+        -------
+        CandidateSet
+            ``uncertainty()`` and ``weight_variance()``, shape (K,); also ``mean(n_outputs)``,
+            ``hypothetical_variance(j)``, ``variance_reduction()``.
+        """
+        contexts = check_contexts(contexts, self.n_context_dims)
+        return CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
+                            chunk_size=chunk_size)
 
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,

@@ -9,10 +9,17 @@ the noise ``sigma_s^2``, hence one Cholesky factor ``L`` of ``A = K(C, C) + sigm
 and the posterior covariance of the whole weight vector is ``s^2(c) I``: one scalar per context.
 The model keeps ``Z = L^-1 W`` and ``u = L^-1 1`` so that the mean at any context is
 ``m + v^T (Z - u m^T)`` with ``v = L^-1 k(C, c)``, the same ``v`` that gives the variance.
+
+Every change of the training data is counted (:attr:`SharedKernelGP.revision`) and logged with
+the first row of ``L`` it touched, so that objects holding solves against ``L`` (a
+:class:`~teachable.gp.candidates.CandidateSet`) can update only the rows that changed: an append
+touches only the new last row, ``remove(i)`` and ``replace(i, ...)`` rows ``i`` onwards (rows
+``0..i-1`` of ``L`` and of ``C`` are untouched by them), ``fit`` every row.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Literal
 
 import numpy as np
@@ -31,6 +38,10 @@ PriorMean = Literal["zero", "mean"]
 
 #: Bounds of log(noise) when the noise is fitted by marginal likelihood.
 NOISE_BOUNDS = (1e-10, 1e2)
+
+#: How many changes :meth:`SharedKernelGP.first_changed_row` remembers; a reader that fell
+#: further behind must recompute everything.
+CHANGE_LOG_LENGTH = 1024
 
 
 class SharedKernelGP:
@@ -67,6 +78,9 @@ class SharedKernelGP:
         self.Y_: np.ndarray | None = None
         self._Z: np.ndarray | None = None   # L^-1 Y, shape (m, P)
         self._u: np.ndarray | None = None   # L^-1 1, shape (m,)
+        # Change log: (revision, first row of L and C that the change may have altered).
+        self._revision = 0
+        self._changes: deque[tuple[int, int]] = deque(maxlen=CHANGE_LOG_LENGTH)
 
     # ------------------------------------------------------------------ state
     @property
@@ -78,6 +92,38 @@ class SharedKernelGP:
     def factor(self) -> np.ndarray:
         """The Cholesky factor L of ``K(C, C) + noise I``, shape (m, m)."""
         return self._solver.factor
+
+    @property
+    def revision(self) -> int:
+        """Counter incremented by every successful change (fit, add, remove, replace)."""
+        return self._revision
+
+    def first_changed_row(self, since: int) -> int | None:
+        """The first row of ``L`` (and of ``X_``) that may differ from revision ``since``.
+
+        Rows ``0 .. i-1`` of the factor and of the training inputs are the same now as at
+        revision ``since``; rows ``i`` onwards may have changed, been added or been removed.
+
+        Parameters
+        ----------
+        since : int
+            A value of :attr:`revision` read earlier.
+
+        Returns
+        -------
+        first_row : int or None
+            ``n_samples`` (or more) if the factor is unchanged (e.g. only outputs changed),
+            or None if the log no longer reaches back to ``since`` (recompute everything).
+        """
+        if since == self._revision:
+            return self.n_samples
+        if since > self._revision or not self._changes or self._changes[0][0] > since + 1:
+            return None
+        return min(row for revision, row in self._changes if revision > since)
+
+    def _record_change(self, first_row: int) -> None:
+        self._revision += 1
+        self._changes.append((self._revision, int(first_row)))
 
     def _diagonal(self, x: np.ndarray) -> np.ndarray:
         return self.kernel.diag(x) + self.noise
@@ -124,12 +170,14 @@ class SharedKernelGP:
         if X.shape[0] == 0:
             self.X_ = self.Y_ = self._Z = self._u = None
             self._solver = IncrementalCholesky()
+            self._record_change(0)
             return self
         matrix = self.kernel(X) + self.noise * np.eye(X.shape[0])
         solver = IncrementalCholesky()
         solver.reset(matrix)
         self._solver, self.X_, self.Y_ = solver, X, Y
         self._refresh_solves()
+        self._record_change(0)
         return self
 
     def add(self, x: np.ndarray, y: np.ndarray) -> None:
@@ -158,6 +206,7 @@ class SharedKernelGP:
         self._u = np.append(self._u, (1.0 - row @ self._u) / pivot)
         self.X_ = np.vstack([self.X_, x])
         self.Y_ = np.vstack([self.Y_, y])
+        self._record_change(self.n_samples - 1)   # only the new last row of L
 
     def remove(self, index: int) -> None:
         """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve)."""
@@ -167,6 +216,7 @@ class SharedKernelGP:
         if self.n_samples == 0:
             self.X_ = self.Y_ = None
         self._refresh_solves()
+        self._record_change(index)   # rows >= index of L moved up and were updated
 
     def replace(self, index: int, x: np.ndarray | None, y: np.ndarray) -> None:
         """Replace training point ``index``; with the same input only the outputs change and the
@@ -179,6 +229,7 @@ class SharedKernelGP:
             Y[index] = y
             self.Y_ = Y
             self._refresh_solves()
+            self._record_change(self.n_samples)   # the factor is unchanged
             return
         X_rest = np.delete(self.X_, index, axis=0)
         column = np.empty(self.n_samples)
@@ -197,6 +248,7 @@ class SharedKernelGP:
         Y[index] = y
         self.X_, self.Y_ = X, Y
         self._refresh_solves()
+        self._record_change(index)   # rows >= index of L were downdated / replaced
 
     # ------------------------------------------------------------------ prediction
     def solve_against(self, X: np.ndarray) -> np.ndarray:

@@ -1,0 +1,174 @@
+"""What every experiment shares: configs, seeds, parallel runs, statistics, output files.
+
+An experiment module provides
+
+* ``run_seed(config: dict, seed: int) -> dict`` — one independent run, JSON-able results;
+* ``summarize(runs: list[dict], config: dict) -> dict`` — the statistics over seeds;
+* ``write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> list[Path]`` —
+  CSV and PNG files drawn from the results (figures read the summary, never recompute);
+* ``report(summary: dict, config: dict) -> str`` — a Markdown section beside the thesis' numbers.
+
+Seeds run in parallel through joblib; results do not depend on the number of jobs, because each
+seed derives all its randomness from ``numpy.random.default_rng([seed, stream])``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Callable, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from joblib import Parallel, delayed
+from scipy import stats
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+from tqdm.auto import tqdm
+
+from ..skill import Skill
+
+__all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
+           "curve_stats", "write_json", "write_csv"]
+
+
+def load_config(name: str, overrides: dict | None = None, quick: bool = False) -> dict:
+    """Read ``configs/<name>.yaml``; with ``quick`` apply its ``quick:`` block; then overrides."""
+    text = resources.files("teachable.experiments").joinpath("configs", f"{name}.yaml")
+    config = yaml.safe_load(text.read_text())
+    quick_block = config.pop("quick", {}) or {}
+    if quick:
+        config = deep_update(config, quick_block)
+    config = deep_update(config, overrides or {})
+    config["name"], config["quick"] = name, quick
+    return config
+
+
+def deep_update(base: dict, update: dict) -> dict:
+    """A copy of ``base`` with ``update`` merged in, recursively."""
+    merged = copy.deepcopy(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = deep_update(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def make_skill(settings: dict) -> Skill:
+    """A skill from a config's ``skill:`` block (fixed hyperparameters unless told otherwise)."""
+    bounds = "fixed" if not settings.get("fit_hyperparameters", False) else (1e-3, 1e3)
+    kernel = (ConstantKernel(settings.get("signal_variance", 1.0), bounds)
+              * RBF(settings.get("length_scale", 1.0), bounds))
+    return Skill(n_basis=settings["n_basis"], n_steps=settings["n_steps"],
+                 ridge=settings["ridge"], kernel=kernel, noise=settings.get("noise", 1e-6),
+                 promp_noise=settings.get("promp_noise", 1e-4),
+                 prior_mean=settings.get("prior_mean", "zero"))
+
+
+def seed_rng(seed: int, stream: int) -> np.random.Generator:
+    """The generator of one random stream of one seed (independent of job scheduling)."""
+    return np.random.default_rng([int(seed), int(stream)])
+
+
+def run_seeds(run_seed: Callable[[dict, int], dict], config: dict, seeds: Sequence[int],
+              jobs: int | None = None, progress: bool = True, label: str = "") -> list[dict]:
+    """Run ``run_seed(config, seed)`` for every seed, in parallel, in seed order.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        joblib workers (default: all cores, ``-1``). Any joblib backend works, e.g. inside
+        ``with joblib.parallel_config(backend="dask"):`` or ``"ray"`` (see docs/experiments.md).
+    """
+    jobs = -1 if jobs is None else jobs
+    tasks = (delayed(run_seed)(config, seed) for seed in seeds)
+    if jobs == 1:
+        iterator = (run_seed(config, seed) for seed in seeds)
+    else:
+        iterator = Parallel(n_jobs=jobs, return_as="generator")(tasks)
+    results = []
+    for result in tqdm(iterator, total=len(seeds), desc=label or config["name"], unit="seed",
+                       disable=not progress, leave=False):
+        results.append(result)
+    return results
+
+
+def mean_ci(values, confidence: float = 0.95) -> dict[str, float]:
+    """Mean and the t-distribution confidence interval of the mean (NaN-free input)."""
+    values = np.asarray(values, dtype=float)
+    n = len(values)
+    mean = float(np.mean(values)) if n else float("nan")
+    if n < 2:
+        return {"mean": mean, "low": mean, "high": mean, "n": n}
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * stats.sem(values))
+    if not np.isfinite(half):          # all values equal: no spread
+        half = 0.0
+    return {"mean": mean, "low": mean - half, "high": mean + half, "n": n}
+
+
+def pad(series: Sequence[float], length: int) -> list[float]:
+    """Extend a per-iteration series to ``length`` with its last value (a run that stopped keeps
+    its final model)."""
+    series = list(series)
+    return series + [series[-1]] * (length - len(series))
+
+
+def curve_stats(curves: Sequence[Sequence[float]], length: int | None = None) -> dict[str, list]:
+    """Per-iteration mean and 95 % CI over seeds of padded curves."""
+    length = length or max(len(c) for c in curves)
+    matrix = np.array([pad(c, length) for c in curves], dtype=float)
+    per_step = [mean_ci(matrix[:, i]) for i in range(length)]
+    return {"iteration": list(range(1, length + 1)),
+            "mean": [s["mean"] for s in per_step],
+            "low": [s["low"] for s in per_step],
+            "high": [s["high"] for s in per_step]}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return None if not np.isfinite(value) else float(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def write_json(data: Any, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(data), indent=2))
+    return path
+
+
+def write_csv(rows: list[dict], path: Path) -> Path:
+    """Write dict rows (same keys) as CSV."""
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _jsonable(v) for k, v in row.items()})
+    return path
+
+
+class Timer:
+    """Wall-clock seconds of a block: ``with Timer() as t: ...; t.seconds``."""
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self.start

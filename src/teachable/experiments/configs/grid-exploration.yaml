@@ -1,0 +1,17 @@
+# Thesis §4.1.3, Table 4.5, Fig. 4.4: self-exploration of an 18 x 18 grid of goals, unc_max 0.1.
+# Units and hyperparameters as in active-request.yaml.
+seeds: 50
+n_initial: 3
+grid_size: 18
+unc_max: 0.1
+stopping: all
+max_iterations: 40
+skill: {n_basis: 5, n_steps: 50, ridge: 1.0e-4, signal_variance: 1.0, length_scale: 4.0,
+        noise: 2.5e-3, promp_noise: 1.0e-4, prior_mean: zero}
+teacher: {imperfection: 0.01}
+world: {tracking_noise: 0.02, lag: 0.1}
+workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
+snapshot_seed: 0
+quick:
+  seeds: 4
+  max_iterations: 10

@@ -1,0 +1,408 @@
+"""The 2-D drawing experiments of thesis §4.1: active request (Tab. 4.1/4.2, Fig. 4.1/4.2),
+self-exploration of given goals (Tab. 4.3/4.4, Fig. 4.3) and of an 18 x 18 grid (Tab. 4.5,
+Fig. 4.4).
+
+RMSE (the thesis leaves it undefined): the root of the mean, over evaluation goals and time
+steps, of the squared Euclidean distance between the predicted mean path and the teacher's
+ideal (noise-free) path to that goal. Iteration 1 is the state after the initial demonstrations.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..plotting import plt, save
+from ..skill import Skill
+from ..teaching import active_request, make_strategy, self_explore
+from ..teaching.records import IterationRecord
+from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
+from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
+from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
+    report_active_request,
+    report_grid_exploration,
+    report_self_exploration,
+)
+
+STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
+                   "self-exploration": "C1", "active-request": "C3"}
+
+
+# ---------------------------------------------------------------------------------------- setup
+def workspace(config: dict) -> DrawingWorkspace:
+    w = config.get("workspace", {})
+    obstacle = w.get("obstacle")
+    return DrawingWorkspace(start=tuple(w.get("start", (5.0, 0.0))),
+                            goal_low=tuple(w.get("goal_low", (1.0, 4.0))),
+                            goal_high=tuple(w.get("goal_high", (9.0, 9.0))),
+                            obstacle=tuple(obstacle) if obstacle else None)
+
+
+def rmse_against(teacher: DrawingTeacher, goals: np.ndarray, n_steps: int):
+    """``evaluate(skill) -> {"rmse": ..., "goal_error": ...}``: the path RMSE against the
+    teacher's ideal paths to ``goals``, and the mean distance from each predicted end point to
+    its goal (what self-exploration can improve without a teacher)."""
+    reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
+
+    def evaluate(skill: Skill) -> dict:
+        means = skill.predict_mean(goals)
+        error = means - reference
+        return {"rmse": float(np.sqrt(np.mean(np.sum(error**2, axis=-1)))),
+                "goal_error": float(np.mean(np.linalg.norm(means[:, -1] - goals, axis=1)))}
+
+    return evaluate
+
+
+def initial_skill(config: dict, teacher: DrawingTeacher, initial_goals: np.ndarray,
+                  skill_settings: dict | None = None) -> Skill:
+    skill = make_skill(skill_settings or config["skill"])
+    for goal in initial_goals:
+        skill.add_demonstration(goal, teacher.demonstrate(goal))
+    return skill
+
+
+def series(records: list[IterationRecord], unc_max: float, stopping: str) -> dict:
+    """The per-iteration curves of one run, and the iteration at which it became certain."""
+    last = records[-1]
+    certain = (np.all(last.uncertainties < unc_max) if stopping == "all"
+               else np.mean(last.uncertainties) < unc_max)
+    return {
+        "rmse": [r.metrics["rmse"] for r in records],
+        "goal_error": [r.metrics["goal_error"] for r in records],
+        "n_uncertain": [r.n_uncertain(unc_max) for r in records],
+        "certain_fraction": [float(np.mean(r.uncertainties < unc_max)) for r in records],
+        "mean_uncertainty": [float(np.mean(r.uncertainties)) for r in records],
+        "human_demonstrations": [r.human_demonstrations for r in records],
+        "explorations": [r.explorations for r in records],
+        "actions": [r.action for r in records],
+        "iterations_to_certain": len(records) if certain else None,
+    }
+
+
+def snapshot(skill: Skill, goals: np.ndarray, unc_max: float) -> dict:
+    """What a Fig. 4.1-style panel needs: predicted paths, their uncertainty, the data."""
+    return {"means": skill.predict_mean(goals), "uncertainty": skill.uncertainty(goals),
+            "demonstrations": [d.trajectory for d in skill.demonstrations],
+            "contexts": skill.contexts, "goals": goals, "unc_max": unc_max}
+
+
+def _setup(config: dict, seed: int):
+    ws = workspace(config)
+    rng = seed_rng(seed, 0)
+    goals = ws.random_goals(config["n_goals"], rng)
+    initial = ws.random_goals(config["n_initial"], rng)
+    return ws, goals, initial
+
+
+def _teacher(config, ws, seed):
+    return DrawingTeacher(ws, imperfection=config["teacher"]["imperfection"],
+                          random_state=seed_rng(seed, 1))
+
+
+def _world(config, ws, seed):
+    w = config.get("world", {})
+    return DrawingWorld(ws, tracking_noise=w.get("tracking_noise", 0.02), lag=w.get("lag", 0.1),
+                        random_state=seed_rng(seed, 3))
+
+
+def _snapshot_hook(skill, goals, unc_max, enabled):
+    shots = []
+    if not enabled:
+        return shots, None
+
+    def evaluate_and_snap(evaluate):
+        def wrapped(s):
+            shots.append(snapshot(s, goals, unc_max))
+            return evaluate(s)
+        return wrapped
+    return shots, evaluate_and_snap
+
+
+# ------------------------------------------------------------------------------ active request
+def run_active_request(config: dict, seed: int) -> dict:
+    """One seed of the active-request experiment: every strategy on the same goals, initial
+    demonstrations and teacher noise; plus the length-scale sensitivity sweep."""
+    ws, goals, initial = _setup(config, seed)
+    unc_max, stopping = config["unc_max"], config["stopping"]
+    n_steps = config["skill"]["n_steps"]
+    out: dict = {"seed": seed, "strategies": {}, "sensitivity": {}}
+    for name in config["strategies"]:
+        teacher = _teacher(config, ws, seed)
+        skill = initial_skill(config, teacher, initial)
+        evaluate = rmse_against(teacher, goals, n_steps)
+        shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
+        records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
+                                 stopping=stopping, max_iterations=config["max_iterations"],
+                                 random_state=seed_rng(seed, 2),
+                                 evaluate=wrap(evaluate) if wrap else evaluate)
+        out["strategies"][name] = series(records, unc_max, stopping)
+        if shots:
+            out.setdefault("snapshots", {})[name] = shots
+    for scale in config.get("sensitivity", {}).get("length_scale", []):
+        settings = {**config["skill"], "length_scale": scale}
+        row = {}
+        for name in config["sensitivity"]["strategies"]:
+            teacher = _teacher(config, ws, seed)
+            skill = initial_skill(config, teacher, initial, settings)
+            records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
+                                     stopping=stopping, max_iterations=config["max_iterations"],
+                                     random_state=seed_rng(seed, 2),
+                                     evaluate=rmse_against(teacher, goals, n_steps))
+            row[name] = series(records, unc_max, stopping)
+        out["sensitivity"][str(scale)] = row
+    return out
+
+
+# ---------------------------------------------------------------------------- self-exploration
+def run_self_exploration(config: dict, seed: int) -> dict:
+    """One seed: self-exploration of the given goals vs active request alone (max-uncertainty),
+    on the same goals and initial demonstrations."""
+    ws, goals, initial = _setup(config, seed)
+    unc_max, stopping = config["unc_max"], config["stopping"]
+    n_steps = config["skill"]["n_steps"]
+    out: dict = {"seed": seed, "strategies": {}}
+    for name in ("active-request", "self-exploration"):
+        teacher = _teacher(config, ws, seed)
+        skill = initial_skill(config, teacher, initial)
+        evaluate = rmse_against(teacher, goals, n_steps)
+        shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
+        evaluate = wrap(evaluate) if wrap else evaluate
+        if name == "active-request":
+            records = active_request(skill, teacher, goals, make_strategy("max-uncertainty"),
+                                     unc_max, stopping=stopping,
+                                     max_iterations=config["max_iterations"],
+                                     random_state=seed_rng(seed, 2), evaluate=evaluate)
+        else:
+            records = self_explore(skill, _world(config, ws, seed), teacher, goals, unc_max,
+                                   stopping=stopping, max_iterations=config["max_iterations"],
+                                   random_state=seed_rng(seed, 2), evaluate=evaluate)
+        out["strategies"][name] = series(records, unc_max, stopping)
+        if shots:
+            out.setdefault("snapshots", {})[name] = shots
+    return out
+
+
+# --------------------------------------------------------------------------- grid exploration
+def run_grid_exploration(config: dict, seed: int) -> dict:
+    """One seed: self-exploration of an n x n grid of goals (thesis §4.1.3)."""
+    ws = workspace(config)
+    grid = ws.grid(config["grid_size"])
+    initial = ws.random_goals(config["n_initial"], seed_rng(seed, 0))
+    unc_max = config["unc_max"]
+    teacher = _teacher(config, ws, seed)
+    skill = initial_skill(config, teacher, initial)
+    evaluate = rmse_against(teacher, grid, config["skill"]["n_steps"])
+    maps: list = []
+
+    def evaluate_and_map(s):
+        if seed == config["snapshot_seed"]:
+            maps.append({"uncertainty": s.uncertainty(grid), "contexts": s.contexts})
+        return evaluate(s)
+
+    records = self_explore(skill, _world(config, ws, seed), teacher, grid, unc_max,
+                           stopping=config["stopping"], max_iterations=config["max_iterations"],
+                           random_state=seed_rng(seed, 2), evaluate=evaluate_and_map)
+    out = {"seed": seed, "strategies": {"self-exploration": series(records, unc_max,
+                                                                   config["stopping"])}}
+    if maps:
+        out["maps"] = maps
+        out["grid"] = grid
+    return out
+
+
+# ------------------------------------------------------------------------------- statistics
+def summarize(runs: list[dict], config: dict) -> dict:
+    """Per strategy and iteration: mean and 95 % CI of RMSE, uncertain goals, human
+    demonstrations; and the distribution of iterations until certain."""
+    length = config["max_iterations"]
+    summary: dict = {"experiment": config["name"], "seeds": [r["seed"] for r in runs],
+                     "unc_max": config["unc_max"], "stopping": config["stopping"],
+                     "strategies": {}}
+    for name in runs[0]["strategies"]:
+        per_seed = [r["strategies"][name] for r in runs]
+        iterations = [s["iterations_to_certain"] for s in per_seed]
+        reached = [i for i in iterations if i is not None]
+        entry = {key: curve_stats([s[key] for s in per_seed], length)
+                 for key in ("rmse", "goal_error", "n_uncertain", "certain_fraction",
+                             "human_demonstrations", "explorations", "mean_uncertainty")}
+        entry["iterations_to_certain"] = {**mean_ci(reached),
+                                          "median": float(np.median(reached)) if reached
+                                          else None,
+                                          "reached": len(reached), "runs": len(iterations),
+                                          "values": iterations}
+        finals = [s["rmse"][-1] for s in per_seed]
+        entry["final_rmse"] = mean_ci(finals)
+        entry["final_goal_error"] = mean_ci([s["goal_error"][-1] for s in per_seed])
+        entry["final_human_demonstrations"] = mean_ci(
+            [s["human_demonstrations"][-1] for s in per_seed])
+        summary["strategies"][name] = entry
+    if runs[0].get("sensitivity"):
+        sensitivity = {}
+        for scale in runs[0]["sensitivity"]:
+            sensitivity[scale] = {}
+            for name in runs[0]["sensitivity"][scale]:
+                per_seed = [r["sensitivity"][scale][name] for r in runs]
+                iterations = [s["iterations_to_certain"] for s in per_seed]
+                reached = [i for i in iterations if i is not None]
+                sensitivity[scale][name] = {
+                    "iterations_to_certain": mean_ci(reached), "reached": len(reached),
+                    "initial_uncertain": mean_ci([s["n_uncertain"][0] for s in per_seed]),
+                    "final_rmse": mean_ci([s["rmse"][-1] for s in per_seed])}
+        summary["sensitivity"] = sensitivity
+    return summary
+
+
+# ---------------------------------------------------------------------------------- outputs
+def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> list[Path]:
+    files = [write_csv(_long_rows(runs), out / "runs.csv"),
+             write_csv(_summary_rows(summary), out / "curves.csv")]
+    files.append(save(_curves_figure(summary, config), out / "curves.png"))
+    if "sensitivity" in summary:
+        files.append(save(_sensitivity_figure(summary), out / "sensitivity.png"))
+    snap_run = next((r for r in runs if "snapshots" in r), None)
+    if snap_run is not None:
+        for name, shots in snap_run["snapshots"].items():
+            files.append(save(_snapshot_figure(shots, name, config, snap_run["seed"]),
+                              out / f"paths_{name}.png"))
+    map_run = next((r for r in runs if "maps" in r), None)
+    if map_run is not None:
+        files.append(save(_maps_figure(map_run, config), out / "certainty_maps.png"))
+    return files
+
+
+def _long_rows(runs):
+    rows = []
+    for run in runs:
+        for name, s in run["strategies"].items():
+            for i, rmse in enumerate(s["rmse"]):
+                rows.append({"seed": run["seed"], "strategy": name, "iteration": i + 1,
+                             "rmse": rmse, "goal_error": s["goal_error"][i],
+                             "n_uncertain": s["n_uncertain"][i],
+                             "certain_fraction": s["certain_fraction"][i],
+                             "mean_uncertainty": s["mean_uncertainty"][i],
+                             "human_demonstrations": s["human_demonstrations"][i],
+                             "explorations": s["explorations"][i], "action": s["actions"][i]})
+    return rows
+
+
+def _summary_rows(summary):
+    rows = []
+    for name, entry in summary["strategies"].items():
+        for i, it in enumerate(entry["rmse"]["iteration"]):
+            row = {"strategy": name, "iteration": it}
+            for key in ("rmse", "goal_error", "n_uncertain", "certain_fraction",
+                        "human_demonstrations"):
+                for stat in ("mean", "low", "high"):
+                    row[f"{key}_{stat}"] = entry[key][stat][i]
+            rows.append(row)
+    return rows
+
+
+def _band(ax, curve, color, label):
+    x = np.asarray(curve["iteration"])
+    ax.plot(x, curve["mean"], color=color, marker="o", ms=3, label=label)
+    ax.fill_between(x, curve["low"], curve["high"], color=color, alpha=0.2, lw=0)
+
+
+def _curves_figure(summary, config):
+    grid = config["name"] == "grid-exploration"
+    keys = (["certain_fraction", "rmse", "goal_error", "human_demonstrations"] if grid
+            else ["rmse", "goal_error", "n_uncertain", "human_demonstrations"])
+    titles = {"rmse": "path RMSE vs the teacher [cm]",
+              "goal_error": "end point to goal [cm]",
+              "n_uncertain": f"goals with unc >= {summary['unc_max']}",
+              "certain_fraction": f"certain area (unc < {summary['unc_max']})",
+              "human_demonstrations": "human demonstrations used"}
+    figure, axes = plt.subplots(1, 4, figsize=(17, 3.8))
+    n = len(summary["seeds"])
+    for ax, key in zip(axes, keys, strict=True):
+        for name, entry in summary["strategies"].items():
+            _band(ax, entry[key], STRATEGY_COLORS.get(name, "k"), name)
+        ax.set_title(titles[key])
+        ax.set_xlabel("iteration")
+        if key in ("rmse", "goal_error"):
+            ax.set_yscale("log")
+    axes[0].legend(fontsize=8)
+    figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {n} seeds")
+    figure.tight_layout()
+    return figure
+
+
+def _sensitivity_figure(summary):
+    figure, ax = plt.subplots(figsize=(5, 3.5))
+    scales = sorted(summary["sensitivity"], key=float)
+    names = list(summary["sensitivity"][scales[0]])
+    for name in names:
+        means = [summary["sensitivity"][s][name]["iterations_to_certain"]["mean"]
+                 for s in scales]
+        lows = [summary["sensitivity"][s][name]["iterations_to_certain"]["low"] for s in scales]
+        highs = [summary["sensitivity"][s][name]["iterations_to_certain"]["high"]
+                 for s in scales]
+        x = [float(s) for s in scales]
+        ax.errorbar(x, means, yerr=[np.subtract(means, lows), np.subtract(highs, means)],
+                    marker="o", capsize=3, color=STRATEGY_COLORS.get(name, "k"), label=name)
+    ax.set_xlabel("kernel length scale l [cm]")
+    ax.set_ylabel("iterations until every goal certain")
+    ax.set_title("How the thesis' threshold 0.2 moves with l")
+    ax.legend(fontsize=8)
+    figure.tight_layout()
+    return figure
+
+
+def _draw_panel(ax, shot, workspace_start, title):
+    for demo in shot["demonstrations"]:
+        ax.plot(demo[:, 0], demo[:, 1], color="0.7", lw=2)
+    order = np.argsort(-np.asarray(shot["uncertainty"]))   # 1 = most uncertain (thesis)
+    rank = np.empty(len(order), int)
+    rank[order] = np.arange(1, len(order) + 1)
+    for mean, unc, goal, r in zip(shot["means"], shot["uncertainty"], shot["goals"], rank,
+                                  strict=True):
+        color = "C3" if unc >= shot["unc_max"] else "C0"
+        ax.plot(mean[:, 0], mean[:, 1], color=color, lw=1)
+        ax.plot(*goal, "o", color=color, ms=4)
+        ax.annotate(str(r), goal, textcoords="offset points", xytext=(3, 3), fontsize=7)
+    ax.plot(*workspace_start, "ks", ms=4)
+    ax.set_title(title, fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1, 11)
+    ax.set_ylim(-1, 11)
+
+
+def _snapshot_figure(shots, name, config, seed):
+    n = min(len(shots), 8)
+    figure, axes = plt.subplots(1, n, figsize=(2.6 * n, 3), squeeze=False)
+    start = config.get("workspace", {}).get("start", (5.0, 0.0))
+    for i, (ax, shot) in enumerate(zip(axes[0], shots[:n], strict=True)):
+        n_unc = int(np.sum(np.asarray(shot["uncertainty"]) >= shot["unc_max"]))
+        _draw_panel(ax, shot, start, f"iteration {i + 1}: {n_unc} uncertain")
+    figure.suptitle(f"{name} (seed {seed}): red = unc >= {config['unc_max']}, blue = certain, "
+                    "grey = data; numbers rank uncertainty (1 = highest)", fontsize=9)
+    figure.tight_layout()
+    return figure
+
+
+def _maps_figure(run, config):
+    maps, grid = run["maps"], np.asarray(run["grid"])
+    n_side = config["grid_size"]
+    picks = list(range(min(len(maps), 6)))
+    if len(maps) > 6:
+        picks[-1] = len(maps) - 1
+    figure, axes = plt.subplots(1, len(picks), figsize=(2.8 * len(picks), 3), squeeze=False)
+    low, high = grid.min(0), grid.max(0)
+    for ax, i in zip(axes[0], picks, strict=True):
+        unc = np.asarray(maps[i]["uncertainty"]).reshape(n_side, n_side)
+        image = ax.imshow(unc, origin="lower", extent=[low[0], high[0], low[1], high[1]],
+                          vmin=0, vmax=max(0.3, config["unc_max"] * 3), cmap="viridis")
+        ax.contour(np.linspace(low[0], high[0], n_side), np.linspace(low[1], high[1], n_side),
+                   unc, levels=[config["unc_max"]], colors="w", linewidths=1)
+        contexts = np.asarray(maps[i]["contexts"])
+        ax.plot(contexts[:, 0], contexts[:, 1], "r.", ms=4)
+        ax.set_title(f"iteration {i + 1}: {np.mean(unc < config['unc_max']):.0%} certain",
+                     fontsize=9)
+    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="unc")
+    figure.suptitle(f"grid exploration (seed {run['seed']}): white = unc_max "
+                    f"{config['unc_max']}, red = training contexts", fontsize=9)
+    return figure
+
+

@@ -1,0 +1,160 @@
+"""Markdown reports of the 2-D experiments, our numbers beside the thesis'."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Thesis Table 4.2 (one run each).
+THESIS_TABLE_4_2 = {"max-uncertainty": [2.8054, 0.0392, 0.0002],
+                    "random": [1.2735, 0.6858, 0.0003, 0.0002, 0.0008, 0.0009, 0.0009]}
+#: Thesis Table 4.4: self-exploration, one human demonstration requested.
+THESIS_TABLE_4_4 = [1.943, 0.1163, 0.0004]
+
+
+def fmt(stat: dict | None, digits: int = 3) -> str:
+    """``mean [low, high]`` of a :func:`mean_ci` dictionary."""
+    if stat is None or stat.get("mean") is None or not np.isfinite(stat["mean"]):
+        return "–"
+    return f"{stat['mean']:.{digits}f} [{stat['low']:.{digits}f}, {stat['high']:.{digits}f}]"
+
+
+def _at(curve: dict, i: int, digits: int = 3) -> str:
+    return fmt({k: curve[k][i] for k in ("mean", "low", "high")}, digits)
+
+
+def _header(summary: dict, config: dict, title: str, thesis: str) -> list[str]:
+    seeds = summary["seeds"]
+    skill = config["skill"]
+    return [
+        f"## {title} (thesis {thesis})", "",
+        f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]}){' — quick form' if config['quick'] else ''}"
+        f"; unc_max = {config['unc_max']}, stopping rule: "
+        f"{'every' if config['stopping'] == 'all' else 'the mean'} candidate below unc_max. "
+        f"Skill: {skill['n_basis']} basis, {skill['n_steps']} steps, ridge {skill['ridge']:g}, "
+        f"sigma_k^2 = {skill['signal_variance']:g}, l = {skill['length_scale']:g} cm, "
+        f"sigma_s^2 = {skill['noise']:g}, sigma_ProMP^2 = {skill['promp_noise']:g}, "
+        f"prior mean {skill['prior_mean']}. Teacher imperfection "
+        f"{config['teacher']['imperfection']}. Intervals are 95 % t-intervals of the mean.", ""]
+
+
+def _iterations_row(name: str, entry: dict, thesis: str) -> str:
+    it = entry["iterations_to_certain"]
+    return (f"| {name} | {thesis} | {fmt(it, 2)} | {it['median']} | {it['reached']}/{it['runs']} "
+            f"| {fmt(entry['final_human_demonstrations'], 2)} | {fmt(entry['final_rmse'])} "
+            f"| {fmt(entry['final_goal_error'])} |")
+
+
+ITERATION_HEADER = ["| strategy | thesis (1 run) | iterations until certain | median | runs "
+                    "certain | human demos used | final path RMSE [cm] | final goal error [cm] |",
+                    "|---|---|---|---|---|---|---|---|"]
+
+
+def report_active_request(summary: dict, config: dict) -> str:
+    s = summary["strategies"]
+    lines = _header(summary, config, "Active request", "§4.1.1, Table 4.2, Fig. 4.1/4.2")
+    lines += ITERATION_HEADER
+    thesis_iterations = {"max-uncertainty": "3", "random": "6"}
+    for name, entry in s.items():
+        lines.append(_iterations_row(name, entry, thesis_iterations.get(name, "–")))
+    lines += ["", "Path RMSE [cm] per iteration (iteration 1 = after the 3 initial demos; a run "
+              "that became certain keeps its final value):", ""]
+    n_cols = 7
+    lines.append("| | " + " | ".join(str(i) for i in range(1, n_cols + 1)) + " |")
+    lines.append("|---" * (n_cols + 1) + "|")
+    for name, values in THESIS_TABLE_4_2.items():
+        cells = [f"{v:g}" for v in values] + [""] * (n_cols - len(values))
+        lines.append(f"| thesis, {name} | " + " | ".join(cells) + " |")
+    for name, entry in s.items():
+        cells = [_at(entry["rmse"], i, 2) for i in range(min(n_cols, len(entry["rmse"]["mean"])))]
+        lines.append(f"| ours, {name} | " + " | ".join(cells) + " |")
+    if "sensitivity" in summary:
+        lines += ["", "Sensitivity to the kernel length scale l (the thresholds live on a scale "
+                  "set by sigma_k, l and sigma_ProMP, which the thesis does not print):", "",
+                  "| l [cm] | goals uncertain after 3 demos | iterations, max-uncertainty | "
+                  "iterations, random |", "|---|---|---|---|"]
+        for scale in sorted(summary["sensitivity"], key=float):
+            row = summary["sensitivity"][scale]
+            first = next(iter(row.values()))
+            lines.append(f"| {scale} | {fmt(first['initial_uncertain'], 1)} | "
+                         f"{fmt(row['max-uncertainty']['iterations_to_certain'], 2)} | "
+                         f"{fmt(row['random']['iterations_to_certain'], 2)} |")
+    mu, rnd = s["max-uncertainty"], s["random"]
+    faster = mu["iterations_to_certain"]["mean"] < rnd["iterations_to_certain"]["mean"]
+    lines += ["", "**Reading.** Max-uncertainty "
+              + ("needed fewer" if faster else "did not need fewer")
+              + " iterations than random on average "
+              f"({mu['iterations_to_certain']['mean']:.2f} vs "
+              f"{rnd['iterations_to_certain']['mean']:.2f}; thesis, one run: 3 vs 6), and its "
+              f"RMSE at iteration 2 is {mu['rmse']['mean'][1]:.3f} vs "
+              f"{rnd['rmse']['mean'][1]:.3f} cm for random. The integrated-variance strategy "
+              f"(beyond the thesis) needed {fmt(s.get('integrated-variance', mu)['iterations_to_certain'], 2)}"
+              " iterations.",
+              "",
+              "**Where and why we differ from the thesis.** The thesis' RMSE falls to about 2e-4 "
+              "after three iterations, i.e. its predictions reproduce its reference paths almost "
+              "exactly; it does not say what the reference was. Ours is the distance to the "
+              "simulated teacher's noise-free path, a bowed minimum-jerk stroke whose bow depends "
+              "nonlinearly on the goal, while the demonstrations carry human imperfection, so our "
+              "RMSE levels off at the GP's interpolation error (a few millimetres) "
+              "instead of 1e-4. The thesis shows a single run per strategy; we report "
+              "the distribution over seeds, which shows how much the iteration count depends on "
+              "where the 3 initial demonstrations and the 10 goals fall.", ""]
+    return "\n".join(lines)
+
+
+def report_self_exploration(summary: dict, config: dict) -> str:
+    s = summary["strategies"]
+    lines = _header(summary, config, "Self-exploration of given goals",
+                    "§4.1.2, Table 4.4, Fig. 4.3")
+    lines += ITERATION_HEADER
+    lines.append(_iterations_row("active request (max-uncertainty)", s["active-request"],
+                                 "–"))
+    lines.append(_iterations_row("self-exploration", s["self-exploration"],
+                                 "3 (1 human demo)"))
+    lines += ["", "Path RMSE [cm] per iteration:", "", "| | 1 | 2 | 3 | 4 | 5 |",
+              "|---|---|---|---|---|---|",
+              "| thesis, self-exploration | " + " | ".join(f"{v:g}" for v in THESIS_TABLE_4_4)
+              + " | | |"]
+    for name, entry in s.items():
+        cells = [_at(entry["rmse"], i, 2) for i in range(min(5, len(entry["rmse"]["mean"])))]
+        lines.append(f"| ours, {name} | " + " | ".join(cells) + " |")
+    a, e = s["active-request"], s["self-exploration"]
+    humans_a = a["final_human_demonstrations"]["mean"] - config["n_initial"]
+    humans_e = e["final_human_demonstrations"]["mean"] - config["n_initial"]
+    lines += ["", f"**Reading.** Beyond the {config['n_initial']} initial demonstrations, "
+              f"self-exploration asked the human for {humans_e:.2f} demonstrations on average, "
+              f"active request alone for {humans_a:.2f} (thesis: 1 for self-exploration). Final "
+              f"path RMSE: {fmt(e['final_rmse'])} vs {fmt(a['final_rmse'])} cm; final goal "
+              f"error {fmt(e['final_goal_error'])} vs {fmt(a['final_goal_error'])} cm. "
+              "Self-explored samples are the robot's own predicted paths, labelled with where "
+              "they really ended: they make the goals certain and reachable, but they do not "
+              "carry the teacher's path shape, which is why the path RMSE against the teacher "
+              "falls less than the goal error (thesis §4.2.2 notes the same for convoluted "
+              "self-explored paths). Self-exploration also needs more iterations in all, since "
+              "an execution only certifies goals near where it ended.", ""]
+    return "\n".join(lines)
+
+
+def report_grid_exploration(summary: dict, config: dict) -> str:
+    e = summary["strategies"]["self-exploration"]
+    area = e["certain_fraction"]
+    lines = _header(summary, config, f"Self-exploration of a {config['grid_size']} x "
+                    f"{config['grid_size']} grid", "§4.1.3, Table 4.5, Fig. 4.4")
+    lines += ITERATION_HEADER
+    lines.append(_iterations_row("self-exploration", e, "figures only"))
+    n = len(area["mean"])
+    picks = sorted({0, 1, 2, 3, 4, 5, 9, 19, 29, 39, n - 1} & set(range(n)))
+    lines += ["", "| iteration | certain area | path RMSE [cm] | goal error [cm] | human demos |",
+              "|---|---|---|---|---|"]
+    for i in picks:
+        lines.append(f"| {i + 1} | {_at(area, i)} | {_at(e['rmse'], i, 2)} | "
+                     f"{_at(e['goal_error'], i, 2)} | {_at(e['human_demonstrations'], i, 2)} |")
+    growth = np.diff(area["mean"])
+    lines += ["", f"**Reading.** The mean certain area grew from {area['mean'][0]:.1%} to "
+              f"{area['mean'][-1]:.1%}; it never fell from one iteration to the next on average "
+              f"(smallest mean step {growth.min() if len(growth) else 0:+.3f}). The thesis shows "
+              "the same growth in Fig. 4.4 for one run. Human demonstrations beyond the initial "
+              f"{config['n_initial']}: {e['final_human_demonstrations']['mean'] - config['n_initial']:.2f}"
+              " on average (a demonstration is requested only when no grid goal is below the "
+              "trigger). See `certainty_maps.png` for the maps of one seed.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,110 @@
+"""Algorithm 3 of the thesis (§3.3): self-exploration.
+
+Each iteration executes the mean prediction of the candidate with the *highest uncertainty still
+below the trigger*, observes where the execution really ended, and adds (reached context,
+executed trajectory) as training data. A human demonstration is requested only when no candidate
+is below the trigger (§4.1.2, §4.1.3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .._validation import check_contexts, check_int, check_positive, check_random_state
+from ..skill import Skill
+from .protocols import Execution, Teacher, World
+from .records import IterationRecord
+from .requests import MaxUncertainty, RequestStrategy, Stopping, is_certain
+from .safety import execute_if_certain
+
+__all__ = ["choose_exploration", "self_explore"]
+
+
+def choose_exploration(uncertainties: np.ndarray, available: np.ndarray,
+                       unc_max: float) -> int | None:
+    """``maxVarPredictionBelowTrigger`` of Alg. 3: the most uncertain available candidate with
+    ``unc < unc_max``, or None when there is none."""
+    below = available & (uncertainties < unc_max)
+    if not below.any():
+        return None
+    return int(np.argmax(np.where(below, uncertainties, -np.inf)))
+
+
+def self_explore(skill: Skill, world: World, teacher: Teacher, candidates, unc_max: float, *,
+                 stopping: Stopping = "all", max_iterations: int = 50,
+                 request_strategy: RequestStrategy | None = None,
+                 random_state: int | np.random.Generator | None = None,
+                 evaluate: Callable[[Skill], dict] | None = None,
+                 initial_demonstrations: int | None = None,
+                 on_item: Callable[[str, np.ndarray, np.ndarray], None] | None = None,
+                 on_execution: Callable[[int, Execution], None] | None = None,
+                 ) -> list[IterationRecord]:
+    """Self-exploration of candidate contexts (thesis Alg. 3), with human requests as fallback.
+
+    Parameters
+    ----------
+    skill : Skill
+        Initialised with a few demonstrations (modified in place).
+    world : World
+        Executes trajectories; ``Execution.reached`` becomes the new training context.
+    teacher : Teacher
+        Asked for a demonstration only when no candidate is below the trigger.
+    candidates : array-like, shape (K, n_context_dims)
+    unc_max : float
+        The trigger: only predictions with ``unc < unc_max`` are executed.
+    stopping : {"all", "mean"}
+    max_iterations : int
+    request_strategy : RequestStrategy, optional
+        Which candidate the human is asked for (default: :class:`MaxUncertainty`).
+    evaluate : callable, optional
+        ``evaluate(skill) -> dict`` of metrics stored with each iteration.
+    on_item : callable, optional
+        ``f(source, context, trajectory)`` for each item added, source "human" or "exploration".
+    on_execution : callable, optional
+        ``f(candidate_index, execution)`` for each execution.
+
+    Returns
+    -------
+    records : list of IterationRecord
+    """
+    candidates = check_contexts(candidates, skill.n_context_dims, "candidates")
+    unc_max = check_positive(unc_max, "unc_max")
+    max_iterations = check_int(max_iterations, "max_iterations", 1)
+    rng = check_random_state(random_state)
+    strategy = request_strategy or MaxUncertainty()
+    humans = skill.n_demonstrations if initial_demonstrations is None else initial_demonstrations
+    explorations = 0
+    used = np.zeros(len(candidates), dtype=bool)
+    records = []
+    for iteration in range(1, max_iterations + 1):
+        uncertainties = skill.uncertainty(candidates)
+        record = IterationRecord(iteration, uncertainties, humans, explorations,
+                                 metrics=evaluate(skill) if evaluate else {})
+        records.append(record)
+        available = ~used
+        if (is_certain(uncertainties, unc_max, stopping) or not available.any()
+                or iteration == max_iterations):
+            break
+        j = choose_exploration(uncertainties, available, unc_max)
+        if j is not None:
+            execution, _ = execute_if_certain(skill, world, candidates[j], unc_max)
+            if on_execution is not None:
+                on_execution(j, execution)
+            skill.add_demonstration(execution.reached, execution.trajectory)
+            if on_item is not None:
+                on_item("exploration", execution.reached, execution.trajectory)
+            explorations += 1
+            record.action = "explore"
+        else:
+            j = strategy.choose(skill, candidates, uncertainties, available, rng)
+            trajectory = teacher.demonstrate(candidates[j])
+            skill.add_demonstration(candidates[j], trajectory)
+            if on_item is not None:
+                on_item("human", candidates[j], trajectory)
+            humans += 1
+            record.action = "request"
+        used[j] = True
+        record.chosen = j
+    return records
