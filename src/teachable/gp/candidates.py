@@ -318,14 +318,16 @@ class CandidateSet:
         if indices is None:
             selected = np.arange(K)
         else:
-            selected = np.asarray(indices)
+            selected = np.array(indices)
+            if selected.ndim == 1 and selected.size == 0:
+                selected = selected.astype(int)
             if selected.ndim != 1 or not np.issubdtype(selected.dtype, np.integer):
                 raise ValueError(f"Expected indices with shape (n,) of integers, got shape "
                                  f"{selected.shape} of {selected.dtype}")
             if selected.size and not (-K <= selected.min() and selected.max() < K):
                 raise IndexError(f"Expected indices in [0, {K}), got values from "
                                  f"{selected.min()} to {selected.max()}")
-            selected = selected % K if selected.size else selected.astype(int)
+            selected = selected % K
         V = self._storage[: self._m]
         denominator = self._gain_denominator(self._s2[selected])
         out = np.zeros(len(selected))
