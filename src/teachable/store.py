@@ -585,7 +585,7 @@ class SkillStore:
     # ------------------------------------------------------------------ reading
     def item(self, item_id: int) -> Item:
         """One item (active or not), with its arrays."""
-        with self._lock:
+        with self._lock, self._read():
             state = self._current()
             event = state.events.get(item_id) if isinstance(item_id, (int, np.integer)) else None
             if event is None or event.kind != "record":
@@ -601,7 +601,7 @@ class SkillStore:
             True (default): the items the skill holds now, in skill index order. False: every
             item ever recorded (replaced and undone ones included), in id order.
         """
-        with self._lock:
+        with self._lock, self._read():
             state = self._current()
             if active_only:
                 return [self._make_item(state, self._fetch(item_id)) for item_id in state.heads]
@@ -617,23 +617,21 @@ class SkillStore:
 
     def build_skill(self) -> Skill:
         """A fresh skill rebuilt by replaying the whole log (equal to :attr:`skill`)."""
-        with self._lock:
-            self._db()
-            with self._read():
-                return self._replay().skill
+        with self._lock, self._read():
+            return self._replay().skill
 
     def refresh(self) -> int:
         """Catch up with events other processes committed; returns how many were applied."""
         with self._lock:
-            before = self._current().last_id
-            with self._read():
-                state = self._catch_up()
+            self._db()
+            before = 0 if self._state is None else self._state.last_id
+            state = self._current()
             return sum(1 for event_id in state.events if event_id > before)
 
     # ------------------------------------------------------------------ maintenance
     def integrity_check(self) -> str:
         """SQLite's ``PRAGMA integrity_check``: ``"ok"`` or the problems found."""
-        with self._lock:
+        with self._lock, self._sqlite_errors():
             return "; ".join(row[0] for row in self._db().execute("PRAGMA integrity_check"))
 
     def backup(self, path: str | os.PathLike) -> Path:
@@ -642,14 +640,18 @@ class SkillStore:
         path = Path(path)
         if path.exists():
             raise StoreError(f"{path} already exists: choose a new file for the backup")
-        with self._lock:
+        with self._lock, self._sqlite_errors():
+            source = self._db()
             target = sqlite3.connect(path)
             try:
-                self._db().backup(target)
+                source.backup(target)
                 # A download should be one self-contained file, not a WAL database.
                 target.execute("PRAGMA journal_mode = DELETE")
-            finally:
+            except BaseException:
                 target.close()
+                path.unlink(missing_ok=True)
+                raise
+            target.close()
         return path
 
     def close(self) -> None:
@@ -686,36 +688,40 @@ class SkillStore:
             return
         with self._sqlite_errors():
             connection.execute("BEGIN")
-        try:
-            yield
-        finally:
-            connection.execute("COMMIT")
+            try:
+                yield
+            finally:
+                connection.execute("COMMIT")
 
     @contextmanager
     def _write(self) -> Iterator[_LogState]:
         """One write transaction: take the write lock, catch up with other writers, yield the
         state; commit if the body returns, roll back (and forget the state) if it raises."""
         connection = self._db()
+        committed = None
         with self._sqlite_errors():
-            connection.execute("BEGIN IMMEDIATE")  # the write lock now, or wait busy_timeout
-        try:
-            state = self._catch_up()
-            committed = state.last_id
-            yield state
-            with self._sqlite_errors():
-                connection.execute("COMMIT")
-        except BaseException:
-            if connection.in_transaction:
-                try:
-                    connection.execute("ROLLBACK")
-                except sqlite3.Error:
-                    pass
-            if self._state is not None and self._state.last_id != committed:
-                self._state = None  # applied to the skill but not committed: rebuild later
-            raise
+            # IMMEDIATE takes the write lock now (waiting up to busy_timeout for another
+            # writer); a deferred BEGIN would fail at once with "database is locked" when its
+            # read snapshot cannot be upgraded after another process committed.
+            connection.execute("BEGIN IMMEDIATE")
+            try:
+                state = self._catch_up()
+                committed = state.last_id
+                yield state
+                connection.execute("COMMIT")  # the item is on disk when this returns
+            except BaseException:
+                if connection.in_transaction:
+                    try:
+                        connection.execute("ROLLBACK")
+                    except sqlite3.Error:
+                        pass
+                if self._state is not None and self._state.last_id != committed:
+                    self._state = None  # applied to the skill but not committed: rebuild later
+                raise
 
     @contextmanager
     def _sqlite_errors(self) -> Iterator[None]:
+        """Turn sqlite3's exceptions into StoreErrors that name the file."""
         try:
             yield
         except sqlite3.OperationalError as error:
