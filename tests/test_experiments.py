@@ -1,0 +1,74 @@
+"""Every experiment in its --quick form: outputs exist and the thesis' directions hold."""
+
+import json
+
+import numpy as np
+import pytest
+
+from teachable.cli import main
+from teachable.experiments import run_experiment
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    return out, {name: run_experiment(name, quick=True, out=out, jobs=1, progress=False)
+                 for name in ("sine", "active-request", "self-exploration", "grid-exploration")}
+
+
+def test_outputs_are_written(quick):
+    out, results = quick
+    for name, result in results.items():
+        folder = out / name
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["seeds"] == list(range(len(summary["seeds"])))
+        assert (folder / "report.md").read_text().startswith("## ")
+        assert any(p.suffix == ".png" for p in folder.iterdir())
+        assert any(p.suffix == ".csv" for p in folder.iterdir())
+
+
+def test_sine_max_variance_beats_random(quick):
+    s = quick[1]["sine"]["summary"]["strategies"]
+    for key in ("10", "20"):
+        assert s["max-variance"]["rmse_at"][key]["mean"] < s["random"]["rmse_at"][key]["mean"]
+
+
+def test_active_request_directions(quick):
+    s = quick[1]["active-request"]["summary"]["strategies"]
+    mu, rnd = s["max-uncertainty"], s["random"]
+    assert mu["iterations_to_certain"]["mean"] < rnd["iterations_to_certain"]["mean"]
+    assert mu["rmse"]["mean"][1] < rnd["rmse"]["mean"][1]       # RMSE falls faster
+    assert mu["rmse"]["mean"][1] < mu["rmse"]["mean"][0]
+    assert "integrated-variance" in s
+
+
+def test_self_exploration_needs_fewer_humans(quick):
+    s = quick[1]["self-exploration"]["summary"]["strategies"]
+    a, e = s["active-request"], s["self-exploration"]
+    assert (e["final_human_demonstrations"]["mean"] < a["final_human_demonstrations"]["mean"])
+    assert e["iterations_to_certain"]["reached"] == e["iterations_to_certain"]["runs"]
+
+
+def test_grid_certain_area_grows(quick):
+    area = np.array(quick[1]["grid-exploration"]["summary"]["strategies"]["self-exploration"]
+                    ["certain_fraction"]["mean"])
+    assert np.all(np.diff(area) >= -1e-12) and area[-1] > area[0] + 0.2
+
+
+def test_results_do_not_depend_on_jobs(tmp_path):
+    a = run_experiment("active-request", quick=True, seeds=3, out=tmp_path / "a", jobs=1,
+                       progress=False)["summary"]
+    b = run_experiment("active-request", quick=True, seeds=3, out=tmp_path / "b", jobs=2,
+                       progress=False)["summary"]
+    assert a["strategies"] == b["strategies"]
+
+
+def test_cli_experiment_and_errors(tmp_path, capsys):
+    assert main(["experiment", "sine", "--quick", "--seeds", "2", "--out", str(tmp_path),
+                 "--no-progress", "--jobs", "1"]) == 0
+    assert (tmp_path / "sine" / "summary.json").exists()
+    assert main(["experiment", "sine", "--quick", "--seeds", "0", "--out", str(tmp_path),
+                 "--no-progress"]) == 1
+    assert "Expected seeds >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["experiment", "no-such-experiment"])
