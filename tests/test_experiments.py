@@ -18,7 +18,7 @@ def quick(tmp_path_factory):
 
 def test_outputs_are_written(quick):
     out, results = quick
-    for name, result in results.items():
+    for name in results:
         folder = out / name
         summary = json.loads((folder / "summary.json").read_text())
         assert summary["seeds"] == list(range(len(summary["seeds"])))
