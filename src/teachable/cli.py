@@ -16,6 +16,7 @@ from . import __version__
 COMMAND_MODULES = [
     "teachable.demo",
     "teachable.experiments.cli",
+    "teachable.store_cli",
 ]
 
 

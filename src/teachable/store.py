@@ -298,13 +298,14 @@ class SkillStore:
     #: Seconds a writer waits for another process's transaction before giving up.
     busy_timeout: float = 10.0
 
-    def __init__(self, connection: sqlite3.Connection, path: Path, config: dict,
+    def __init__(self, connection: sqlite3.Connection, path: Path, meta: dict,
                  *, _token: object = None) -> None:
         if _token is not _CONSTRUCT:
             raise TypeError("use SkillStore.create(path, skill_config) or SkillStore.open(path)")
         self._connection: sqlite3.Connection | None = connection
         self.path = path
-        self._config = config
+        self._meta = meta
+        self._config = json.loads(meta["skill_config"])
         self._lock = threading.RLock()
         self._state: _LogState | None = None
 
@@ -399,14 +400,14 @@ class SkillStore:
         except sqlite3.Error as error:
             raise StoreError(f"cannot open {path}: {error}") from None
         try:
-            config = _check_identity(connection, path)
+            meta = _check_identity(connection, path)
             if check:
                 problems = [row[0] for row in connection.execute("PRAGMA quick_check")]
                 if problems != ["ok"]:
                     raise StoreError(f"{path} is damaged (SQLite quick_check: "
                                      f"{'; '.join(problems[:3])})")
             _set_pragmas(connection)
-            store = cls(connection, path, config, _token=_CONSTRUCT)
+            store = cls(connection, path, meta, _token=_CONSTRUCT)
             store._state = store._replay()
         except StoreError:
             connection.close()
@@ -421,6 +422,12 @@ class SkillStore:
     def config(self) -> dict:
         """The skill's settings (a copy of what :meth:`Skill.get_config` gave at creation)."""
         return json.loads(json.dumps(self._config))
+
+    @property
+    def meta(self) -> dict:
+        """The ``meta`` table: ``format_version``, ``created`` (UTC), ``created_by``,
+        ``skill_config`` (JSON text)."""
+        return dict(self._meta)
 
     @property
     def skill(self) -> Skill:
@@ -827,7 +834,7 @@ def _set_pragmas(connection: sqlite3.Connection) -> None:
 
 
 def _check_identity(connection: sqlite3.Connection, path: Path) -> dict:
-    """Refuse files that are not teachable stores of this format; return the skill config."""
+    """Refuse files that are not teachable stores of this format; return the meta table."""
     application_id = connection.execute("PRAGMA application_id").fetchone()[0]
     if application_id != APPLICATION_ID:
         tables = [row[0] for row in connection.execute(
@@ -850,7 +857,7 @@ def _check_identity(connection: sqlite3.Connection, path: Path) -> dict:
     except (sqlite3.DatabaseError, KeyError, ValueError, TypeError) as error:
         raise StoreError(f"{path} is a damaged teachable skill store: its settings are "
                          f"unreadable ({type(error).__name__}: {error})") from None
-    return config
+    return meta
 
 
 def _check_config(skill_config: dict | Skill) -> dict:

@@ -1,0 +1,203 @@
+"""``teachable import``, ``teachable export`` and ``teachable store-info``: the skill store from
+the command line.
+
+    teachable import demos.csv more.npz --store reach.db       # creates reach.db if missing
+    teachable import real:scoop --store scoop.db --prior-mean mean --length-scale 3
+    teachable export --store reach.db --context 0.5 0.2 --out plan.json --duration 4
+    teachable store-info --store reach.db
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from .gp.kernels import squared_exponential
+from .io import (
+    RawDemonstration,
+    export_prediction_csv,
+    export_prediction_json,
+    load_demonstrations,
+    load_real_task,
+)
+from .skill import Skill
+from .store import SkillStore, StoreError
+
+#: Skill settings of ``teachable import`` (used only when it creates the store).
+_SETTINGS = {
+    "n_basis": (int, "basis functions per dimension (default 5)"),
+    "n_steps": (int, "phase samples of every trajectory (default 50)"),
+    "ridge": (float, "ridge factor of the weight regression (default 1e-4)"),
+    "noise": (float, "sigma_s^2, the weights' observation noise (default 1e-4)"),
+    "promp_noise": (float, "sigma_ProMP^2 (default 1e-4)"),
+    "signal_variance": (float, "sigma_k^2 of the squared-exponential kernel (default 1)"),
+    "length_scale": (float, "l of the kernel, in context units (default 1)"),
+}
+
+
+def _store_errors(command):
+    """Report a StoreError as one line on stderr and exit status 1, like the CLI's ValueErrors."""
+    @functools.wraps(command)
+    def wrapper(args) -> int:
+        try:
+            return command(args)
+        except StoreError as error:
+            print(f"teachable {args.command}: error: {error}", file=sys.stderr)
+            return 1
+    return wrapper
+
+
+def _load(source: str) -> list[RawDemonstration]:
+    if source.startswith("real:"):
+        return load_real_task(source[len("real:"):])
+    return load_demonstrations(source)
+
+
+def _context_of(demo: RawDemonstration, how: str, n_dims: int | None):
+    if how == "auto":
+        how = "file" if demo.context is not None else "start"
+    if how == "file":
+        if demo.context is None:
+            raise ValueError(f"Expected a context in the file for demo {demo.label!r} (c0.. "
+                             f"columns or 'contexts'), got none: use --context start|end")
+        return demo.context
+    return demo.start(n_dims) if how == "start" else demo.end(n_dims)
+
+
+def _skill_config(args, exists: bool) -> dict | None:
+    given = {name: getattr(args, name) for name in _SETTINGS if getattr(args, name) is not None}
+    if args.prior_mean is not None:
+        given["prior_mean"] = args.prior_mean
+    if exists:
+        if given:
+            raise ValueError(f"Expected no skill settings for the existing store {args.store} "
+                             f"(they are fixed when a store is created), got "
+                             f"{sorted(given)}")
+        return None
+    kernel = squared_exponential(given.pop("signal_variance", 1.0),
+                                 given.pop("length_scale", 1.0))
+    return Skill(kernel=kernel, **given).get_config()
+
+
+@_store_errors
+def run_import(args) -> int:
+    store_path = Path(args.store)
+    exists = store_path.exists()
+    config = _skill_config(args, exists)
+    # Read and check everything first: a bad file records nothing.
+    demonstrations = []
+    for source in tqdm(args.files, desc="reading", unit="file", disable=None):
+        demonstrations += [(source, demo) for demo in _load(source)]
+    items = [(source, demo, _context_of(demo, args.context, args.context_dims))
+             for source, demo in demonstrations]
+    first_source, first, first_context = items[0]
+    for source, demo, context in items:
+        if demo.n_dims != first.n_dims or context.shape != first_context.shape:
+            raise ValueError(f"Expected every demonstration with {first.n_dims} dims and a "
+                             f"context of size {first_context.size} (like {first.label!r} of "
+                             f"{first_source}), got {demo.n_dims} and {context.size} for "
+                             f"{demo.label!r} of {source}")
+    store = SkillStore.open(store_path) if exists else SkillStore.create(store_path, config)
+    with store:
+        if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
+                first.n_dims, first_context.size):
+            raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
+                             f"size {store.n_context_dims} like those in {store_path}, got "
+                             f"{first.n_dims} and {first_context.size}")
+        ids = [store.record_demonstration(context, demo.trajectory, times=demo.times,
+                                          source=args.source)
+               for _, demo, context in tqdm(items, desc="recording", unit="demo",
+                                            disable=None)]
+        print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
+              f"(ids {ids[0]}..{ids[-1]}); the skill has {len(store)} demonstrations")
+    return 0
+
+
+@_store_errors
+def run_export(args) -> int:
+    out = Path(args.out)
+    writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
+    if out.suffix.lower() not in writers:
+        raise ValueError(f"Expected --out ending in .csv or .json, got {out}")
+    with SkillStore.open(args.store) as store:
+        if len(store) == 0:
+            print(f"teachable export: warning: {args.store} has no active demonstration; "
+                  f"writing the prior prediction", file=sys.stderr)
+        prediction = store.skill.predict(args.context)
+    dims = None if args.dims is None else args.dims.split(",")
+    writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
+    print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
+          f"{prediction.context.tolist()})")
+    return 0
+
+
+@_store_errors
+def run_info(args) -> int:
+    with SkillStore.open(args.store) as store:
+        config = store.config
+        history = store.history()
+        records = [event for event in history if event.kind == "record"]
+        active = set(store.item_ids)
+        meta = store.meta
+        print(f"store        {store.path} (format {meta['format_version']}, created "
+              f"{meta['created']} by {meta['created_by']}, integrity "
+              f"{store.integrity_check()})")
+        print(f"skill        n_basis={config['n_basis']} n_steps={config['n_steps']} "
+              f"ridge={config['ridge']:g} noise={config['noise']:g} "
+              f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
+              f"kernel={store.skill.kernel}")
+        print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}")
+        print(f"items        {len(active)} active of {len(records)} recorded; "
+              + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
+                          for source in ("human", "refinement", "exploration")))
+        print(f"events       {len(history)} ({len(history) - len(records)} undo)")
+        for event in history[-args.last:] if args.last else []:
+            state = "active" if event.id in active else ""
+            print(f"  {event.created}  {event.describe()} {state}".rstrip())
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
+                       "skill store",
+        description="Record demonstrations into a skill store (created if missing). FILE is a "
+                    ".csv, .npz or .npy file (formats: docs/store.md) or real:TASK for a "
+                    "vendored real task (e.g. real:scoop, real:h).")
+    parser.add_argument("files", nargs="+", metavar="FILE")
+    parser.add_argument("--store", required=True, help="the store (an SQLite file)")
+    parser.add_argument("--context", choices=("auto", "file", "start", "end"), default="auto",
+                        help="context of each demonstration: the file's (c0.. columns / "
+                             "'contexts'), the first or the last sample; auto = the file's if "
+                             "it has them, else the start (default)")
+    parser.add_argument("--context-dims", type=int, default=None,
+                        help="with start/end: use the first K dimensions (default all)")
+    parser.add_argument("--source", choices=("human", "exploration"), default="human")
+    group = parser.add_argument_group("skill settings (only when the store is created)")
+    for name, (kind, text) in _SETTINGS.items():
+        group.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None, help=text)
+    group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
+                       help="prior mean of the weights (default zero, as in the thesis)")
+    parser.set_defaults(func=run_import)
+
+    parser = subparsers.add_parser(
+        "export", help="write the predicted trajectory for a context as CSV or JSON",
+        description="Predict the trajectory for a context from a skill store and write it for "
+                    "a robot controller (columns and keys: docs/store.md).")
+    parser.add_argument("--store", required=True)
+    parser.add_argument("--context", type=float, nargs="+", required=True)
+    parser.add_argument("--out", required=True, help="FILE.csv or FILE.json")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="seconds the movement takes (adds a time column)")
+    parser.add_argument("--dims", default=None, help="comma-separated dimension names")
+    parser.set_defaults(func=run_export)
+
+    parser = subparsers.add_parser("store-info", help="summarise a skill store")
+    parser.add_argument("--store", required=True)
+    parser.add_argument("--last", type=int, default=10,
+                        help="show the last N events (default 10, 0 for none)")
+    parser.set_defaults(func=run_info)
+

@@ -1,0 +1,116 @@
+"""Tests of `teachable import`, `teachable export` and `teachable store-info` (run in-process)."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from conftest import smooth_trajectory
+
+from teachable.cli import main
+from teachable.io import RawDemonstration, save_demonstrations_csv, save_demonstrations_npz
+from teachable.store import SkillStore
+
+
+@pytest.fixture
+def files(tmp_path, rng):
+    demos = [RawDemonstration(smooth_trajectory(goal, 30 + 5 * i), context=goal, label=f"d{i}")
+             for i, goal in enumerate(rng.uniform(0, 1, (4, 2)))]
+    first = save_demonstrations_csv(demos[:2], tmp_path / "a.csv")
+    second = save_demonstrations_npz(demos[2:], tmp_path / "b.npz")
+    return demos, first, second
+
+
+def test_import_export_info(tmp_path, files, capsys):
+    demos, first, second = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), str(second), "--store", str(store_path),
+                 "--n-basis", "7", "--length-scale", "0.5"]) == 0
+    assert "created" in capsys.readouterr().out
+    with SkillStore.open(store_path) as store:
+        assert store.config["n_basis"] == 7 and len(store) == 4
+        assert store.config["kernel"]["params"]["k2"]["params"]["length_scale"] == 0.5
+        for item, demo in zip(store.items(), demos, strict=True):
+            np.testing.assert_array_equal(item.trajectory, demo.trajectory)
+            np.testing.assert_array_equal(item.context, demo.context)
+        expected = store.skill.predict([0.4, 0.6])
+    # Importing again appends (history is never rewritten).
+    assert main(["import", str(first), "--store", str(store_path)]) == 0
+    assert "recorded 2 items (ids 5..6)" in capsys.readouterr().out
+
+    out = tmp_path / "plan.csv"
+    assert main(["export", "--store", str(store_path), "--context", "0.4", "0.6",
+                 "--out", str(out), "--duration", "2", "--dims", "x,y"]) == 0
+    with out.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 50 and float(rows[-1]["time"]) == 2.0
+    with SkillStore.open(store_path) as store:
+        expected = store.skill.predict([0.4, 0.6])
+    np.testing.assert_array_equal([float(r["y"]) for r in rows], expected.mean[:, 1])
+    out = tmp_path / "plan.json"
+    assert main(["export", "--store", str(store_path), "--context", "0.4", "0.6",
+                 "--out", str(out)]) == 0
+    np.testing.assert_array_equal(json.loads(out.read_text())["std"], expected.std)
+
+    capsys.readouterr()
+    assert main(["store-info", "--store", str(store_path), "--last", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "6 active of 6 recorded; human 6" in text and "integrity ok" in text
+    assert "n_basis=7" in text and text.count(" human active") == 2
+
+
+def test_import_real_task(tmp_path, capsys):
+    store_path = tmp_path / "h.db"
+    assert main(["import", "real:h", "--store", str(store_path), "--prior-mean", "mean",
+                 "--source", "exploration"]) == 0
+    with SkillStore.open(store_path) as store:
+        items = store.items()
+        assert len(items) == 8 and {item.source for item in items} == {"exploration"}
+        np.testing.assert_array_equal(items[0].context, items[0].trajectory[0])  # the start
+
+
+def test_import_context_choices(tmp_path, files, capsys):
+    demos, first, _ = files
+    assert main(["import", str(first), "--store", str(tmp_path / "e.db"), "--context", "end",
+                 "--context-dims", "1"]) == 0
+    with SkillStore.open(tmp_path / "e.db") as store:
+        assert [item.context.tolist() for item in store.items()] == [
+            [demo.trajectory[-1, 0]] for demo in demos[:2]]
+    plain = tmp_path / "plain.csv"
+    plain.write_text("demo,x0\na,0\na,1\n")
+    assert main(["import", str(plain), "--store", str(tmp_path / "f.db"),
+                 "--context", "file"]) == 1
+    assert "use --context start|end" in capsys.readouterr().err
+    assert not (tmp_path / "f.db").exists()
+
+
+def test_import_bad_input_records_nothing(tmp_path, files, capsys):
+    _, first, _ = files
+    bad = tmp_path / "bad.csv"
+    bad.write_text("demo,x0,x1,c0,c1\nz,1,2,0,0\nz,oops,3,0,0\n")
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), str(bad), "--store", str(store_path)]) == 1
+    assert "line 3" in capsys.readouterr().err
+    assert not store_path.exists()  # the good file before the bad one was not recorded either
+    assert main(["import", str(first), "--store", str(store_path)]) == 0
+    assert main(["import", str(first), "--store", str(store_path), "--noise", "1"]) == 1
+    assert "fixed when a store is created" in capsys.readouterr().err
+    other = tmp_path / "3d.csv"
+    other.write_text("demo,x0,x1,x2,c0,c1\nz,1,2,3,0,0\nz,2,3,4,0,0\n")
+    assert main(["import", str(other), "--store", str(store_path)]) == 1
+    assert "with 2 dims" in capsys.readouterr().err
+    with SkillStore.open(store_path) as store:
+        assert len(store.history()) == 2
+
+
+def test_cli_store_errors(tmp_path, capsys):
+    junk = tmp_path / "junk.db"
+    junk.write_bytes(b"\x00" * 100)
+    assert main(["store-info", "--store", str(junk)]) == 1
+    assert "is not a teachable skill store" in capsys.readouterr().err
+    assert main(["export", "--store", str(tmp_path / "none.db"), "--context", "1",
+                 "--out", str(tmp_path / "p.csv")]) == 1
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["export", "--store", str(junk), "--context", "1",
+                 "--out", str(tmp_path / "p.txt")]) == 1
+    assert ".csv or .json" in capsys.readouterr().err
