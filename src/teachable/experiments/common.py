@@ -98,8 +98,11 @@ def run_seeds(run_seed: Callable[[dict, int], dict], config: dict, seeds: Sequen
 
 
 def mean_ci(values, confidence: float = 0.95) -> dict[str, float]:
-    """Mean and the t-distribution confidence interval of the mean (NaN-free input)."""
+    """Mean and the t-distribution confidence interval of the mean, over the finite values
+    (a metric undefined for some seeds, e.g. an RMSE over an empty set, is left out; ``n``
+    counts the values used)."""
     values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
     n = len(values)
     mean = float(np.mean(values)) if n else float("nan")
     if n < 2:

@@ -26,7 +26,8 @@ from .drawing_report import (  # noqa: F401  (the registry finds the reports her
 )
 
 STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
-                   "self-exploration": "C1", "active-request": "C3"}
+                   "self-exploration": "C1", "active-request": "C3",
+                   "self-exploration, zero prior": "C4"}
 
 
 # ---------------------------------------------------------------------------------------- setup
@@ -39,16 +40,20 @@ def workspace(config: dict) -> DrawingWorkspace:
                             obstacle=tuple(obstacle) if obstacle else None)
 
 
-def rmse_against(teacher: DrawingTeacher, goals: np.ndarray, n_steps: int):
-    """``evaluate(skill) -> {"rmse": ..., "goal_error": ...}``: the path RMSE against the
-    teacher's ideal paths to ``goals``, and the mean distance from each predicted end point to
-    its goal (what self-exploration can improve without a teacher)."""
+def rmse_against(teacher: DrawingTeacher, goals: np.ndarray, n_steps: int, unc_max: float):
+    """``evaluate(skill) -> dict``: the path RMSE against the teacher's ideal paths to ``goals``
+    (all of them, and only those the skill is certain about, i.e. would execute), and the mean
+    distance from each predicted end point to its goal (what self-exploration can improve
+    without a teacher)."""
     reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
 
     def evaluate(skill: Skill) -> dict:
         means = skill.predict_mean(goals)
-        error = means - reference
-        return {"rmse": float(np.sqrt(np.mean(np.sum(error**2, axis=-1)))),
+        squared = np.mean(np.sum((means - reference) ** 2, axis=-1), axis=1)   # per goal
+        certain = skill.uncertainty(goals) < unc_max
+        return {"rmse": float(np.sqrt(np.mean(squared))),
+                "rmse_certain": float(np.sqrt(np.mean(squared[certain]))) if certain.any()
+                else float("nan"),
                 "goal_error": float(np.mean(np.linalg.norm(means[:, -1] - goals, axis=1)))}
 
     return evaluate
@@ -70,6 +75,7 @@ def series(records: list[IterationRecord], unc_max: float, stopping: str) -> dic
     return {
         "rmse": [r.metrics["rmse"] for r in records],
         "goal_error": [r.metrics["goal_error"] for r in records],
+        "rmse_certain": [r.metrics["rmse_certain"] for r in records],
         "n_uncertain": [r.n_uncertain(unc_max) for r in records],
         "certain_fraction": [float(np.mean(r.uncertainties < unc_max)) for r in records],
         "mean_uncertainty": [float(np.mean(r.uncertainties)) for r in records],
@@ -130,7 +136,7 @@ def run_active_request(config: dict, seed: int) -> dict:
     for name in config["strategies"]:
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial)
-        evaluate = rmse_against(teacher, goals, n_steps)
+        evaluate = rmse_against(teacher, goals, n_steps, unc_max)
         shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
         records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
                                  stopping=stopping, max_iterations=config["max_iterations"],
@@ -148,7 +154,7 @@ def run_active_request(config: dict, seed: int) -> dict:
             records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
                                      stopping=stopping, max_iterations=config["max_iterations"],
                                      random_state=seed_rng(seed, 2),
-                                     evaluate=rmse_against(teacher, goals, n_steps))
+                                     evaluate=rmse_against(teacher, goals, n_steps, unc_max))
             row[name] = series(records, unc_max, stopping)
         out["sensitivity"][str(scale)] = row
     return out
@@ -165,7 +171,7 @@ def run_self_exploration(config: dict, seed: int) -> dict:
     for name in ("active-request", "self-exploration"):
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial)
-        evaluate = rmse_against(teacher, goals, n_steps)
+        evaluate = rmse_against(teacher, goals, n_steps, unc_max)
         shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
         evaluate = wrap(evaluate) if wrap else evaluate
         if name == "active-request":
@@ -190,24 +196,31 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
     grid = ws.grid(config["grid_size"])
     initial = ws.random_goals(config["n_initial"], seed_rng(seed, 0))
     unc_max = config["unc_max"]
-    teacher = _teacher(config, ws, seed)
-    skill = initial_skill(config, teacher, initial)
-    evaluate = rmse_against(teacher, grid, config["skill"]["n_steps"])
-    maps: list = []
+    out: dict = {"seed": seed, "strategies": {}}
+    variants = {"self-exploration": config["skill"]["prior_mean"]}
+    for prior in config.get("compare_prior_means", []):
+        variants[f"self-exploration, {prior} prior"] = prior
+    for name, prior in variants.items():
+        teacher = _teacher(config, ws, seed)
+        skill = initial_skill(config, teacher, initial, {**config["skill"], "prior_mean": prior})
+        evaluate = rmse_against(teacher, grid, config["skill"]["n_steps"], unc_max)
+        maps: list = []
 
-    def evaluate_and_map(s):
-        if seed == config["snapshot_seed"]:
-            maps.append({"uncertainty": s.uncertainty(grid), "contexts": s.contexts})
-        return evaluate(s)
+        def evaluate_and_map(s, evaluate=evaluate, maps=maps, snap=name == "self-exploration"):
+            if snap and seed == config["snapshot_seed"]:
+                maps.append({"uncertainty": s.uncertainty(grid), "contexts": s.contexts})
+            return evaluate(s)
 
-    records = self_explore(skill, _world(config, ws, seed), teacher, grid, unc_max,
-                           stopping=config["stopping"], max_iterations=config["max_iterations"],
-                           random_state=seed_rng(seed, 2), evaluate=evaluate_and_map)
-    out = {"seed": seed, "strategies": {"self-exploration": series(records, unc_max,
-                                                                   config["stopping"])}}
-    if maps:
-        out["maps"] = maps
-        out["grid"] = grid
+        records = self_explore(skill, _world(config, ws, seed), teacher, grid, unc_max,
+                               stopping=config["stopping"],
+                               max_iterations=config["max_iterations"],
+                               random_state=seed_rng(seed, 2), evaluate=evaluate_and_map)
+        out["strategies"][name] = series(records, unc_max, config["stopping"])
+        if maps:
+            out["maps"], out["grid"] = maps, grid
+            out["final_paths"] = {"means": skill.predict_mean(grid),
+                                  "uncertainty": skill.uncertainty(grid),
+                                  "demonstrations": [d.trajectory for d in skill.demonstrations]}
     return out
 
 
@@ -224,8 +237,9 @@ def summarize(runs: list[dict], config: dict) -> dict:
         iterations = [s["iterations_to_certain"] for s in per_seed]
         reached = [i for i in iterations if i is not None]
         entry = {key: curve_stats([s[key] for s in per_seed], length)
-                 for key in ("rmse", "goal_error", "n_uncertain", "certain_fraction",
-                             "human_demonstrations", "explorations", "mean_uncertainty")}
+                 for key in ("rmse", "rmse_certain", "goal_error", "n_uncertain",
+                             "certain_fraction", "human_demonstrations", "explorations",
+                             "mean_uncertainty")}
         entry["iterations_to_certain"] = {**mean_ci(reached),
                                           "median": float(np.median(reached)) if reached
                                           else None,
@@ -268,7 +282,26 @@ def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> l
     map_run = next((r for r in runs if "maps" in r), None)
     if map_run is not None:
         files.append(save(_maps_figure(map_run, config), out / "certainty_maps.png"))
+        files.append(save(_grid_paths_figure(map_run, config), out / "grid_paths.png"))
     return files
+
+
+def _grid_paths_figure(run, config):
+    """Predicted paths to every third grid goal at the end of one seed's exploration."""
+    paths, grid = run["final_paths"], np.asarray(run["grid"])
+    figure, ax = plt.subplots(figsize=(6, 6))
+    for demo in paths["demonstrations"]:
+        ax.plot(demo[:, 0], demo[:, 1], color="0.8", lw=0.8)
+    for k in range(0, len(grid), 3):
+        certain = paths["uncertainty"][k] < config["unc_max"]
+        mean = np.asarray(paths["means"][k])
+        ax.plot(mean[:, 0], mean[:, 1], color="C0" if certain else "C3", lw=0.8)
+    ax.plot(grid[:, 0], grid[:, 1], "k.", ms=2)
+    ax.set_aspect("equal")
+    ax.set_title(f"grid exploration, seed {run['seed']}, final model (prior mean "
+                 f"{config['skill']['prior_mean']}): predicted paths (blue certain, red "
+                 "uncertain), grey = training data", fontsize=8)
+    return figure
 
 
 def _long_rows(runs):
@@ -277,7 +310,8 @@ def _long_rows(runs):
         for name, s in run["strategies"].items():
             for i, rmse in enumerate(s["rmse"]):
                 rows.append({"seed": run["seed"], "strategy": name, "iteration": i + 1,
-                             "rmse": rmse, "goal_error": s["goal_error"][i],
+                             "rmse": rmse, "rmse_certain": s["rmse_certain"][i],
+                             "goal_error": s["goal_error"][i],
                              "n_uncertain": s["n_uncertain"][i],
                              "certain_fraction": s["certain_fraction"][i],
                              "mean_uncertainty": s["mean_uncertainty"][i],
@@ -307,9 +341,10 @@ def _band(ax, curve, color, label):
 
 def _curves_figure(summary, config):
     grid = config["name"] == "grid-exploration"
-    keys = (["certain_fraction", "rmse", "goal_error", "human_demonstrations"] if grid
+    keys = (["certain_fraction", "rmse_certain", "goal_error", "human_demonstrations"] if grid
             else ["rmse", "goal_error", "n_uncertain", "human_demonstrations"])
     titles = {"rmse": "path RMSE vs the teacher [cm]",
+              "rmse_certain": "path RMSE over certain goals [cm]",
               "goal_error": "end point to goal [cm]",
               "n_uncertain": f"goals with unc >= {summary['unc_max']}",
               "certain_fraction": f"certain area (unc < {summary['unc_max']})",
@@ -321,7 +356,7 @@ def _curves_figure(summary, config):
             _band(ax, entry[key], STRATEGY_COLORS.get(name, "k"), name)
         ax.set_title(titles[key])
         ax.set_xlabel("iteration")
-        if key in ("rmse", "goal_error"):
+        if key in ("rmse", "rmse_certain", "goal_error"):
             ax.set_yscale("log")
     axes[0].legend(fontsize=8)
     figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {n} seeds")

@@ -33,7 +33,8 @@ def _header(summary: dict, config: dict, title: str, thesis: str) -> list[str]:
         f"Skill: {skill['n_basis']} basis, {skill['n_steps']} steps, ridge {skill['ridge']:g}, "
         f"sigma_k^2 = {skill['signal_variance']:g}, l = {skill['length_scale']:g} cm, "
         f"sigma_s^2 = {skill['noise']:g}, sigma_ProMP^2 = {skill['promp_noise']:g}, "
-        f"prior mean {skill['prior_mean']}. Teacher imperfection "
+        f"prior mean: {'data mean' if skill['prior_mean'] == 'mean' else 'zero'}. Teacher "
+        "imperfection "
         f"{config['teacher']['imperfection']}. Intervals are 95 % t-intervals of the mean.", ""]
 
 
@@ -87,8 +88,8 @@ def report_active_request(summary: dict, config: dict) -> str:
               f"{rnd['iterations_to_certain']['mean']:.2f}; thesis, one run: 3 vs 6), and its "
               f"RMSE at iteration 2 is {mu['rmse']['mean'][1]:.3f} vs "
               f"{rnd['rmse']['mean'][1]:.3f} cm for random. The integrated-variance strategy "
-              f"(beyond the thesis) needed {fmt(s.get('integrated-variance', mu)['iterations_to_certain'], 2)}"
-              " iterations.",
+              "(beyond the thesis) needed "
+              f"{fmt(s.get('integrated-variance', mu)['iterations_to_certain'], 2)} iterations.",
               "",
               "**Where and why we differ from the thesis.** The thesis' RMSE falls to about 2e-4 "
               "after three iterations, i.e. its predictions reproduce its reference paths almost "
@@ -141,20 +142,42 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
     lines = _header(summary, config, f"Self-exploration of a {config['grid_size']} x "
                     f"{config['grid_size']} grid", "§4.1.3, Table 4.5, Fig. 4.4")
     lines += ITERATION_HEADER
-    lines.append(_iterations_row("self-exploration", e, "figures only"))
+    for name, entry in summary["strategies"].items():
+        lines.append(_iterations_row(name, entry, "figures only"))
     n = len(area["mean"])
     picks = sorted({0, 1, 2, 3, 4, 5, 9, 19, 29, 39, n - 1} & set(range(n)))
-    lines += ["", "| iteration | certain area | path RMSE [cm] | goal error [cm] | human demos |",
-              "|---|---|---|---|---|"]
-    for i in picks:
-        lines.append(f"| {i + 1} | {_at(area, i)} | {_at(e['rmse'], i, 2)} | "
-                     f"{_at(e['goal_error'], i, 2)} | {_at(e['human_demonstrations'], i, 2)} |")
+    for name, entry in summary["strategies"].items():
+        lines += ["", f"{name}:", "",
+                  "| iteration | certain area | path RMSE, certain goals [cm] | path RMSE, all "
+                  "goals [cm] | goal error [cm] | human demos |", "|---|---|---|---|---|---|"]
+        for i in picks:
+            lines.append(f"| {i + 1} | {_at(entry['certain_fraction'], i)} | "
+                         f"{_at(entry['rmse_certain'], i, 2)} | {_at(entry['rmse'], i, 2)} | "
+                         f"{_at(entry['goal_error'], i, 2)} | "
+                         f"{_at(entry['human_demonstrations'], i, 2)} |")
     growth = np.diff(area["mean"])
     lines += ["", f"**Reading.** The mean certain area grew from {area['mean'][0]:.1%} to "
               f"{area['mean'][-1]:.1%}; it never fell from one iteration to the next on average "
               f"(smallest mean step {growth.min() if len(growth) else 0:+.3f}). The thesis shows "
               "the same growth in Fig. 4.4 for one run. Human demonstrations beyond the initial "
-              f"{config['n_initial']}: {e['final_human_demonstrations']['mean'] - config['n_initial']:.2f}"
-              " on average (a demonstration is requested only when no grid goal is below the "
-              "trigger). See `certainty_maps.png` for the maps of one seed.", ""]
+              f"{config['n_initial']}: "
+              f"{e['final_human_demonstrations']['mean'] - config['n_initial']:.2f} on average (a demonstration is requested only when no grid goal is below the "
+              "trigger). See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
+              "for its final predicted paths.", ""]
+    zero = summary["strategies"].get("self-exploration, zero prior")
+    if zero is not None:
+        def last(curve):
+            return {k: curve[k][-1] for k in ("mean", "low", "high")}
+
+        lines += ["**Drift of self-explored paths.** With the thesis' zero prior mean, the path "
+                  "RMSE over the *certain* goals ends at "
+                  f"{fmt(last(zero['rmse_certain']), 2)} cm, against "
+                  f"{fmt(last(e['rmse_certain']), 2)} cm"
+                  " with the data-mean prior, while both end close to their goals. At the "
+                  "frontier of the certain area a prediction is shrunk towards the prior; "
+                  "executed, it becomes training data, and the next frontier prediction "
+                  "extrapolates from it: over tens of explorations the shapes drift. This is "
+                  "the thesis' observation of convoluted self-explored paths (§4.2.2, §5), "
+                  "measured; a data-mean prior slows it, refinement by a human or a cost on "
+                  "path shape (thesis §5) would be needed to remove it.", ""]
     return "\n".join(lines)

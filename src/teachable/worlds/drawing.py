@@ -19,8 +19,10 @@ Human imperfection (``imperfection > 0``): a smooth perturbation ``sum_k a_k sin
 (k = 1..3, ``a_k ~ N(0, (imperfection L / k)^2)``, zero at both ends, so demonstrations still
 reach the goal), a random monotone time warp, and a random number of samples (60-120).
 
-Execution follows the commanded path with a small, smooth tracking error (a first-order lag plus
-low-pass noise of ``tracking_noise`` cm) and reports the reached end point as the context.
+Execution starts with the pen at the start point (where it really is, whatever the commanded
+path's first sample says), follows the commanded path with a small, smooth tracking error (a
+first-order lag plus low-pass noise of ``tracking_noise`` cm) and reports the reached end point as
+the context.
 """
 
 from __future__ import annotations
@@ -197,7 +199,7 @@ class DrawingWorld:
         commanded = check_trajectory(trajectory, 2)
         n = len(commanded)
         executed = np.empty_like(commanded)
-        executed[0] = commanded[0]
+        executed[0] = self.workspace.start     # the pen is where it is, wherever the path begins
         for t in range(1, n):
             executed[t] = self.lag * executed[t - 1] + (1 - self.lag) * commanded[t]
         if self.tracking_noise > 0:

@@ -1,5 +1,9 @@
 # Thesis §4.1.3, Table 4.5, Fig. 4.4: self-exploration of an 18 x 18 grid of goals, unc_max 0.1.
-# Units and hyperparameters as in active-request.yaml.
+# Units and hyperparameters as in active-request.yaml, except the prior mean: with the thesis'
+# zero prior, each execution at the frontier of the certain area is a prediction shrunk towards
+# the zero trajectory, which then becomes training data; over 30-40 explorations the path shapes
+# drift without bound (while still ending at their goals). The data-mean prior keeps them close
+# to the demonstrated shape. Both are run (compare_prior_means) and reported.
 seeds: 50
 n_initial: 3
 grid_size: 18
@@ -7,7 +11,8 @@ unc_max: 0.1
 stopping: all
 max_iterations: 40
 skill: {n_basis: 5, n_steps: 50, ridge: 1.0e-4, signal_variance: 1.0, length_scale: 4.0,
-        noise: 2.5e-3, promp_noise: 1.0e-4, prior_mean: zero}
+        noise: 2.5e-3, promp_noise: 1.0e-4, prior_mean: mean}
+compare_prior_means: [zero]
 teacher: {imperfection: 0.01}
 world: {tracking_noise: 0.02, lag: 0.1}
 workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
