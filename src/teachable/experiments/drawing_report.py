@@ -161,8 +161,8 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
               f"(smallest mean step {growth.min() if len(growth) else 0:+.3f}). The thesis shows "
               "the same growth in Fig. 4.4 for one run. Human demonstrations beyond the initial "
               f"{config['n_initial']}: "
-              f"{e['final_human_demonstrations']['mean'] - config['n_initial']:.2f} on average (a demonstration is requested only when no grid goal is below the "
-              "trigger). See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
+              f"{e['final_human_demonstrations']['mean'] - config['n_initial']:.2f} on average "
+              "(a demonstration is requested only when no grid goal is below the trigger). See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
               "for its final predicted paths.", ""]
     zero = summary["strategies"].get("self-exploration, zero prior")
     if zero is not None:
