@@ -28,10 +28,10 @@ gives, in closed form, the variance after a *hypothetical* demonstration at cand
 (the new row of V would be ``cov(j, .) / d`` with ``d^2 = s_j^2 + sigma_s^2``), and the integrated
 variance reduction ``sum_i cov(i, j)^2 / (s_j^2 + sigma_s^2)`` of every candidate j.
 
-Memory: the persistent state is V (m x K, stored with up to 25 % spare rows for appends), s^2 and
-the prior variances (K each) and the candidates (K x n_context_dims): O(K m), besides the GP's own
-O(m^2) factor. Every temporary is bounded by ``chunk_size`` candidates (rebuilds:
-``(m - i) x chunk_size``; scoring: ``chunk_size x T``; variance reduction:
+Memory: the persistent state is V (m x K, plus at most max(16, m/4) spare rows for appends),
+s^2 and the prior variances (K each) and the candidates (K x n_context_dims): O(K m), besides
+the GP's own O(m^2) factor. Every temporary is bounded by ``chunk_size`` candidates (rebuilds:
+``(m - i) x chunk_size``; scoring: ``min(chunk_size, 1024) x T``; variance reduction:
 ``K x max(1, chunk_size^2 // K)``). No K x T x T array is ever formed.
 """
 
@@ -47,6 +47,10 @@ from .kernels import kernel_to_dict
 from .regressor import SharedKernelGP
 
 __all__ = ["CandidateSet"]
+
+#: Most candidates scored per call of ``uncertainty_from_variance``: its (block, T) temporaries
+#: then stay cache-sized (1024 x 50 floats = 400 KiB), which measured fastest here.
+SCORE_BLOCK = 1024
 
 
 class CandidateSet:
@@ -192,11 +196,13 @@ class CandidateSet:
         return m - first
 
     def _reserve(self, m: int) -> None:
-        """Room for m rows of V; grows by 25 % so that appends are amortised O(K)."""
+        """Room for m rows of V, with spare rows (12.5 %, at least 16) for later appends, and
+        growth by at least 25 % so that appends stay amortised O(K)."""
         capacity = self._storage.shape[0]
         if m <= capacity:
             return
-        new = np.empty((max(m, capacity + max(16, capacity // 4)), self.n_candidates))
+        rows = max(m + max(16, m // 8), capacity + capacity // 4)
+        new = np.empty((rows, self.n_candidates))
         new[: self._m] = self._storage[: self._m]
         self._storage = new
 
@@ -255,8 +261,8 @@ class CandidateSet:
     def uncertainty(self) -> np.ndarray:
         """The score ``uncertainty_from_variance(s^2)`` of every candidate, shape (K,).
 
-        Computed in blocks of ``chunk_size`` candidates, so a score that builds (k, T) arrays
-        never holds more than ``chunk_size x T`` entries.
+        Computed in blocks of ``min(chunk_size, SCORE_BLOCK)`` candidates, so a score that
+        builds (k, T) arrays never holds more than ``1024 x T`` entries.
         """
         if self._score is None:
             raise ValueError("this candidate set has no uncertainty_from_variance: create it "
@@ -265,8 +271,9 @@ class CandidateSet:
 
     def _score_variances(self, variance: np.ndarray) -> np.ndarray:
         out = np.empty(len(variance))
-        for start in range(0, len(variance), self.chunk_size):
-            block = slice(start, start + self.chunk_size)
+        step = min(self.chunk_size, SCORE_BLOCK)
+        for start in range(0, len(variance), step):
+            block = slice(start, start + step)
             out[block] = self._score(variance[block])
         return out
 
