@@ -162,7 +162,8 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
               "the same growth in Fig. 4.4 for one run. Human demonstrations beyond the initial "
               f"{config['n_initial']}: "
               f"{e['final_human_demonstrations']['mean'] - config['n_initial']:.2f} on average "
-              "(a demonstration is requested only when no grid goal is below the trigger). See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
+              "(a demonstration is requested only when no grid goal is below the trigger). "
+              "See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
               "for its final predicted paths.", ""]
     zero = summary["strategies"].get("self-exploration, zero prior")
     if zero is not None:
