@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "teachable.demo",
     "teachable.experiments.cli",
     "teachable.store_cli",
+    "teachable.web.cli",
 ]
 
 
