@@ -379,6 +379,13 @@ def test_threads_share_one_store(store):
         thread.join()
     assert not errors
     assert len(store) == 30 and store.integrity_check() == "ok"
+    with store.lock:  # while held, another thread cannot record
+        writer = threading.Thread(target=write, args=(2.0,))
+        writer.start()
+        writer.join(timeout=0.3)
+        assert writer.is_alive() and len(store) == 30
+    writer.join()
+    assert len(store) == 45 and not errors
 
 
 def start_writer(path, *args):

@@ -424,6 +424,11 @@ class SkillStore:
         return json.loads(json.dumps(self._config))
 
     @property
+    def lock(self) -> threading.RLock:
+        """The (re-entrant) lock every method of this store holds while it runs."""
+        return self._lock
+
+    @property
     def meta(self) -> dict:
         """The ``meta`` table: ``format_version``, ``created`` (UTC), ``created_by``,
         ``skill_config`` (JSON text)."""
@@ -434,7 +439,9 @@ class SkillStore:
         """The live skill, caught up with the log (also with other processes' writes).
 
         The store updates this object as items are recorded; treat it as read-only (record
-        through the store) and use :meth:`build_skill` for an independent copy.
+        through the store) and use :meth:`build_skill` for an independent copy. When other
+        threads record through the same store, hold :attr:`lock` while using the skill
+        (``with store.lock: store.skill.predict(c)``) so that it does not change meanwhile.
         """
         with self._lock:
             return self._current().skill
