@@ -46,11 +46,17 @@ def rmse_against(teacher: DrawingTeacher, goals: np.ndarray, n_steps: int, unc_m
     distance from each predicted end point to its goal (what self-exploration can improve
     without a teacher)."""
     reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
+    sets: dict[int, tuple] = {}   # one candidate set per skill evaluated, updated incrementally
 
     def evaluate(skill: Skill) -> dict:
-        means = skill.predict_mean(goals)
+        skill_ref, scores = sets.get(id(skill), (None, None))
+        if skill_ref is not skill:
+            scores = skill.candidate_set(goals)
+            sets[id(skill)] = (skill, scores)
+        weights = scores.mean(skill.n_basis * 2).reshape(len(goals), skill.n_basis, 2)
+        means = np.einsum("tn,knd->ktd", skill.encoder.basis, weights)
         squared = np.mean(np.sum((means - reference) ** 2, axis=-1), axis=1)   # per goal
-        certain = skill.uncertainty(goals) < unc_max
+        certain = scores.uncertainty() < unc_max
         return {"rmse": float(np.sqrt(np.mean(squared))),
                 "rmse_certain": float(np.sqrt(np.mean(squared[certain]))) if certain.any()
                 else float("nan"),

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
+from ..gp.candidates import CandidateSet
 from ..gp.regressor import SharedKernelGP
 from ..plotting import plt, save
 from .common import curve_stats, mean_ci, seed_rng, write_csv
@@ -33,15 +34,16 @@ def run_seed(config: dict, seed: int) -> dict:
         gp = _gp(config)
         x = first
         rmse, snaps = [], []
+        test_set, pool_set = CandidateSet(gp, test), CandidateSet(gp, pool)  # O(K m) per point
         for iteration in range(config["iterations"]):
             gp.add(np.array([x]), np.array([np.sin(x)]))
-            mean, var = gp.predict(test)
+            mean, var = test_set.mean(), test_set.variance()
             rmse.append(float(np.sqrt(np.mean((mean[:, 0] - np.sin(test[:, 0])) ** 2))))
             if seed == config["snapshot_seed"] and iteration + 1 in config["snapshot_iterations"]:
                 snaps.append({"iteration": iteration + 1, "x": gp.X_[:, 0].copy(),
                               "mean": mean[:, 0], "std": np.sqrt(var)})
             if name == "max-variance":
-                x = float(pool[np.argmax(gp.predict(pool, return_mean=False)[1]), 0])
+                x = float(pool[np.argmax(pool_set.variance()), 0])
             else:
                 x = float(rng.uniform(low, high))
         out["strategies"][name] = {"rmse": rmse}

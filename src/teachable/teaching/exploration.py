@@ -78,8 +78,9 @@ def self_explore(skill: Skill, world: World, teacher: Teacher, candidates, unc_m
     explorations = 0
     used = np.zeros(len(candidates), dtype=bool)
     records = []
+    scores = skill.candidate_set(candidates)   # V = L^-1 K(C, X*) kept: O(K m) per new item
     for iteration in range(1, max_iterations + 1):
-        uncertainties = skill.uncertainty(candidates)
+        uncertainties = scores.uncertainty()
         record = IterationRecord(iteration, uncertainties, humans, explorations,
                                  metrics=evaluate(skill) if evaluate else {})
         records.append(record)

@@ -158,8 +158,9 @@ def active_request(skill: Skill, teacher: Teacher, candidates, strategy: Request
     humans = skill.n_demonstrations if initial_demonstrations is None else initial_demonstrations
     demonstrated = np.zeros(len(candidates), dtype=bool)
     records = []
+    scores = skill.candidate_set(candidates)   # V = L^-1 K(C, X*) kept: O(K m) per new item
     for iteration in range(1, max_iterations + 1):
-        uncertainties = skill.uncertainty(candidates)
+        uncertainties = scores.uncertainty()
         record = IterationRecord(iteration, uncertainties, humans,
                                  metrics=evaluate(skill) if evaluate else {})
         records.append(record)
