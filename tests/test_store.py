@@ -444,6 +444,9 @@ def test_two_processes_write_at_once(store):
     path = store.path
     store.close()
     n = 40
+    # Released together, the two contend for the write lock (in one run the commits went
+    # 19 x A, 40 x B, 21 x A: each waited in busy_timeout for the other). The order is not
+    # asserted, as it depends on scheduling; what must hold is below.
     writers = [start_writer(path, "--tag", str(tag), "--count", str(n), "--wait")
                for tag in (0, 1)]
     for process in writers:  # both are open and waiting: release them together
