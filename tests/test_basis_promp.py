@@ -66,7 +66,8 @@ def test_resample_does_not_touch_input_and_checks_times():
 
 def test_decode_checks_shapes():
     enc = ProMPEncoder(n_basis=5, n_steps=10)
-    with pytest.raises(ValueError, match=r"Expected weights with shape \(5, n_dims\), got \(4, 2\)"):
+    expected = r"Expected weights with shape \(5, n_dims\), got \(4, 2\)"
+    with pytest.raises(ValueError, match=expected):
         trajectory_from_weights(np.zeros((4, 2)), enc.basis)
     with pytest.raises(ValueError, match="finite"):
         enc.encode(np.array([[0.0, np.nan], [1.0, 1.0]]))

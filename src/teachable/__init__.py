@@ -10,8 +10,9 @@ from .gp.kernels import squared_exponential
 from .gp.solver import NotPositiveDefiniteError
 from .promp import ProMPEncoder
 from .skill import Demonstration, Prediction, Skill
+from .store import SkillStore, StoreError
 
 __version__ = "0.1.0"
 
 __all__ = ["Skill", "Prediction", "Demonstration", "ProMPEncoder", "squared_exponential",
-           "NotPositiveDefiniteError", "__version__"]
+           "NotPositiveDefiniteError", "SkillStore", "StoreError", "__version__"]
