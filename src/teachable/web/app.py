@@ -589,6 +589,11 @@ def _validation_response(error: RequestValidationError) -> JSONResponse:
         got = _describe(entry.get("input"))
         if entry.get("type") == "missing":
             got = "nothing"
+        elif entry.get("type") == "json_invalid":
+            position = entry.get("loc", ("body", "?"))[-1]
+            reason = (entry.get("ctx") or {}).get("error", "")
+            where, message = "body", "expected a JSON document"
+            got = f"invalid JSON at character {position} ({reason})"
         errors.append({"field": where, "message": message, "got": got,
                        "type": str(entry.get("type", ""))})
         lines.append(f"{where}: {message}; got {got}")

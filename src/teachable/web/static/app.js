@@ -9,7 +9,7 @@
   const SNAP_RADIUS = 0.7;    // cm: a stroke that ends this close to a goal demonstrates that goal
   const PATH_GRAB = 0.5;      // cm: pressing this close to the predicted path starts a refinement
   const GOAL_PICK = 0.45;     // cm: a click this close to a goal selects it
-  const REFINE_WIDTH = 5;     // phase steps: width of the bump a drag applies to the path
+  const REFINE_WIDTH = 8;     // phase steps: width of the bump a drag applies to the path
   const MAX_SAMPLES = 5000;   // the API's limit
   const HEATMAP_N = 50;
 

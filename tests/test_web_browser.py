@@ -1,0 +1,249 @@
+"""End to end in a real headless Chromium (Debian's ``chromium``, driven by Playwright): start
+``teachable serve`` on a fresh store, draw demonstrations with the mouse and with touch, see the
+uncertainty drop at those goals, refine a path by dragging it, explore, undo, reload, and find
+everything still there. Writes the README's screenshot, ``docs/images/teach-page.png``.
+
+CI installs chromium (``scripts/test.sh``); without it this test fails, it does not skip.
+"""
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from teachable.experiments.common import load_config
+from teachable.store import SkillStore
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[1]
+SCREENSHOT = ROOT / "docs" / "images" / "teach-page.png"
+UNC_MAX = load_config("active-request")["unc_max"]
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def server(tmp_path):
+    """``teachable serve`` in a subprocess, on a free port, over a new store."""
+    port = free_port()
+    store = tmp_path / "browser.db"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--port", str(port)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            if process.poll() is not None:
+                pytest.fail(f"teachable serve exited with {process.returncode}: "
+                            f"{process.stdout.read()}")
+            try:
+                if httpx.get(f"{url}/api/state", timeout=1).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail("teachable serve did not answer within 30 s")
+            time.sleep(0.1)
+        yield url, store
+    finally:
+        process.terminate()
+        try:
+            process.wait(10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture
+def browser():
+    executable = shutil.which("chromium")
+    if executable is None:
+        pytest.fail("Debian's chromium is not installed, and the browser test needs it: "
+                    "apt-get install -y chromium (scripts/test.sh does this)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("playwright (Python) is not installed: pip install -e '.[test]'")
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
+        try:
+            yield launched
+        finally:
+            launched.close()
+
+
+# ---------------------------------------------------------------------------- page helpers
+def goal_uncertainty(page, index: int) -> float:
+    return float(page.get_attribute(f"#goals .goal[data-index='{index}']", "data-uncertainty"))
+
+
+def table_uncertainty(page, index: int) -> float:
+    return float(page.text_content(f"#goal-table tr[data-index='{index}'] td.unc"))
+
+
+def client_point(page, x: float, y: float) -> tuple[float, float]:
+    point = page.evaluate(f"window.teachable.toClient({x}, {y})")
+    return point["x"], point["y"]
+
+
+def wait_for_events(page, n: int) -> None:
+    page.wait_for_function(
+        f"document.body.dataset.events === '{n}' && !document.body.dataset.busy", timeout=15000)
+
+
+def goal_context(page, index: int) -> list[float]:
+    return json.loads(page.evaluate(
+        f"JSON.stringify(window.teachable.view.state.goals[{index}].context)"))
+
+
+def stroke(page, goal, n: int = 40, bow: float = 0.8):
+    """Client points of a bowed stroke from the start (5, 0) to ``goal`` (sheet cm)."""
+    s = np.linspace(0.0, 1.0, n)
+    start = np.array([5.0, 0.0])
+    d = np.asarray(goal) - start
+    normal = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    points = start + s[:, None] * d + (bow * np.sin(np.pi * s))[:, None] * normal
+    return [client_point(page, x, y) for x, y in points]
+
+
+def mean_path(page) -> np.ndarray:
+    """The predicted mean path drawn on the sheet, in sheet cm (read from the SVG)."""
+    points = page.get_attribute("#mean-path", "points").split()
+    xy = np.array([[float(v) for v in p.split(",")] for p in points])
+    return np.column_stack([xy[:, 0], 10 - xy[:, 1]])
+
+
+# ---------------------------------------------------------------------------- the test
+def test_teach_in_a_real_browser(server, browser):
+    url, store_path = server
+    context = browser.new_context(viewport={"width": 1280, "height": 1000}, has_touch=True)
+    page = context.new_page()
+    errors = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.goto(url + "/")
+    page.wait_for_selector("body[data-ready='1']")
+    assert page.locator("#goals .goal").count() == 10
+
+    # -- draw a demonstration to goal 0 with the mouse -----------------------------------
+    before = goal_uncertainty(page, 0)
+    assert before > UNC_MAX and table_uncertainty(page, 0) == pytest.approx(before, abs=1e-3)
+    goal = goal_context(page, 0)
+    points = stroke(page, goal)
+    page.mouse.move(*points[0])
+    page.mouse.down()
+    for point in points[1:]:
+        page.mouse.move(*point)
+    page.mouse.up()
+    wait_for_events(page, 1)
+    after = goal_uncertainty(page, 0)
+    assert after < UNC_MAX < before, (before, after)
+    assert table_uncertainty(page, 0) == pytest.approx(after, abs=1e-3)
+    assert page.get_attribute("#goals .goal[data-index='0']", "data-certain") == "true"
+    assert page.get_attribute("#verdict", "data-verdict") == "execute"
+    with SkillStore.open(store_path) as store:          # in the store at once, as drawn
+        (item,) = store.items()
+        assert item.source == "human" and item.context.tolist() == goal
+        assert len(item.trajectory) >= 30 and item.times is not None
+        assert np.linalg.norm(item.trajectory[-1] - goal) < 0.1
+        assert np.linalg.norm(item.trajectory[0] - [5.0, 0.0]) < 0.1
+
+    # -- draw the goal the robot asks for, by touch ---------------------------------------
+    requested = int(page.get_attribute("#request-marker .next-request", "data-goal"))
+    assert requested != 0
+    before_request = goal_uncertainty(page, requested)
+    cdp = context.new_cdp_session(page)
+    points = stroke(page, goal_context(page, requested), bow=-0.5)
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": [
+        {"x": points[0][0], "y": points[0][1]}]})
+    for x, y in points[1:]:
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchMove",
+                                              "touchPoints": [{"x": x, "y": y}]})
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    wait_for_events(page, 2)
+    assert goal_uncertainty(page, requested) < UNC_MAX < before_request
+    assert page.get_attribute("#request-marker .next-request", "data-goal") != str(requested)
+
+    # -- refine goal 0: drag its predicted path 1 cm to the right -------------------------
+    page.click("#goal-table tr[data-index='0']")
+    page.wait_for_function("window.teachable.view.prediction && "
+                           "window.teachable.view.prediction.goal_index === 0")
+    page.wait_for_function("!document.body.dataset.busy")
+    original = mean_path(page)
+    grab = original[25]
+    page.mouse.move(*client_point(page, *grab))
+    page.mouse.down()
+    for step in np.linspace(0.1, 1.0, 10):
+        page.mouse.move(*client_point(page, grab[0] + step, grab[1]))
+    page.mouse.up()
+    wait_for_events(page, 3)
+    refined = mean_path(page)
+    shift = refined[25] - original[25]
+    assert shift[0] > 0.5 and abs(shift[1]) < 0.3, shift            # it moved where dragged
+    assert np.linalg.norm(refined[-1] - goal) < 0.2                   # the goal stayed put
+    assert goal_uncertainty(page, 0) < UNC_MAX
+    history = page.locator("#history li").all_text_contents()
+    assert any("refinement (replaces 1)" in text for text in history), history
+
+    # -- self-exploration, then undo its last item ----------------------------------------
+    page.fill("#explore-steps", "3")
+    page.click("#explore")
+    page.wait_for_function("document.querySelectorAll('#explore-log li').length > 0")
+    page.wait_for_function("!document.body.dataset.busy")
+    explored = int(page.evaluate("document.body.dataset.events")) - 3
+    assert page.locator("#items .item.exploration").count() == explored
+    page.click("#undo")
+    wait_for_events(page, 4 + explored)
+    assert "Undid item" in page.text_content("#status")
+    assert page.locator("#items .item").count() == 2 + explored - 1
+    page.fill("#explore-steps", "2")                     # explore again, for the screenshot
+    page.click("#explore")
+    page.wait_for_function("!document.body.dataset.busy")
+
+    # -- reload: everything is still there ------------------------------------------------
+    state = json.loads(page.evaluate("JSON.stringify(window.teachable.view.state)"))
+    path_before_reload = mean_path(page)
+    page.reload()
+    page.wait_for_selector("body[data-ready='1']")
+    reloaded = json.loads(page.evaluate("JSON.stringify(window.teachable.view.state)"))
+    assert reloaded["n_events"] == state["n_events"] >= 4 + explored
+    assert [i["id"] for i in reloaded["items"]] == [i["id"] for i in state["items"]]
+    assert page.locator("#items .item").count() == len(state["items"])
+    assert goal_uncertainty(page, 0) == pytest.approx(state["goals"][0]["uncertainty"])
+    assert goal_uncertainty(page, requested) < UNC_MAX
+    np.testing.assert_allclose(mean_path(page), path_before_reload, atol=1e-9)  # the selection
+    assert page.locator("#history li").count() == state["n_events"]
+    assert page.get_attribute("#verdict", "data-verdict") == "execute"
+
+    # -- an uncertain goal: a wide band and the verdict "ask" -------------------------------
+    uncertain = max(reloaded["goals"], key=lambda g: g["uncertainty"])["index"]
+    page.click(f"#goal-table tr[data-index='{uncertain}']")
+    page.wait_for_function("window.teachable.view.prediction && "
+                           f"window.teachable.view.prediction.goal_index === {uncertain}")
+    page.wait_for_function("!document.body.dataset.busy")
+    assert page.get_attribute("#verdict", "data-verdict") == "ask"
+    assert page.locator("#band circle").count() == 50
+
+    page.mouse.move(1, 1)                                # no hover highlight in the picture
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SCREENSHOT))
+    assert SCREENSHOT.stat().st_size > 20000
+    assert errors == [], errors
+    context.close()
