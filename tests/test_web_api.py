@@ -162,6 +162,7 @@ GOOD = {"context": [6.1, 5.35], "trajectory": [[5.0, 0.0], [5.5, 3.0], [6.1, 5.3
     ("[]", "body"),
     ('{"context": [6.1, 5.35]', "body"),                       # not JSON
     ("{}", "context"),
+    ('{"context": [6.1, 5.35], "trajectory": [[5, 0], [6, 1' + "9" * 5000 + "]]}", "body"),
 ])
 def test_demonstration_rejects_malformed_json(client, store_path, raw, field):
     response = client.post("/api/demonstrations", content=raw,

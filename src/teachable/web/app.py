@@ -613,8 +613,13 @@ def _install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(HTTPException)
     async def http_error(request: Request, error: HTTPException):
+        message = str(error.detail)
+        if error.status_code == 400 and "parsing the body" in message:
+            # FastAPI's answer to a body json.loads raised on (other than JSONDecodeError),
+            # e.g. an integer literal of more than 4300 digits.
+            message = f"body: expected a JSON document, got one that cannot be parsed ({message})"
         return JSONResponse(status_code=error.status_code, headers=error.headers,
-                            content={"error": "http", "message": str(error.detail)})
+                            content={"error": "http", "message": message})
 
     @app.exception_handler(Conflict)
     async def conflict(request: Request, error: Conflict):
