@@ -447,6 +447,24 @@ def test_unknown_routes_and_methods_answer_json(client):
     assert wrong.status_code == 405 and "message" in wrong.json()
 
 
+def test_cross_origin_writes_and_foreign_hosts_are_refused(client, store_path):
+    evil = client.post("/api/demonstrations", json=GOOD, headers={"Origin": "http://evil.example"})
+    assert evil.status_code == 403 and "evil.example" in evil.json()["message"]
+    assert client.post("/api/undo", headers={"Origin": "null"}).status_code == 403
+    assert n_events(store_path) == 0
+    # The page's own origin, and scripts that send no Origin, pass; reading is not guarded.
+    own = client.post("/api/demonstrations", json=GOOD, headers={"Origin": "http://testserver"})
+    assert own.status_code == 201
+    assert client.get("/api/state", headers={"Origin": "http://evil.example"}).status_code == 200
+    hosts = ["127.0.0.1", "localhost"]
+    with TestClient(create_app(store_path, allowed_hosts=hosts),
+                    base_url="http://rebound.example") as foreign:
+        assert foreign.get("/api/state").status_code == 400
+    with TestClient(create_app(store_path, allowed_hosts=hosts),
+                    base_url="http://127.0.0.1:8000") as local:
+        assert local.get("/api/state").json()["n_events"] == 1
+
+
 def test_everything_persists_across_app_instances(store_path):
     with open_client(store_path) as first:
         goals = goals_of(first)
@@ -496,6 +514,15 @@ def test_serve_command_is_registered_and_checks_its_arguments(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["serve", "--port", "99999"])
     assert "expected a port" in capsys.readouterr().err
+
+
+def test_serve_refuses_a_file_that_is_not_a_store(tmp_path, capsys):
+    from teachable.cli import main
+
+    (tmp_path / "notes.db").write_text("shopping list")
+    assert main(["serve", "--store", str(tmp_path / "notes.db"), "--port", "0"]) == 1
+    assert "not a teachable skill store" in capsys.readouterr().err
+    assert (tmp_path / "notes.db").read_text() == "shopping list"
 
 
 # ---------------------------------------------------------------------------- fuzz

@@ -34,6 +34,7 @@ try:
     from fastapi.staticfiles import StaticFiles
     from pydantic import BaseModel, ConfigDict, Field, field_validator
     from starlette.exceptions import HTTPException
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
 except ImportError as error:  # pragma: no cover - exercised only without the extra
     raise ImportError(f"the browser page needs FastAPI, uvicorn and pydantic ({error}); "
                       f"install them with: pip install 'teachable[web]'") from None
@@ -694,6 +695,32 @@ class BodyLimit:
         await send({"type": "http.response.body", "body": response.body})
 
 
+class SameOrigin:
+    """ASGI middleware against cross-site requests: a request that changes something (POST,
+    PUT, PATCH, DELETE) and carries an ``Origin`` header must come from the page's own origin
+    (browsers send ``Origin`` with such requests; scripts like curl send none and pass). Without
+    this, any web site open in the same browser could post to the local server."""
+
+    UNSAFE = {"POST", "PUT", "PATCH", "DELETE"}
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["method"] in self.UNSAFE:
+            headers = dict(scope.get("headers") or [])
+            origin = headers.get(b"origin")
+            host = headers.get(b"host", b"")
+            if origin is not None and origin.split(b"://", 1)[-1] != host:
+                response = _error(403, "cross-origin request refused",
+                                  f"Origin: expected this server's own origin (host "
+                                  f"{host.decode('latin-1')!r}), got "
+                                  f"{origin.decode('latin-1')!r}")
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
 # ---------------------------------------------------------------------------- the app
 def open_or_create(store_path, skill_config: dict | None = None) -> SkillStore:
     """Open the store at ``store_path``, or create it with ``skill_config`` (default: the
@@ -710,7 +737,8 @@ def _safe_filename(name: str) -> str:
 
 
 def create_app(store_path, *, goals=None, n_goals: int = 10, seed: int = 0,
-               unc_max: float | None = None, skill_config: dict | None = None) -> FastAPI:
+               unc_max: float | None = None, skill_config: dict | None = None,
+               allowed_hosts: list[str] | None = None) -> FastAPI:
     """The FastAPI app of the page over the store at ``store_path``.
 
     Parameters
@@ -726,6 +754,9 @@ def create_app(store_path, *, goals=None, n_goals: int = 10, seed: int = 0,
         Default: the ``unc_max`` of ``configs/active-request.yaml`` (0.2).
     skill_config : dict, optional
         For a new store; default the skill of ``configs/active-request.yaml``.
+    allowed_hosts : list of str, optional
+        Host names the server answers to (``Host`` header), e.g. ``["127.0.0.1", "localhost"]``
+        against DNS rebinding; default: any.
 
     Returns
     -------
@@ -763,6 +794,9 @@ def create_app(store_path, *, goals=None, n_goals: int = 10, seed: int = 0,
     app.state.page = page
     _install_error_handlers(app)
     app.add_middleware(BodyLimit, limit=MAX_BODY_BYTES)
+    app.add_middleware(SameOrigin)
+    if allowed_hosts is not None:
+        app.add_middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.get("/", include_in_schema=False)

@@ -47,8 +47,12 @@ def run(args) -> int:
 
     if args.goals < 1:
         raise ValueError(f"Expected --goals >= 1, got {args.goals}")
+    # On a loopback address, answer only to loopback host names: a web page whose domain
+    # resolves to 127.0.0.1 (DNS rebinding) is refused.
+    loopback = args.host in ("127.0.0.1", "localhost", "::1")
+    hosts = ["127.0.0.1", "localhost", "[::1]", "::1"] if loopback else None
     try:
-        app = create_app(args.store, n_goals=args.goals, seed=args.seed)
+        app = create_app(args.store, n_goals=args.goals, seed=args.seed, allowed_hosts=hosts)
     except StoreError as error:
         raise ValueError(str(error)) from None
     print(f"teachable: serving {args.store} at http://{args.host}:{args.port}/ (Ctrl+C stops)",
