@@ -208,6 +208,9 @@ def test_teach_in_a_real_browser(server, browser):
     page.wait_for_function("document.querySelectorAll('#explore-log li').length > 0")
     page.wait_for_function("!document.body.dataset.busy")
     explored = int(page.evaluate("document.body.dataset.events")) - 3
+    # Goal 7 lies near goal 0 (unc about 0.19 < unc_max after the two demonstrations; the
+    # uncertainty depends only on the contexts), so at least one step executes.
+    assert explored >= 1, page.text_content("#explore-log")
     assert page.locator("#items .item.exploration").count() == explored
     page.click("#undo")
     wait_for_events(page, 4 + explored)

@@ -17,7 +17,7 @@
   const svg = $("sheet");
   const view = {
     state: null, heat: null, prediction: null, selection: null,
-    strategy: "max-uncertainty", newItems: new Set(), version: 0,
+    strategy: "max-uncertainty", newItems: new Set(), version: 0, greeted: false,
   };
 
   // ---------------------------------------------------------------- small helpers
@@ -177,9 +177,9 @@
     renderTable(state);
     renderHistory(state);
     renderRequest(state);
-    if (status.initial !== false) {
+    if (!view.greeted) {
       status("Ready: draw from the black square to a goal.");
-      status.initial = false;
+      view.greeted = true;
     }
   }
 
