@@ -1,7 +1,8 @@
 """End to end in a real headless Chromium (Debian's ``chromium``, driven by Playwright): start
 ``teachable serve`` on a fresh store, draw demonstrations with the mouse and with touch, see the
 uncertainty drop at those goals, refine a path by dragging it, explore, undo, reload, and find
-everything still there. Writes the README's screenshot, ``docs/images/teach-page.png``.
+everything still there. Writes a screenshot (the README's, ``docs/images/teach-page.png``, when
+TEACHABLE_UPDATE_SCREENSHOT=1 is set).
 
 CI installs chromium (``scripts/test.sh``); without it this test fails, it does not skip.
 """
@@ -25,7 +26,9 @@ from teachable.store import SkillStore
 pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[1]
-SCREENSHOT = ROOT / "docs" / "images" / "teach-page.png"
+# The README's screenshot is rewritten only on request (TEACHABLE_UPDATE_SCREENSHOT=1), so that
+# running the suite does not modify a tracked file; otherwise it goes to pytest's temp folder.
+README_SCREENSHOT = ROOT / "docs" / "images" / "teach-page.png"
 UNC_MAX = load_config("active-request")["unc_max"]
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--no-first-run", "--disable-sync"]
@@ -131,7 +134,7 @@ def mean_path(page) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- the test
-def test_teach_in_a_real_browser(server, browser):
+def test_teach_in_a_real_browser(server, browser, tmp_path):
     url, store_path = server
     context = browser.new_context(viewport={"width": 1280, "height": 1000}, has_touch=True)
     page = context.new_page()
@@ -245,8 +248,10 @@ def test_teach_in_a_real_browser(server, browser):
     assert page.locator("#band circle").count() == 50
 
     page.mouse.move(1, 1)                                # no hover highlight in the picture
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 20000
+    screenshot = (README_SCREENSHOT if os.environ.get("TEACHABLE_UPDATE_SCREENSHOT")
+                  else tmp_path / "teach-page.png")
+    screenshot.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(screenshot))
+    assert screenshot.stat().st_size > 20000
     assert errors == [], errors
     context.close()

@@ -291,7 +291,8 @@
     verdict.className = `verdict ${p.verdict}`;
     verdict.dataset.verdict = p.verdict;
     verdict.textContent = p.verdict === "execute"
-      ? `Execute: ${p.message}` : `Ask for a demonstration: ${p.message}`;
+      ? `Execute the predicted path (unc = ${fmt(p.uncertainty)} < unc_max = ${p.unc_max})`
+      : `Ask for a demonstration first (unc = ${fmt(p.uncertainty)} ≥ unc_max = ${p.unc_max})`;
   }
 
   function renderGoals(state, heat) {
