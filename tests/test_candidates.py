@@ -275,7 +275,7 @@ def test_memory_is_K_m_not_K_T_T(rng):
     finally:
         tracemalloc.stop()
     one_K_T_T = K * n_steps * n_steps * 8                  # 80 MB
-    assert peak < one_K_T_T / 10, peak                     # measured: about 2 MB
+    assert peak < one_K_T_T / 10, peak                     # measured: about 1.3 MB
 
 
 def test_candidates_are_copied_and_validated(rng):
