@@ -413,8 +413,11 @@ def write_report(results: dict, out: Path) -> None:
         row = [f"| {K:,} "]
         for n in METHODS:
             s = slopes[f"{n}/{K}"]
-            row.append(f" {s['all_m']:.2f} ({s['m_ge_300']:.2f}) " if s["m_ge_300"] is not None
-                       else f" {s['all_m']:.2f} ")
+            if s["all_m"] is None:           # a single m: no slope
+                row.append(" – ")
+            else:
+                row.append(f" {s['all_m']:.2f} ({s['m_ge_300']:.2f}) "
+                           if s["m_ge_300"] is not None else f" {s['all_m']:.2f} ")
         lines.append("|".join(row) + "|")
     ok = all(c["agreement"]["ok"] for c in results["cells"])
     worst = {k: max(c["agreement"][k] for c in results["cells"])

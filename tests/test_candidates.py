@@ -313,3 +313,41 @@ def test_candidates_are_copied_and_validated(rng):
     late.gp.fit(rng.uniform(size=(2, 2)), rng.normal(size=(2, 1)))
     with pytest.raises(ValueError, match=r"Expected candidates with shape \(n_candidates, 2\)"):
         late.variance()
+
+
+def test_demonstration_at_a_candidate_reuses_its_solve_and_stays_exact(rng):
+    """A demonstration answering a request for a candidate takes its factor row from the
+    candidate set (no O(m^2) solve) and the skill equals one built without candidate sets."""
+    from teachable.gp import solver as solver_module
+
+    skill = Skill(n_basis=4, n_steps=20)
+    plain = Skill(n_basis=4, n_steps=20)
+    candidates_xy = rng.uniform(-1, 1, (30, 2))
+    for c in rng.uniform(-1, 1, (5, 2)):
+        trajectory = rng.normal(size=(20, 2))
+        skill.add_demonstration(c, trajectory)
+        plain.add_demonstration(c, trajectory)
+    candidates = skill.candidate_set(candidates_xy)
+    calls = []
+    original = solver_module.IncrementalCholesky.solve_lower
+
+    def counting(self, rhs):
+        calls.append(np.shape(rhs))
+        return original(self, rhs)
+
+    solver_module.IncrementalCholesky.solve_lower = counting
+    try:
+        for j in (3, 17, 3):
+            trajectory = rng.normal(size=(20, 2))
+            calls.clear()
+            skill.add_demonstration(candidates_xy[j], trajectory)
+            # the factor row comes from the candidate set: no triangular solve at all
+            assert not calls
+            plain.add_demonstration(candidates_xy[j], trajectory)
+    finally:
+        solver_module.IncrementalCholesky.solve_lower = original
+    np.testing.assert_allclose(skill.gp.factor, plain.gp.factor, atol=1e-12)
+    X = rng.uniform(-1.5, 1.5, (40, 2))
+    np.testing.assert_allclose(skill.predict_mean(X), plain.predict_mean(X), atol=1e-10)
+    np.testing.assert_allclose(candidates.uncertainty(), plain.uncertainty(candidates_xy),
+                               atol=1e-10)

@@ -129,6 +129,13 @@ class ProMPEncoder:
         basis = gaussian_basis(phase(self.n_steps), self.n_basis, width)
         basis.flags.writeable = False
         object.__setattr__(self, "basis", basis)
+        # ||phi_t||^2 takes each value about twice (the phase grid and the centres are symmetric
+        # about 1/2): scoring works on the distinct values with their counts. Values equal to
+        # 1e-12 relative are merged, which changes a score by less than 1e-12 relative.
+        norms = np.einsum("tn,tn->t", basis, basis)
+        levels, counts = np.unique(np.round(norms, 12), return_counts=True)
+        representative = np.array([norms[np.round(norms, 12) == v].mean() for v in levels])
+        object.__setattr__(self, "_norm_levels", (representative, counts.astype(float)))
 
     @property
     def phase(self) -> np.ndarray:
@@ -140,6 +147,13 @@ class ProMPEncoder:
         """``||phi_t||^2`` per step, shape (n_steps,): the factor of the weight variance in the
         per-step trajectory variance ``sigma_ProMP^2 + s^2 ||phi_t||^2``."""
         return np.einsum("tn,tn->t", self.basis, self.basis)
+
+    @property
+    def basis_sq_norm_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The distinct values of ``||phi_t||^2`` and how many steps take each, shapes (L,) and
+        (L,) with ``sum(counts) == n_steps``: a mean over steps of any function of
+        ``||phi_t||^2`` is ``f(levels) @ counts / n_steps``."""
+        return self._norm_levels
 
     def to_phase(self, trajectory, times=None) -> np.ndarray:
         """Resample a raw demonstration onto the phase grid, shape (n_steps, n_dims)."""

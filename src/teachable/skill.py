@@ -14,6 +14,7 @@ scoring many candidates never builds a T x T matrix.
 from __future__ import annotations
 
 import json
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,6 +148,9 @@ class Skill:
         self.promp_noise = check_nonnegative(promp_noise, "promp_noise")
         self._n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
         self._demonstrations: list[Demonstration] = []
+        # Candidate sets handed out by candidate_set(), held weakly: a demonstration at one of
+        # their candidates reuses the solve they already hold.
+        self._candidate_sets: weakref.WeakSet[CandidateSet] = weakref.WeakSet()
 
     # ------------------------------------------------------------------ properties
     @property
@@ -240,7 +244,8 @@ class Skill:
             Position of the demonstration (indices shift down when an earlier one is removed).
         """
         demonstration = self._make_demonstration(context, trajectory, times)
-        self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel())
+        self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
+                      self._held_factor_row(demonstration.context))
         self._demonstrations.append(demonstration)
         self._n_dims = demonstration.trajectory.shape[1]
         return len(self._demonstrations) - 1
@@ -293,9 +298,11 @@ class Skill:
         return self._n_dims if self._n_dims is not None else 1
 
     def _uncertainty_from_variance(self, weight_variance: np.ndarray) -> np.ndarray:
-        # Thesis §3.1.1: unc = 1/T sum_t sqrt(sum_d sigma_{d,t}^2), sigma_{d,t}^2 equal for all d.
-        per_step = self.promp_noise + weight_variance[:, None] * self.encoder.basis_sq_norms[None]
-        return np.sqrt(self._output_dims() * per_step).mean(axis=1)
+        # Thesis §3.1.1: unc = 1/T sum_t sqrt(sum_d sigma_{d,t}^2), sigma_{d,t}^2 equal for all
+        # d; summed over the distinct values of ||phi_t||^2 with their counts (half the roots).
+        levels, counts = self.encoder.basis_sq_norm_levels
+        per_step = self.promp_noise + weight_variance[:, None] * levels[None, :]
+        return np.sqrt(self._output_dims() * per_step) @ counts / self.n_steps
 
     def predict(self, context) -> Prediction:
         """The predicted trajectory distribution for one context.
@@ -399,8 +406,22 @@ class Skill:
             ``hypothetical_variance(j)``, ``variance_reduction()``.
         """
         contexts = check_contexts(contexts, self.n_context_dims)
-        return CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
-                            chunk_size=chunk_size)
+        candidates = CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
+                                  chunk_size=chunk_size)
+        self._candidate_sets.add(candidates)
+        return candidates
+
+    def _held_factor_row(self, context: np.ndarray) -> np.ndarray | None:
+        """``L^-1 k(C, context)`` if a live candidate set of this skill holds it (the
+        demonstration answers a request for one of its candidates): the GP then appends its
+        factor row in O(m) instead of solving in O(m^2). None otherwise."""
+        if self.gp.n_samples == 0:
+            return None
+        for candidates in list(self._candidate_sets):
+            index = candidates.index_of(context)
+            if index is not None:
+                return candidates.factor_row(index)
+        return None
 
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,

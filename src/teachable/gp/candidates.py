@@ -110,6 +110,7 @@ class CandidateSet:
         self._prior = np.zeros(K)           # k(x_i, x_i)
         self._s2 = np.zeros(K)              # k(x_i, x_i) - |v_i|^2, not clipped
         self._revision: int | None = None   # GP revision V belongs to (None: never synced)
+        self._index: dict[bytes, int] | None = None   # candidate bytes -> index, built lazily
         self._fingerprint: tuple | None = None
         self.sync()
 
@@ -134,6 +135,20 @@ class CandidateSet:
         view = self._storage[: self._m]
         view.flags.writeable = False
         return view
+
+    def index_of(self, context) -> int | None:
+        """Index of the candidate equal to ``context`` (exactly), or None."""
+        if self._index is None:
+            self._index = {row.tobytes(): i for i, row in enumerate(self._X)}
+        key = np.ascontiguousarray(context, dtype=float).tobytes()
+        return self._index.get(key)
+
+    def factor_row(self, index: int) -> np.ndarray:
+        """``L^-1 k(C, x_index)``, shape (m,): the new factor row a training point at candidate
+        ``index`` would get (pass it to :meth:`SharedKernelGP.add` to skip the solve)."""
+        index = check_index(index, self.n_candidates)
+        self.sync()
+        return self._storage[: self._m, index].copy()
 
     @property
     def nbytes(self) -> int:

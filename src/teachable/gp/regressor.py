@@ -180,13 +180,17 @@ class SharedKernelGP:
         self._record_change(0)
         return self
 
-    def add(self, x: np.ndarray, y: np.ndarray) -> None:
-        """Append one training point in O(m^2 + m P).
+    def add(self, x: np.ndarray, y: np.ndarray, factor_row: np.ndarray | None = None) -> None:
+        """Append one training point in O(m^2 + m P) (O(m P) with ``factor_row``).
 
         Parameters
         ----------
         x : ndarray, shape (n_context_dims,)
         y : ndarray, shape (P,)
+        factor_row : ndarray, shape (m,), optional
+            ``L^-1 k(C, x)`` when the caller already holds it: a
+            :class:`~teachable.gp.candidates.CandidateSet` does for each of its candidates, so a
+            demonstration at a requested candidate skips the O(m^2) triangular solve.
 
         Raises
         ------
@@ -199,8 +203,9 @@ class SharedKernelGP:
         if self.X_ is None:
             self.fit(x[None, :], y[None, :])
             return
-        column = self.kernel(self.X_, x[None, :])[:, 0]
-        row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]))
+        column = None if factor_row is not None else self.kernel(self.X_, x[None, :])[:, 0]
+        row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]),
+                                         row=factor_row)
         # Forward substitution gains one row: z_new = (y - l^T Z) / d.
         self._Z = np.vstack([self._Z, (y - row @ self._Z) / pivot])
         self._u = np.append(self._u, (1.0 - row @ self._u) / pivot)

@@ -80,6 +80,18 @@ class IncrementalCholesky:
     def __init__(self, capacity: int = 16) -> None:
         self._storage = np.zeros((max(capacity, 1), max(capacity, 1)))
         self.size = 0
+        self._contiguous: np.ndarray | None = None   # contiguous copy of L for the solves
+
+    def _edited(self) -> None:
+        self._contiguous = None
+
+    def _solve_factor(self) -> np.ndarray:
+        """L as a contiguous array. The leading block of the oversized storage is a strided
+        view that LAPACK would copy on every solve (O(m^2) each time); the copy is made once
+        per edit instead."""
+        if self._contiguous is None or self._contiguous.shape[0] != self.size:
+            self._contiguous = np.ascontiguousarray(self._storage[: self.size, : self.size])
+        return self._contiguous
 
     @property
     def factor(self) -> np.ndarray:
@@ -100,23 +112,24 @@ class IncrementalCholesky:
         """Return ``L^-1 rhs`` for rhs of shape (m,) or (m, k)."""
         if self.size == 0:
             return np.zeros_like(rhs, dtype=float)
-        return solve_triangular(self._storage[: self.size, : self.size], rhs, lower=True,
-                                check_finite=False)
+        return solve_triangular(self._solve_factor(), rhs, lower=True, check_finite=False)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Return ``A^-1 rhs = L^-T L^-1 rhs``."""
         if self.size == 0:
             return np.zeros_like(rhs, dtype=float)
         half = self.solve_lower(rhs)
-        return solve_triangular(self._storage[: self.size, : self.size], half, lower=True,
-                                trans="T", check_finite=False)
+        return solve_triangular(self._solve_factor(), half, lower=True, trans="T",
+                                check_finite=False)
 
     def log_determinant(self) -> float:
         """``log |A| = 2 sum log diag L``."""
         return float(2.0 * np.sum(np.log(np.diag(self._storage[: self.size, : self.size]))))
 
-    def append(self, column: np.ndarray, diagonal: float) -> tuple[np.ndarray, float]:
-        """Add a last row/column ``[column; diagonal]`` to the matrix, O(m^2).
+    def append(self, column: np.ndarray, diagonal: float,
+               row: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """Add a last row/column ``[column; diagonal]`` to the matrix, O(m^2) (O(m) with
+        ``row``).
 
         Parameters
         ----------
@@ -124,6 +137,9 @@ class IncrementalCholesky:
             New off-diagonal entries ``A[:m, m]``.
         diagonal : float
             New diagonal entry ``A[m, m]``.
+        row : ndarray, shape (m,), optional
+            ``L^-1 column`` if the caller already holds it (e.g. a candidate set's solves for
+            this point); skips the triangular solve.
 
         Returns
         -------
@@ -133,7 +149,12 @@ class IncrementalCholesky:
             The new diagonal entry ``d`` of L.
         """
         m = self.size
-        row = self.solve_lower(np.asarray(column, dtype=float))
+        if row is None:
+            row = self.solve_lower(np.asarray(column, dtype=float))
+        else:
+            row = np.array(row, dtype=float)
+            if row.shape != (m,):
+                raise ValueError(f"Expected row with shape ({m},), got {row.shape}")
         squared = diagonal - float(row @ row)
         if not squared > PIVOT_TOLERANCE * abs(diagonal):
             raise NotPositiveDefiniteError(
@@ -145,6 +166,7 @@ class IncrementalCholesky:
         self._storage[m, m] = pivot
         self._storage[:m, m] = 0.0
         self.size = m + 1
+        self._edited()
         return row, pivot
 
     def remove(self, index: int) -> None:
@@ -165,6 +187,7 @@ class IncrementalCholesky:
         # Restore the zero upper triangle of the moved block.
         storage[index: m - 1, index: m - 1] = np.tril(storage[index: m - 1, index: m - 1])
         self.size = m - 1
+        self._edited()
 
     def insert(self, index: int, column: np.ndarray) -> None:
         """Insert a row/column at position ``index``, O(m^2) (a rank-one downdate).
@@ -207,12 +230,14 @@ class IncrementalCholesky:
         storage[:index + 1, index + 1: m + 1] = 0.0
         storage[index + 1: m + 1, index] = l32
         self.size = m + 1
+        self._edited()
 
     def copy(self) -> IncrementalCholesky:
         """An independent copy (used to roll back an edit that failed)."""
         other = IncrementalCholesky(1)
         other._storage = self._storage.copy()
         other.size = self.size
+        other._contiguous = None
         return other
 
     def reset(self, matrix: np.ndarray) -> None:
@@ -227,3 +252,4 @@ class IncrementalCholesky:
         self._storage = np.zeros((max(16, matrix.shape[0]),) * 2)
         self._storage[: len(matrix), : len(matrix)] = factor
         self.size = len(matrix)
+        self._contiguous = factor
