@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from teachable.experiments import EXPERIMENTS, run_experiment  # noqa: E402
 from teachable.experiments.common import make_skill  # noqa: E402
 from teachable.teaching import refine  # noqa: E402
 from teachable.worlds.arm import (  # noqa: E402
@@ -225,3 +226,68 @@ def test_scene_helpers():
     assert np.isinf(ArmScene(pole=None).pole_distance(grid)).all()
 
 
+# ------------------------------------------------------------------------------ experiments
+ARM_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.requires == "sim"]
+
+
+def test_arm_experiments_are_registered_as_sim():
+    assert {"arm-refinement", "arm-exploration", "arm-joint-space"} <= set(ARM_EXPERIMENTS)
+
+
+def _pngs(folder):
+    return sorted(p.name for p in folder.glob("*.png"))
+
+
+def test_quick_arm_refinement(tmp_path):
+    result = run_experiment("arm-refinement", quick=True, out=tmp_path, jobs=1, progress=False)
+    summary = result["summary"]
+    fixed = summary["modes"]["fixed"]
+    d = fixed["digest"]
+    assert d["c3_first_contact"] >= 1                 # the pole is hit before refinement ...
+    assert d["c3_last_contact"] == 0                  # ... and not after it
+    assert all(v is not None and v <= 3 for v in d["c3_contact_free_after"])
+    assert d["final_contacts"] == 0
+    for context in ("1", "2"):                        # the others still reach their goals
+        assert d["final_goal_error_max"][context] < 0.03
+    assert d["speed"]["above"] > 0 and d["speed"]["above_full_speed"] == 0
+    assert d["initially_uncertain"]["mean"] >= 2      # 3 demos leave most contexts uncertain
+    # fixed hyperparameters: a replacement never changes the uncertainty; refitted: it can rise
+    assert fixed["replacements"] > 0 and fixed["replacement_uncertainty_change_max"] < 1e-12
+    assert fixed["largest_uncertainty_rise_max"] < 1e-12
+    refit = summary["modes"]["refit"]
+    assert refit["runs_with_rise"] >= 1 and refit["refit_seconds"]["mean"] > 0
+    assert refit["digest"]["speed"]["above_full_speed"] == 0
+    folder = tmp_path / "arm-refinement"
+    assert {"camera_scene.png", "camera_c3_contact.png", "predictions_3d.png",
+            "refinement_c3.png", "rmse_per_context.png", "uncertainty.png"} <= set(_pngs(folder))
+    assert (folder / "summary.json").exists() and (folder / "states.csv").exists()
+    assert "full speed" in result["report"] and "thesis" in result["report"]
+
+
+def test_quick_arm_exploration(tmp_path):
+    result = run_experiment("arm-exploration", quick=True, out=tmp_path, jobs=1, progress=False)
+    s = result["summary"]
+    assert s["area_never_fell"] == len(s["seeds"])
+    assert s["final_area"]["mean"] > s["initial_area"]["mean"] + 0.2
+    assert s["humans_after_initial"]["mean"] == 0
+    assert s["speed"]["executions"] > 0 and s["speed"]["above"] == 0
+    assert s["speed"]["above_full_speed"] == 0
+    folder = tmp_path / "arm-exploration"
+    assert {"certainty_maps.png", "grid_rmse.png", "curves.png",
+            "camera_explored.png"} <= set(_pngs(folder))
+
+
+def test_quick_arm_joint_space(tmp_path):
+    result = run_experiment("arm-joint-space", quick=True, out=tmp_path, jobs=1, progress=False)
+    s = result["summary"]
+    n = s["spaces"]["cartesian"]["executions"]
+    assert n == s["spaces"]["joint"]["executions"] > 0
+    assert s["same_normalised_variance"] == f"{n}/{n}"
+    for space in ("cartesian", "joint"):
+        assert s["spaces"][space]["speed"]["above_full_speed"] == 0
+        assert s["refinement"][space]["speed"]["above_full_speed"] == 0
+        assert s["spaces"][space]["certain"]["goal_error"]["mean"] < 0.05
+    # the ridge pulls encoded joint angles' end point further than encoded EE positions'
+    assert s["encoding_end_error"]["joint"]["mean"] > s["encoding_end_error"]["cartesian"]["mean"]
+    assert {"comparison.png", "joints.png", "paths_3d.png"} <= set(
+        _pngs(tmp_path / "arm-joint-space"))

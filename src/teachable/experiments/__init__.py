@@ -41,6 +41,13 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
                "report_self_exploration", "§4.1.2, Tab. 4.3/4.4, Fig. 4.3"),
     Experiment("grid-exploration", "teachable.experiments.drawing", "run_grid_exploration",
                "report_grid_exploration", "§4.1.3, Tab. 4.5, Fig. 4.4"),
+    Experiment("arm-refinement", "teachable.experiments.arm", "run_refinement",
+               "report_refinement", "§4.2.1, Tab. 4.6, Fig. 4.6-4.10", requires="sim"),
+    Experiment("arm-exploration", "teachable.experiments.arm", "run_exploration_seed",
+               "report_exploration", "§4.2.2, Tab. 4.7, Fig. 4.11-4.13", requires="sim"),
+    Experiment("arm-joint-space", "teachable.experiments.arm", "run_joint_space",
+               "report_joint_space", "§5, Learning in Joint Space (beyond the thesis)",
+               requires="sim"),
 ]}
 
 

@@ -27,7 +27,8 @@ Execution (:meth:`ArmWorld.execute`)
 Safety checks on every execution (reported in ``Execution.info``)
     contacts of any robot link with the pole and with the table (``getContactPoints`` after every
     physics step; penetration depth, normal force, links), the closest distance between arm and
-    pole (``getClosestPoints``), joint targets outside the URDF limits (clipped and counted), the
+    pole (``getClosestPoints``), joint targets outside the URDF limits (clipped, and counted when
+    more than :data:`LIMIT_TOLERANCE` outside), the
     smallest margin of the measured joints to their limits, the speed used, peak joint and EE
     speeds. Which executions run slowly is decided by the teaching loops (uncertain or
     to-be-refined ones, thesis §4.2.1); the world records the speed it was given.
@@ -74,6 +75,9 @@ __all__ = ["import_pybullet", "ArmScene", "ArmWorld", "KinestheticTeacher", "N_J
            "path_length", "Space"]
 
 N_JOINTS = 7
+#: Joint targets beyond a URDF limit by more than this (rad) count as limit violations (all are
+#: clipped); IK solutions that sit on a limit come back up to ~1e-10 rad outside it.
+LIMIT_TOLERANCE = 1e-3
 Space = Literal["cartesian", "joint"]
 INSTALL_HINT = "pip install 'teachable[sim]'"
 
@@ -127,6 +131,8 @@ class ArmScene:
         The table box; its top is at z = 0.
     rest_joints : tuple of 7 floats
         Rest pose of the IK null space (elbow up, wrist pointing down).
+    n_highlighted : int
+        The first goals, drawn blue in pictures (the executed contexts); the others green.
     """
 
     home: tuple[float, float, float] = (0.45, -0.30, 0.30)
@@ -139,6 +145,7 @@ class ArmScene:
     table_center: tuple[float, float, float] = (0.62, 0.0, -0.025)
     table_half_extents: tuple[float, float, float] = (0.38, 0.55, 0.025)
     rest_joints: tuple[float, ...] = (0.0, 0.6, 0.0, -1.5, 0.0, 1.05, 0.0)
+    n_highlighted: int = 3
 
     def context(self, xy) -> np.ndarray:
         """The context (EE target position) of a goal mark ``(x, y)``, shape (3,)."""
@@ -288,7 +295,7 @@ class ArmWorld:
                                     rgbaColor=[0.85, 0.15, 0.1, 1]),
                 [x, y, height / 2])
         for k, goal in enumerate(scene.goals):
-            color = [0.1, 0.3, 0.9, 1] if k < 3 else [0.1, 0.65, 0.2, 1]
+            color = [0.1, 0.3, 0.9, 1] if k < scene.n_highlighted else [0.1, 0.65, 0.2, 1]
             c.createMultiBody(0, -1, c.createVisualShape(
                 p.GEOM_CYLINDER, radius=0.018, length=0.002, rgbaColor=color),
                 [goal[0], goal[1], 0.001])
@@ -480,11 +487,12 @@ class ArmWorld:
         self.reset()
         for t in range(n):
             targets = self._ik(commanded[t]) if self.space == "cartesian" else commanded[t]
-            outside = (targets < self.lower) | (targets > self.upper)
+            outside = ((targets < self.lower - LIMIT_TOLERANCE)
+                       | (targets > self.upper + LIMIT_TOLERANCE))
             if outside.any():
                 limit_violations += int(outside.sum())
                 limit_joints.update(int(j) for j in np.flatnonzero(outside))
-                targets = np.clip(targets, self.lower, self.upper)
+            targets = np.clip(targets, self.lower, self.upper)
             targets_path[t] = targets
             self._command(targets)
             for _ in range(substeps):

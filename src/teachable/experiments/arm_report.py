@@ -1,0 +1,366 @@
+"""Markdown reports of the simulated-arm experiments, our numbers beside the thesis'."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .drawing_report import fmt
+
+#: Thesis §4.2.1 / Fig. 4.6: refinements given per context (one run on Darias).
+THESIS_REFINEMENTS = {"1": 0, "2": 2, "3": 5}
+
+
+def _cm(stat: dict | None, digits: int = 1) -> str:
+    """A :func:`mean_ci` dictionary in metres, shown in centimetres."""
+    if stat is None or stat.get("mean") is None:
+        return "–"
+    return fmt({k: 100 * stat[k] for k in ("mean", "low", "high")}, digits)
+
+
+def _at(curve: dict, i: int, scale: float = 1.0, digits: int = 3) -> str:
+    i = min(i, len(curve["mean"]) - 1)
+    return fmt({k: scale * curve[k][i] for k in ("mean", "low", "high")}, digits)
+
+
+def _seeds(summary: dict, config: dict) -> str:
+    seeds = summary["seeds"]
+    return (f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
+            + (" — quick form" if config.get("quick") else ""))
+
+
+def _skill_line(config: dict) -> str:
+    s = config["skill"]
+    return (f"Skill: {s['n_basis']} basis, {s['n_steps']} steps, ridge {s['ridge']:g}; "
+            f"sigma_k^2 = {s['signal_variance']:g} m^2, l = {s['length_scale']:g} m, "
+            f"sigma_s^2 = {s['noise']:g} m^2, sigma_ProMP^2 = {s['promp_noise']:g} m^2, prior "
+            f"mean {s['prior_mean']} (uncertainty floor sqrt(3 sigma_ProMP^2) = "
+            f"{np.sqrt(3 * s['promp_noise']):.3f}).")
+
+
+def _speed_line(speed: dict, what: str = "robot executions") -> str:
+    return (f"{speed['executions']} {what}: {speed['above']} had unc >= unc_max and "
+            f"**{speed['above_full_speed']} of those ran at full speed**; "
+            f"{speed['full_speed']} of the {speed['executions']} ran at full speed. Pole contacts "
+            f"{speed['pole_contacts']}, table contacts {speed['table_contacts']}, executions "
+            f"with joint-limit violations {speed['joint_limit_violations']}.")
+
+
+# ------------------------------------------------------------------------------ refinement
+def report_refinement(summary: dict, config: dict) -> str:
+    fixed = summary["modes"]["fixed"]
+    d = fixed["digest"]
+    runs = d["runs"]
+    executed = [str(c + 1) for c in config["execute"]]
+    c3 = executed[-1]
+    lines = [
+        "## Refinement around a pole on the simulated KUKA iiwa (thesis §4.2.1, Table 4.6, "
+        "Fig. 4.6-4.10)", "",
+        f"{_seeds(summary, config)}; unc_max = {config['unc_max']}, slow speed "
+        f"{config['slow_speed']}, at most {config['max_refinements']} refinements per context. "
+        + _skill_line(config) + f" Kinesthetic teacher: imperfection "
+        f"{config['teacher'].get('imperfection')}, correction gain "
+        f"{config['teacher'].get('correction_gain')}; goal marks jittered by "
+        f"{config.get('goal_jitter', 0)} m per seed. Demonstrated first: goals "
+        f"{', '.join(str(i + 1) for i in config['initial'])}; executed and refined in turn: "
+        f"contexts {', '.join(executed)}. Units: metres (cm where marked).", "",
+        "| what the issue asks | measured |", "|---|---|",
+        f"| context {c3}'s first execution touches the pole | {d['c3_first_contact']}/{runs} "
+        "seeds |",
+        f"| refinements until context {c3} runs contact-free | "
+        f"{', '.join('–' if v is None else str(v) for v in d['c3_contact_free_after'])} "
+        "(per seed) |",
+        f"| context {c3}'s last execution touches the pole | {d['c3_last_contact']}/{runs} "
+        "seeds |",
+        f"| pole contacts in the final executions of contexts {', '.join(executed)} | "
+        f"{d['final_contacts']} of {runs * len(executed)} |",
+    ]
+    for c in executed:
+        worst = 100 * d["final_goal_error_max"][c]
+        lines.append(f"| final execution of context {c}: goal error [cm] | "
+                     f"{_cm(d['final_goal_error'][c])} (max {worst:.1f}) |")
+    lines += [f"| executions with unc >= unc_max / of those at full speed | "
+              f"{d['speed']['above']} / **{d['speed']['above_full_speed']}** |", ""]
+    lines += ["Refinements given per context (thesis: one run on Darias):", "",
+              "| context | thesis | ours: mean [95% CI] |", "|---|---|---|"]
+    for c in executed:
+        lines.append(f"| {c} | {THESIS_REFINEMENTS.get(c, '–')} | "
+                     f"{fmt(d['refinements'][c], 2)} |")
+    lines += ["", f"Contexts uncertain (unc >= {config['unc_max']}) after the 3 initial "
+              f"demonstrations: {fmt(d['initially_uncertain'], 2)} of {len(executed)}.", "",
+              "Path RMSE [cm] and uncertainty per context and iteration (fixed hyperparameters; "
+              "a run that ended keeps its last value):", "",
+              "| iteration | " + " | ".join(f"RMSE {c}" for c in executed) + " | "
+              + " | ".join(f"unc {c}" for c in executed) + " |",
+              "|---" * (1 + 2 * len(executed)) + "|"]
+    n = len(fixed["rmse"][executed[0]]["mean"])
+    for i in sorted({0, 1, 2, 4, 6, 8, 10, 12, n - 1} & set(range(n))):
+        lines.append(f"| {i + 1} | " + " | ".join(
+            _at(fixed["rmse"][c], i, 100, 1) for c in executed) + " | " + " | ".join(
+            _at(fixed["uncertainty"][c], i, 1, 3) for c in executed) + " |")
+    lines += ["", "**How refining one context moves the others** (goal error of the predicted "
+              "end point [cm], before the first and after the last refinement of a context):",
+              "", "| refined | " + " | ".join(f"context {c}" for c in executed) + " |",
+              "|---" * (1 + len(executed)) + "|"]
+    for c, m in fixed["moves"].items():
+        cells = [f"{100 * m['goal_error_before'][int(o) - 1]['mean']:.1f} → "
+                 f"{100 * m['goal_error_after'][int(o) - 1]['mean']:.1f}" for o in executed]
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines += ["", "**Fixed vs re-fitted hyperparameters** (THESIS-NOTES: with fixed "
+              "hyperparameters the posterior variance depends only on the contexts):", "",
+              "| | fixed | re-fitted after every item |", "|---|---|---|"]
+    refit = summary["modes"].get("refit")
+    if refit is not None:
+        r = refit["digest"]
+        lines += [
+            f"| largest change of unc (contexts {', '.join(executed)}) caused by a replacement "
+            f"| {fixed['replacement_uncertainty_change_max']:.2e} "
+            f"({fixed['replacements']} replacements) | "
+            f"{refit['replacement_uncertainty_change_max']:.3f} |",
+            f"| largest rise of unc from one iteration to the next | "
+            f"{fixed['largest_uncertainty_rise_max']:.2e} | "
+            f"{refit['largest_uncertainty_rise_max']:.3f} (seeds with a rise: "
+            f"{refit['runs_with_rise']}/{r['runs']}) |",
+            f"| refinements per context ({', '.join(executed)}) | "
+            + ", ".join(f"{d['refinements'][c]['mean']:.1f}" for c in executed) + " | "
+            + ", ".join(f"{r['refinements'][c]['mean']:.1f}" for c in executed) + " |",
+            f"| executions above unc_max / at full speed | {d['speed']['above']} / "
+            f"{d['speed']['above_full_speed']} | {r['speed']['above']} / "
+            f"{r['speed']['above_full_speed']} |",
+            f"| final goal error, context {c3} [cm] | {_cm(d['final_goal_error'][c3])} | "
+            f"{_cm(r['final_goal_error'][c3])} |",
+            "| final kernel: sigma_k^2, l [m], sigma_s^2 | "
+            + ", ".join(f"{fixed['final_kernel'][k]['mean']:.3g}"
+                        for k in ("signal_variance", "length_scale", "noise")) + " | "
+            + ", ".join(f"{refit['final_kernel'][k]['mean']:.3g}"
+                        for k in ("signal_variance", "length_scale", "noise")) + " |",
+            f"| time per refit (L-BFGS on the log marginal likelihood) | – | "
+            f"{1e3 * refit['refit_seconds']['mean']:.1f} ms "
+            f"({refit['refits_per_run']['mean']:.1f} refits, "
+            f"{refit['refit_total_seconds']['mean']:.2f} s per run) |",
+            f"| wall time per run (simulation included) | {fixed['seconds']['mean']:.1f} s | "
+            f"{refit['seconds']['mean']:.1f} s |"]
+    if summary["sensitivity"]:
+        lines += ["", "**Sensitivity** (the thresholds mean what they mean only for the chosen "
+                  "sigma_k, l, sigma_ProMP; l in m):", "",
+                  "| variant | contexts uncertain after 3 demos | refinements "
+                  + ", ".join(executed) + f" | context {c3} first contact | last contact | "
+                  f"final goal error {c3} [cm] | above unc_max / at full speed |",
+                  "|---|---|---|---|---|---|---|"]
+        for key, s in summary["sensitivity"].items():
+            lines.append(
+                f"| {key} | {fmt(s['initially_uncertain'], 1)} | "
+                + ", ".join(f"{s['refinements'][c]['mean']:.1f}" for c in executed)
+                + f" | {s['c3_first_contact']}/{s['runs']} | {s['c3_last_contact']}/{s['runs']} "
+                f"| {_cm(s['final_goal_error'][c3])} | {s['speed']['above']} / "
+                f"{s['speed']['above_full_speed']} |")
+    lines += ["", "Speed gate: " + _speed_line(d["speed"], "robot executions (refinement loop "
+              "and the final checks, fixed hyperparameters)") + " Pole contacts while the "
+              f"teacher moved the arm (demonstrations and refinements): "
+              f"{summary['teacher_contacts']['mean']:.2f} per run.", "",
+              _refinement_reading(summary, config), "",
+              "Figures: `camera_scene.png`, `camera_c3_contact.png`, `camera_c3_refined.png` "
+              "(PyBullet TinyRenderer), `predictions_3d.png` (Fig. 4.7), `refinement_c3.png` "
+              "(Fig. 4.8), `uncertainty.png` (Fig. 4.9), `rmse_per_context.png` (Fig. 4.10); "
+              "`states.csv`, `executions.csv`, `sensitivity.csv`.", ""]
+    return "\n".join(lines)
+
+
+def _refinement_reading(summary: dict, config: dict) -> str:
+    fixed = summary["modes"]["fixed"]
+    d = fixed["digest"]
+    executed = [str(c + 1) for c in config["execute"]]
+    c3 = executed[-1]
+    text = (f"**Reading.** The predictions that three demonstrations and the refinements of the "
+            f"other contexts give for context {c3} pass the pole's side: the first execution "
+            f"touched it in {d['c3_first_contact']} of {d['runs']} seeds. The teacher's "
+            "corrections guide the arm round the pole, so the next execution is contact-free, "
+            f"and {fmt(d['refinements'][c3], 1)} refinements bring context {c3} within the "
+            "teacher's tolerance (thesis: 5). Contexts "
+            f"{', '.join(executed[:-1])} still reach their goals at the end (final goal errors "
+            + ", ".join(f"{_cm(d['final_goal_error'][c])} cm" for c in executed[:-1])
+            + "). The goal error of a refined context levels off near 1 cm rather than 0: the "
+            "thesis' ridge factor 0.01 on absolute positions pulls the encoded end point about "
+            "0.8 % towards the robot base (5 mm at 0.7 m), which each correction only partly "
+            "undoes. With fixed hyperparameters a refinement of a context that already has "
+            "data changes the predictions but leaves every uncertainty exactly as it was (the "
+            "largest change was "
+            f"{fixed['replacement_uncertainty_change_max']:.1e}); with hyperparameters "
+            "re-fitted by marginal likelihood after every item, ")
+    refit = summary["modes"].get("refit")
+    if refit is not None:
+        text += (f"the uncertainty rose from one iteration to the next in "
+                 f"{refit['runs_with_rise']} of {refit['digest']['runs']} seeds (by up to "
+                 f"{refit['largest_uncertainty_rise_max']:.3f}), as the thesis reports in "
+                 f"Fig. 4.7/4.9, at a cost of {1e3 * refit['refit_seconds']['mean']:.0f} ms per "
+                 "refit (O(m^3) per optimiser step).")
+    return text
+
+
+# ------------------------------------------------------------------------------ exploration
+def report_exploration(summary: dict, config: dict) -> str:
+    c = summary["curves"]
+    n = config["grid_size"]
+    lines = [
+        f"## Self-exploration of a {n} x {n} table grid on the simulated KUKA iiwa (thesis "
+        "§4.2.2, Table 4.7, Fig. 4.11-4.13)", "",
+        f"{_seeds(summary, config)}; unc_max = {config['unc_max']}, {config['n_initial']} "
+        f"initial kinesthetic demonstrations at random table positions, at most "
+        f"{config['max_iterations']} iterations, stopping when "
+        f"{'every' if config['stopping'] == 'all' else 'the mean'} cell is below unc_max. "
+        + _skill_line(config) + " No pole in this scene.", "",
+        "| what the issue asks | measured |", "|---|---|",
+        f"| certain area after the initial demos → at the end | {fmt(summary['initial_area'])} "
+        f"→ {fmt(summary['final_area'])} |",
+        f"| seeds whose certain area never fell / grew at every iteration | "
+        f"{summary['area_never_fell']}/{len(summary['seeds'])} / "
+        f"{summary['area_grew_every_iteration']}/{len(summary['seeds'])} |",
+        f"| human demonstrations beyond the initial {config['n_initial']} | "
+        f"{fmt(summary['humans_after_initial'], 2)} |",
+        f"| iterations | {fmt(summary['iterations'], 1)} |",
+        f"| executions with unc >= unc_max / of those at full speed | "
+        f"{summary['speed']['above']} / **{summary['speed']['above_full_speed']}** |",
+        f"| distance from an explored cell to where its execution ended [cm] | "
+        f"{_cm(summary['reach_error'])} |", "",
+        "| iteration | certain area | grid path RMSE [cm] | end point error, all cells [cm] | "
+        "end point error, certain cells [cm] | human demos |", "|---|---|---|---|---|---|"]
+    length = len(c["certain_fraction"]["mean"])
+    for i in sorted({0, 1, 2, 3, 4, 5, 9, 14, 19, 29, 39, length - 1} & set(range(length))):
+        certain = (_at(c["goal_error_certain"], i, 100, 1) if "goal_error_certain" in c
+                   else "–")
+        lines.append(f"| {i + 1} | {_at(c['certain_fraction'], i)} | "
+                     f"{_at(c['rmse'], i, 100, 1)} | {_at(c['goal_error'], i, 100, 1)} | "
+                     f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
+    if summary["sensitivity"]:
+        lines += ["", "**Sensitivity to the length scale l** (shorter runs of "
+                  f"{config['sensitivity'].get('max_iterations')} iterations):", "",
+                  "| variant | certain area after 3 demos | at the end | human demos beyond 3 |"
+                  " end point error, certain cells [cm] |", "|---|---|---|---|---|"]
+        for key, s in summary["sensitivity"].items():
+            lines.append(f"| {key} | {fmt(s['initial_area'])} | {fmt(s['final_area'])} | "
+                         f"{fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} |")
+    ratio = c.get("length_ratio_certain")
+    error = c["goal_error"]["mean"]
+    certain_error = c.get("goal_error_certain", {}).get("mean")
+    rmse = c["rmse"]["mean"]
+    lines += ["", "Speed gate: " + _speed_line(summary["speed"], "self-exploration "
+                                               "executions"), "",
+              f"**Reading.** Every execution is the mean prediction of the most uncertain cell "
+              f"still below the trigger (Alg. 3), so nothing at or above unc_max ran. The "
+              f"certain area went from {summary['initial_area']['mean']:.0%} to "
+              f"{summary['final_area']['mean']:.0%} with "
+              f"{summary['humans_after_initial']['mean']:.2f} human demonstrations after the "
+              f"first {config['n_initial']}; the end-point error over all cells went from "
+              f"{100 * error[0]:.1f} to {100 * error[-1]:.1f} cm"
+              + (f" (certain cells: {100 * certain_error[0]:.1f} to "
+                 f"{100 * certain_error[-1]:.1f} cm)" if certain_error else "")
+              + f", the grid path RMSE from {100 * rmse[0]:.1f} to {100 * rmse[-1]:.1f} cm. "
+              "Executions near the edge of the certain area end centimetres away from the cell "
+              "they were meant for (table above); the sample is learned where it really ended, "
+              "which is what makes self-exploration a supervised problem (§3.3). The explored "
+              "paths are the robot's own predictions, not the teacher's paths"
+              + (f"; at the end the predicted paths of certain cells are {ratio['mean'][-1]:.2f} "
+                 "times as long as the teacher's" if ratio else "")
+              + " (thesis §4.2.2: convoluted self-explored trajectories).", "",
+              "Figures: `curves.png`, `certainty_maps.png` (Fig. 4.13), `grid_rmse.png` "
+              "(Fig. 4.12), `predictions_3d.png`, `camera_explored.png`; `runs.csv`, "
+              "`executions.csv`, `grid_cells.csv`.", ""]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ joint space
+def report_joint_space(summary: dict, config: dict) -> str:
+    cart, joint = summary["spaces"]["cartesian"], summary["spaces"]["joint"]
+    executed = [str(c + 1) for c in config["execute"]]
+    c3 = executed[-1]
+    cc, jc = cart["certain"], joint["certain"]
+    rows = [("goal error, all tests [cm]", _cm(cart["goal_error"]), _cm(joint["goal_error"])),
+            (f"goal error, certain tests [cm] ({cart['n_certain']} / {joint['n_certain']} "
+             "tests)", _cm(cc["goal_error"]), _cm(jc["goal_error"])),
+            ("goal error, worst [cm]", f"{100 * cart['goal_error_max']:.1f}",
+             f"{100 * joint['goal_error_max']:.1f}"),
+            ("EE path RMSE vs the teacher, certain tests [cm]", _cm(cc["path_rmse"]),
+             _cm(jc["path_rmse"])),
+            ("joint path length, certain tests [rad]", fmt(cc["joint_path_length"], 2),
+             fmt(jc["joint_path_length"], 2)),
+            ("joint path length / teacher's (IK of its own path), certain tests",
+             fmt(cc["joint_length_ratio"], 2), fmt(jc["joint_length_ratio"], 2)),
+            ("joint direction reversals per execution, certain tests (teacher's: "
+             f"{summary['reference_reversals']['mean']:.1f})", fmt(cc["joint_reversals"], 1),
+             fmt(jc["joint_reversals"], 1)),
+            (f"pole contacts (the teacher's own paths: {summary['reference_contacts']})",
+             f"{cart['pole_contacts']}/{cart['executions']}",
+             f"{joint['pole_contacts']}/{joint['executions']}"),
+            ("table contacts", f"{cart['table_contacts']}/{cart['executions']}",
+             f"{joint['table_contacts']}/{joint['executions']}"),
+            ("executions with joint-limit violations", str(cart["joint_limit_violations"]),
+             str(joint["joint_limit_violations"])),
+            ("unc, all tests (own units, own unc_max)", f"{fmt(cart['uncertainty'])} (unc_max "
+             f"{cart['unc_max']:.3f})", f"{fmt(joint['uncertainty'])} (unc_max "
+             f"{joint['unc_max']:.3f})"),
+            ("s^2(c) / sigma_k^2", fmt(cart["weight_variance_ratio"]),
+             fmt(joint["weight_variance_ratio"])),
+            ("above unc_max / at full speed", f"{cart['speed']['above']} / "
+             f"{cart['speed']['above_full_speed']}", f"{joint['speed']['above']} / "
+             f"{joint['speed']['above_full_speed']}")]
+    rc, rj = summary["refinement"]["cartesian"], summary["refinement"]["joint"]
+    rows += [(f"refinement protocol: refinements for contexts {', '.join(executed)}",
+              ", ".join(f"{rc['refinements'][c]['mean']:.1f}" for c in executed),
+              ", ".join(f"{rj['refinements'][c]['mean']:.1f}" for c in executed)),
+             (f"refinement: context {c3} first / last execution touches the pole",
+              f"{rc['c3_first_contact']}/{rc['runs']} / {rc['c3_last_contact']}/{rc['runs']}",
+              f"{rj['c3_first_contact']}/{rj['runs']} / {rj['c3_last_contact']}/{rj['runs']}"),
+             (f"refinement: final goal error, context {c3} [cm]",
+              _cm(rc["final_goal_error"][c3]), _cm(rj["final_goal_error"][c3])),
+             ("refinement: joint path length of the final executions [rad]",
+              fmt(rc["final_joint_path_length"], 2), fmt(rj["final_joint_path_length"], 2)),
+             ("refinement: above unc_max / at full speed",
+              f"{rc['speed']['above']} / {rc['speed']['above_full_speed']}",
+              f"{rj['speed']['above']} / {rj['speed']['above_full_speed']}")]
+    lines = [
+        "## Learning in joint space vs Cartesian space (beyond the thesis: its §5)", "",
+        f"{_seeds(summary, config)}. The same kinesthetic demonstrations (goals "
+        f"{', '.join(str(i + 1) for i in config['initial'])} and {config['n_train_extra']} "
+        "random table positions) are recorded by the arm as EE paths and as joint paths; one "
+        "skill learns each. Test: contexts "
+        f"{', '.join(executed)} and {config['n_test']} random table positions per seed, each "
+        "executed once (Cartesian: IK + position control; joint: position control directly; "
+        "slowly where unc >= unc_max). " + _skill_line(config) + " Joint space: sigma_k, "
+        f"sigma_s, sigma_ProMP scaled by {config.get('joint_scale', 2.0)} rad/m and unc_max by "
+        f"{config.get('joint_scale', 2.0)} * sqrt(7/3), so both spaces gate alike.", "",
+        "| | Cartesian (EE, IK) | joint space (7-D) |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    def compare(key: str, what: str) -> str:
+        a, b = cc[key]["mean"], jc[key]["mean"]
+        if abs(a - b) <= 0.1 * max(abs(a), abs(b)):
+            return f"both skills {what} about equally"
+        return f"the {'Cartesian' if a < b else 'joint-space'} skill {what} less"
+
+    lines += ["", f"**Reading.** The normalised posterior variances were identical in "
+              f"{summary['same_normalised_variance']} test executions: with fixed "
+              "hyperparameters and one length scale the uncertainty depends only on the "
+              "contexts, so the two representations differ in what they predict, not in how "
+              "certain they are, and the gate treats both alike. On the certain tests "
+              f"{compare('goal_error', 'missed the goals')} (Cartesian "
+              f"{_cm(cc['goal_error'])} vs joint {_cm(jc['goal_error'])} cm) and "
+              f"{compare('joint_path_length', 'moved the joints')} "
+              f"({cc['joint_path_length']['mean']:.2f} vs {jc['joint_path_length']['mean']:.2f} "
+              "rad; the teacher's own path through IK is the reference of the ratio row). In "
+              "joint space the GP averages joint angles, so between demonstrations the end "
+              "point follows forward kinematics of an average rather than an average of end "
+              f"points. In the refinement protocol the joint-space skill needed "
+              + ", ".join(f"{rj['refinements'][c]['mean']:.1f}" for c in executed)
+              + " refinements (Cartesian: "
+              + ", ".join(f"{rc['refinements'][c]['mean']:.1f}" for c in executed)
+              + f", at most {config['max_refinements']}): the ridge factor 0.01 shrinks the "
+              "encoded values towards zero, which moves the end point of the teacher's own "
+              f"paths by {_cm(summary['encoding_end_error']['joint'])} cm when joint angles "
+              f"are encoded and by {_cm(summary['encoding_end_error']['cartesian'])} cm when "
+              "EE positions are; a correction that goes 60 % of the way leaves about 1/0.6 of "
+              "that bias, against the teacher's tolerance of "
+              f"{100 * config['teacher']['goal_tolerance']:.1f} cm. "
+              "PyBullet's null-space IK (rest poses) keeps the Cartesian skill's joint "
+              "paths close to the teacher's, so this simulation shows less of the convoluted "
+              "joint motion the thesis saw on Darias.",
+              "", "Figures: `comparison.png`, `joints.png`, `paths_3d.png`; `executions.csv`.",
+              ""]
+    return "\n".join(lines)
