@@ -30,7 +30,15 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..skill import Skill
-from ..teaching import refine, self_explore
+from ..teaching import (
+    IterationRecord,
+    MaxUncertainty,
+    choose_exploration,
+    execute_if_certain,
+    is_certain,
+    refine,
+    self_explore,
+)
 from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher, path_length
 from .arm_report import (  # noqa: F401  (the registry finds the reports here)
     report_exploration,
@@ -298,9 +306,48 @@ def run_refinement(config: dict, seed: int) -> dict:
 
 
 # ------------------------------------------------------------------------------ exploration
+def explore_clean(skill, world, teacher, candidates, unc_max, *, stopping="all",
+                  max_iterations=50, random_state=None, evaluate=None, on_execution=None):
+    """Alg. 3 as :func:`teachable.teaching.self_explore`, except that an execution that touched
+    the pole or the table or asked for joints beyond their limits is *not* learned (beyond the
+    thesis: the safety report decides what the robot may learn from itself). The candidate is
+    marked used either way; the records are the same kind."""
+    used = np.zeros(len(candidates), dtype=bool)
+    humans, explorations, records = skill.n_demonstrations, 0, []
+    for iteration in range(1, max_iterations + 1):
+        uncertainties = skill.uncertainty(candidates)
+        record = IterationRecord(iteration, uncertainties, humans, explorations,
+                                 metrics=evaluate(skill) if evaluate else {})
+        records.append(record)
+        available = ~used
+        if (is_certain(uncertainties, unc_max, stopping) or not available.any()
+                or iteration == max_iterations):
+            break
+        j = choose_exploration(uncertainties, available, unc_max)
+        if j is not None:
+            execution, _ = execute_if_certain(skill, world, candidates[j], unc_max)
+            if on_execution is not None:
+                on_execution(j, execution)
+            info = execution.info
+            if not (info["collision"] or info["joint_limit_violations"]):
+                skill.add_demonstration(execution.reached, execution.trajectory)
+                explorations += 1
+            record.action = "explore"
+        else:
+            j = MaxUncertainty().choose(skill, candidates, uncertainties, available, None)
+            skill.add_demonstration(candidates[j], teacher.demonstrate(candidates[j]))
+            humans += 1
+            record.action = "request"
+        used[j] = True
+        record.chosen = j
+    return records
+
+
 def run_exploration(config: dict, seed: int, settings: dict | None = None,
-                    max_iterations: int | None = None, snapshot: bool | None = None) -> dict:
-    """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals."""
+                    max_iterations: int | None = None, snapshot: bool | None = None,
+                    clean: bool = False) -> dict:
+    """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
+    learn only from executions without contacts or limit violations, :func:`explore_clean`)."""
     settings = settings or config["skill"]
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -353,10 +400,11 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
             row["cell"] = int(j)
             rows.append(row)
 
-        records = self_explore(skill, world, teacher, grid, unc_max, stopping=config["stopping"],
-                               max_iterations=max_iterations or config["max_iterations"],
-                               random_state=seed_rng(seed, 2), evaluate=evaluate,
-                               on_execution=on_execution)
+        explore = explore_clean if clean else self_explore
+        records = explore(skill, world, teacher, grid, unc_max, stopping=config["stopping"],
+                          max_iterations=max_iterations or config["max_iterations"],
+                          random_state=seed_rng(seed, 2), evaluate=evaluate,
+                          on_execution=on_execution)
         image = None
         if snap:
             image = world.render(640, 480, points=skill.contexts,
@@ -370,7 +418,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     out = {"seed": seed, "series": series, "executions": rows, "speed": speed_counts(rows),
            "cells": cells, "initial": initial, "seconds": time.perf_counter() - started,
            "area_never_fell": bool(np.all(np.diff(certain) >= -1e-12)),
-           "area_grew_every_iteration": bool(np.all(np.diff(certain) > 0))}
+           "area_grew_every_iteration": bool(np.all(np.diff(certain) > 0)),
+           "growth_fraction": float(np.mean(np.diff(certain) > 0)) if len(certain) > 1 else 0.0,
+           "grew_first_5": bool(np.all(np.diff(certain[:6]) > 0))}
     if snap:
         out.update(maps=maps, grid=grid, image=image,
                    final_means=skill.predict_mean(grid), reference=reference)
@@ -382,15 +432,24 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     out = run_exploration(config, seed)
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
-    for scale in sweep.get("length_scale", []):
-        result = run_exploration(config, seed, {**config["skill"], "length_scale": scale},
-                                 max_iterations=sweep.get("max_iterations"), snapshot=False)
+    variants = ([(f"l={v:g}", {"length_scale": v}, False) for v in sweep.get("length_scale", [])]
+                + [(f"sigma_s^2={v:g}", {"noise": v}, False) for v in sweep.get("noise", [])]
+                + ([("learn only clean executions", {}, True)] if sweep.get("clean") else []))
+    for key, change, clean in variants:
+        result = run_exploration(config, seed, {**config["skill"], **change},
+                                 max_iterations=(config["max_iterations"] if clean
+                                                 else sweep.get("max_iterations")),
+                                 snapshot=False, clean=clean)
         s = result["series"]
-        out["sensitivity"][f"l={scale:g}"] = {
+        out["sensitivity"][key] = {
             "initial_area": s["certain_fraction"][0], "final_area": s["certain_fraction"][-1],
             "iterations": len(s["certain_fraction"]),
             "humans": s["human_demonstrations"][-1] - config["n_initial"],
-            "goal_error_certain": s["goal_error_certain"][-1]}
+            "goal_error_certain": s["goal_error_certain"][-1],
+            "rmse": s["rmse"][-1], "length_ratio_certain": s["length_ratio_certain"][-1],
+            "table_contacts": result["speed"]["table_contacts"],
+            "joint_limit_violations": result["speed"]["joint_limit_violations"],
+            "explorations": s["explorations"][-1]}
     return out
 
 
@@ -578,6 +637,10 @@ def _summarize_refinement(runs, config):
         summary["sensitivity"][key] = _digest_stats([r["sensitivity"][key] for r in runs])
     summary["teacher_contacts"] = mean_ci([r["modes"]["fixed"]["teacher_contacts"]
                                            for r in runs])
+    goals = np.asarray(runs[0]["modes"]["fixed"]["goals"])
+    summary["nearest_demonstration"] = {
+        str(c + 1): float(np.min(np.linalg.norm(goals[config["initial"]] - goals[c], axis=1)))
+        for c in executed}
     return summary
 
 
@@ -595,6 +658,10 @@ def _summarize_exploration(runs, config):
     summary["speed"] = {k: sum(r["speed"][k] for r in runs) for k in runs[0]["speed"]}
     summary["area_never_fell"] = sum(r["area_never_fell"] for r in runs)
     summary["area_grew_every_iteration"] = sum(r["area_grew_every_iteration"] for r in runs)
+    summary["growth_fraction"] = mean_ci([r["growth_fraction"] for r in runs])
+    summary["grew_first_5"] = sum(r["grew_first_5"] for r in runs)
+    degenerate = [r["seed"] for r in runs if r["series"]["length_ratio_certain"][-1] > 2]
+    summary["degenerate_seeds"] = degenerate
     summary["iterations"] = mean_ci([len(r["series"]["certain_fraction"]) for r in runs])
     summary["humans_after_initial"] = mean_ci(
         [r["series"]["human_demonstrations"][-1] - config["n_initial"] for r in runs])
@@ -671,9 +738,11 @@ def _scene_axes(ax, scene_goals, pole):
     """Table, goal marks and the pole on a 3-D axis (viewed from behind the robot)."""
     xs, ys = np.meshgrid([0.3, 0.8], [-0.4, 0.45])
     ax.plot_surface(xs, ys, np.zeros_like(xs), color="tan", alpha=0.25)
-    for k, g in enumerate(scene_goals):
-        ax.scatter(g[0], g[1], 0.0, color=CONTEXT_COLORS[k], s=30, depthshade=False)
-        ax.text(g[0], g[1], 0.01, f"{k + 1}", fontsize=8)
+    for k, g in enumerate(scene_goals):     # the context (EE target) above its table mark
+        ax.scatter(*g, color=CONTEXT_COLORS[k], s=30, depthshade=False)
+        ax.plot([g[0], g[0]], [g[1], g[1]], [0.0, g[2]], color=CONTEXT_COLORS[k], lw=0.8,
+                ls=":")
+        ax.text(g[0], g[1], g[2] + 0.015, f"{k + 1}", fontsize=8)
     if pole is not None:
         x, y, radius, height = pole
         theta, z = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, height, 2))

@@ -165,6 +165,16 @@ def report_refinement(summary: dict, config: dict) -> str:
     return "\n".join(lines)
 
 
+def _span(values: list) -> str:
+    known = [v for v in values if v is not None]
+    if not known:
+        return "no"
+    low, high = min(known), max(known)
+    text = f"{low}" if low == high else f"{low}-{high}"
+    missing = len(values) - len(known)
+    return text + (f" (never in {missing} seeds)" if missing else "")
+
+
 def _refinement_reading(summary: dict, config: dict) -> str:
     fixed = summary["modes"]["fixed"]
     d = fixed["digest"]
@@ -173,15 +183,21 @@ def _refinement_reading(summary: dict, config: dict) -> str:
     text = (f"**Reading.** The predictions that three demonstrations and the refinements of the "
             f"other contexts give for context {c3} pass the pole's side: the first execution "
             f"touched it in {d['c3_first_contact']} of {d['runs']} seeds. The teacher's "
-            "corrections guide the arm round the pole, so the next execution is contact-free, "
-            f"and {fmt(d['refinements'][c3], 1)} refinements bring context {c3} within the "
-            "teacher's tolerance (thesis: 5). Contexts "
+            "corrections guide the arm round the pole; executions were contact-free after "
+            f"{_span(d['c3_contact_free_after'])} refinements, and "
+            f"{fmt(d['refinements'][c3], 1)} refinements brought context {c3} within the "
+            "teacher's tolerance (thesis: 5). Context 1 needed "
+            f"{d['refinements'][executed[0]]['mean']:.1f} refinements where the thesis needed "
+            f"none: it lies {100 * summary['nearest_demonstration'][executed[0]]:.0f} cm from "
+            "the nearest demonstration (seed 0), and the simulated teacher accepts only paths "
+            f"within {100 * config['teacher']['tolerance']:.1f} cm RMSE of its own. Contexts "
             f"{', '.join(executed[:-1])} still reach their goals at the end (final goal errors "
             + ", ".join(f"{_cm(d['final_goal_error'][c])} cm" for c in executed[:-1])
             + "). The goal error of a refined context levels off near 1 cm rather than 0: the "
-            "thesis' ridge factor 0.01 on absolute positions pulls the encoded end point about "
-            "0.8 % towards the robot base (5 mm at 0.7 m), which each correction only partly "
-            "undoes. With fixed hyperparameters a refinement of a context that already has "
+            "thesis' ridge factor 0.01 on absolute positions pulls the encoded end point towards "
+            "the robot base (by 5 mm for the teacher's own paths, measured in arm-joint-space), "
+            "and a correction that goes 60 % of the way only partly undoes it. With fixed "
+            "hyperparameters a refinement of a context that already has "
             "data changes the predictions but leaves every uncertainty exactly as it was (the "
             "largest change was "
             f"{fixed['replacement_uncertainty_change_max']:.1e}); with hyperparameters "
@@ -214,6 +230,9 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"| seeds whose certain area never fell / grew at every iteration | "
         f"{summary['area_never_fell']}/{len(summary['seeds'])} / "
         f"{summary['area_grew_every_iteration']}/{len(summary['seeds'])} |",
+        f"| iterations after which the certain area grew (the others: unchanged) | "
+        f"{fmt(summary['growth_fraction'], 2)}; it grew at each of the first 5 in "
+        f"{summary['grew_first_5']}/{len(summary['seeds'])} seeds |",
         f"| human demonstrations beyond the initial {config['n_initial']} | "
         f"{fmt(summary['humans_after_initial'], 2)} |",
         f"| iterations | {fmt(summary['iterations'], 1)} |",
@@ -231,13 +250,19 @@ def report_exploration(summary: dict, config: dict) -> str:
                      f"{_at(c['rmse'], i, 100, 1)} | {_at(c['goal_error'], i, 100, 1)} | "
                      f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
     if summary["sensitivity"]:
-        lines += ["", "**Sensitivity to the length scale l** (shorter runs of "
-                  f"{config['sensitivity'].get('max_iterations')} iterations):", "",
+        lines += ["", "**Sensitivity** (runs of at most "
+                  f"{config['sensitivity'].get('max_iterations')} iterations; l in m, "
+                  "sigma_s^2 in m^2):", "",
                   "| variant | certain area after 3 demos | at the end | human demos beyond 3 |"
-                  " end point error, certain cells [cm] |", "|---|---|---|---|---|"]
+                  " end point error, certain cells [cm] | grid path RMSE [cm] | path length / "
+                  "teacher's | table contacts | executions with limit violations |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for key, s in summary["sensitivity"].items():
             lines.append(f"| {key} | {fmt(s['initial_area'])} | {fmt(s['final_area'])} | "
-                         f"{fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} |")
+                         f"{fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
+                         f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
+                         f"{s['table_contacts']['mean']:.1f} per run | "
+                         f"{s['joint_limit_violations']['mean']:.1f} per run |")
     ratio = c.get("length_ratio_certain")
     error = c["goal_error"]["mean"]
     certain_error = c.get("goal_error_certain", {}).get("mean")
@@ -260,11 +285,29 @@ def report_exploration(summary: dict, config: dict) -> str:
               "paths are the robot's own predictions, not the teacher's paths"
               + (f"; at the end the predicted paths of certain cells are {ratio['mean'][-1]:.2f} "
                  "times as long as the teacher's" if ratio else "")
-              + " (thesis §4.2.2: convoluted self-explored trajectories).", "",
+              + " (thesis §4.2.2: convoluted self-explored trajectories). "
+              + _degenerate_text(summary, config), "",
               "Figures: `curves.png`, `certainty_maps.png` (Fig. 4.13), `grid_rmse.png` "
               "(Fig. 4.12), `predictions_3d.png`, `camera_explored.png`; `runs.csv`, "
               "`executions.csv`, `grid_cells.csv`.", ""]
     return "\n".join(lines)
+
+
+def _degenerate_text(summary: dict, config: dict) -> str:
+    bad = summary["degenerate_seeds"]
+    text = (f"In {len(bad)} of {len(summary['seeds'])} seeds"
+            + (f" ({', '.join(str(b) for b in bad)})" if bad else "")
+            + " the predicted paths of certain cells ended more than twice as long as the "
+            "teacher's: Alg. 3 learns every execution, including those that hit the table or "
+            "pushed joints to their limits, and such samples make the next predictions worse.")
+    clean = summary["sensitivity"].get("learn only clean executions")
+    if clean:
+        text += (" Learning only from executions without contacts or limit violations (beyond "
+                 f"the thesis; same {config['max_iterations']} iterations) gave a final path "
+                 f"length ratio of {fmt(clean['length_ratio_certain'], 2)}, a grid path RMSE of "
+                 f"{_cm(clean['rmse'])} cm and a certain area of {fmt(clean['final_area'])} "
+                 "(sensitivity table).")
+    return text
 
 
 # ------------------------------------------------------------------------------ joint space

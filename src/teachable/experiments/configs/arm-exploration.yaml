@@ -2,8 +2,10 @@
 # simulated KUKA iiwa (PyBullet). Thesis parameters: 3 initial demos, 50 steps, 20 basis,
 # lambda = 0.01, unc_max = 0.065.
 # Units and hyperparameters as in arm-refinement.yaml (metres; sigma_k^2 = 0.01 m^2, l = 0.15 m,
-# sigma_s^2 = 1e-5 m^2, sigma_ProMP^2 = 4e-4 m^2): 0.065 is crossed about 0.5 l = 8 cm from a
-# single demonstration, so 3 demos leave most of the 0.3 m x 0.6 m grid uncertain.
+# sigma_ProMP^2 = 4e-4 m^2) except sigma_s^2 = 1e-4 m^2: self-explored samples often end close
+# together with different paths, and with 1e-5 the GP interpolates such near-duplicates exactly
+# and its predictions blow up (`sensitivity` shows it). 0.065 is crossed about 0.5 l = 8 cm from
+# a single demonstration, so 3 demos leave most of the 0.3 m x 0.6 m grid uncertain.
 seeds: 10
 n_initial: 3
 grid_size: 10
@@ -13,14 +15,16 @@ max_iterations: 60
 goal_jitter: 0.0
 scene: {pole: null, grid_low: [0.40, -0.30], grid_high: [0.70, 0.30]}
 skill: {n_basis: 20, n_steps: 50, ridge: 0.01, signal_variance: 0.01, length_scale: 0.15,
-        noise: 1.0e-5, promp_noise: 4.0e-4, prior_mean: mean}
+        noise: 1.0e-4, promp_noise: 4.0e-4, prior_mean: mean}
 teacher: {imperfection: 0.03}
 world: {duration: 2.5, observation_noise: 0.0005}
 sensitivity:
   length_scale: [0.1, 0.25]
-  max_iterations: 25
+  noise: [1.0e-5]
+  clean: true               # also: learn only executions without contacts or limit violations
+  max_iterations: 45
 snapshot_seed: 0
 quick:
   seeds: 2
   max_iterations: 10
-  sensitivity: {length_scale: []}
+  sensitivity: {length_scale: [], noise: [], clean: false}
