@@ -1038,11 +1038,14 @@ def _certainty_maps(run, config):
         ax.contour(ys, xs, unc.T, levels=[config["unc_max"]], colors="w", linewidths=1.2)
         contexts = np.asarray(maps[i]["contexts"])
         ax.plot(contexts[:, 1], contexts[:, 0], "r.", ms=5)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
         ax.set_title(f"iteration {i + 1}: {np.mean(unc < config['unc_max']):.0%} certain",
                      fontsize=9)
         ax.set_xlabel("y [m]")
         ax.invert_xaxis()
     axes[0][0].set_ylabel("x [m]")
+    figure.subplots_adjust(wspace=0.35)
     figure.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="unc")
     figure.suptitle(f"Fig. 4.13: certainty maps (seed {run['seed']}): white = unc_max "
                     f"{config['unc_max']}, red = training contexts (3 human, then explored)",

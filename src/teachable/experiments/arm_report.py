@@ -251,8 +251,8 @@ def report_exploration(summary: dict, config: dict) -> str:
                      f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
     if summary["sensitivity"]:
         lines += ["", "**Sensitivity** (runs of at most "
-                  f"{config['sensitivity'].get('max_iterations')} iterations; l in m, "
-                  "sigma_s^2 in m^2):", "",
+                  f"{config['sensitivity'].get('max_iterations')} iterations, the clean variant "
+                  f"{config['max_iterations']}; l in m, sigma_s^2 in m^2):", "",
                   "| variant | certain area after 3 demos | at the end | human demos beyond 3 |"
                   " end point error, certain cells [cm] | grid path RMSE [cm] | path length / "
                   "teacher's | table contacts | executions with limit violations |",
