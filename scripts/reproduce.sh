@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Fresh machine -> the main job: set up, then run the reproduction of the thesis' experiments.
-# Extra arguments go to `teachable reproduce` (e.g. --quick for a short run, --jobs 1).
+# Fresh machine -> the main job: set up, then reproduce the thesis' experiments: 50 seeds for the
+# 2-D experiments, 10 (6) for the arm's; about 3.5 minutes on 2 cores after the install.
+# Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, ~30 s) or --jobs 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh sim
 .venv/bin/teachable demo --out results/demo
 .venv/bin/teachable reproduce --out results "$@"
-echo "open results/REPORT.md"
+echo "report: results/REPORT.md (figures: results/demo/ and results/<experiment>/)"
