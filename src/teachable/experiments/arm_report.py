@@ -33,7 +33,8 @@ def _skill_line(config: dict) -> str:
     return (f"Skill: {s['n_basis']} basis, {s['n_steps']} steps, ridge {s['ridge']:g}; "
             f"sigma_k^2 = {s['signal_variance']:g} m^2, l = {s['length_scale']:g} m, "
             f"sigma_s^2 = {s['noise']:g} m^2, sigma_ProMP^2 = {s['promp_noise']:g} m^2, prior "
-            f"mean: {'data mean' if s['prior_mean'] == 'mean' else 'zero'} (uncertainty floor sqrt(3 sigma_ProMP^2) = "
+            f"mean: {'data mean' if s['prior_mean'] == 'mean' else 'zero'} (uncertainty floor "
+            "sqrt(3 sigma_ProMP^2) = "
             f"{np.sqrt(3 * s['promp_noise']):.3f}).")
 
 
