@@ -233,3 +233,44 @@ def test_execution_record_is_immutable_value():
     e = Execution(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2))
     with pytest.raises(AttributeError):
         e.speed = 2.0
+
+
+def test_certain_area_rule_picks_the_largest_closed_form_gain():
+    from teachable.teaching import LargestCertainGain, MostUncertainBelowTrigger
+
+    skill, teacher, _ = taught(seed=2)
+    goals = DrawingWorkspace().grid(8)
+    scores = skill.candidate_set(goals)
+    unc = scores.uncertainty()
+    available = np.ones(len(goals), bool)
+    j = LargestCertainGain().choose(skill, scores, unc, available, 0.2)
+    assert unc[j] < 0.2
+    uncertain = unc >= 0.2
+
+    def gain(k):   # brute force: really add a sample at candidate k
+        trial = Skill.from_config(skill.get_config())
+        for d in skill.demonstrations:
+            trial.add_demonstration(d.context, d.trajectory)
+        trial.add_demonstration(goals[k], np.zeros((50, 2)))
+        return int(np.count_nonzero(uncertain & (trial.uncertainty(goals) < 0.2)))
+
+    below = np.flatnonzero(unc < 0.2)
+    assert gain(j) == max(gain(k) for k in below)
+    assert MostUncertainBelowTrigger().choose(skill, scores, unc, available, 0.2) == \
+        below[np.argmax(unc[below])]
+    assert LargestCertainGain().choose(skill, scores, unc, np.zeros(len(goals), bool),
+                                       0.2) is None
+
+
+def test_learn_filter_skips_executions_but_uses_the_candidate():
+    skill, teacher, goals = taught()
+    n_before = skill.n_demonstrations
+    seen = []
+    records = self_explore(skill, DrawingWorld(random_state=0), teacher, goals, 0.2,
+                           max_iterations=6, learn=lambda e: False,
+                           on_execution=lambda j, e: seen.append(j))
+    explored = [r for r in records if r.action == "explore"]
+    humans = [r for r in records if r.action == "request"]
+    assert len(explored) == len(seen) > 0
+    assert skill.n_demonstrations == n_before + len(humans)   # nothing self-explored learned
+    assert len(set(seen)) == len(seen)                        # each candidate used once

@@ -30,15 +30,7 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..skill import Skill
-from ..teaching import (
-    IterationRecord,
-    MaxUncertainty,
-    choose_exploration,
-    execute_if_certain,
-    is_certain,
-    refine,
-    self_explore,
-)
+from ..teaching import make_exploration_rule, refine, self_explore
 from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher, path_length
 from .arm_report import (  # noqa: F401  (the registry finds the reports here)
     report_exploration,
@@ -306,48 +298,19 @@ def run_refinement(config: dict, seed: int) -> dict:
 
 
 # ------------------------------------------------------------------------------ exploration
-def explore_clean(skill, world, teacher, candidates, unc_max, *, stopping="all",
-                  max_iterations=50, random_state=None, evaluate=None, on_execution=None):
-    """Alg. 3 as :func:`teachable.teaching.self_explore`, except that an execution that touched
-    the pole or the table or asked for joints beyond their limits is *not* learned (beyond the
-    thesis: the safety report decides what the robot may learn from itself). The candidate is
-    marked used either way; the records are the same kind."""
-    used = np.zeros(len(candidates), dtype=bool)
-    humans, explorations, records = skill.n_demonstrations, 0, []
-    for iteration in range(1, max_iterations + 1):
-        uncertainties = skill.uncertainty(candidates)
-        record = IterationRecord(iteration, uncertainties, humans, explorations,
-                                 metrics=evaluate(skill) if evaluate else {})
-        records.append(record)
-        available = ~used
-        if (is_certain(uncertainties, unc_max, stopping) or not available.any()
-                or iteration == max_iterations):
-            break
-        j = choose_exploration(uncertainties, available, unc_max)
-        if j is not None:
-            execution, _ = execute_if_certain(skill, world, candidates[j], unc_max)
-            if on_execution is not None:
-                on_execution(j, execution)
-            info = execution.info
-            if not (info["collision"] or info["joint_limit_violations"]):
-                skill.add_demonstration(execution.reached, execution.trajectory)
-                explorations += 1
-            record.action = "explore"
-        else:
-            j = MaxUncertainty().choose(skill, candidates, uncertainties, available, None)
-            skill.add_demonstration(candidates[j], teacher.demonstrate(candidates[j]))
-            humans += 1
-            record.action = "request"
-        used[j] = True
-        record.chosen = j
-    return records
+def clean_execution(execution) -> bool:
+    """Learn only from executions that touched neither the pole nor the table and asked for no
+    joint beyond its limits (beyond the thesis: the safety report decides what the robot may
+    learn from itself); used as ``self_explore(..., learn=clean_execution)``."""
+    info = execution.info
+    return not (info["collision"] or info["joint_limit_violations"])
 
 
 def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     max_iterations: int | None = None, snapshot: bool | None = None,
-                    clean: bool = False) -> dict:
+                    clean: bool = False, rule: str = "max-uncertainty") -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
-    learn only from executions without contacts or limit violations, :func:`explore_clean`)."""
+    learn only from executions without contacts or limit violations, :func:`clean_execution`)."""
     settings = settings or config["skill"]
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -400,11 +363,12 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
             row["cell"] = int(j)
             rows.append(row)
 
-        explore = explore_clean if clean else self_explore
-        records = explore(skill, world, teacher, grid, unc_max, stopping=config["stopping"],
-                          max_iterations=max_iterations or config["max_iterations"],
-                          random_state=seed_rng(seed, 2), evaluate=evaluate,
-                          on_execution=on_execution)
+        records = self_explore(skill, world, teacher, grid, unc_max, stopping=config["stopping"],
+                               max_iterations=max_iterations or config["max_iterations"],
+                               random_state=seed_rng(seed, 2), evaluate=evaluate,
+                               on_execution=on_execution,
+                               learn=clean_execution if clean else None,
+                               rule=make_exploration_rule(rule))
         image = None
         if snap:
             image = world.render(640, 480, points=skill.contexts,
@@ -432,14 +396,20 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     out = run_exploration(config, seed)
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
-    variants = ([(f"l={v:g}", {"length_scale": v}, False) for v in sweep.get("length_scale", [])]
-                + [(f"sigma_s^2={v:g}", {"noise": v}, False) for v in sweep.get("noise", [])]
-                + ([("learn only clean executions", {}, True)] if sweep.get("clean") else []))
-    for key, change, clean in variants:
+    thesis_rule = "max-uncertainty"
+    variants = ([(f"l={v:g}", {"length_scale": v}, False, thesis_rule)
+                 for v in sweep.get("length_scale", [])]
+                + [(f"sigma_s^2={v:g}", {"noise": v}, False, thesis_rule)
+                   for v in sweep.get("noise", [])]
+                + ([("learn only clean executions", {}, True, thesis_rule)]
+                   if sweep.get("clean") else [])
+                + [(f"exploration rule {r}", {}, False, r) for r in sweep.get("rules", [])])
+    for key, change, clean, rule in variants:
+        full_length = clean or rule != thesis_rule     # compared with the main run
         result = run_exploration(config, seed, {**config["skill"], **change},
-                                 max_iterations=(config["max_iterations"] if clean
+                                 max_iterations=(config["max_iterations"] if full_length
                                                  else sweep.get("max_iterations")),
-                                 snapshot=False, clean=clean)
+                                 snapshot=False, clean=clean, rule=rule)
         s = result["series"]
         out["sensitivity"][key] = {
             "initial_area": s["certain_fraction"][0], "final_area": s["certain_fraction"][-1],
@@ -449,7 +419,8 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             "rmse": s["rmse"][-1], "length_ratio_certain": s["length_ratio_certain"][-1],
             "table_contacts": result["speed"]["table_contacts"],
             "joint_limit_violations": result["speed"]["joint_limit_violations"],
-            "explorations": s["explorations"][-1]}
+            "explorations": s["explorations"][-1],
+            "growth_fraction": result["growth_fraction"]}
     return out
 
 

@@ -252,15 +252,20 @@ def report_exploration(summary: dict, config: dict) -> str:
                      f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
     if summary["sensitivity"]:
         lines += ["", "**Sensitivity** (runs of at most "
-                  f"{config['sensitivity'].get('max_iterations')} iterations, the clean variant "
-                  f"{config['max_iterations']}; l in m, sigma_s^2 in m^2):", "",
-                  "| variant | certain area after 3 demos | at the end | human demos beyond 3 |"
+                  f"{config['sensitivity'].get('max_iterations')} iterations, the clean and "
+                  f"exploration-rule variants {config['max_iterations']}; l in m, sigma_s^2 in "
+                  "m^2; the exploration rule `certain-area` (beyond the thesis) executes the cell "
+                  "below the trigger whose sample would make the most uncertain cells certain, "
+                  "known in closed form before the execution):", "",
+                  "| variant | certain area after 3 demos | at the end | iterations with growth |"
+                  " human demos beyond 3 |"
                   " end point error, certain cells [cm] | grid path RMSE [cm] | path length / "
                   "teacher's | table contacts | executions with limit violations |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for key, s in summary["sensitivity"].items():
+            growth = fmt(s["growth_fraction"], 2) if "growth_fraction" in s else "–"
             lines.append(f"| {key} | {fmt(s['initial_area'])} | {fmt(s['final_area'])} | "
-                         f"{fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
+                         f"{growth} | {fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
                          f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
                          f"{s['table_contacts']['mean']:.1f} per run | "
                          f"{s['joint_limit_violations']['mean']:.1f} per run |")

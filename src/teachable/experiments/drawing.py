@@ -15,7 +15,7 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..skill import Skill
-from ..teaching import active_request, make_strategy, self_explore
+from ..teaching import active_request, make_exploration_rule, make_strategy, self_explore
 from ..teaching.records import IterationRecord
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
@@ -27,7 +27,8 @@ from .drawing_report import (  # noqa: F401  (the registry finds the reports her
 
 STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
                    "self-exploration": "C1", "active-request": "C3",
-                   "self-exploration, zero prior": "C4"}
+                   "self-exploration, zero prior": "C4",
+                   "self-exploration, certain-area rule": "C2"}
 
 
 # ---------------------------------------------------------------------------------------- setup
@@ -203,10 +204,13 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
     initial = ws.random_goals(config["n_initial"], seed_rng(seed, 0))
     unc_max = config["unc_max"]
     out: dict = {"seed": seed, "strategies": {}}
-    variants = {"self-exploration": config["skill"]["prior_mean"]}
+    prior_mean, thesis_rule = config["skill"]["prior_mean"], "max-uncertainty"
+    variants = {"self-exploration": (prior_mean, thesis_rule)}
     for prior in config.get("compare_prior_means", []):
-        variants[f"self-exploration, {prior} prior"] = prior
-    for name, prior in variants.items():
+        variants[f"self-exploration, {prior} prior"] = (prior, thesis_rule)
+    for rule in config.get("compare_rules", []):
+        variants[f"self-exploration, {rule} rule"] = (prior_mean, rule)
+    for name, (prior, rule) in variants.items():
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial, {**config["skill"], "prior_mean": prior})
         evaluate = rmse_against(teacher, grid, config["skill"]["n_steps"], unc_max)
@@ -220,7 +224,8 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
         records = self_explore(skill, _world(config, ws, seed), teacher, grid, unc_max,
                                stopping=config["stopping"],
                                max_iterations=config["max_iterations"],
-                               random_state=seed_rng(seed, 2), evaluate=evaluate_and_map)
+                               random_state=seed_rng(seed, 2), evaluate=evaluate_and_map,
+                               rule=make_exploration_rule(rule))
         out["strategies"][name] = series(records, unc_max, config["stopping"])
         if maps:
             out["maps"], out["grid"] = maps, grid

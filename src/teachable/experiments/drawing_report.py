@@ -165,6 +165,18 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
               "(a demonstration is requested only when no grid goal is below the trigger). "
               "See `certainty_maps.png` for the maps of one seed and `grid_paths.png` "
               "for its final predicted paths.", ""]
+    gain = summary["strategies"].get("self-exploration, certain-area rule")
+    if gain is not None:
+        at = min(9, len(area["mean"]) - 1)
+        lines += ["**Beyond the thesis: the certain-area exploration rule.** Executing, among "
+                  "the goals below the trigger, the one whose sample would make the most "
+                  "uncertain goals certain (known in closed form before the execution) needed "
+                  f"{fmt(gain['iterations_to_certain'], 2)} iterations until every goal was "
+                  f"certain, against {fmt(e['iterations_to_certain'], 2)} for the thesis' rule "
+                  f"(runs certain: {gain['iterations_to_certain']['reached']} vs "
+                  f"{e['iterations_to_certain']['reached']} of {e['iterations_to_certain']['runs']}"
+                  f"); certain area after {at + 1} iterations "
+                  f"{_at(gain['certain_fraction'], at)} vs {_at(area, at)}.", ""]
     zero = summary["strategies"].get("self-exploration, zero prior")
     if zero is not None:
         def last(curve):

@@ -6,7 +6,15 @@
 * :func:`refine` — Alg. 4, refinement.
 """
 
-from .exploration import choose_exploration, self_explore
+from .exploration import (
+    EXPLORATION_RULES,
+    ExplorationRule,
+    LargestCertainGain,
+    MostUncertainBelowTrigger,
+    choose_exploration,
+    make_exploration_rule,
+    self_explore,
+)
 from .protocols import Execution, Teacher, World
 from .records import IterationRecord
 from .refinement import RefinementStep, refine
@@ -27,5 +35,7 @@ __all__ = [
     "SafeExecutor", "SafeExecutionResult", "UncertainExecutionError", "execute_if_certain",
     "RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
     "STRATEGIES", "make_strategy", "is_certain", "active_request",
-    "choose_exploration", "self_explore", "RefinementStep", "refine",
+    "choose_exploration", "self_explore", "ExplorationRule", "MostUncertainBelowTrigger",
+    "LargestCertainGain", "EXPLORATION_RULES", "make_exploration_rule",
+    "RefinementStep", "refine",
 ]

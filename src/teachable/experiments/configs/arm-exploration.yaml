@@ -22,9 +22,10 @@ sensitivity:
   length_scale: [0.1, 0.25]
   noise: [1.0e-5]
   clean: true               # also: learn only executions without contacts or limit violations
+  rules: [certain-area]     # also: the exploration rule beyond the thesis (teaching/exploration.py)
   max_iterations: 45
 snapshot_seed: 0
 quick:
   seeds: 2
   max_iterations: 10
-  sensitivity: {length_scale: [], noise: [], clean: false}
+  sensitivity: {length_scale: [], noise: [], clean: false, rules: []}

@@ -13,6 +13,9 @@ max_iterations: 40
 skill: {n_basis: 5, n_steps: 50, ridge: 1.0e-4, signal_variance: 1.0, length_scale: 4.0,
         noise: 2.5e-3, promp_noise: 1.0e-4, prior_mean: mean}
 compare_prior_means: [zero]
+# Beyond the thesis: the exploration rule that executes the goal below the trigger whose sample
+# would make the most uncertain goals certain (teaching/exploration.py, LargestCertainGain).
+compare_rules: [certain-area]
 teacher: {imperfection: 0.01}
 world: {tracking_noise: 0.02, lag: 0.1}
 workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
