@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -10,11 +11,8 @@ from . import EXPERIMENTS, experiment_names, run_experiment
 
 def _available(name: str) -> bool:
     requires = EXPERIMENTS[name].requires
-    if requires == "sim":
-        try:
-            import pybullet  # noqa: F401
-        except ImportError:
-            return False
+    if requires == "sim":   # find, do not import: importing PyBullet prints to stdout
+        return importlib.util.find_spec("pybullet") is not None
     return True
 
 

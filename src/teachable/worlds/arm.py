@@ -54,6 +54,9 @@ The kinesthetic teacher (:class:`KinestheticTeacher`)
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -82,6 +85,39 @@ Space = Literal["cartesian", "joint"]
 INSTALL_HINT = "pip install 'teachable[sim]'"
 
 
+@contextlib.contextmanager
+def _quiet_c_stdout():
+    """Silence what C code writes to the process' stdout (PyBullet prints ``argv[0]=`` on every
+    connect and its build time on import, which would break progress bars and CLI output)."""
+    fd = 1                                  # C writes to file descriptor 1, whatever sys.stdout is
+    try:
+        saved = os.dup(fd)
+    except OSError:                         # no descriptor 1 at all: nothing to silence
+        yield
+        return
+    with contextlib.suppress(AttributeError, OSError, ValueError):
+        sys.stdout.flush()
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+            yield
+    finally:
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            sys.stdout.flush()
+        _flush_c_stdio()      # C's stdio buffers a pipe: flush it while it still goes nowhere
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):   # no C library to flush (non-POSIX): nothing to do
+        pass
+
+
 def import_pybullet():
     """Import PyBullet lazily.
 
@@ -95,9 +131,10 @@ def import_pybullet():
         Naming the optional extra, when PyBullet is not installed.
     """
     try:
-        import pybullet
-        import pybullet_data
-        from pybullet_utils import bullet_client
+        with _quiet_c_stdout():          # PyBullet prints its build time on import
+            import pybullet
+            import pybullet_data
+            from pybullet_utils import bullet_client
     except ImportError as error:
         raise ImportError("The simulated arm (teachable.worlds.arm) needs PyBullet, an optional "
                           f"extra: {INSTALL_HINT}") from error
@@ -257,7 +294,8 @@ class ArmWorld:
         self.ik_iterations = check_int(ik_iterations, "ik_iterations", 1)
         self.rng = check_random_state(random_state)
         self._p = p
-        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        with _quiet_c_stdout():
+            self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(self.time_step)
