@@ -22,11 +22,10 @@ from typing import Protocol
 
 import numpy as np
 
-from .._validation import check_contexts, check_int, check_positive, check_random_state
 from ..skill import Skill
 from .protocols import Execution, Teacher, World
 from .records import IterationRecord
-from .requests import MaxUncertainty, RequestStrategy, Stopping, is_certain
+from .requests import MaxUncertainty, RequestStrategy, Stopping, is_certain, loop_inputs
 from .safety import execute_if_certain
 
 __all__ = ["choose_exploration", "self_explore", "ExplorationRule", "MostUncertainBelowTrigger",
@@ -141,13 +140,10 @@ def self_explore(skill: Skill, world: World, teacher: Teacher, candidates, unc_m
     -------
     records : list of IterationRecord
     """
-    candidates = check_contexts(candidates, skill.n_context_dims, "candidates")
-    unc_max = check_positive(unc_max, "unc_max")
-    max_iterations = check_int(max_iterations, "max_iterations", 1)
-    rng = check_random_state(random_state)
+    candidates, unc_max, max_iterations, rng, humans = loop_inputs(
+        skill, candidates, unc_max, max_iterations, random_state, initial_demonstrations)
     strategy = request_strategy or MaxUncertainty()
     rule = rule or MostUncertainBelowTrigger()
-    humans = skill.n_demonstrations if initial_demonstrations is None else initial_demonstrations
     explorations = 0
     used = np.zeros(len(candidates), dtype=bool)
     records = []

@@ -116,6 +116,17 @@ def is_certain(uncertainties: np.ndarray, unc_max: float, stopping: Stopping) ->
     raise ValueError(f"Expected stopping 'mean' or 'all', got {stopping!r}")
 
 
+def loop_inputs(skill: Skill, candidates, unc_max: float, max_iterations: int,
+                random_state, initial_demonstrations: int | None):
+    """The checked inputs every teaching loop starts from: candidates (K, n_context_dims),
+    unc_max, max_iterations, a Generator, and the human demonstrations counted so far."""
+    humans = skill.n_demonstrations if initial_demonstrations is None else initial_demonstrations
+    return (check_contexts(candidates, skill.n_context_dims, "candidates"),
+            check_positive(unc_max, "unc_max"),
+            check_int(max_iterations, "max_iterations", 1),
+            check_random_state(random_state), humans)
+
+
 def active_request(skill: Skill, teacher: Teacher, candidates, strategy: RequestStrategy,
                    unc_max: float, *, stopping: Stopping = "all", max_iterations: int = 50,
                    random_state: int | np.random.Generator | None = None,
@@ -151,11 +162,8 @@ def active_request(skill: Skill, teacher: Teacher, candidates, strategy: Request
     -------
     records : list of IterationRecord
     """
-    candidates = check_contexts(candidates, skill.n_context_dims, "candidates")
-    unc_max = check_positive(unc_max, "unc_max")
-    max_iterations = check_int(max_iterations, "max_iterations", 1)
-    rng = check_random_state(random_state)
-    humans = skill.n_demonstrations if initial_demonstrations is None else initial_demonstrations
+    candidates, unc_max, max_iterations, rng, humans = loop_inputs(
+        skill, candidates, unc_max, max_iterations, random_state, initial_demonstrations)
     demonstrated = np.zeros(len(candidates), dtype=bool)
     records = []
     scores = skill.candidate_set(candidates)   # V = L^-1 K(C, X*) kept: O(K m) per new item
