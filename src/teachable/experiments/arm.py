@@ -40,6 +40,8 @@ from .arm_report import (  # noqa: F401  (the registry finds the reports here)
 from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
 
 CONTEXT_COLORS = ["C0", "C2", "C3", "0.45", "0.45", "0.45"]
+#: Points per side of the fine grid on which the exploration's certain area is measured.
+FINE_GRID = 40
 
 
 # ---------------------------------------------------------------------------------------- setup
@@ -323,6 +325,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     with make_world(config, scene, seed) as world:
         teacher = make_teacher(config, world, seed)
         reference = np.array([teacher.ideal_path(g, settings["n_steps"]) for g in grid])
+        # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
+        # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
+        fine = scene.grid(FINE_GRID)
         reference_length = np.array([path_length(r) for r in reference])
         skill = make_skill(settings)
         for g in initial:
@@ -348,6 +353,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
 
             squared = over(rmse**2, certain)
             return {"certain_fraction": float(np.mean(certain)),
+                    "certain_area_fine": float(np.mean(s.uncertainty(fine) < unc_max)),
                     "rmse": float(np.sqrt(np.mean(rmse**2))),
                     "rmse_certain": None if squared is None else float(np.sqrt(squared)),
                     "goal_error": float(np.mean(goal_error)),
@@ -379,12 +385,18 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                   actions=[r.action for r in records],
                   mean_uncertainty=[float(np.mean(r.uncertainties)) for r in records])
     certain = np.asarray(series["certain_fraction"])
+    fine_area = np.asarray(series["certain_area_fine"])
     out = {"seed": seed, "series": series, "executions": rows, "speed": speed_counts(rows),
            "cells": cells, "initial": initial, "seconds": time.perf_counter() - started,
            "area_never_fell": bool(np.all(np.diff(certain) >= -1e-12)),
            "area_grew_every_iteration": bool(np.all(np.diff(certain) > 0)),
            "growth_fraction": float(np.mean(np.diff(certain) > 0)) if len(certain) > 1 else 0.0,
-           "grew_first_5": bool(np.all(np.diff(certain[:6]) > 0))}
+           "grew_first_5": bool(np.all(np.diff(certain[:6]) > 0)),
+           "fine_area_never_fell": bool(np.all(np.diff(fine_area) >= -1e-12)),
+           "fine_growth_fraction": (float(np.mean(np.diff(fine_area) > 0))
+                                    if len(fine_area) > 1 else 0.0),
+           # iterations from the start during which the area grew every time
+           "fine_growth_streak": int(np.argmin(np.append(np.diff(fine_area) > 0, False)))}
     if snap:
         out.update(maps=maps, grid=grid, image=image,
                    final_means=skill.predict_mean(grid), reference=reference)
@@ -420,7 +432,8 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             "table_contacts": result["speed"]["table_contacts"],
             "joint_limit_violations": result["speed"]["joint_limit_violations"],
             "explorations": s["explorations"][-1],
-            "growth_fraction": result["growth_fraction"]}
+            "growth_fraction": result["growth_fraction"],
+            "fine_growth_fraction": result["fine_growth_fraction"]}
     return out
 
 
@@ -631,6 +644,14 @@ def _summarize_exploration(runs, config):
     summary["area_grew_every_iteration"] = sum(r["area_grew_every_iteration"] for r in runs)
     summary["growth_fraction"] = mean_ci([r["growth_fraction"] for r in runs])
     summary["grew_first_5"] = sum(r["grew_first_5"] for r in runs)
+    summary["fine_area_never_fell"] = sum(r["fine_area_never_fell"] for r in runs)
+    summary["fine_growth_fraction"] = mean_ci([r["fine_growth_fraction"] for r in runs])
+    summary["fine_growth_streak"] = [r["fine_growth_streak"] for r in runs]
+    summary["fine_grid"] = FINE_GRID
+    summary["fine_area"] = {"initial": mean_ci([r["series"]["certain_area_fine"][0]
+                                                for r in runs]),
+                            "final": mean_ci([r["series"]["certain_area_fine"][-1]
+                                              for r in runs])}
     degenerate = [r["seed"] for r in runs if r["series"]["length_ratio_certain"][-1] > 2]
     summary["degenerate_seeds"] = degenerate
     summary["iterations"] = mean_ci([len(r["series"]["certain_fraction"]) for r in runs])

@@ -231,9 +231,18 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"| seeds whose certain area never fell / grew at every iteration | "
         f"{summary['area_never_fell']}/{len(summary['seeds'])} / "
         f"{summary['area_grew_every_iteration']}/{len(summary['seeds'])} |",
-        f"| iterations after which the certain area grew (the others: unchanged) | "
+        f"| iterations after which the certain cells grew (the others: unchanged) | "
         f"{fmt(summary['growth_fraction'], 2)}; it grew at each of the first 5 in "
         f"{summary['grew_first_5']}/{len(summary['seeds'])} seeds |",
+        "| certain *area* (fraction of the grid region below unc_max, on a "
+        f"{summary['fine_grid']} x {summary['fine_grid']} grid): after the initial demos → at "
+        f"the end | {fmt(summary['fine_area']['initial'])} → "
+        f"{fmt(summary['fine_area']['final'])} |",
+        "| the certain area grew at every iteration from the start for this many iterations "
+        "(per seed) | " + ", ".join(str(k) for k in summary["fine_growth_streak"]) + " |",
+        f"| iterations after which the certain area grew; seeds in which it never fell | "
+        f"{fmt(summary['fine_growth_fraction'], 2)}; "
+        f"{summary['fine_area_never_fell']}/{len(summary['seeds'])} |",
         f"| human demonstrations beyond the initial {config['n_initial']} | "
         f"{fmt(summary['humans_after_initial'], 2)} |",
         f"| iterations | {fmt(summary['iterations'], 1)} |",
@@ -257,13 +266,16 @@ def report_exploration(summary: dict, config: dict) -> str:
                   "m^2; the exploration rule `certain-area` (beyond the thesis) executes the cell "
                   "below the trigger whose sample would make the most uncertain cells certain, "
                   "known in closed form before the execution):", "",
-                  "| variant | certain area after 3 demos | at the end | iterations with growth |"
+                  "| variant | certain cells after 3 demos | at the end | iterations with growth "
+                  "(cells; area) |"
                   " human demos beyond 3 |"
                   " end point error, certain cells [cm] | grid path RMSE [cm] | path length / "
                   "teacher's | table contacts | executions with limit violations |",
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for key, s in summary["sensitivity"].items():
-            growth = fmt(s["growth_fraction"], 2) if "growth_fraction" in s else "–"
+            growth = (f"{fmt(s['growth_fraction'], 2)} (area: "
+                      f"{fmt(s['fine_growth_fraction'], 2)})" if "fine_growth_fraction" in s
+                      else "–")
             lines.append(f"| {key} | {fmt(s['initial_area'])} | {fmt(s['final_area'])} | "
                          f"{growth} | {fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
                          f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
@@ -280,7 +292,12 @@ def report_exploration(summary: dict, config: dict) -> str:
               f"certain area went from {summary['initial_area']['mean']:.0%} to "
               f"{summary['final_area']['mean']:.0%} with "
               f"{summary['humans_after_initial']['mean']:.2f} human demonstrations after the "
-              f"first {config['n_initial']}; the end-point error over all cells went from "
+              f"first {config['n_initial']}. Measured as an area (a {summary['fine_grid']} x "
+              f"{summary['fine_grid']} grid over the region) rather than in cells, it grew at "
+              f"every one of the first {min(summary['fine_growth_streak'])} iterations in every "
+              "seed; it stalls later, when the cells still below the trigger lie inside the "
+              "certain region and executing them moves no frontier. The end-point error over "
+              "all cells went from "
               f"{100 * error[0]:.1f} to {100 * error[-1]:.1f} cm"
               + (f" (certain cells: {100 * certain_error[0]:.1f} to "
                  f"{100 * certain_error[-1]:.1f} cm)" if certain_error else "")
