@@ -174,3 +174,12 @@ def test_singular_kernel_is_reraised_with_hint_and_skill_unchanged():
 def test_fit_hyperparameters_on_empty_skill_says_what_to_call():
     with pytest.raises(ValueError, match="add_demonstration"):
         Skill().fit_hyperparameters()
+
+
+def test_weight_posterior_is_the_predictions_weight_distribution(rng):
+    skill, _ = taught_skill(rng)
+    mean, variance = skill.weight_posterior([0.2, -0.3])
+    p = skill.predict([0.2, -0.3])
+    np.testing.assert_array_equal(mean, p.weight_mean)
+    assert mean.shape == (5, 2) and variance == p.weight_variance
+    np.testing.assert_allclose(skill.encoder.decode(mean), p.mean, atol=1e-12)

@@ -7,8 +7,6 @@ one shape: ``"Expected <name> with shape (...), got (...)"``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 __all__ = [
@@ -220,8 +218,3 @@ def check_index(index, size: int, name: str = "index") -> int:
     if not -size <= index < size:
         raise IndexError(f"Expected {name} in [0, {size}), got {index}")
     return int(index) % size
-
-
-def as_sequence(values: Sequence | np.ndarray) -> list:
-    """Return ``values`` as a list (used for ragged collections of trajectories)."""
-    return list(values)
