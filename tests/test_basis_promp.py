@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from teachable.basis import gaussian_basis, phase
-from teachable.promp import ProMPEncoder, resample, trajectory_from_weights, weights_from_trajectory
+from teachable.promp import (
+    SCORE_BLOCK,
+    ProMPEncoder,
+    mean_step_std,
+    resample,
+    trajectory_from_weights,
+    weights_from_trajectory,
+)
 
 
 def test_basis_rows_sum_to_one_and_peak_at_centres():
@@ -71,3 +78,42 @@ def test_decode_checks_shapes():
         trajectory_from_weights(np.zeros((4, 2)), enc.basis)
     with pytest.raises(ValueError, match="finite"):
         enc.encode(np.array([[0.0, np.nan], [1.0, 1.0]]))
+
+
+def direct_uncertainty(weight_variance, encoder, promp_noise, n_dims):
+    """Thesis §3.1.1 written out: mean over t of sqrt(sum_d (sigma_ProMP^2 + s^2 |phi_t|^2))."""
+    per_step = promp_noise + weight_variance[:, None] * encoder.basis_sq_norms[None, :]
+    return np.sqrt(n_dims * per_step).mean(axis=1)
+
+
+@pytest.mark.parametrize("n_basis, n_steps, promp_noise, n_dims",
+                         [(20, 50, 1e-4, 3), (5, 101, 2e-3, 2), (1, 2, 0.0, 1), (8, 33, 0.5, 7)])
+def test_mean_step_std_equals_the_direct_formula(rng, n_basis, n_steps, promp_noise, n_dims):
+    enc = ProMPEncoder(n_basis=n_basis, n_steps=n_steps)
+    levels, counts = enc.basis_sq_norm_levels
+    # more than one block, zeros, tiny and large variances
+    s2 = np.concatenate([[0.0, 1e-300, 1e-12], rng.uniform(0, 3, SCORE_BLOCK + 17),
+                         10.0 ** rng.uniform(-12, 2, 50)])
+    fast = mean_step_std(s2, levels, counts / n_steps, promp_noise, n_dims)
+    direct = direct_uncertainty(s2, enc, promp_noise, n_dims)
+    np.testing.assert_allclose(fast, direct, rtol=1e-13, atol=1e-300)
+    # a context's score does not depend on the others scored with it
+    np.testing.assert_allclose(mean_step_std(s2[5:6], levels, counts / n_steps, promp_noise,
+                                             n_dims), fast[5:6], rtol=1e-15)
+
+
+def test_mean_step_std_with_a_zero_level():
+    levels, weights = np.array([0.0, 0.25, 1.0]), np.array([0.2, 0.5, 0.3])
+    s2 = np.array([0.0, 0.5, 2.0])
+    expected = (weights[None, :] * np.sqrt(2 * (0.1 + s2[:, None] * levels[None, :]))).sum(1)
+    np.testing.assert_allclose(mean_step_std(s2, levels, weights, 0.1, 2), expected, rtol=1e-14)
+
+
+def test_encode_on_phase_equals_the_ridge_regression(rng):
+    enc = ProMPEncoder(n_basis=9, n_steps=30, ridge=1e-2)
+    tau = rng.normal(size=(30, 4))
+    np.testing.assert_array_equal(enc.encode_on_phase(tau),
+                                  weights_from_trajectory(tau, enc.basis, 1e-2))
+    np.testing.assert_array_equal(enc.encode(tau), enc.encode_on_phase(tau))
+    with pytest.raises(ValueError, match=r"on_phase with shape \(30, n_dims\), got \(29, 4\)"):
+        enc.encode_on_phase(tau[:29])

@@ -53,7 +53,8 @@ def assert_matches_fresh(candidates: CandidateSet, gp: SharedKernelGP, sklearn: 
 
 
 OPERATIONS = st.lists(
-    st.tuples(st.sampled_from(["add", "add", "remove", "replace_x", "replace_y", "sync"]),
+    st.tuples(st.sampled_from(["add", "add", "remove", "remove_last", "replace_x", "replace_y",
+                               "sync"]),
               st.integers(0, 10**6)),
     min_size=1, max_size=20)
 
@@ -77,6 +78,8 @@ def test_random_edits_match_fresh_and_sklearn(seed, operations, prior_mean, chun
             gp.add(rng.uniform(-1, 1, 2), rng.normal(size=4))   # on an empty GP: a fit
         elif kind == "remove":
             gp.remove(number % m)
+        elif kind == "remove_last":                             # an undo: its own O(K) path
+            gp.remove(m - 1)
         elif kind == "replace_x":
             gp.replace(number % m, rng.uniform(-1, 1, 2), rng.normal(size=4))
         elif kind == "replace_y":
@@ -216,6 +219,29 @@ def test_variance_reduction_is_the_summed_hypothetical_drop(rng, chunk_size):
     prior = kernel()(candidates.candidates)
     np.testing.assert_allclose(empty.variance_reduction(),
                                (prior**2).sum(0) / (np.diag(prior) + NOISE), atol=1e-10)
+
+
+@pytest.mark.parametrize("chunk_size", [1, 6, 2048])
+def test_uncertainty_reduction_is_the_drop_of_the_summed_score(rng, chunk_size):
+    skill = Skill(n_basis=5, n_steps=30, noise=1e-3)
+    for c in rng.uniform(-1, 1, (6, 2)):
+        skill.add_demonstration(c, smooth_trajectory(c))
+    contexts = rng.uniform(-1.5, 1.5, (25, 2))
+    candidates = skill.candidate_set(contexts, chunk_size=chunk_size)
+    current = skill.uncertainty(contexts).sum()
+    expected = []
+    for j in range(25):                  # brute force: really add a demonstration at each j
+        trial = Skill.from_config(skill.get_config())
+        for d in skill.demonstrations:
+            trial.add_demonstration(d.context, d.trajectory)
+        trial.add_demonstration(contexts[j], smooth_trajectory(contexts[j]))
+        expected.append(current - trial.uncertainty(contexts).sum())
+    np.testing.assert_allclose(candidates.uncertainty_reduction(), expected, atol=1e-10)
+    np.testing.assert_allclose(candidates.uncertainty_reduction([3, -1]),
+                               np.array(expected)[[3, 24]], atol=1e-10)
+    assert candidates.uncertainty_reduction([]).shape == (0,)
+    with pytest.raises(ValueError, match="no uncertainty_from_variance"):
+        CandidateSet(skill.gp, contexts).uncertainty_reduction()
 
 
 def test_skill_candidate_set_follows_the_skill(rng):

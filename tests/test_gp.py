@@ -82,7 +82,7 @@ def test_empty_model_predicts_the_prior():
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31),
-       ops=st.lists(st.sampled_from(["add", "remove", "replace_y", "replace_xy"]),
+       ops=st.lists(st.sampled_from(["add", "remove", "remove_last", "replace_y", "replace_xy"]),
                     min_size=1, max_size=15),
        prior=st.sampled_from(["zero", "mean"]))
 def test_incremental_equals_batch(seed, ops, prior):
@@ -95,8 +95,9 @@ def test_incremental_equals_batch(seed, ops, prior):
             x, y = rng.uniform(-1, 1, 2), rng.normal(size=6)
             gp.add(x, y)
             X, Y = np.vstack([X, x]), np.vstack([Y, y])
-        elif op == "remove":
-            i = int(rng.integers(len(X)))
+        elif op in ("remove", "remove_last"):
+            # The last point has its own O(m P) path (the factor's other rows stay as they are).
+            i = len(X) - 1 if op == "remove_last" else int(rng.integers(len(X)))
             gp.remove(i)
             X, Y = np.delete(X, i, 0), np.delete(Y, i, 0)
         else:
@@ -158,3 +159,18 @@ def test_kernel_serialisation_round_trip():
         np.testing.assert_allclose(rebuilt(X), kernel(X))
     with pytest.raises(ValueError, match="kernel class"):
         kernel_from_dict({"kernel": "os.system", "params": {}})
+
+
+def test_training_arrays_are_read_only_and_never_change_under_later_edits(rng):
+    gp = SharedKernelGP(noise=1e-3).fit(rng.uniform(size=(3, 2)), rng.normal(size=(3, 4)))
+    X_before, Y_before = gp.X_, gp.Y_
+    copies = X_before.copy(), Y_before.copy()
+    with pytest.raises(ValueError, match="read-only"):
+        X_before[0, 0] = 5.0
+    for _ in range(40):                       # appends grow the buffers in place and by copying
+        gp.add(rng.uniform(size=2), rng.normal(size=4))
+    gp.remove(gp.n_samples - 1)
+    gp.replace(0, rng.uniform(size=2), rng.normal(size=4))
+    np.testing.assert_array_equal(X_before, copies[0])
+    np.testing.assert_array_equal(Y_before, copies[1])
+    assert gp.X_.shape == (42, 2) and gp.Y_.shape == (42, 4)

@@ -159,6 +159,25 @@ def test_integrated_variance_picks_the_largest_total_reduction():
     assert j == int(np.argmin(totals))
 
 
+def test_integrated_variance_in_a_loop_keeps_its_candidate_set_in_step():
+    """In a loop the strategy's candidate set follows the skill: each pick equals the brute
+    force pick of a fresh strategy; a new skill or new candidates get a new set."""
+    skill, teacher, goals = taught()
+    strategy = IntegratedVarianceReduction()
+    available = np.ones(10, bool)
+    for _ in range(4):
+        unc = skill.uncertainty(goals)
+        j = strategy.choose(skill, goals, unc, available, None)
+        assert j == IntegratedVarianceReduction().choose(skill, goals, unc, available, None)
+        held = strategy._candidate_set
+        skill.add_demonstration(goals[j], teacher.demonstrate(goals[j]))
+        available[j] = False
+    strategy.choose(skill, goals, skill.uncertainty(goals), available, None)
+    assert strategy._candidate_set is held                 # reused, updated in O(K m)
+    strategy.choose(skill, goals[:5], skill.uncertainty(goals[:5]), available[:5], None)
+    assert strategy._candidate_set is not held             # other candidates: a new set
+
+
 def test_active_request_stops_when_certain_and_counts_iterations():
     skill, teacher, goals = taught()
     records = active_request(skill, teacher, goals, make_strategy("max-uncertainty"), 0.2,

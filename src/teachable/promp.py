@@ -16,7 +16,12 @@ from scipy.linalg import cho_factor, cho_solve
 from ._validation import check_array, check_int, check_nonnegative, check_times, check_trajectory
 from .basis import default_width, gaussian_basis, phase
 
-__all__ = ["resample", "weights_from_trajectory", "trajectory_from_weights", "ProMPEncoder"]
+__all__ = ["resample", "weights_from_trajectory", "trajectory_from_weights", "mean_step_std",
+           "ProMPEncoder"]
+
+#: Variances scored per block by :func:`mean_step_std`: its (L, block) buffer stays at 800 KiB
+#: (L = 25 levels), inside the L2 cache, and blocks are long enough to hide numpy's per-call cost.
+SCORE_BLOCK = 4096
 
 
 def resample(trajectory, n_steps: int, times=None) -> np.ndarray:
@@ -71,8 +76,12 @@ def weights_from_trajectory(trajectory, basis: np.ndarray, ridge: float) -> np.n
         raise ValueError(f"Expected trajectory with shape ({basis.shape[0]}, n_dims) like the "
                          f"basis, got {trajectory.shape}")
     ridge = check_nonnegative(ridge, "ridge")
-    gram = basis.T @ basis + ridge * np.eye(basis.shape[1])
-    return cho_solve(cho_factor(gram), basis.T @ trajectory)
+    return cho_solve(_gram_factor(basis, ridge), basis.T @ trajectory, check_finite=False)
+
+
+def _gram_factor(basis: np.ndarray, ridge: float) -> tuple[np.ndarray, bool]:
+    """Cholesky factor of ``Phi^T Phi + lambda I`` (as :func:`scipy.linalg.cho_factor`)."""
+    return cho_factor(basis.T @ basis + ridge * np.eye(basis.shape[1]))
 
 
 def trajectory_from_weights(weights, basis: np.ndarray) -> np.ndarray:
@@ -92,6 +101,56 @@ def trajectory_from_weights(weights, basis: np.ndarray) -> np.ndarray:
         raise ValueError(f"Expected weights with shape ({basis.shape[1]}, n_dims), "
                          f"got {weights.shape}")
     return basis @ weights
+
+
+def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights: np.ndarray,
+                  promp_noise: float, n_dims: int) -> np.ndarray:
+    """The uncertainty of thesis §3.1.1 for many weight variances at once, shape (K,).
+
+    ``unc = 1/T sum_t sqrt(sum_d sigma^2_{d,t})`` with ``sigma^2_{d,t} = sigma_ProMP^2 +
+    s^2 |phi_t|^2`` for every d, summed over the distinct values ``lambda_l`` of ``|phi_t|^2``
+    with their shares ``w_l`` of the T steps, and written with one addition per root:
+
+        unc = sum_l w_l sqrt(D lambda_l) sqrt(s^2 + sigma_ProMP^2 / lambda_l)
+
+    (levels ``lambda_l = 0`` add the constant ``w_l sqrt(D sigma_ProMP^2)``).
+
+    Parameters
+    ----------
+    weight_variance : ndarray, shape (K,)
+        ``s^2`` of each context (the weights' posterior covariance is ``s^2 I``).
+    levels, level_weights : ndarray, shape (L,)
+        The distinct ``|phi_t|^2`` and their share of the T steps
+        (:attr:`ProMPEncoder.basis_sq_norm_levels`, counts divided by T).
+    promp_noise : float
+        ``sigma_ProMP^2``.
+    n_dims : int
+        D.
+
+    Notes
+    -----
+    Works level-major in blocks of :data:`SCORE_BLOCK` variances with one reused (L, block)
+    buffer: one addition, one root and one matrix-vector product per block, which measured
+    about twice as fast as forming ``sigma^2_{d,t}`` first. It agrees with the direct formula to
+    round-off (a few 1e-16, relative).
+    """
+    weight_variance = np.asarray(weight_variance, dtype=float)
+    n = weight_variance.shape[0]
+    positive = levels > 0.0
+    constant = float(level_weights[~positive].sum() * np.sqrt(n_dims * promp_noise))
+    scale = level_weights[positive] * np.sqrt(n_dims * levels[positive])
+    offset = (promp_noise / levels[positive])[:, None]
+    out = np.empty(n)
+    buffer = np.empty((len(scale), min(n, SCORE_BLOCK)))
+    for start in range(0, n, SCORE_BLOCK):
+        block = weight_variance[start:start + SCORE_BLOCK]
+        roots = buffer[:, : block.shape[0]]
+        np.add(offset, block[None, :], out=roots)       # s^2 + sigma_ProMP^2 / lambda_l
+        np.sqrt(roots, out=roots)
+        out[start:start + block.shape[0]] = scale @ roots
+    if constant:
+        out += constant
+    return out
 
 
 @dataclass(frozen=True)
@@ -136,6 +195,8 @@ class ProMPEncoder:
         levels, counts = np.unique(np.round(norms, 12), return_counts=True)
         representative = np.array([norms[np.round(norms, 12) == v].mean() for v in levels])
         object.__setattr__(self, "_norm_levels", (representative, counts.astype(float)))
+        # The ridge system is the same for every trajectory: factor it once.
+        object.__setattr__(self, "_gram_factor", _gram_factor(basis, self.ridge))
 
     @property
     def phase(self) -> np.ndarray:
@@ -161,7 +222,17 @@ class ProMPEncoder:
 
     def encode(self, trajectory, times=None) -> np.ndarray:
         """Weights of a raw demonstration of any length, shape (n_basis, n_dims)."""
-        return weights_from_trajectory(self.to_phase(trajectory, times), self.basis, self.ridge)
+        return self.encode_on_phase(self.to_phase(trajectory, times))
+
+    def encode_on_phase(self, on_phase: np.ndarray) -> np.ndarray:
+        """Weights of a trajectory already on the phase grid (as :meth:`to_phase` returns it),
+        shape (n_basis, n_dims): the ridge regression of :func:`weights_from_trajectory`, with
+        the factor of ``Phi^T Phi + lambda I`` computed once per encoder."""
+        on_phase = check_trajectory(on_phase)
+        if on_phase.shape[0] != self.n_steps:
+            raise ValueError(f"Expected on_phase with shape ({self.n_steps}, n_dims), "
+                             f"got {on_phase.shape}")
+        return cho_solve(self._gram_factor, self.basis.T @ on_phase, check_finite=False)
 
     def decode(self, weights) -> np.ndarray:
         """Trajectory of weights, shape (n_steps, n_dims)."""

@@ -34,7 +34,7 @@ from .gp.candidates import CandidateSet
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 from .gp.regressor import PriorMean, SharedKernelGP
 from .gp.solver import NotPositiveDefiniteError
-from .promp import ProMPEncoder
+from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
 
@@ -221,7 +221,7 @@ class Skill:
             raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
                              f"got {trajectory.shape}")
         on_phase = self.encoder.to_phase(trajectory, times)
-        weights = self.encoder.encode(on_phase)
+        weights = self.encoder.encode_on_phase(on_phase)
         for array in (context, on_phase, weights):
             array.flags.writeable = False
         return Demonstration(context, on_phase, weights)
@@ -298,11 +298,9 @@ class Skill:
         return self._n_dims if self._n_dims is not None else 1
 
     def _uncertainty_from_variance(self, weight_variance: np.ndarray) -> np.ndarray:
-        # Thesis §3.1.1: unc = 1/T sum_t sqrt(sum_d sigma_{d,t}^2), sigma_{d,t}^2 equal for all
-        # d; summed over the distinct values of ||phi_t||^2 with their counts (half the roots).
         levels, counts = self.encoder.basis_sq_norm_levels
-        per_step = self.promp_noise + weight_variance[:, None] * levels[None, :]
-        return np.sqrt(self._output_dims() * per_step) @ counts / self.n_steps
+        return mean_step_std(weight_variance, levels, counts / self.n_steps, self.promp_noise,
+                             self._output_dims())
 
     def predict(self, context) -> Prediction:
         """The predicted trajectory distribution for one context.

@@ -13,6 +13,8 @@ between iterations and updates them from the GP's change log (:attr:`SharedKerne
 * **append** (``gp.add``): the factor gains the row ``[l^T, d]``, so forward substitution gains
   one row of V, ``V_new = (k(c_new, X*) - l^T V) / d``, and every variance drops by its square,
   ``s_i^2 <- s_i^2 - V_new,i^2``: O(K m) instead of the O(K m^2) of fresh solves;
+* **remove the last point** (an undo): V loses its last row and every variance gets back its
+  square, O(K);
 * **remove(i)** / **replace(i, ...)**: rows ``0 .. i-1`` of ``L`` and of ``C`` are unchanged, so
   rows ``0 .. i-1`` of V are kept and rows ``i .. m-1`` are rebuilt by continuing the forward
   substitution, ``V[i:] = L[i:, i:]^-1 (K(C[i:], X*) - L[i:, :i] V[:i])``: O(K m (m - i));
@@ -30,9 +32,9 @@ variance reduction ``sum_i cov(i, j)^2 / (s_j^2 + sigma_s^2)`` of every candidat
 
 Memory: the persistent state is V (m x K, plus at most max(16, m/4) spare rows for appends),
 s^2 and the prior variances (K each) and the candidates (K x n_context_dims): O(K m), besides
-the GP's own O(m^2) factor. Every temporary is bounded by ``chunk_size`` candidates (rebuilds:
-``(m - i) x chunk_size``; scoring: ``min(chunk_size, 1024) x T``; variance reduction:
-``K x max(1, chunk_size^2 // K)``). No K x T x T array is ever formed.
+the GP's own O(m^2) factor. Every temporary is bounded: rebuilds hold ``(m - i) x chunk_size``,
+the variance reduction ``K x max(1, chunk_size^2 // K)``, scoring at most ``16384 x T`` (the
+skill's score ``4096 x L``, L <= T the distinct basis norms). No K x T x T array is ever formed.
 """
 
 from __future__ import annotations
@@ -48,9 +50,10 @@ from .regressor import SharedKernelGP
 
 __all__ = ["CandidateSet"]
 
-#: Most candidates scored per call of ``uncertainty_from_variance``: its (block, T) temporaries
-#: then stay cache-sized (1024 x 50 floats = 400 KiB), which measured fastest here.
-SCORE_BLOCK = 1024
+#: Most candidates scored per call of ``uncertainty_from_variance``: a score that builds (k, T)
+#: temporaries then holds at most 16384 x T floats (6.25 MiB at T = 50). The skill's own score
+#: (:func:`teachable.promp.mean_step_std`) works in smaller blocks with one reused buffer.
+SCORE_BLOCK = 16384
 
 
 class CandidateSet:
@@ -73,8 +76,8 @@ class CandidateSet:
     -----
     Every public method first calls :meth:`sync`, so the answers always belong to the GP's
     current state. Costs per change of the GP (K candidates, m training points): append
-    O(K m); remove / replace of point i O(K m (m - i)); output-only replace O(1); refit
-    O(K m^2).
+    O(K m); remove of the last point O(K); remove / replace of point i O(K m (m - i));
+    output-only replace O(1); refit O(K m^2).
 
     Examples
     --------
@@ -200,6 +203,14 @@ class CandidateSet:
                 self._rebuild_rows(first, m)
                 new = self._storage[first:m]
                 self._s2 -= np.einsum("mk,mk->k", new, new)
+        elif first == m:
+            # Only the last rows went away (an undo): the rows kept are exact, and s^2 gets
+            # back what those rows had taken, O(K (old_m - m)).
+            gone = self._storage[m:old_m]
+            if m:
+                self._s2 += np.einsum("mk,mk->k", gone, gone)
+            else:
+                self._s2 = self._prior.copy()
         else:
             # Rows first..old_m-1 changed or went away: rebuild first..m-1, recompute s^2.
             if m > first:
@@ -276,8 +287,8 @@ class CandidateSet:
     def uncertainty(self) -> np.ndarray:
         """The score ``uncertainty_from_variance(s^2)`` of every candidate, shape (K,).
 
-        Computed in blocks of ``min(chunk_size, SCORE_BLOCK)`` candidates, so a score that
-        builds (k, T) arrays never holds more than ``1024 x T`` entries.
+        Computed in blocks of ``SCORE_BLOCK`` (16384) candidates, so a score that builds (k, T)
+        arrays never holds more than ``16384 x T`` entries.
         """
         if self._score is None:
             raise ValueError("this candidate set has no uncertainty_from_variance: create it "
@@ -285,10 +296,11 @@ class CandidateSet:
         return self._score_variances(self.variance())
 
     def _score_variances(self, variance: np.ndarray) -> np.ndarray:
+        if len(variance) <= SCORE_BLOCK:
+            return self._score(variance)
         out = np.empty(len(variance))
-        step = min(self.chunk_size, SCORE_BLOCK)
-        for start in range(0, len(variance), step):
-            block = slice(start, start + step)
+        for start in range(0, len(variance), SCORE_BLOCK):
+            block = slice(start, start + SCORE_BLOCK)
             out[block] = self._score(variance[block])
         return out
 
@@ -322,6 +334,36 @@ class CandidateSet:
             return self.variance()
         return np.maximum(self._s2 - cov * cov / denominator, 0.0)
 
+    def _selected(self, indices) -> np.ndarray:
+        """``indices`` checked and made non-negative, shape (n,) (default: all K)."""
+        K = self.n_candidates
+        if indices is None:
+            return np.arange(K)
+        selected = np.array(indices)
+        if selected.ndim == 1 and selected.size == 0:
+            selected = selected.astype(int)
+        if selected.ndim != 1 or not np.issubdtype(selected.dtype, np.integer):
+            raise ValueError(f"Expected indices with shape (n,) of integers, got shape "
+                             f"{selected.shape} of {selected.dtype}")
+        if selected.size and not (-K <= selected.min() and selected.max() < K):
+            raise IndexError(f"Expected indices in [0, {K}), got values from "
+                             f"{selected.min()} to {selected.max()}")
+        return selected % K
+
+    def _covariance_blocks(self, selected: np.ndarray):
+        """Yield ``(block, cov)``: slices of ``selected`` and the posterior covariances of all K
+        candidates with those candidates, shape (K, b), b = max(1, chunk_size^2 // K)."""
+        K = self.n_candidates
+        V = self._storage[: self._m]
+        step = max(1, self.chunk_size * self.chunk_size // K)
+        for start in range(0, len(selected), step):
+            block = slice(start, start + step)
+            columns = selected[block]
+            cov = self.gp.kernel(self._X, self._X[columns])     # (K, b), prior covariance
+            if self._m:
+                cov -= V.T @ V[:, columns]                        # minus v_i^T v_j
+            yield block, cov
+
     def variance_reduction(self, indices=None) -> np.ndarray:
         """Integrated variance reduction of a demonstration at each candidate j, shape (n,).
 
@@ -336,33 +378,45 @@ class CandidateSet:
             Candidates j to score (default: all K).
         """
         self.sync()
-        K = self.n_candidates
-        if indices is None:
-            selected = np.arange(K)
-        else:
-            selected = np.array(indices)
-            if selected.ndim == 1 and selected.size == 0:
-                selected = selected.astype(int)
-            if selected.ndim != 1 or not np.issubdtype(selected.dtype, np.integer):
-                raise ValueError(f"Expected indices with shape (n,) of integers, got shape "
-                                 f"{selected.shape} of {selected.dtype}")
-            if selected.size and not (-K <= selected.min() and selected.max() < K):
-                raise IndexError(f"Expected indices in [0, {K}), got values from "
-                                 f"{selected.min()} to {selected.max()}")
-            selected = selected % K
-        V = self._storage[: self._m]
+        selected = self._selected(indices)
         denominator = self._gain_denominator(self._s2[selected])
         out = np.zeros(len(selected))
-        step = max(1, self.chunk_size * self.chunk_size // K)
-        for start in range(0, len(selected), step):
-            block = slice(start, start + step)
-            columns = selected[block]
-            cov = self.gp.kernel(self._X, self._X[columns])     # (K, b), prior covariance
-            if self._m:
-                cov -= V.T @ V[:, columns]                        # minus v_i^T v_j
+        for block, cov in self._covariance_blocks(selected):
             np.square(cov, out=cov)
             totals = cov.sum(axis=0)
             positive = denominator[block] > 0.0
             out[block] = np.where(positive, totals / np.where(positive, denominator[block], 1.0),
                                   0.0)
+        return out
+
+    def uncertainty_reduction(self, indices=None) -> np.ndarray:
+        """Drop of the summed score after a demonstration at each candidate j, shape (n,).
+
+        ``sum_i unc(s_i^2) - unc(s_i'^2)`` with ``s_i'^2 = s_i^2 - cov(i, j)^2 / (s_j^2 +
+        sigma_s^2)`` (:meth:`hypothetical_variance`, clipped at zero): the integrated-variance
+        request of :class:`teachable.teaching.IntegratedVarianceReduction`, measured in the
+        thesis' uncertainty rather than in s^2. O(K (m + T)) per j; blocks as
+        :meth:`variance_reduction`.
+
+        Parameters
+        ----------
+        indices : array-like of int, shape (n,), optional
+            Candidates j to score (default: all K).
+        """
+        if self._score is None:
+            raise ValueError("this candidate set has no uncertainty_from_variance: create it "
+                             "with Skill.candidate_set(contexts) or pass the function")
+        self.sync()
+        selected = self._selected(indices)
+        variance = np.maximum(self._s2, 0.0)
+        current = self._score_variances(variance).sum()
+        denominator = self._gain_denominator(self._s2[selected])
+        out = np.zeros(len(selected))
+        for block, cov in self._covariance_blocks(selected):
+            positive = denominator[block] > 0.0     # a noise-free repeat gains nothing
+            np.square(cov, out=cov)
+            cov /= np.where(positive, denominator[block], np.inf)[None, :]
+            after = np.maximum(variance[:, None] - cov, 0.0)      # (K, b): s_i'^2 per column j
+            scores = self._score_variances(after.T.ravel()).reshape(after.shape[1], -1)
+            out[block] = current - scores.sum(axis=1)
         return out

@@ -44,6 +44,40 @@ NOISE_BOUNDS = (1e-10, 1e2)
 CHANGE_LOG_LENGTH = 1024
 
 
+class _Rows:
+    """The rows of a 2-D (or 1-D) array that grows by appending, amortised O(row) per append.
+
+    The rows live at the top of a larger buffer; :attr:`array` is a read-only view of them.
+    An append writes only the next spare row, so an ``array`` handed out earlier keeps its
+    values (it never sees the new row); any other change builds a new :class:`_Rows`.
+    """
+
+    __slots__ = ("_buffer", "_n")
+
+    def __init__(self, array: np.ndarray) -> None:
+        self._buffer = array            # owned: callers pass a fresh array
+        self._n = array.shape[0]
+
+    @property
+    def array(self) -> np.ndarray:
+        view = self._buffer[: self._n]
+        view.flags.writeable = False
+        return view
+
+    def append(self, row) -> None:
+        if self._n == self._buffer.shape[0]:
+            rows = self._n + max(16, self._n // 4)
+            grown = np.empty((rows, *self._buffer.shape[1:]))
+            grown[: self._n] = self._buffer[: self._n]
+            self._buffer = grown
+        self._buffer[self._n] = row
+        self._n += 1
+
+
+def _rows(array: np.ndarray | None) -> _Rows | None:
+    return None if array is None else _Rows(np.array(array, dtype=float))
+
+
 class SharedKernelGP:
     """GP regression with one kernel shared by P outputs, updated incrementally.
 
@@ -61,9 +95,9 @@ class SharedKernelGP:
     Attributes
     ----------
     X_ : ndarray, shape (m, n_context_dims)
-        Training inputs.
+        Training inputs (read-only; None before any).
     Y_ : ndarray, shape (m, P)
-        Training outputs.
+        Training outputs (read-only; None before any).
     """
 
     def __init__(self, kernel: Kernel | None = None, noise: float = 1e-4,
@@ -74,15 +108,51 @@ class SharedKernelGP:
             raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {prior_mean!r}")
         self.prior_mean = prior_mean
         self._solver = IncrementalCholesky()
-        self.X_: np.ndarray | None = None
-        self.Y_: np.ndarray | None = None
-        self._Z: np.ndarray | None = None   # L^-1 Y, shape (m, P)
-        self._u: np.ndarray | None = None   # L^-1 1, shape (m,)
+        # Training inputs and outputs and the solves Z = L^-1 Y (m, P), u = L^-1 1 (m,), in
+        # growing buffers so that an append copies one row, not the whole arrays.
+        self._X: _Rows | None = None
+        self._Y: _Rows | None = None
+        self._Zrows: _Rows | None = None
+        self._urows: _Rows | None = None
         # Change log: (revision, first row of L and C that the change may have altered).
         self._revision = 0
         self._changes: deque[tuple[int, int]] = deque(maxlen=CHANGE_LOG_LENGTH)
 
     # ------------------------------------------------------------------ state
+    @property
+    def X_(self) -> np.ndarray | None:
+        """Training inputs, shape (m, n_context_dims) (read-only), or None before any."""
+        return None if self._X is None else self._X.array
+
+    @X_.setter
+    def X_(self, value: np.ndarray | None) -> None:
+        self._X = _rows(value)
+
+    @property
+    def Y_(self) -> np.ndarray | None:
+        """Training outputs, shape (m, P) (read-only), or None before any."""
+        return None if self._Y is None else self._Y.array
+
+    @Y_.setter
+    def Y_(self, value: np.ndarray | None) -> None:
+        self._Y = _rows(value)
+
+    @property
+    def _Z(self) -> np.ndarray | None:
+        return None if self._Zrows is None else self._Zrows.array
+
+    @_Z.setter
+    def _Z(self, value: np.ndarray | None) -> None:
+        self._Zrows = _rows(value)
+
+    @property
+    def _u(self) -> np.ndarray | None:
+        return None if self._urows is None else self._urows.array
+
+    @_u.setter
+    def _u(self, value: np.ndarray | None) -> None:
+        self._urows = _rows(value)
+
     @property
     def n_samples(self) -> int:
         """Number of training points m."""
@@ -207,20 +277,27 @@ class SharedKernelGP:
         row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]),
                                          row=factor_row)
         # Forward substitution gains one row: z_new = (y - l^T Z) / d.
-        self._Z = np.vstack([self._Z, (y - row @ self._Z) / pivot])
-        self._u = np.append(self._u, (1.0 - row @ self._u) / pivot)
-        self.X_ = np.vstack([self.X_, x])
-        self.Y_ = np.vstack([self.Y_, y])
+        self._Zrows.append((y - row @ self._Z) / pivot)
+        self._urows.append((1.0 - row @ self._u) / pivot)
+        self._X.append(x)
+        self._Y.append(y)
         self._record_change(self.n_samples - 1)   # only the new last row of L
 
     def remove(self, index: int) -> None:
-        """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve)."""
+        """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve; the last
+        point, e.g. an undo, in O(m P): the other rows of L, Z and u stay as they are)."""
+        last = index == self.n_samples - 1
         self._solver.remove(index)
         self.X_ = np.delete(self.X_, index, axis=0)
         self.Y_ = np.delete(self.Y_, index, axis=0)
         if self.n_samples == 0:
             self.X_ = self.Y_ = None
-        self._refresh_solves()
+        if last and self.X_ is not None:
+            # Forward substitution row by row: rows 0..m-2 of Z = L^-1 Y and u do not depend
+            # on the last point.
+            self._Z, self._u = self._Z[:-1], self._u[:-1]
+        else:
+            self._refresh_solves()
         self._record_change(index)   # rows >= index of L moved up and were updated
 
     def replace(self, index: int, x: np.ndarray | None, y: np.ndarray) -> None:

@@ -162,9 +162,10 @@ class IncrementalCholesky:
                 f"{squared:.3g}): increase `noise` (is the context a duplicate?)")
         pivot = float(np.sqrt(squared))
         self._reserve(m + 1)
+        # Everything outside the leading size x size block is zero (every edit keeps it so),
+        # so the new column above the diagonal already is.
         self._storage[m, :m] = row
         self._storage[m, m] = pivot
-        self._storage[:m, m] = 0.0
         self.size = m + 1
         self._edited()
         return row, pivot

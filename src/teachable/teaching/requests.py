@@ -16,12 +16,14 @@ thesis), or when *every* candidate is (Fig. 4.1's reading, ``stopping="all"``).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from typing import Literal, Protocol
 
 import numpy as np
 
 from .._validation import check_contexts, check_int, check_positive, check_random_state
+from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from .protocols import Teacher
 from .records import IterationRecord
@@ -76,20 +78,35 @@ class IntegratedVarianceReduction:
 
     For each available candidate j, ``s_i'^2`` of every candidate i after a demonstration at j is
     computed in closed form (exact for a GP with fixed hyperparameters, whose variance does not
-    depend on the demonstrated trajectory), and the score is ``sum_i unc(s_i^2) - unc(s_i'^2)``.
-    Costs one K x K posterior covariance, O(K^2 m).
+    depend on the demonstrated trajectory), and the score is ``sum_i unc(s_i^2) - unc(s_i'^2)``
+    (:meth:`teachable.gp.candidates.CandidateSet.uncertainty_reduction`).
+
+    The strategy keeps a :class:`~teachable.gp.candidates.CandidateSet` of the skill and the
+    candidates it last saw, so that in a loop each request after a new demonstration costs
+    O(K m) to bring the solves up to date plus O(K^2 (m + T)) for the scores, in blocks (no
+    K x K matrix is held); a new skill or new candidates build a new set, O(K m^2).
     """
 
     name = "integrated-variance"
 
+    def __init__(self) -> None:
+        self._skill: weakref.ref | None = None
+        self._candidate_set: CandidateSet | None = None
+
+    def _candidates_of(self, skill: Skill, candidates: np.ndarray) -> CandidateSet:
+        held = self._candidate_set
+        if (held is None or self._skill is None or self._skill() is not skill
+                or held.candidates.shape != candidates.shape
+                or not np.array_equal(held.candidates, candidates)):
+            held = skill.candidate_set(candidates)
+            self._skill, self._candidate_set = weakref.ref(skill), held
+        return held
+
     def choose(self, skill, candidates, uncertainties, available, rng) -> int:
-        covariance = skill.gp.posterior_covariance(candidates, candidates)   # (K, K)
-        variance = np.maximum(np.diag(covariance), 0.0)
+        candidate_set = self._candidates_of(skill, np.asarray(candidates, dtype=float))
+        options = np.flatnonzero(available)
         scores = np.full(len(candidates), -np.inf)
-        current = skill.uncertainty_from_weight_variance(variance).sum()
-        for j in np.flatnonzero(available):
-            after = np.maximum(variance - covariance[:, j] ** 2 / (variance[j] + skill.noise), 0.0)
-            scores[j] = current - skill.uncertainty_from_weight_variance(after).sum()
+        scores[options] = candidate_set.uncertainty_reduction(options)
         return int(np.argmax(scores))
 
 
