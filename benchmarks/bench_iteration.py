@@ -13,10 +13,15 @@ uncertainty (thesis §3.1.1), pick the most uncertain one. Three ways, on identi
    Phi^T`` (TD x TD, Phi block-diagonal), ``unc`` from its diagonal (candidates in blocks).
 
 Each grid cell (m initial demonstrations, K candidates) times every method at the same m: after
-each timed iteration the added demonstration is taken away again, untimed. The first iteration of
-every method runs under ``tracemalloc`` (peak memory, not timed); the timed ones follow until a
-time budget or an iteration cap is reached (at least one). The answers are compared in the same
-run: variances s^2, uncertainties, the picked candidate and (scikit-learn) the posterior means.
+each timed iteration the added demonstration is taken away again, untimed (for teachable that is
+``Skill.remove_demonstration`` of the last one, O(K) for the candidate set). The first iteration
+of every method runs under ``tracemalloc`` (peak memory, not timed). The timed ones follow in
+three rounds of one block per method (the order rotating), so that all three meet the same
+machine: this one is shared, and its speed drifts by tens of percent over minutes. Blocks of
+methods with iterations under a second start with 0.2 s of untimed warm-up. A method stops at a
+time budget or an iteration cap (at least one timed iteration). The answers are compared in
+the same run: variances s^2, uncertainties, the picked candidate and (scikit-learn) the
+posterior means.
 
 Run:  python benchmarks/bench_iteration.py --out benchmarks/measurements
 Redraw the table and plot from the JSON:  python benchmarks/bench_iteration.py --report-only
@@ -51,6 +56,10 @@ LABELS = {"teachable": "teachable (incremental)",
           "sklearn": "scikit-learn refit + predict",
           "naive": "naive full Σ_τ per candidate"}
 TOLERANCE = 1e-8
+#: Blocks of methods whose iterations take less than this start with untimed warm-up
+#: iterations for WARM_UP_S seconds (see :func:`time_in_rounds`).
+WARM_UP_BELOW_S = 1.0
+WARM_UP_S = 0.2
 
 
 # ---------------------------------------------------------------------------- the problem
@@ -199,8 +208,11 @@ def traced_iteration(method, context, trajectory):
     return seconds, peak, answers
 
 
-def measure(method_factory, demonstration, budget_s, max_iterations):
-    """Time one method in one cell; ``demonstration(method)`` gives (context, trajectory)."""
+def trace_first(method_factory, demonstration):
+    """Build one method and run its first iteration under tracemalloc (untimed by the medians).
+
+    Returns the method (its demonstration taken away again), the partial result (peak memory,
+    the state it holds, its setup time) and its answers."""
     gc.collect()
     tracemalloc.start()
     try:
@@ -211,24 +223,55 @@ def measure(method_factory, demonstration, budget_s, max_iterations):
     finally:
         tracemalloc.stop()
     method.undo()
-    times, picks = [], []
-    while not times or (len(times) < max_iterations and sum(times) < budget_s):
-        start = time.perf_counter()
-        pick, _ = method.iteration(context, trajectory)
-        times.append(time.perf_counter() - start)
-        picks.append(pick)
-        method.undo()
-    result = {
-        "times_s": times, "n_timed": len(times), "median_s": float(np.median(times)),
-        "min_s": float(np.min(times)), "max_s": float(np.max(times)),
-        "traced_iteration_s": traced_s, "peak_bytes": int(peak), "state_bytes": int(state_bytes),
-        "setup_s": method.setup_s, "picks": picks + [answers["pick"]],
-    }
+    result = {"traced_iteration_s": traced_s, "peak_bytes": int(peak),
+              "state_bytes": int(state_bytes), "setup_s": method.setup_s,
+              "times_s": [], "picks": [answers["pick"]]}
     if isinstance(method, SklearnRefit):
         result["predict_block"] = method.block
-    del method
-    gc.collect()
-    return result, answers
+    return method, result, answers
+
+
+def time_in_rounds(methods: dict, results: dict, context, trajectory, budget_s: float,
+                   caps: dict, n_rounds: int = 3) -> None:
+    """Time the methods' iterations in ``n_rounds`` rounds of one block per method.
+
+    The machine is shared and its speed drifts by tens of percent over minutes; timing each
+    method once, one after the other, would let that drift into the ratios. Each round runs a
+    block of every method (the order rotating), so that each method's iterations spread over
+    the same minutes; within a block a method runs back to back, in its own steady state, as a
+    user's loop would (interleaving single iterations made every method slower: each evicts the
+    others' data from the caches). A block of a method whose iterations take under
+    ``WARM_UP_BELOW_S`` starts with untimed warm-up iterations for ``WARM_UP_S``: on this
+    machine a millisecond loop needs some 40 ms of work after any pause before it runs at full
+    speed (measured: 8.8 ms falling to 4.3 ms over ten iterations after a 2 s sleep), which
+    a half-second iteration absorbs within itself. A method's share per round is a third of
+    its cap and of ``budget_s``; it always gets at least one timed iteration.
+    """
+    for r in range(n_rounds):
+        order = METHODS[r % len(METHODS):] + METHODS[: r % len(METHODS)]
+        for name in order:
+            method, times, picks = methods[name], results[name]["times_s"], results[name]["picks"]
+            quota = -(-caps[name] * (r + 1) // n_rounds)
+            budget = budget_s * (r + 1) / n_rounds
+            if times and (len(times) >= quota or sum(times) >= budget):
+                continue
+            if results[name]["traced_iteration_s"] < WARM_UP_BELOW_S:
+                warm_up_until = time.perf_counter() + WARM_UP_S
+                while True:                                   # untimed
+                    method.iteration(context, trajectory)
+                    method.undo()
+                    if time.perf_counter() >= warm_up_until:
+                        break
+            while not times or (len(times) < quota and sum(times) < budget):
+                start = time.perf_counter()
+                pick, _ = method.iteration(context, trajectory)
+                times.append(time.perf_counter() - start)
+                picks.append(pick)
+                method.undo()
+    for name in METHODS:
+        times = results[name]["times_s"]
+        results[name].update(n_timed=len(times), median_s=float(np.median(times)),
+                             min_s=float(np.min(times)), max_s=float(np.max(times)))
 
 
 def max_abs(a, b) -> float:
@@ -257,23 +300,30 @@ def run_cell(base: Skill, m: int, K: int, config: dict, rng: np.random.Generator
     }
     caps = {"teachable": config["max_iterations_teachable"], "sklearn": cap, "naive": cap}
     cell = {"m": m, "K": K, "methods": {}}
-    reference = None
-    agreement = {}
+    methods, all_answers = {}, {}
+    for name in METHODS:         # build each and trace its first iteration (peak memory)
+        print(f"  m={m:5d} K={K:6d} {name:9s} setup + traced iteration ...", end="", flush=True)
+        methods[name], cell["methods"][name], all_answers[name] = trace_first(
+            factories[name], demonstration)
+        print(f" peak {cell['methods'][name]['peak_bytes'] / 2**20:.1f} MiB", flush=True)
+    context, trajectory = demo["context"], demo["trajectory"]
+    time_in_rounds(methods, cell["methods"], context, trajectory, budget, caps)
     for name in METHODS:
-        print(f"  m={m:5d} K={K:6d} {name:9s} ...", end="", flush=True)
-        result, answers = measure(factories[name], demonstration, budget, caps[name])
-        cell["methods"][name] = result
-        print(f" {result['n_timed']:3d} it, median {result['median_s']:.4g} s, "
-              f"peak {result['peak_bytes'] / 2**20:.1f} MiB", flush=True)
-        if name == "teachable":
-            reference = answers
-            continue
+        r = cell["methods"][name]
+        print(f"  m={m:5d} K={K:6d} {name:9s} {r['n_timed']:3d} it, median "
+              f"{r['median_s']:.4g} s", flush=True)
+    del methods
+    gc.collect()
+    reference = all_answers["teachable"]
+    agreement = {}
+    for name in METHODS[1:]:
+        answers = all_answers[name]
         agreement[f"variance_{name}"] = max_abs(answers["variance"], reference["variance"])
         agreement[f"uncertainty_{name}"] = max_abs(answers["uncertainty"],
                                                    reference["uncertainty"])
         if "mean" in answers:
             agreement[f"mean_{name}"] = max_abs(answers["mean"], reference["mean"])
-        del answers
+    del all_answers
     ref_pick = reference["pick"]
     agreement["picks_agree"] = all(p == ref_pick for r in cell["methods"].values()
                                    for p in r["picks"])
@@ -381,6 +431,11 @@ def write_report(results: dict, out: Path) -> None:
              "An iteration adds one demonstration, scores K candidate contexts by their "
              "uncertainty and picks the most uncertain one; every method is timed at the same m "
              "(the demonstration is taken away again, untimed, after each timed iteration). "
+             "The timed iterations run in three rounds of one block per method (the order "
+             "rotating), so that drifts of the shared machine's speed reach all three alike; "
+             f"a block of a method whose iterations take under {WARM_UP_BELOW_S:g} s starts with "
+             f"{WARM_UP_S:g} s of untimed warm-up iterations (a millisecond loop needs some "
+             "40 ms of work after a pause to reach full speed here). "
              f"Contexts and candidates uniform in [-1, 1]^3; {results['config']['n_basis']} "
              f"basis × {results['config']['n_dims']} dims, T = {results['config']['n_steps']}, "
              f"kernel σ_k² = {results['config']['signal_variance']}, l = "
@@ -456,7 +511,8 @@ def plot(results: dict, out: Path) -> None:
             ts = np.array([c["methods"][n]["median_s"] for c in cells])
             color, marker = styles[n]
             s = results["slopes"][f"{n}/{K}"]
-            label = f"{LABELS[n]} (slope {s['all_m']:.2f}"
+            label = (f"{LABELS[n]} (slope {s['all_m']:.2f}" if s["all_m"] is not None
+                     else f"{LABELS[n]} (one m")
             label += f"; m≥300: {s['m_ge_300']:.2f})" if s["m_ge_300"] is not None else ")"
             ax.loglog(ms, ts, marker=marker, color=color, label=label)
             few = [c["methods"][n]["n_timed"] < 3 for c in cells]
