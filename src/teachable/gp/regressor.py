@@ -74,8 +74,21 @@ class _Rows:
         self._n += 1
 
 
-def _rows(array: np.ndarray | None) -> _Rows | None:
-    return None if array is None else _Rows(np.array(array, dtype=float))
+class _RowsAttribute:
+    """An attribute stored as :class:`_Rows`: reading gives the read-only array (or None),
+    assigning an array (or None) stores a fresh copy."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self._slot = f"_{name.strip('_')}_rows"
+
+    def __get__(self, obj, objtype=None) -> np.ndarray | None:
+        if obj is None:
+            return self
+        rows = getattr(obj, self._slot, None)
+        return None if rows is None else rows.array
+
+    def __set__(self, obj, value: np.ndarray | None) -> None:
+        setattr(obj, self._slot, None if value is None else _Rows(np.array(value, dtype=float)))
 
 
 class SharedKernelGP:
@@ -108,50 +121,18 @@ class SharedKernelGP:
             raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {prior_mean!r}")
         self.prior_mean = prior_mean
         self._solver = IncrementalCholesky()
-        # Training inputs and outputs and the solves Z = L^-1 Y (m, P), u = L^-1 1 (m,), in
-        # growing buffers so that an append copies one row, not the whole arrays.
-        self._X: _Rows | None = None
-        self._Y: _Rows | None = None
-        self._Zrows: _Rows | None = None
-        self._urows: _Rows | None = None
+        self.X_ = self.Y_ = self._Z = self._u = None
         # Change log: (revision, first row of L and C that the change may have altered).
         self._revision = 0
         self._changes: deque[tuple[int, int]] = deque(maxlen=CHANGE_LOG_LENGTH)
 
     # ------------------------------------------------------------------ state
-    @property
-    def X_(self) -> np.ndarray | None:
-        """Training inputs, shape (m, n_context_dims) (read-only), or None before any."""
-        return None if self._X is None else self._X.array
-
-    @X_.setter
-    def X_(self, value: np.ndarray | None) -> None:
-        self._X = _rows(value)
-
-    @property
-    def Y_(self) -> np.ndarray | None:
-        """Training outputs, shape (m, P) (read-only), or None before any."""
-        return None if self._Y is None else self._Y.array
-
-    @Y_.setter
-    def Y_(self, value: np.ndarray | None) -> None:
-        self._Y = _rows(value)
-
-    @property
-    def _Z(self) -> np.ndarray | None:
-        return None if self._Zrows is None else self._Zrows.array
-
-    @_Z.setter
-    def _Z(self, value: np.ndarray | None) -> None:
-        self._Zrows = _rows(value)
-
-    @property
-    def _u(self) -> np.ndarray | None:
-        return None if self._urows is None else self._urows.array
-
-    @_u.setter
-    def _u(self, value: np.ndarray | None) -> None:
-        self._urows = _rows(value)
+    # Training inputs and outputs and the solves Z = L^-1 Y (m, P), u = L^-1 1 (m,), kept in
+    # growing row buffers so that an append copies one row, not the whole arrays.
+    X_ = _RowsAttribute()
+    Y_ = _RowsAttribute()
+    _Z = _RowsAttribute()
+    _u = _RowsAttribute()
 
     @property
     def n_samples(self) -> int:
@@ -277,10 +258,10 @@ class SharedKernelGP:
         row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]),
                                          row=factor_row)
         # Forward substitution gains one row: z_new = (y - l^T Z) / d.
-        self._Zrows.append((y - row @ self._Z) / pivot)
-        self._urows.append((1.0 - row @ self._u) / pivot)
-        self._X.append(x)
-        self._Y.append(y)
+        self._Z_rows.append((y - row @ self._Z) / pivot)
+        self._u_rows.append((1.0 - row @ self._u) / pivot)
+        self._X_rows.append(x)
+        self._Y_rows.append(y)
         self._record_change(self.n_samples - 1)   # only the new last row of L
 
     def remove(self, index: int) -> None:
