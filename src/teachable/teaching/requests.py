@@ -96,7 +96,7 @@ class IntegratedVarianceReduction:
     def _candidates_of(self, skill: Skill, candidates: np.ndarray) -> CandidateSet:
         held = self._candidate_set
         if (held is None or self._skill is None or self._skill() is not skill
-                or held.candidates.shape != candidates.shape
+                or held.gp is not skill.gp or held.candidates.shape != candidates.shape
                 or not np.array_equal(held.candidates, candidates)):
             held = skill.candidate_set(candidates)
             self._skill, self._candidate_set = weakref.ref(skill), held
