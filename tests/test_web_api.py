@@ -273,6 +273,35 @@ def test_heatmap_is_lowest_where_the_skill_was_taught(client):
         assert response.status_code == 422 and response.json()["message"].startswith("n")
 
 
+def test_heatmap_follows_every_change_of_the_store(client, store_path):
+    """The page keeps its grid as a candidate set of the live skill; after demonstrations, a
+    refinement, an undo and another process's write it still equals a fresh skill's values."""
+    def fresh_heat(n):
+        heat = client.get("/api/heatmap", params={"n": n}).json()
+        xs, ys = np.array(heat["x"]), np.array(heat["y"])
+        grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
+        with SkillStore.open(store_path) as store:
+            expected = store.build_skill().uncertainty(grid) if len(store) else None
+        return np.array(heat["uncertainty"]).ravel(), expected
+
+    goals = goals_of(client)
+    for i, goal in enumerate(goals[:3]):
+        post_demo(client, goal, seed=i)
+        values, expected = fresh_heat(12)
+        np.testing.assert_allclose(values, expected, atol=1e-10)
+    client.post("/api/refinements", json={"context": goals[1],
+                                          "trajectory": demo(goals[1], seed=9).tolist()})
+    client.post("/api/undo")
+    values, expected = fresh_heat(12)
+    np.testing.assert_allclose(values, expected, atol=1e-10)
+    with SkillStore.open(store_path) as other:             # another process's write
+        other.record_demonstration(goals[4], demo(goals[4], seed=4))
+    values, expected = fresh_heat(12)
+    np.testing.assert_allclose(values, expected, atol=1e-10)
+    values, expected = fresh_heat(7)                       # another size: a new grid
+    np.testing.assert_allclose(values, expected, atol=1e-10)
+
+
 # ---------------------------------------------------------------------------- refinement
 def test_refinement_replaces_the_goals_data_and_keeps_history(client, store_path):
     goal = goals_of(client)[0]

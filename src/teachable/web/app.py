@@ -21,6 +21,7 @@ import logging
 import re
 import tempfile
 import threading
+import weakref
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -40,6 +41,7 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
                       f"install them with: pip install 'teachable[web]'") from None
 
 from ..experiments.common import load_config, make_skill, seed_rng
+from ..gp.candidates import CandidateSet
 from ..gp.solver import NotPositiveDefiniteError
 from ..skill import Skill
 from ..store import SkillStore, StoreError
@@ -322,6 +324,10 @@ class TeachingPage:
         if self._empty_skill is None:
             raise ValueError(f"the page teaches 2-D drawing skills: expected a store with 2-D "
                              f"trajectories, got n_dims = {config.get('n_dims')} in {store.path}")
+        # The heat map's grid as a candidate set of the live skill (n, a weak reference to the
+        # skill, the set): after each new item it costs O(n^2 m), not O(n^2 m^2). One grid is
+        # kept, so a client asking for many sizes cannot pile up n^2 x m arrays.
+        self._heatmap_grid: tuple[int, weakref.ref, CandidateSet] | None = None
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -438,8 +444,11 @@ class TeachingPage:
             (x0, y0), (x1, y1) = SHEET
             xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
             ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
-            grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
-            values = skill.uncertainty(grid).reshape(n, n)
+            held = self._heatmap_grid
+            if held is None or held[0] != n or held[1]() is not skill:
+                grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
+                held = self._heatmap_grid = (n, weakref.ref(skill), skill.candidate_set(grid))
+            values = held[2].uncertainty().reshape(n, n)
             low = float(np.sqrt(2 * skill.promp_noise))
             prior = skill.kernel.diag(np.zeros((1, 2)))
             high = float(skill.uncertainty_from_weight_variance(prior)[0])
