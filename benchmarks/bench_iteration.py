@@ -242,8 +242,8 @@ def time_in_rounds(methods: dict, results: dict, context, trajectory, budget_s: 
     user's loop would (interleaving single iterations made every method slower: each evicts the
     others' data from the caches). A block of a method whose iterations take under
     ``WARM_UP_BELOW_S`` starts with untimed warm-up iterations for ``WARM_UP_S``: on this
-    machine a millisecond loop needs some 40 ms of work after any pause before it runs at full
-    speed (measured: 8.8 ms falling to 4.3 ms over ten iterations after a 2 s sleep), which
+    machine a millisecond loop needs some 50 ms of work after any pause before it runs at full
+    speed (measured: 8.8 ms falling to 4.3 ms over twelve iterations after a 2 s sleep), which
     a half-second iteration absorbs within itself. A method's share per round is a third of
     its cap and of ``budget_s``; it always gets at least one timed iteration.
     """
@@ -435,7 +435,7 @@ def write_report(results: dict, out: Path) -> None:
              "rotating), so that drifts of the shared machine's speed reach all three alike; "
              f"a block of a method whose iterations take under {WARM_UP_BELOW_S:g} s starts with "
              f"{WARM_UP_S:g} s of untimed warm-up iterations (a millisecond loop needs some "
-             "40 ms of work after a pause to reach full speed here). "
+             "50 ms of work after a pause to reach full speed here). "
              f"Contexts and candidates uniform in [-1, 1]^3; {results['config']['n_basis']} "
              f"basis × {results['config']['n_dims']} dims, T = {results['config']['n_steps']}, "
              f"kernel σ_k² = {results['config']['signal_variance']}, l = "
