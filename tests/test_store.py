@@ -487,3 +487,48 @@ def test_backup_is_a_single_consistent_file(store, tmp_path):
         assert [e.describe() for e in restored.history()] == [
             e.describe() for e in store.history()]
         assert_same_predictions(restored.skill, store.skill, atol=0.0)
+
+
+# ---------------------------------------------------------------------------- goals
+def test_goals_are_an_append_only_set_kept_across_opens(store, rng):
+    assert store.goals() == [] and not store.goals_written       # no table until the first goal
+    assert store._db().execute("SELECT name FROM sqlite_schema WHERE name = 'goals'").fetchone() \
+        is None
+    ids = store.add_goals([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    store.remove_goal(ids[1])
+    store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5]))
+    path = store.path
+    store.close()
+    with SkillStore.open(path) as reopened:
+        goals = reopened.goals()
+        assert [g.id for g in goals] == [ids[0], ids[2]] and reopened.goals_written
+        np.testing.assert_array_equal(goals[1].context, [5.0, 6.0])
+        with SkillStore.open(path) as other:                       # another connection's edit
+            other.add_goals([[7.0, 8.0]])
+        assert [g.context.tolist() for g in reopened.goals()][-1] == [7.0, 8.0]
+        connection = sqlite3.connect(path)
+        for statement in ("UPDATE goals SET kind = 'add'", "DELETE FROM goals"):
+            with pytest.raises(sqlite3.DatabaseError, match="goals are append-only"):
+                connection.execute(statement)
+        connection.close()
+        assert reopened.integrity_check() == "ok"
+
+
+@pytest.mark.parametrize("contexts, message", [
+    ([1.0, 2.0], r"shape \(n_goals, n_context_dims\), got \(2,\)"),
+    ([[1.0, 2.0], [3.0]], "ragged"),
+    ([[1.0, 2.0, 3.0]], r"shape \(n_goals, 2\) like the store's items and goals"),
+    ([[1.0, np.nan]], "finite"),
+    ([[1.0, 2.0], [1.0, 2.0]], "twice"),
+    ([[9.0, 9.0]], "already in the goal set"),
+])
+def test_bad_goals_are_refused_and_write_nothing(store, contexts, message):
+    store.add_goals([[9.0, 9.0]])
+    store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5]))
+    before = store._db().execute("SELECT COUNT(*) FROM goals").fetchone()[0]
+    with pytest.raises(ValueError, match=message):
+        store.add_goals(contexts)
+    for goal_id in (99, True, "1"):
+        with pytest.raises(ValueError, match="id of a goal in the set"):
+            store.remove_goal(goal_id)
+    assert store._db().execute("SELECT COUNT(*) FROM goals").fetchone()[0] == before

@@ -468,6 +468,40 @@ def test_goals_can_be_added_and_removed(client):
     assert client.post("/api/explore", json={"steps": 2}).json()["stopped"] == "there are no goals"
 
 
+def test_edited_goals_live_in_the_store_and_survive_a_restart(store_path):
+    with open_client(store_path) as first:
+        defaults = goals_of(first)
+        with SkillStore.open(store_path) as store:
+            assert not store.goals_written                 # viewing writes nothing
+        assert first.post("/api/goals", json={"context": [2.0, 9.5]}).status_code == 201
+        with SkillStore.open(store_path) as store:         # the first edit moved the whole set
+            assert [g.context.tolist() for g in store.goals()] == defaults + [[2.0, 9.5]]
+        assert first.delete("/api/goals/3").status_code == 200
+        edited = goals_of(first)
+        assert edited == defaults[:3] + defaults[4:] + [[2.0, 9.5]]
+        with open_client(store_path) as second:            # another server on the same store
+            assert goals_of(second) == edited
+            assert second.post("/api/goals", json={"context": [1.0, 9.0]}).status_code == 201
+        assert goals_of(first) == edited + [[1.0, 9.0]]   # ... whose edit the first one sees
+    # a restart, even with other goals asked for, keeps the stored set
+    with open_client(store_path, goals=[[5.0, 5.0]]) as restarted:
+        assert goals_of(restarted) == edited + [[1.0, 9.0]]
+        for _ in range(len(edited) + 1):
+            assert restarted.delete("/api/goals/0").status_code == 200
+    with open_client(store_path) as emptied:               # an empty set is kept too
+        assert goals_of(emptied) == []
+    with SkillStore.open(store_path) as store:             # the log keeps every edit
+        rows = store._db().execute("SELECT kind FROM goals").fetchall()
+        assert [r[0] for r in rows].count("remove") == len(edited) + 2
+
+
+def test_removing_the_only_unedited_goal_is_stored(store_path):
+    with open_client(store_path, goals=[[4.0, 6.0]]) as client:
+        assert client.delete("/api/goals/0").json()["goals"] == []
+    with open_client(store_path, goals=[[4.0, 6.0]]) as client:
+        assert goals_of(client) == []
+
+
 # ---------------------------------------------------------------------------- errors, startup
 def test_unknown_routes_and_methods_answer_json(client):
     missing = client.get("/api/nothing")

@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import check_context, check_times, check_trajectory
+from ._validation import check_context, check_contexts, check_times, check_trajectory
 from .skill import Skill
 
-__all__ = ["SkillStore", "StoreError", "Item", "Event", "SOURCES", "FORMAT_VERSION",
+__all__ = ["SkillStore", "StoreError", "Item", "Event", "Goal", "SOURCES", "FORMAT_VERSION",
            "APPLICATION_ID"]
 
 #: ``PRAGMA application_id`` of a teachable store: the ASCII bytes "TCHB".
@@ -92,6 +92,29 @@ _SCHEMA = (
 
 _COLUMNS = ("id, kind, created, source, replaces, undoes, n_context_dims, context, n_samples, "
             "n_dims, trajectory, times")
+
+# The goal set of a teaching page (the contexts it asks about), append-only like the events:
+# kind 'add' adds the goal `context`, kind 'remove' removes the goal added by event `removes`.
+# Created when the first goal is written, so that stores without goals keep their old schema
+# (and teachable versions that do not know the table still open the file).
+_GOALS_SCHEMA = (
+    """CREATE TABLE IF NOT EXISTS goals (
+        id             INTEGER PRIMARY KEY AUTOINCREMENT,
+        kind           TEXT NOT NULL CHECK (kind IN ('add', 'remove')),
+        created        TEXT NOT NULL,
+        n_context_dims INTEGER CHECK (n_context_dims >= 1),
+        context        BLOB,
+        removes        INTEGER UNIQUE REFERENCES goals (id),
+        CHECK ((kind = 'add' AND removes IS NULL AND typeof(context) = 'blob'
+                AND length(context) = 8 * n_context_dims)
+            OR (kind = 'remove' AND removes IS NOT NULL AND context IS NULL
+                AND n_context_dims IS NULL))
+    )""",
+    """CREATE TRIGGER IF NOT EXISTS goals_no_update BEFORE UPDATE ON goals
+       BEGIN SELECT RAISE(ABORT, 'teachable store: goals are append-only'); END""",
+    """CREATE TRIGGER IF NOT EXISTS goals_no_delete BEFORE DELETE ON goals
+       BEGIN SELECT RAISE(ABORT, 'teachable store: goals are append-only'); END""",
+)
 
 
 class StoreError(Exception):
@@ -167,6 +190,23 @@ class Item:
     def active(self) -> bool:
         """Whether the item is part of the skill now (neither replaced nor undone)."""
         return self.replaced_by is None and self.undone_by is None
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A goal of the store's goal set (the contexts a teaching page asks about).
+
+    Attributes
+    ----------
+    id : int
+    created : str
+        UTC time, ISO 8601.
+    context : ndarray, shape (n_context_dims,)
+    """
+
+    id: int
+    created: str
+    context: np.ndarray
 
 
 # ---------------------------------------------------------------------------- encoding
@@ -641,6 +681,88 @@ class SkillStore:
             before = 0 if self._state is None else self._state.last_id
             state = self._current()
             return sum(1 for event_id in state.events if event_id > before)
+
+    # ------------------------------------------------------------------ goals
+    def goals(self) -> list[Goal]:
+        """The goal set: goals added and not removed, in the order they were added ([] for a
+        store whose goals were never written)."""
+        with self._lock, self._read():
+            return self._active_goals()
+
+    @property
+    def goals_written(self) -> bool:
+        """Whether a goal was ever written (a page then takes its goals from the store)."""
+        with self._lock, self._read():
+            return self._has_goals_table() and self._db().execute(
+                "SELECT EXISTS (SELECT 1 FROM goals)").fetchone()[0] == 1
+
+    def add_goals(self, contexts) -> list[int]:
+        """Add goals, all in one transaction, and return their ids (after the commit).
+
+        Parameters
+        ----------
+        contexts : array-like, shape (n_goals, n_context_dims)
+            Finite, of the store's context size; not equal to a goal in the set or to each
+            other.
+        """
+        try:
+            ndim = np.ndim(contexts)
+        except ValueError:     # ragged
+            ndim = None
+        if ndim != 2:
+            raise ValueError(f"Expected contexts with shape (n_goals, n_context_dims), got "
+                             f"{'a ragged sequence' if ndim is None else np.shape(contexts)}")
+        contexts = check_contexts(contexts, name="contexts")
+        with self._lock, self._write() as state:
+            goals = self._active_goals()
+            sizes = {g.context.shape[0] for g in goals} | (
+                {state.n_context_dims} if state.n_context_dims is not None else set())
+            if sizes and sizes != {contexts.shape[1]}:
+                raise ValueError(f"Expected contexts with shape (n_goals, {sizes.pop()}) like the "
+                                 f"store's items and goals, got {contexts.shape}")
+            existing = np.array([g.context for g in goals]).reshape(-1, contexts.shape[1])
+            for i, context in enumerate(contexts):
+                others = np.vstack([existing, contexts[:i]])
+                if len(others) and np.any(np.all(others == context, axis=1)):
+                    raise ValueError(f"Expected new goals, got {context.tolist()} twice (or "
+                                     f"already in the goal set)")
+            for statement in _GOALS_SCHEMA:
+                self._db().execute(statement)
+            created = _now()
+            return [self._db().execute(
+                "INSERT INTO goals (kind, created, n_context_dims, context) "
+                "VALUES ('add', ?, ?, ?)", (created, len(c), _to_blob(c))).lastrowid
+                for c in contexts]
+
+    def remove_goal(self, goal_id: int) -> None:
+        """Remove a goal of the set (by appending a 'remove' event; the goal stays in the log)."""
+        with self._lock, self._write():
+            active = [g.id for g in self._active_goals()]
+            if isinstance(goal_id, bool) or goal_id not in active:
+                raise ValueError(f"Expected goal_id to be the id of a goal in the set, got "
+                                 f"{goal_id!r} (goals: {active})")
+            self._db().execute("INSERT INTO goals (kind, created, removes) VALUES "
+                               "('remove', ?, ?)", (_now(), int(goal_id)))
+
+    def _has_goals_table(self) -> bool:
+        return self._db().execute("SELECT EXISTS (SELECT 1 FROM sqlite_schema WHERE type = "
+                                  "'table' AND name = 'goals')").fetchone()[0] == 1
+
+    def _active_goals(self) -> list[Goal]:
+        if not self._has_goals_table():
+            return []
+        with self._sqlite_errors():
+            rows = self._db().execute(
+                "SELECT id, kind, created, n_context_dims, context, removes FROM goals "
+                "ORDER BY id").fetchall()
+        goals: dict[int, Goal] = {}
+        for id_, kind, created, n_context_dims, context, removes in rows:
+            if kind == "add":
+                goals[id_] = Goal(id_, created, _from_blob(context, (n_context_dims,)))
+            elif goals.pop(removes, None) is None:
+                raise StoreError(f"{self.path}: the goal log is inconsistent: event {id_} "
+                                 f"removes {removes}, which is not in the goal set")
+        return list(goals.values())
 
     # ------------------------------------------------------------------ maintenance
     def integrity_check(self) -> str:

@@ -154,6 +154,9 @@ def run_info(args) -> int:
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
                           for source in ("human", "refinement", "exploration")))
         print(f"events       {len(history)} ({len(history) - len(records)} undo)")
+        goals = store.goals()
+        print(f"goals        {len(goals)} (a teaching page's goal set)" if store.goals_written
+              else "goals        none stored (a page uses its defaults until they are edited)")
         for event in history[-args.last:] if args.last else []:
             state = "active" if event.id in active else ""
             print(f"  {event.created}  {event.describe()} {state}".rstrip())

@@ -22,6 +22,8 @@ import re
 import tempfile
 import threading
 import weakref
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -297,7 +299,9 @@ class TeachingPage:
     store : SkillStore
         Of a skill with 2-D contexts and 2-D trajectories.
     goals : array-like, shape (K, 2)
-        The page's goal set (kept in memory; the items live in the store).
+        The page's goals until they are first edited: from then on the goal set lives in the
+        store (:meth:`SkillStore.add_goals`), and a store whose goals were edited brings its
+        own goal set, whatever ``goals`` says.
     unc_max : float
         The uncertainty trigger of safe execution and self-exploration.
     workspace : DrawingWorkspace
@@ -313,7 +317,10 @@ class TeachingPage:
         self.unc_max = float(unc_max)
         self.seed = int(seed)
         self.lock = threading.RLock()
-        self.goals = np.array(goals, dtype=float).reshape(-1, 2)
+        self._initial_goals = np.array(goals, dtype=float).reshape(-1, 2)
+        self.goals = self._initial_goals
+        self._goal_ids: list[int] | None = None   # ids in the store, once the goals live there
+        self._sync_goals()
         for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
             if value not in (None, 2):
                 raise ValueError(f"the page teaches 2-D drawing skills: expected a store with "
@@ -330,6 +337,22 @@ class TeachingPage:
         self._heatmap_grid: tuple[int, weakref.ref, CandidateSet] | None = None
 
     # ------------------------------------------------------------------ helpers
+    @contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the page lock, with the goal set read from the store (another process may
+        have edited it): every request sees one goal set from start to end."""
+        with self.lock:
+            self._sync_goals()
+            yield
+
+    def _sync_goals(self) -> None:
+        if not self.store.goals_written:
+            self.goals, self._goal_ids = self._initial_goals, None
+            return
+        stored = self.store.goals()
+        self.goals = np.array([g.context for g in stored]).reshape(-1, 2)
+        self._goal_ids = [g.id for g in stored]
+
     @property
     def skill(self) -> Skill:
         """The store's live skill (an empty 2-D one while the store is empty)."""
@@ -375,7 +398,7 @@ class TeachingPage:
 
     # ------------------------------------------------------------------ reading
     def state(self, strategy: str = "max-uncertainty") -> dict:
-        with self.lock:
+        with self._locked():
             skill = self.skill
             n_events = self._n_events()
             uncertainties = (skill.uncertainty(self.goals) if len(self.goals)
@@ -420,7 +443,7 @@ class TeachingPage:
                 for e in self.store.history()]
 
     def predict(self, x: float, y: float) -> dict:
-        with self.lock:
+        with self._locked():
             skill = self.skill
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
@@ -439,7 +462,7 @@ class TeachingPage:
                     "item_id": int(item[0]) if item[0] >= 0 else None}
 
     def heatmap(self, n: int) -> dict:
-        with self.lock:
+        with self._locked():
             skill = self.skill
             (x0, y0), (x1, y1) = SHEET
             xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
@@ -465,7 +488,7 @@ class TeachingPage:
                 "n_items": len(self.store)}
 
     def demonstrate(self, body: DemonstrationIn) -> dict:
-        with self.lock:
+        with self._locked():
             context = np.array(body.context, dtype=float)
             before = self._uncertainty(self.skill, context)
             item_id = self.store.record_demonstration(context, body.trajectory, body.times,
@@ -475,7 +498,7 @@ class TeachingPage:
     def refine(self, body: RefinementIn) -> dict:
         """Alg. 4: the correction replaces the data of its context (``replaces``, or the item
         within GOAL_RADIUS of the context); with no data there it is added as a demonstration."""
-        with self.lock:
+        with self._locked():
             skill = self.skill
             context = np.array(body.context, dtype=float)
             before = self._uncertainty(skill, context)
@@ -501,7 +524,7 @@ class TeachingPage:
         (reached end point, executed path) as an exploration item. Stops early when no goal
         without data is left, or none is certain enough (then ``request`` is the goal the
         robot asks a human for)."""
-        with self.lock:
+        with self._locked():
             world = DrawingWorld(self.workspace,
                                  random_state=np.random.default_rng([self.seed, 3,
                                                                      self._n_events()]))
@@ -539,7 +562,7 @@ class TeachingPage:
                     "request": request}
 
     def undo(self) -> dict:
-        with self.lock:
+        with self._locked():
             item = self.store.undo()
             if item is None:
                 raise Conflict("nothing to undo: the store has no item that is not undone yet")
@@ -553,22 +576,34 @@ class TeachingPage:
             return self.store.backup(Path(folder) / "store.db").read_bytes()
 
     def add_goal(self, body: GoalIn) -> dict:
-        with self.lock:
+        with self._locked():
             goal = np.array(body.context, dtype=float)
             if len(self.goals) >= MAX_GOALS:
                 raise Conflict(f"goals: expected at most {MAX_GOALS} goals, the page has "
                                f"{len(self.goals)}: remove one first")
             if len(self.goals) and np.min(np.linalg.norm(self.goals - goal, axis=1)) < 1e-9:
                 raise Conflict(f"context: goal {goal.tolist()} is already on the page")
-            self.goals = np.vstack([self.goals, goal[None]])
+            if self._goal_ids is None:   # the first edit: the whole set moves into the store
+                self.store.add_goals(np.vstack([self.goals, goal[None]]))
+            else:
+                self.store.add_goals(goal[None])
+            self._sync_goals()
             return {"goals": self.goals.tolist()}
 
     def remove_goal(self, index: int) -> dict:
-        with self.lock:
+        with self._locked():
             if not 0 <= index < len(self.goals):
                 raise Conflict(f"index: expected a goal index in [0, {len(self.goals)}), "
                                f"got {index}")
-            self.goals = np.delete(self.goals, index, axis=0)
+            if self._goal_ids is None:   # the first edit: the rest of the set moves in
+                remaining = np.delete(self.goals, index, axis=0)
+                if len(remaining):
+                    self.store.add_goals(remaining)
+                else:                    # no goal left: store the one, then its removal
+                    self.store.remove_goal(self.store.add_goals(self.goals)[0])
+            else:
+                self.store.remove_goal(self._goal_ids[index])
+            self._sync_goals()
             return {"goals": self.goals.tolist()}
 
 

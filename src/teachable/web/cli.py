@@ -20,7 +20,8 @@ def register(subparsers) -> None:
                         help="address to bind (default 127.0.0.1: this machine only)")
     parser.add_argument("--port", type=_port, default=8000, help="port (default 8000)")
     parser.add_argument("--goals", type=int, default=10,
-                        help="goals drawn reproducibly in the goal region (default 10)")
+                        help="goals drawn reproducibly in the goal region (default 10); a "
+                             "store whose goals were edited on the page keeps its own")
     parser.add_argument("--seed", type=int, default=0, help="seed of the goals (default 0)")
     parser.set_defaults(func=run)
 
