@@ -532,3 +532,51 @@ def test_bad_goals_are_refused_and_write_nothing(store, contexts, message):
         with pytest.raises(ValueError, match="id of a goal in the set"):
             store.remove_goal(goal_id)
     assert store._db().execute("SELECT COUNT(*) FROM goals").fetchone()[0] == before
+
+
+# ---------------------------------------------------------------------------- redo
+def test_redo_walks_forward_through_undos_and_the_log_replays_it(store, rng):
+    contexts = [np.array([0.1, 0.2]), np.array([0.8, 0.3])]
+    a = store.record_demonstration(contexts[0], smooth_trajectory(contexts[0]))
+    b = store.record_demonstration(contexts[1], smooth_trajectory(contexts[1]),
+                                   source="exploration")
+    times = np.sort(rng.uniform(0, 2, 40))
+    c = store.record_refinement(b, smooth_trajectory(contexts[1] + 0.05, n_samples=40), times=times)
+    reference = store.build_skill()
+    n_before = n_rows(store.path)
+    assert store.redoable is None and store.redo() is None
+    assert n_rows(store.path) == n_before                       # nothing to redo: nothing written
+    for _ in range(3):
+        store.undo()
+    assert len(store) == 0 and store.redoable == a
+    first = store.redo()                                        # a again, as a new record
+    assert first.id not in (a, b, c) and first.source == "human" and first.replaces is None
+    np.testing.assert_array_equal(first.context, contexts[0])
+    second = store.redo()                                       # b again
+    assert second.source == "exploration"
+    third = store.redo()                                        # c again: it replaces b's copy
+    assert third.replaces == second.id and store.redoable is None and store.redo() is None
+    np.testing.assert_array_equal(third.times, times)
+    assert store.item_ids == (first.id, third.id)
+    assert_same_predictions(store.skill, reference, atol=1e-12)
+    store.undo()                                                # undo and redo the redone copy
+    assert store.redoable == third.id
+    assert store.redo().replaces == second.id
+    path = store.path
+    store.close()
+    with SkillStore.open(path) as reopened:                     # the replay agrees
+        assert_same_predictions(reopened.skill, reference, atol=1e-12)
+        assert reopened.redoable is None
+        reopened.undo()
+        reopened.undo()
+        assert reopened.redoable == second.id
+
+
+def test_a_new_record_ends_what_redo_can_bring_back(store):
+    a = store.record_demonstration([0.1, 0.2], smooth_trajectory([0.1, 0.2]))
+    store.undo()
+    assert store.redoable == a
+    store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5]))
+    assert store.redoable is None and store.redo() is None
+    store.undo()                                                # only the new one comes back
+    assert store.redo().context.tolist() == [0.5, 0.5]

@@ -419,6 +419,15 @@ def test_undo_walks_back_as_new_events(client, store_path):
     assert [e["undoes"] for e in history[2:]] == [2, 1]
     assert n_events(store_path) == 4
     assert client.post("/api/undo").status_code == 409
+    # redo brings the undone items back, newest undo first, as new items
+    assert client.get("/api/state").json()["redoable"] == 1
+    redone = client.post("/api/redo").json()
+    assert redone["redone"] == 1 and redone["replaces"] is None and redone["n_items"] == 1
+    again = client.post("/api/redo").json()
+    assert again["redone"] == 2 and again["replaces"] == redone["id"]   # the refinement again
+    nothing = client.post("/api/redo")
+    assert nothing.status_code == 409 and "nothing to redo" in nothing.json()["message"]
+    assert client.get("/api/state").json()["redoable"] is None
 
 
 def test_download_is_a_consistent_copy_and_nothing_is_written_beside_the_store(
@@ -602,7 +611,7 @@ def test_fuzz_the_whole_api_from_its_openapi_schema_finds_no_5xx(store_path):
             post_demo(client, goals[k], seed=k)
         schema = schemathesis.openapi.from_asgi("/openapi.json", app)
         operations = [result.ok() for result in schema.get_all_operations()]
-        assert len(operations) == 11
+        assert len(operations) == 12           # every route, /api/redo included
         for operation in operations:
             fuzz(operation, statuses)()
     assert sum(statuses.values()) >= 80

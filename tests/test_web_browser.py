@@ -215,10 +215,18 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     # uncertainty depends only on the contexts), so at least one step executes.
     assert explored >= 1, page.text_content("#explore-log")
     assert page.locator("#items .item.exploration").count() == explored
+    assert page.is_disabled("#redo")                     # nothing undone yet
     page.click("#undo")
     wait_for_events(page, 4 + explored)
     assert "Undid item" in page.text_content("#status")
     assert page.locator("#items .item").count() == 2 + explored - 1
+    page.click("#redo")                                  # it comes back as a new item
+    wait_for_events(page, 5 + explored)
+    assert "Redid item" in page.text_content("#status") and page.is_disabled("#redo")
+    assert page.locator("#items .item.exploration").count() == explored
+    page.click("#undo")
+    wait_for_events(page, 6 + explored)
+    assert not page.is_disabled("#redo")
     page.fill("#explore-steps", "2")                     # explore again, for the screenshot
     page.click("#explore")
     page.wait_for_function("!document.body.dataset.busy")
@@ -229,7 +237,7 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     page.reload()
     page.wait_for_selector("body[data-ready='1']")
     reloaded = json.loads(page.evaluate("JSON.stringify(window.teachable.view.state)"))
-    assert reloaded["n_events"] == state["n_events"] >= 4 + explored
+    assert reloaded["n_events"] == state["n_events"] >= 6 + explored
     assert [i["id"] for i in reloaded["items"]] == [i["id"] for i in state["items"]]
     assert page.locator("#items .item").count() == len(state["items"])
     assert goal_uncertainty(page, 0) == pytest.approx(state["goals"][0]["uncertainty"])

@@ -271,6 +271,10 @@ class _LogState:
     replaced_by: dict[int, int] = field(default_factory=dict)
     undone_by: dict[int, int] = field(default_factory=dict)
     stack: list[int] = field(default_factory=list)  # record events not undone, in order
+    # Items undone since the last record that was not a redo, the latest last (what redo
+    # records again), and which record re-recorded an undone item.
+    redo: list[int] = field(default_factory=list)
+    redone_as: dict[int, int] = field(default_factory=dict)
     n_context_dims: int | None = None
     n_dims: int | None = None
     last_id: int = 0
@@ -278,12 +282,30 @@ class _LogState:
     def index_of(self, item_id: int) -> int:
         return self.heads.index(item_id)
 
+    def current_id(self, item_id: int) -> int:
+        """The item that stands for ``item_id`` now: itself, or its latest re-recorded copy."""
+        while item_id in self.redone_as:
+            item_id = self.redone_as[item_id]
+        return item_id
+
+    def repeats(self, row: _Row, earlier: _Row) -> bool:
+        """Whether the record ``row`` records ``earlier`` again (a redo): same source, same data,
+        and it replaces what ``earlier`` replaced (or that item's re-recorded copy)."""
+        replaces = None if earlier.replaces is None else self.current_id(earlier.replaces)
+        return (row.source == earlier.source and row.replaces == replaces
+                and np.array_equal(row.context, earlier.context)
+                and np.array_equal(row.trajectory, earlier.trajectory)
+                and (row.times is None) == (earlier.times is None)
+                and (row.times is None or np.array_equal(row.times, earlier.times)))
+
     def apply(self, row: _Row, fetch) -> None:
         """Apply one event to the skill, exactly as it was applied when it was recorded.
 
-        ``fetch(item_id) -> _Row`` reads an earlier record (needed to undo a refinement).
+        ``fetch(item_id) -> _Row`` reads an earlier record (needed to undo a refinement, and
+        to tell a redo from a new record).
         """
         if row.kind == "record":
+            redo = bool(self.redo) and self.repeats(row, fetch(self.redo[-1]))
             if row.replaces is None:
                 self.skill.add_demonstration(row.context, row.trajectory, row.times)
                 self.heads.append(row.id)
@@ -294,6 +316,10 @@ class _LogState:
                 self.heads[index] = row.id
                 self.replaced_by[row.replaces] = row.id
             self.stack.append(row.id)
+            if redo:
+                self.redone_as[self.redo.pop()] = row.id
+            else:
+                self.redo.clear()       # a new record: what was undone before stays undone
             if self.n_context_dims is None:
                 self.n_context_dims = row.context.shape[0]
                 self.n_dims = row.trajectory.shape[1]
@@ -314,6 +340,7 @@ class _LogState:
                 del self.replaced_by[previous.id]
             self.stack.pop()
             self.undone_by[target.id] = row.id
+            self.redo.append(target.id)
         self.events[row.id] = row.event()
         self.last_id = row.id
 
@@ -607,34 +634,67 @@ class SkillStore:
             self._apply(state, _Row(cursor.lastrowid, "undo", created, None, None, target))
         return self.item(target)
 
+    def redo(self) -> Item | None:
+        """Record again the item the latest undo reverted (walking forward through a run of
+        undos); possible until a new item is recorded.
+
+        The item comes back as a new record with its data, source and what it replaced (or
+        that item's own redone copy): the log stays append-only and readers that do not know
+        about redo replay it as an ordinary record.
+
+        Returns
+        -------
+        Item or None
+            The new item, or None if there is nothing to redo (nothing is written).
+        """
+        with self._lock, self._write() as state:
+            if not state.redo:
+                return None
+            earlier = self._fetch(state.redo[-1])
+            replaces = None if earlier.replaces is None else state.current_id(earlier.replaces)
+            item_id = self._insert(state, earlier.source, replaces, earlier.context,
+                                   earlier.trajectory, earlier.times)
+        return self.item(item_id)
+
+    @property
+    def redoable(self) -> int | None:
+        """The item :meth:`redo` would record again, or None."""
+        with self._lock:
+            redo = self._current().redo
+            return redo[-1] if redo else None
+
     def _record(self, source, replaces, context, trajectory, times) -> int:
         with self._lock, self._write() as state:
-            if replaces is not None:
-                self._check_active(state, replaces, "replaces")
-                if context is None:
-                    context = self._fetch(replaces).context
-            if state.n_context_dims is not None:
-                if context.shape != (state.n_context_dims,):
-                    raise ValueError(f"Expected context with shape ({state.n_context_dims},) "
-                                     f"like the store's earlier items, got {context.shape}")
-                if trajectory.shape[1] != state.n_dims:
-                    raise ValueError(f"Expected trajectory with shape (n_samples, "
-                                     f"{state.n_dims}) like the store's earlier items, got "
-                                     f"{trajectory.shape}")
-            created = _now()
-            cursor = self._db().execute(
-                "INSERT INTO events (kind, created, source, replaces, n_context_dims, context, "
-                "n_samples, n_dims, trajectory, times) "
-                "VALUES ('record', ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (created, source, replaces, context.shape[0], _to_blob(context),
-                 trajectory.shape[0], trajectory.shape[1], _to_blob(trajectory),
-                 None if times is None else _to_blob(times)))
-            row = _Row(cursor.lastrowid, "record", created, source, replaces, None,
-                       context=context, trajectory=trajectory, times=times)
-            # The skill may still refuse (e.g. a kernel matrix that is not positive definite):
-            # then it is unchanged and the transaction rolls back, so nothing is written.
-            self._apply(state, row)
-            return row.id
+            return self._insert(state, source, replaces, context, trajectory, times)
+
+    def _insert(self, state, source, replaces, context, trajectory, times) -> int:
+        """Write one record event in the open write transaction and apply it."""
+        if replaces is not None:
+            self._check_active(state, replaces, "replaces")
+            if context is None:
+                context = self._fetch(replaces).context
+        if state.n_context_dims is not None:
+            if context.shape != (state.n_context_dims,):
+                raise ValueError(f"Expected context with shape ({state.n_context_dims},) "
+                                 f"like the store's earlier items, got {context.shape}")
+            if trajectory.shape[1] != state.n_dims:
+                raise ValueError(f"Expected trajectory with shape (n_samples, "
+                                 f"{state.n_dims}) like the store's earlier items, got "
+                                 f"{trajectory.shape}")
+        created = _now()
+        cursor = self._db().execute(
+            "INSERT INTO events (kind, created, source, replaces, n_context_dims, context, "
+            "n_samples, n_dims, trajectory, times) "
+            "VALUES ('record', ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (created, source, replaces, context.shape[0], _to_blob(context),
+             trajectory.shape[0], trajectory.shape[1], _to_blob(trajectory),
+             None if times is None else _to_blob(times)))
+        row = _Row(cursor.lastrowid, "record", created, source, replaces, None,
+                   context=context, trajectory=trajectory, times=times)
+        # The skill may still refuse (e.g. a kernel matrix that is not positive definite):
+        # then it is unchanged and the transaction rolls back, so nothing is written.
+        self._apply(state, row)
+        return row.id
 
     # ------------------------------------------------------------------ reading
     def item(self, item_id: int) -> Item:

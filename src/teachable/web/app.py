@@ -201,6 +201,7 @@ class StateOut(BaseModel):
     items: list[ItemOut]
     n_events: int
     history: list[EventOut]
+    redoable: int | None = Field(description="the undone item that redo would bring back")
 
 
 class PredictionOut(BaseModel):
@@ -256,6 +257,15 @@ class UndoOut(BaseModel):
     source: str
     context: list[float]
     restored: int | None = Field(description="the item a refinement had replaced, now back")
+    n_items: int
+
+
+class RedoOut(BaseModel):
+    redone: int = Field(description="the undone item that was recorded again")
+    id: int = Field(description="the new item")
+    source: str
+    context: list[float]
+    replaces: int | None
     n_items: int
 
 
@@ -435,6 +445,7 @@ class TeachingPage:
                 "items": items,
                 "n_events": n_events,
                 "history": history,
+                "redoable": self.store.redoable,
             }
 
     def history(self) -> list[dict]:
@@ -568,6 +579,16 @@ class TeachingPage:
                 raise Conflict("nothing to undo: the store has no item that is not undone yet")
             return {"undone": item.id, "source": item.source, "context": item.context.tolist(),
                     "restored": item.replaces, "n_items": len(self.store)}
+
+    def redo(self) -> dict:
+        with self._locked():
+            redoable = self.store.redoable
+            item = self.store.redo()
+            if item is None:
+                raise Conflict("nothing to redo: no item was undone since the last new item")
+            return {"redone": redoable, "id": item.id, "source": item.source,
+                    "context": item.context.tolist(), "replaces": item.replaces,
+                    "n_items": len(self.store)}
 
     def download(self) -> bytes:
         """A consistent copy of the store (SQLite's backup), written to a temporary file that
@@ -893,6 +914,12 @@ def create_app(store_path, *, goals=None, n_goals: int = 10, seed: int = 0,
     def post_undo():
         """Undo the latest item not yet undone (a new event; the history keeps both)."""
         return page.undo()
+
+    @app.post("/api/redo", response_model=RedoOut, responses=ERRORS)
+    def post_redo():
+        """Record again the item the latest undo reverted (a new event; possible until a new
+        item is recorded)."""
+        return page.redo()
 
     @app.get("/api/store", responses={200: {"content": {"application/vnd.sqlite3": {}}},
                                       **ERRORS})

@@ -168,6 +168,9 @@
     const { state, heat } = view;
     $("store-name").textContent = state.store;
     $("strategy").value = view.strategy;
+    $("redo").disabled = state.redoable === null;
+    $("redo").title = state.redoable === null ? "nothing undone since the last new item"
+      : `record item ${state.redoable} again`;
     renderHeatmap(heat);
     renderLegend(heat);
     renderStatic(state);
@@ -594,6 +597,13 @@
     view.newItems = new Set(r.restored !== null ? [r.restored] : []);
     return `Undid item ${r.undone} (${r.source})`
       + (r.restored !== null ? `; item ${r.restored} is back.` : ".") + " The history keeps both.";
+  }));
+
+  $("redo").addEventListener("click", () => act("Redo", async () => {
+    const r = await api("POST", "/api/redo");
+    view.newItems = new Set([r.id]);
+    return `Redid item ${r.redone} (${r.source}) as item ${r.id}`
+      + (r.replaces !== null ? `, replacing item ${r.replaces}.` : ".");
   }));
 
   window.addEventListener("hashchange", () => { readHash(); refresh(); });
