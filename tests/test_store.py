@@ -580,3 +580,36 @@ def test_a_new_record_ends_what_redo_can_bring_back(store):
     assert store.redoable is None and store.redo() is None
     store.undo()                                                # only the new one comes back
     assert store.redo().context.tolist() == [0.5, 0.5]
+
+
+# ---------------------------------------------------------------------------- copy_to
+def test_copy_to_replays_the_whole_log_with_new_settings(store, rng, tmp_path):
+    reference, _, _ = teach(store, rng)            # records, refinements, undos of every kind
+    store.add_goals([[0.2, 0.3], [0.9, 0.1]])
+    store.remove_goal(store.goals()[0].id)
+    plain = store.copy_to(tmp_path / "copy.db")
+    assert [e for e in plain.history()] == store.history()          # same ids, kinds, times
+    assert plain.item_ids == store.item_ids and plain.redoable == store.redoable
+    assert [(g.id, g.context.tolist()) for g in plain.goals()] == \
+        [(g.id, g.context.tolist()) for g in store.goals()]
+    assert_same_predictions(plain.skill, store.skill, atol=0)
+    assert_same_predictions(plain.skill, reference, atol=1e-9)
+    plain.close()
+    other = make_config(kernel=ConstantKernel(2.0, "fixed") * RBF(0.3, "fixed"), noise=1e-3)
+    with store.copy_to(tmp_path / "other.db", other) as copied:
+        assert copied.config == other and copied.item_ids == store.item_ids
+        fresh = Skill.from_config(other)            # the active items, with the new settings
+        for item in store.items():
+            fresh.add_demonstration(item.context, item.trajectory, item.times)
+        assert_same_predictions(copied.skill, fresh, atol=1e-9)
+    with pytest.raises(StoreError, match="already exists"):
+        store.copy_to(tmp_path / "other.db")
+
+
+def test_copy_to_refuses_settings_the_log_cannot_be_replayed_with(store, tmp_path):
+    context = np.array([0.4, 0.4])
+    store.record_demonstration(context, smooth_trajectory(context))
+    store.record_demonstration(context, smooth_trajectory(context, n_samples=31))  # same context
+    with pytest.raises(StoreError, match="cannot copy .* with these settings"):
+        store.copy_to(tmp_path / "bad.db", make_config(noise=0.0))
+    assert not any(p.name.startswith("bad.db") for p in tmp_path.iterdir())

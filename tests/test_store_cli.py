@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from conftest import smooth_trajectory
 
+from teachable import Skill
 from teachable.cli import main
 from teachable.io import RawDemonstration, save_demonstrations_csv, save_demonstrations_npz
 from teachable.store import SkillStore
@@ -119,3 +120,32 @@ def test_cli_store_errors(tmp_path, capsys):
     assert main(["export", "--store", str(junk), "--context", "1",
                  "--out", str(tmp_path / "p.txt")]) == 1
     assert ".csv or .json" in capsys.readouterr().err
+
+
+def test_store_fit_writes_a_new_store_with_the_fitted_hyperparameters(tmp_path, rng, capsys):
+    store_path, out = tmp_path / "s.db", tmp_path / "fitted.db"
+    with SkillStore.create(store_path, Skill(n_basis=5, n_steps=30).get_config()) as store:
+        goals = rng.uniform(0, 1, (8, 2))
+        ids = [store.record_demonstration(g, smooth_trajectory(g, 30)) for g in goals]
+        store.record_refinement(ids[2], 0.95 * smooth_trajectory(goals[2], 30))
+        store.undo()
+        store.add_goals([[0.5, 0.5]])
+        history = store.history()
+    assert main(["store-fit", "--store", str(store_path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "log marginal likelihood" in text and f"wrote {out}" in text
+    with SkillStore.open(store_path) as original, SkillStore.open(out) as fitted:
+        assert original.config["kernel"] == Skill(n_basis=5).get_config()["kernel"]  # unchanged
+        assert fitted.history() == history and len(fitted.goals()) == 1
+        expected = original.build_skill().fit_hyperparameters()
+        assert fitted.config == expected.get_config()
+        assert fitted.skill.log_marginal_likelihood() == pytest.approx(
+            expected.log_marginal_likelihood(), rel=1e-12)
+        assert fitted.skill.log_marginal_likelihood() > original.skill.log_marginal_likelihood()
+    assert main(["store-fit", "--store", str(store_path), "--out", str(out)]) == 1
+    assert "already exists" in capsys.readouterr().err
+    lonely = tmp_path / "one.db"
+    with SkillStore.create(lonely, Skill(n_basis=5).get_config()) as store:
+        store.record_demonstration([0.1, 0.1], smooth_trajectory([0.1, 0.1]))
+    assert main(["store-fit", "--store", str(lonely), "--out", str(tmp_path / "x.db")]) == 1
+    assert "needs at least 2" in capsys.readouterr().err

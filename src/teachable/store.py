@@ -627,12 +627,18 @@ class SkillStore:
             if not state.stack:
                 return None
             target = state.stack[-1]
-            created = _now()
-            cursor = self._db().execute(
-                "INSERT INTO events (kind, created, undoes) VALUES ('undo', ?, ?)",
-                (created, target))
-            self._apply(state, _Row(cursor.lastrowid, "undo", created, None, None, target))
+            self._insert_undo(state)
         return self.item(target)
+
+    def _insert_undo(self, state, created: str | None = None) -> int:
+        """Write one undo event of the latest record not yet undone, in the open write
+        transaction, and apply it."""
+        target, created = state.stack[-1], created or _now()
+        cursor = self._db().execute(
+            "INSERT INTO events (kind, created, undoes) VALUES ('undo', ?, ?)",
+            (created, target))
+        self._apply(state, _Row(cursor.lastrowid, "undo", created, None, None, target))
+        return cursor.lastrowid
 
     def redo(self) -> Item | None:
         """Record again the item the latest undo reverted (walking forward through a run of
@@ -667,7 +673,8 @@ class SkillStore:
         with self._lock, self._write() as state:
             return self._insert(state, source, replaces, context, trajectory, times)
 
-    def _insert(self, state, source, replaces, context, trajectory, times) -> int:
+    def _insert(self, state, source, replaces, context, trajectory, times,
+                created: str | None = None) -> int:
         """Write one record event in the open write transaction and apply it."""
         if replaces is not None:
             self._check_active(state, replaces, "replaces")
@@ -681,7 +688,7 @@ class SkillStore:
                 raise ValueError(f"Expected trajectory with shape (n_samples, "
                                  f"{state.n_dims}) like the store's earlier items, got "
                                  f"{trajectory.shape}")
-        created = _now()
+        created = created or _now()
         cursor = self._db().execute(
             "INSERT INTO events (kind, created, source, replaces, n_context_dims, context, "
             "n_samples, n_dims, trajectory, times) "
@@ -823,6 +830,64 @@ class SkillStore:
                 raise StoreError(f"{self.path}: the goal log is inconsistent: event {id_} "
                                  f"removes {removes}, which is not in the goal set")
         return list(goals.values())
+
+    def copy_to(self, path: str | os.PathLike, skill_config: dict | Skill | None = None
+                ) -> SkillStore:
+        """A new store at ``path`` with this one's whole log, replayed with other settings.
+
+        Every event (records, refinements, undos) and every goal edit is copied in order, with
+        the same ids and creation times, in one transaction; only the skill's settings differ
+        (e.g. hyperparameters fitted to the data: ``teachable store-fit``). This store is only
+        read.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Must not exist yet.
+        skill_config : dict or Skill, optional
+            Default: this store's settings (a plain copy).
+
+        Raises
+        ------
+        StoreError
+            If ``path`` exists, or the log cannot be replayed with the new settings (e.g. a
+            kernel matrix that is not positive definite); then no file is left at ``path``.
+        """
+        config = self.config if skill_config is None else _check_config(skill_config)
+        with self._lock, self._read():
+            rows = [_Row.from_sql(row, self.path) for row in self._db().execute(
+                f"SELECT {_COLUMNS} FROM events ORDER BY id")]
+            goals = (self._db().execute("SELECT id, kind, created, n_context_dims, context, "
+                                        "removes FROM goals ORDER BY id").fetchall()
+                     if self._has_goals_table() else [])
+        target = SkillStore.create(path, config)
+        try:
+            with target._lock, target._write() as state:
+                for row in rows:
+                    if row.kind == "record":
+                        new_id = target._insert(state, row.source, row.replaces, row.context,
+                                                row.trajectory, row.times, created=row.created)
+                    else:
+                        if not state.stack or state.stack[-1] != row.undoes:
+                            raise StoreError(f"{self.path}: event {row.id} undoes {row.undoes}, "
+                                             f"which is not the latest event not yet undone")
+                        new_id = target._insert_undo(state, created=row.created)
+                    if new_id != row.id:   # ids are the commit order: a copy keeps them
+                        raise StoreError(f"{self.path}: event ids are not consecutive "
+                                         f"({row.id} became {new_id} in the copy)")
+                if goals:
+                    for statement in _GOALS_SCHEMA:
+                        target._db().execute(statement)
+                    target._db().executemany(
+                        "INSERT INTO goals (id, kind, created, n_context_dims, context, removes) "
+                        "VALUES (?, ?, ?, ?, ?, ?)", goals)
+        except (StoreError, ValueError, IndexError, np.linalg.LinAlgError) as error:
+            target.close()
+            for suffix in ("", "-wal", "-shm"):
+                Path(f"{path}{suffix}").unlink(missing_ok=True)
+            raise StoreError(f"cannot copy {self.path} to {path} with these settings: "
+                             f"{error}") from None
+        return target
 
     # ------------------------------------------------------------------ maintenance
     def integrity_check(self) -> str:

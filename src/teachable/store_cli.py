@@ -1,10 +1,11 @@
-"""``teachable import``, ``teachable export`` and ``teachable store-info``: the skill store from
-the command line.
+"""``teachable import``, ``teachable export``, ``teachable store-info`` and ``teachable store-fit``:
+the skill store from the command line.
 
     teachable import demos.csv more.npz --store reach.db       # creates reach.db if missing
     teachable import real:scoop --store scoop.db --prior-mean mean --length-scale 3
     teachable export --store reach.db --context 0.5 0.2 --out plan.json --duration 4
     teachable store-info --store reach.db
+    teachable store-fit --store reach.db --out reach-fitted.db    # hyperparameters, a new store
 """
 
 from __future__ import annotations
@@ -13,9 +14,11 @@ import functools
 import sys
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from .gp.kernels import squared_exponential
+from .gp.regressor import NOISE_BOUNDS
 from .io import (
     RawDemonstration,
     export_prediction_csv,
@@ -163,6 +166,52 @@ def run_info(args) -> int:
     return 0
 
 
+@_store_errors
+def run_fit(args) -> int:
+    """Fit the kernel hyperparameters (and the noise) to a store's active items and write the
+    whole log into a new store with them."""
+    with SkillStore.open(args.store) as store:
+        skill = store.build_skill()
+        if len(skill) < 2:
+            raise StoreError(f"{args.store} has {len(skill)} active item(s): fitting "
+                             f"hyperparameters needs at least 2")
+        before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel,
+                                               skill.noise)
+        skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
+                                  random_state=args.seed)
+        after = skill.log_marginal_likelihood()
+        config = skill.get_config()
+        with store.copy_to(args.out, config) as fitted:
+            n_events = len(fitted.history())
+    print(f"log marginal likelihood {before:.6g} -> {after:.6g} over {len(skill)} active items")
+    print(f"kernel {kernel_before} -> {skill.kernel}")
+    print(f"noise  {noise_before:.6g} -> {skill.noise:.6g}"
+          + (" (kept)" if args.keep_noise else ""))
+    print(f"wrote {args.out}: {n_events} events replayed with the fitted settings "
+          f"({args.store} is unchanged)")
+    for warning in _at_bounds(skill, fit_noise=not args.keep_noise):
+        print(f"teachable store-fit: warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _at_bounds(skill: Skill, fit_noise: bool) -> list[str]:
+    """The fitted hyperparameters that ended on a bound of their search range: the data do not
+    pin them down (too few or too similar items), so the fit deserves a second look."""
+    kernel, warnings = skill.kernel, []
+    free = [h for h in kernel.hyperparameters if not h.fixed]
+    for theta, (low, high), hyperparameter in zip(kernel.theta, kernel.bounds, free,
+                                                  strict=True):
+        for bound, side in ((low, "lower"), (high, "upper")):
+            if np.isclose(theta, bound, rtol=0, atol=1e-6):
+                warnings.append(f"{hyperparameter.name} = {np.exp(theta):.3g} is at its {side} "
+                                f"bound: the items do not determine it")
+    if fit_noise:
+        for bound, side in zip(NOISE_BOUNDS, ("lower", "upper"), strict=True):
+            if np.isclose(np.log(skill.noise), np.log(bound), rtol=0, atol=1e-6):
+                warnings.append(f"noise = {skill.noise:.3g} is at its {side} bound")
+    return warnings
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
@@ -197,6 +246,22 @@ def register(subparsers) -> None:
                         help="seconds the movement takes (adds a time column)")
     parser.add_argument("--dims", default=None, help="comma-separated dimension names")
     parser.set_defaults(func=run_export)
+
+    parser = subparsers.add_parser(
+        "store-fit", help="fit the kernel hyperparameters to a store's items, into a new store",
+        description="Maximise the log marginal likelihood of a store's active items over the "
+                    "kernel's hyperparameters (and the noise), then write the whole log "
+                    "(every item, refinement, undo and goal, same ids) into a new store with "
+                    "the fitted settings. A store's settings are fixed when it is created, so "
+                    "the original is left as it is.")
+    parser.add_argument("--store", required=True, help="the store to fit (only read)")
+    parser.add_argument("--out", required=True, help="the new store (must not exist)")
+    parser.add_argument("--keep-noise", action="store_true",
+                        help="keep sigma_s^2, fit only the kernel")
+    parser.add_argument("--restarts", type=int, default=0,
+                        help="extra optimiser starts from random hyperparameters (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
+    parser.set_defaults(func=run_fit)
 
     parser = subparsers.add_parser("store-info", help="summarise a skill store")
     parser.add_argument("--store", required=True)
