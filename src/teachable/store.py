@@ -4,10 +4,12 @@ Every demonstration, refinement and self-explored sample is one row of the ``eve
 in its own transaction, with its context, the raw trajectory *as recorded* (before resampling onto
 the phase), optional time stamps, its source, its UTC creation time and, for a refinement, the id
 of the item it replaces. Nothing is ever overwritten: a refinement is a new row that points at the
-item it supersedes, and an undo is a new row that points at the event it reverts (triggers in the
-schema refuse ``UPDATE`` and ``DELETE``). The skill's settings (:meth:`Skill.get_config`) live in
-the ``meta`` table, so the log alone rebuilds the skill, by replaying it through the same
-``add_demonstration`` / ``replace_demonstration`` / ``remove_demonstration`` calls.
+item it supersedes, an undo is a new row that points at the event it reverts, and a redo records
+the undone item again as a new row (triggers in the schema refuse ``UPDATE`` and ``DELETE``). A
+teaching page's goal set lives beside the log in the same way (an optional ``goals`` table).
+The skill's settings (:meth:`Skill.get_config`) live in the ``meta`` table, so the log alone
+rebuilds the skill, by replaying it through the same ``add_demonstration`` /
+``replace_demonstration`` / ``remove_demonstration`` calls.
 
 Durability (see ``docs/store.md``): WAL journal, ``synchronous=FULL``, one ``BEGIN IMMEDIATE``
 transaction per recorded item, and ``record_*`` returns the new id only after ``COMMIT`` returned.
