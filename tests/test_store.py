@@ -556,6 +556,9 @@ def test_redo_walks_forward_through_undos_and_the_log_replays_it(store, rng):
     assert second.source == "exploration"
     third = store.redo()                                        # c again: it replaces b's copy
     assert third.replaces == second.id and store.redoable is None and store.redo() is None
+    assert store.history()[-1].describe() == f"{third.id} refinement (replaces {second.id}, " \
+        f"redo of {c})"
+    assert store.history()[-3].redoes == a
     np.testing.assert_array_equal(third.times, times)
     assert store.item_ids == (first.id, third.id)
     assert_same_predictions(store.skill, reference, atol=1e-12)

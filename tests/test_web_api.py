@@ -425,6 +425,7 @@ def test_undo_walks_back_as_new_events(client, store_path):
     assert redone["redone"] == 1 and redone["replaces"] is None and redone["n_items"] == 1
     again = client.post("/api/redo").json()
     assert again["redone"] == 2 and again["replaces"] == redone["id"]   # the refinement again
+    assert client.get("/api/history").json()[-1]["redoes"] == 2
     nothing = client.post("/api/redo")
     assert nothing.status_code == 409 and "nothing to redo" in nothing.json()["message"]
     assert client.get("/api/state").json()["redoable"] is None

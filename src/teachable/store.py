@@ -139,6 +139,9 @@ class Event:
         For a refinement: the item it supersedes.
     undoes : int or None
         For an undo: the record event it reverts.
+    redoes : int or None
+        For a record made by :meth:`SkillStore.redo`: the undone item it records again (read
+        from the log, not stored in the row).
     """
 
     id: int
@@ -147,13 +150,15 @@ class Event:
     source: str | None = None
     replaces: int | None = None
     undoes: int | None = None
+    redoes: int | None = None
 
     def describe(self) -> str:
         """One line for people, e.g. ``"7 refinement (replaces 3)"``."""
         if self.kind == "undo":
             return f"{self.id} undo of {self.undoes}"
-        text = f"{self.id} {self.source}"
-        return text + (f" (replaces {self.replaces})" if self.replaces is not None else "")
+        notes = ([f"replaces {self.replaces}"] if self.replaces is not None else []) + (
+            [f"redo of {self.redoes}"] if self.redoes is not None else [])
+        return f"{self.id} {self.source}" + (f" ({', '.join(notes)})" if notes else "")
 
 
 @dataclass(frozen=True)
@@ -306,8 +311,10 @@ class _LogState:
         ``fetch(item_id) -> _Row`` reads an earlier record (needed to undo a refinement, and
         to tell a redo from a new record).
         """
+        redoes = None
         if row.kind == "record":
-            redo = bool(self.redo) and self.repeats(row, fetch(self.redo[-1]))
+            if self.redo and self.repeats(row, fetch(self.redo[-1])):
+                redoes = self.redo[-1]
             if row.replaces is None:
                 self.skill.add_demonstration(row.context, row.trajectory, row.times)
                 self.heads.append(row.id)
@@ -318,7 +325,7 @@ class _LogState:
                 self.heads[index] = row.id
                 self.replaced_by[row.replaces] = row.id
             self.stack.append(row.id)
-            if redo:
+            if redoes is not None:
                 self.redone_as[self.redo.pop()] = row.id
             else:
                 self.redo.clear()       # a new record: what was undone before stays undone
@@ -343,7 +350,11 @@ class _LogState:
             self.stack.pop()
             self.undone_by[target.id] = row.id
             self.redo.append(target.id)
-        self.events[row.id] = row.event()
+        event = row.event()
+        if redoes is not None:
+            event = Event(event.id, event.kind, event.created, event.source, event.replaces,
+                          redoes=redoes)
+        self.events[row.id] = event
         self.last_id = row.id
 
 

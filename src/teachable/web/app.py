@@ -177,6 +177,7 @@ class EventOut(BaseModel):
     source: str | None
     replaces: int | None
     undoes: int | None
+    redoes: int | None = Field(None, description="for a redo: the undone item it records again")
     text: str
 
 
@@ -450,7 +451,8 @@ class TeachingPage:
 
     def history(self) -> list[dict]:
         return [{"id": e.id, "kind": e.kind, "created": e.created, "source": e.source,
-                 "replaces": e.replaces, "undoes": e.undoes, "text": e.describe()}
+                 "replaces": e.replaces, "undoes": e.undoes, "redoes": e.redoes,
+                 "text": e.describe()}
                 for e in self.store.history()]
 
     def predict(self, x: float, y: float) -> dict:
