@@ -8,6 +8,7 @@ observed differences are ~1e-14.
 """
 
 import copy
+import gc
 import sys
 import tracemalloc
 from pathlib import Path
@@ -242,6 +243,21 @@ def test_uncertainty_reduction_is_the_drop_of_the_summed_score(rng, chunk_size):
     assert candidates.uncertainty_reduction([]).shape == (0,)
     with pytest.raises(ValueError, match="no uncertainty_from_variance"):
         CandidateSet(skill.gp, contexts).uncertainty_reduction()
+
+
+def test_equal_candidates_share_one_set_while_it_lives(rng):
+    skill = Skill(n_basis=4, n_steps=20)
+    contexts = rng.uniform(-1, 1, (30, 2))
+    first = skill.candidate_set(contexts)
+    assert skill.candidate_set(contexts.copy()) is first           # equal values: shared
+    assert skill.candidate_set(contexts, chunk_size=7) is not first
+    assert skill.candidate_set(contexts[:29]) is not first
+    shifted = contexts.copy()
+    shifted[3, 0] += 1e-12
+    assert skill.candidate_set(shifted) is not first
+    del first, shifted                                              # no one holds them now
+    gc.collect()
+    assert len(skill._candidate_sets) == 0                          # the skill kept none alive
 
 
 def test_skill_candidate_set_follows_the_skill(rng):

@@ -401,9 +401,18 @@ class Skill:
         -------
         CandidateSet
             ``uncertainty()`` and ``weight_variance()``, shape (K,); also ``mean(n_outputs)``,
-            ``hypothetical_variance(j)``, ``variance_reduction()``.
+            ``hypothetical_variance(j)``, ``variance_reduction()``, ``uncertainty_reduction()``.
+            Asking again for equal candidates (and chunk size) while a set for them is alive
+            returns that set: its state is a cache of this skill's solves, so sharing it costs
+            nothing and saves O(K m) memory and work per change.
         """
         contexts = check_contexts(contexts, self.n_context_dims)
+        for held in list(self._candidate_sets):
+            # The same candidates again (say a loop and its request strategy): share the set,
+            # it only caches solves of this skill's GP.
+            if (held.chunk_size == chunk_size and held.candidates.shape == contexts.shape
+                    and np.array_equal(held.candidates, contexts)):
+                return held
         candidates = CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
                                   chunk_size=chunk_size)
         self._candidate_sets.add(candidates)
