@@ -546,9 +546,10 @@ def test_redo_walks_forward_through_undos_and_the_log_replays_it(store, rng):
     n_before = n_rows(store.path)
     assert store.redoable is None and store.redo() is None
     assert n_rows(store.path) == n_before                       # nothing to redo: nothing written
+    assert store.undoable == c
     for _ in range(3):
         store.undo()
-    assert len(store) == 0 and store.redoable == a
+    assert len(store) == 0 and store.redoable == a and store.undoable is None
     first = store.redo()                                        # a again, as a new record
     assert first.id not in (a, b, c) and first.source == "human" and first.replaces is None
     np.testing.assert_array_equal(first.context, contexts[0])
@@ -562,8 +563,9 @@ def test_redo_walks_forward_through_undos_and_the_log_replays_it(store, rng):
     np.testing.assert_array_equal(third.times, times)
     assert store.item_ids == (first.id, third.id)
     assert_same_predictions(store.skill, reference, atol=1e-12)
+    assert store.undoable == third.id
     store.undo()                                                # undo and redo the redone copy
-    assert store.redoable == third.id
+    assert store.redoable == third.id and store.undoable == second.id
     assert store.redo().replaces == second.id
     path = store.path
     store.close()

@@ -58,7 +58,7 @@ def test_import_export_info(tmp_path, files, capsys):
     text = capsys.readouterr().out
     assert "6 active of 6 recorded; human 6" in text and "integrity ok" in text
     assert "n_basis=7" in text and text.count(" human active") == 2
-    assert "goals        none stored" in text
+    assert "goals        none stored" in text and "next undo: item 6, next redo: none" in text
     with SkillStore.open(store_path) as store:
         store.add_goals([[0.4, 0.6], [0.2, 0.1]])
     assert main(["store-info", "--store", str(store_path)]) == 0

@@ -420,7 +420,8 @@ def test_undo_walks_back_as_new_events(client, store_path):
     assert n_events(store_path) == 4
     assert client.post("/api/undo").status_code == 409
     # redo brings the undone items back, newest undo first, as new items
-    assert client.get("/api/state").json()["redoable"] == 1
+    state = client.get("/api/state").json()
+    assert state["redoable"] == 1 and state["undoable"] is None
     redone = client.post("/api/redo").json()
     assert redone["redone"] == 1 and redone["replaces"] is None and redone["n_items"] == 1
     again = client.post("/api/redo").json()

@@ -215,7 +215,7 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     # uncertainty depends only on the contexts), so at least one step executes.
     assert explored >= 1, page.text_content("#explore-log")
     assert page.locator("#items .item.exploration").count() == explored
-    assert page.is_disabled("#redo")                     # nothing undone yet
+    assert page.is_disabled("#redo") and not page.is_disabled("#undo")   # nothing undone yet
     page.click("#undo")
     wait_for_events(page, 4 + explored)
     assert "Undid item" in page.text_content("#status")

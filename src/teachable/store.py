@@ -676,6 +676,13 @@ class SkillStore:
         return self.item(item_id)
 
     @property
+    def undoable(self) -> int | None:
+        """The item :meth:`undo` would revert, or None."""
+        with self._lock:
+            stack = self._current().stack
+            return stack[-1] if stack else None
+
+    @property
     def redoable(self) -> int | None:
         """The item :meth:`redo` would record again, or None."""
         with self._lock:

@@ -156,7 +156,8 @@ def run_info(args) -> int:
         print(f"items        {len(active)} active of {len(records)} recorded; "
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
                           for source in ("human", "refinement", "exploration")))
-        print(f"events       {len(history)} ({len(history) - len(records)} undo)")
+        print(f"events       {len(history)} ({len(history) - len(records)} undo); next undo: "
+              f"{_item_or_none(store.undoable)}, next redo: {_item_or_none(store.redoable)}")
         goals = store.goals()
         print(f"goals        {len(goals)} (a teaching page's goal set)" if store.goals_written
               else "goals        none stored (a page uses its defaults until they are edited)")
@@ -164,6 +165,10 @@ def run_info(args) -> int:
             state = "active" if event.id in active else ""
             print(f"  {event.created}  {event.describe()} {state}".rstrip())
     return 0
+
+
+def _item_or_none(item_id: int | None) -> str:
+    return "none" if item_id is None else f"item {item_id}"
 
 
 @_store_errors

@@ -202,6 +202,7 @@ class StateOut(BaseModel):
     items: list[ItemOut]
     n_events: int
     history: list[EventOut]
+    undoable: int | None = Field(description="the item that undo would revert")
     redoable: int | None = Field(description="the undone item that redo would bring back")
 
 
@@ -446,6 +447,7 @@ class TeachingPage:
                 "items": items,
                 "n_events": n_events,
                 "history": history,
+                "undoable": self.store.undoable,
                 "redoable": self.store.redoable,
             }
 

@@ -168,6 +168,9 @@
     const { state, heat } = view;
     $("store-name").textContent = state.store;
     $("strategy").value = view.strategy;
+    $("undo").disabled = state.undoable === null;
+    $("undo").title = state.undoable === null ? "nothing to undo"
+      : `undo item ${state.undoable}`;
     $("redo").disabled = state.redoable === null;
     $("redo").title = state.redoable === null ? "nothing undone since the last new item"
       : `record item ${state.redoable} again`;
