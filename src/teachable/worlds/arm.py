@@ -219,6 +219,24 @@ class ArmScene:
         return np.where(points[:, 2] <= height, distance, np.inf)
 
 
+class _BoundClient:
+    """A ``BulletClient`` whose functions are bound to the client once, not at every call.
+
+    ``BulletClient.__getattr__`` builds a new ``functools.partial`` (after an
+    ``inspect.isbuiltin`` check) at every attribute access: with some 10^6 calls per arm
+    experiment seed (a physics step and two contact queries per 1/240 s) that was 1.1 of 14.6 s
+    of one seed of ``arm-refinement``. The bound functions are the same, so are the results.
+    """
+
+    def __init__(self, client) -> None:
+        self._client = client            # kept alive: its __del__ disconnects
+
+    def __getattr__(self, name: str):
+        value = getattr(self._client, name)
+        setattr(self, name, value)       # later lookups find it in the instance dict
+        return value
+
+
 @dataclass
 class _Contacts:
     steps: int = 0
@@ -295,7 +313,7 @@ class ArmWorld:
         self.rng = check_random_state(random_state)
         self._p = p
         with _quiet_c_stdout():
-            self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+            self.client = _BoundClient(bullet_client.BulletClient(connection_mode=p.DIRECT))
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(self.time_step)
