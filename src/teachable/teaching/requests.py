@@ -16,7 +16,6 @@ thesis), or when *every* candidate is (Fig. 4.1's reading, ``stopping="all"``).
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable
 from typing import Literal, Protocol
 
@@ -81,29 +80,21 @@ class IntegratedVarianceReduction:
     depend on the demonstrated trajectory), and the score is ``sum_i unc(s_i^2) - unc(s_i'^2)``
     (:meth:`teachable.gp.candidates.CandidateSet.uncertainty_reduction`).
 
-    The strategy keeps a :class:`~teachable.gp.candidates.CandidateSet` of the skill and the
-    candidates it last saw, so that in a loop each request after a new demonstration costs
-    O(K m) to bring the solves up to date plus O(K^2 (m + T)) for the scores, in blocks (no
-    K x K matrix is held); a new skill or new candidates build a new set, O(K m^2).
+    The strategy holds the :class:`~teachable.gp.candidates.CandidateSet` of the skill and the
+    candidates it last saw; :meth:`Skill.candidate_set` hands that live set out again for equal
+    candidates (also to the loop that calls the strategy), so in a loop each request after a new
+    demonstration costs O(K m) to bring the solves up to date plus O(K^2 (m + T)) for the
+    scores, in blocks (no K x K matrix is held); a new skill or new candidates build a new set,
+    O(K m^2).
     """
 
     name = "integrated-variance"
 
     def __init__(self) -> None:
-        self._skill: weakref.ref | None = None
-        self._candidate_set: CandidateSet | None = None
-
-    def _candidates_of(self, skill: Skill, candidates: np.ndarray) -> CandidateSet:
-        held = self._candidate_set
-        if (held is None or self._skill is None or self._skill() is not skill
-                or held.gp is not skill.gp or held.candidates.shape != candidates.shape
-                or not np.array_equal(held.candidates, candidates)):
-            held = skill.candidate_set(candidates)
-            self._skill, self._candidate_set = weakref.ref(skill), held
-        return held
+        self._candidate_set: CandidateSet | None = None   # keeps the shared set alive
 
     def choose(self, skill, candidates, uncertainties, available, rng) -> int:
-        candidate_set = self._candidates_of(skill, np.asarray(candidates, dtype=float))
+        candidate_set = self._candidate_set = skill.candidate_set(candidates)
         options = np.flatnonzero(available)
         scores = np.full(len(candidates), -np.inf)
         scores[options] = candidate_set.uncertainty_reduction(options)

@@ -358,10 +358,10 @@ class TeachingPage:
             yield
 
     def _sync_goals(self) -> None:
-        if not self.store.goals_written:
+        stored = self.store.goals()
+        if not stored and not self.store.goals_written:   # asked only for an empty set
             self.goals, self._goal_ids = self._initial_goals, None
             return
-        stored = self.store.goals()
         self.goals = np.array([g.context for g in stored]).reshape(-1, 2)
         self._goal_ids = [g.id for g in stored]
 
