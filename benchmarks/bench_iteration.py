@@ -100,7 +100,7 @@ class Teachable:
         self.setup_s = time.perf_counter() - start
 
     def iteration(self, context, trajectory):
-        self.skill.add_demonstration(context, trajectory)       # O(m^2)
+        self.skill.add_demonstration(context, trajectory, candidates=self.candidates)  # O(m)
         unc = self.candidates.uncertainty()                      # O(K m) sync + O(K T)
         return int(np.argmax(unc)), unc
 

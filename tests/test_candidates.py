@@ -8,7 +8,6 @@ observed differences are ~1e-14.
 """
 
 import copy
-import gc
 import sys
 import tracemalloc
 from pathlib import Path
@@ -245,19 +244,27 @@ def test_uncertainty_reduction_is_the_drop_of_the_summed_score(rng, chunk_size):
         CandidateSet(skill.gp, contexts).uncertainty_reduction()
 
 
-def test_equal_candidates_share_one_set_while_it_lives(rng):
-    skill = Skill(n_basis=4, n_steps=20)
+def test_a_demonstration_at_a_held_candidate_reuses_its_solve(rng):
+    """The caller owns its candidate sets; passing one as ``candidates=`` gives the GP the new
+    factor row from V (O(m)), with the same model as a plain add."""
     contexts = rng.uniform(-1, 1, (30, 2))
+    skill, plain = Skill(n_basis=4, n_steps=20), Skill(n_basis=4, n_steps=20)
+    for c in contexts[:3]:
+        skill.add_demonstration(c, smooth_trajectory(c))
+        plain.add_demonstration(c, smooth_trajectory(c))
     first = skill.candidate_set(contexts)
-    assert skill.candidate_set(contexts.copy()) is first           # equal values: shared
-    assert skill.candidate_set(contexts, chunk_size=7) is not first
-    assert skill.candidate_set(contexts[:29]) is not first
-    shifted = contexts.copy()
-    shifted[3, 0] += 1e-12
-    assert skill.candidate_set(shifted) is not first
-    del first, shifted                                              # no one holds them now
-    gc.collect()
-    assert len(skill._candidate_sets) == 0                          # the skill kept none alive
+    assert skill.candidate_set(contexts) is not first               # no registry: a new set
+    held = first.factor_row(7)
+    skill.add_demonstration(contexts[7], smooth_trajectory(contexts[7]), candidates=first)
+    plain.add_demonstration(contexts[7], smooth_trajectory(contexts[7]))
+    np.testing.assert_allclose(skill.gp.factor[-1, :-1], held, atol=1e-14)
+    np.testing.assert_allclose(skill.gp.factor, plain.gp.factor, atol=1e-12)
+    np.testing.assert_allclose(first.uncertainty(), plain.uncertainty(contexts), atol=ATOL)
+    other = Skill(n_basis=4, n_steps=20)
+    other.add_demonstration(contexts[0], smooth_trajectory(contexts[0]))
+    with pytest.raises(ValueError, match="candidates"):
+        other.add_demonstration(contexts[1], smooth_trajectory(contexts[1]), candidates=first)
+    assert other.n_demonstrations == 1
 
 
 def test_skill_candidate_set_follows_the_skill(rng):
@@ -382,7 +389,7 @@ def test_demonstration_at_a_candidate_reuses_its_solve_and_stays_exact(rng):
         for j in (3, 17, 3):
             trajectory = rng.normal(size=(20, 2))
             calls.clear()
-            skill.add_demonstration(candidates_xy[j], trajectory)
+            skill.add_demonstration(candidates_xy[j], trajectory, candidates=candidates)
             # the factor row comes from the candidate set: no triangular solve at all
             assert not calls
             plain.add_demonstration(candidates_xy[j], trajectory)

@@ -14,7 +14,6 @@ scoring many candidates never builds a T x T matrix.
 from __future__ import annotations
 
 import json
-import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -148,9 +147,6 @@ class Skill:
         self.promp_noise = check_nonnegative(promp_noise, "promp_noise")
         self._n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
         self._demonstrations: list[Demonstration] = []
-        # Candidate sets handed out by candidate_set(), held weakly: a demonstration at one of
-        # their candidates reuses the solve they already hold.
-        self._candidate_sets: weakref.WeakSet[CandidateSet] = weakref.WeakSet()
 
     # ------------------------------------------------------------------ properties
     @property
@@ -226,7 +222,8 @@ class Skill:
             array.flags.writeable = False
         return Demonstration(context, on_phase, weights)
 
-    def add_demonstration(self, context, trajectory, times=None) -> int:
+    def add_demonstration(self, context, trajectory, times=None, *,
+                          candidates: CandidateSet | None = None) -> int:
         """Add a demonstration; O(m^2) (one new row of the Cholesky factor).
 
         Parameters
@@ -237,6 +234,11 @@ class Skill:
             The recorded samples, any number >= 2; resampled onto ``n_steps`` phase values.
         times : array-like, shape (n_samples,), optional
             Time stamps of the samples (default: equally spaced).
+        candidates : CandidateSet, optional
+            A candidate set of this skill (from :meth:`candidate_set`) that holds ``context``
+            among its candidates, e.g. the set a request was chosen from: the new factor row
+            is then read from its solves, O(m) instead of O(m^2). Ignored if it does not hold
+            the context.
 
         Returns
         -------
@@ -245,7 +247,7 @@ class Skill:
         """
         demonstration = self._make_demonstration(context, trajectory, times)
         self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
-                      self._held_factor_row(demonstration.context))
+                      self._held_factor_row(demonstration.context, candidates))
         self._demonstrations.append(demonstration)
         self._n_dims = demonstration.trajectory.shape[1]
         return len(self._demonstrations) - 1
@@ -389,7 +391,9 @@ class Skill:
         The set keeps ``V = L^-1 K(C, X*)`` (m x K) between calls; after
         :meth:`add_demonstration` its ``uncertainty()`` costs O(K m + K T) instead of the
         O(K m^2 + K T) of :meth:`uncertainty`, with the same values (see
-        :mod:`teachable.gp.candidates`).
+        :mod:`teachable.gp.candidates`). The caller owns the set (the skill keeps no
+        reference to it); pass it to :meth:`add_demonstration` as ``candidates=`` when a
+        demonstration answers one of its candidates.
 
         Parameters
         ----------
@@ -402,33 +406,25 @@ class Skill:
         CandidateSet
             ``uncertainty()`` and ``weight_variance()``, shape (K,); also ``mean(n_outputs)``,
             ``hypothetical_variance(j)``, ``variance_reduction()``, ``uncertainty_reduction()``.
-            Asking again for equal candidates (and chunk size) while a set for them is alive
-            returns that set: its state is a cache of this skill's solves, so sharing it costs
-            nothing and saves O(K m) memory and work per change.
         """
         contexts = check_contexts(contexts, self.n_context_dims)
-        for held in list(self._candidate_sets):
-            # The same candidates again (say a loop and its request strategy): share the set,
-            # it only caches solves of this skill's GP.
-            if (held.chunk_size == chunk_size and held.candidates.shape == contexts.shape
-                    and np.array_equal(held.candidates, contexts)):
-                return held
-        candidates = CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
-                                  chunk_size=chunk_size)
-        self._candidate_sets.add(candidates)
-        return candidates
+        return CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
+                            chunk_size=chunk_size)
 
-    def _held_factor_row(self, context: np.ndarray) -> np.ndarray | None:
-        """``L^-1 k(C, context)`` if a live candidate set of this skill holds it (the
-        demonstration answers a request for one of its candidates): the GP then appends its
-        factor row in O(m) instead of solving in O(m^2). None otherwise."""
-        if self.gp.n_samples == 0:
+    def _held_factor_row(self, context: np.ndarray,
+                         candidates: CandidateSet | None) -> np.ndarray | None:
+        """``L^-1 k(C, context)`` if ``candidates`` follows this skill's GP and holds
+        ``context``: the GP then appends its factor row in O(m) instead of O(m^2)."""
+        if candidates is None or self.gp.n_samples == 0:
             return None
-        for candidates in list(self._candidate_sets):
-            index = candidates.index_of(context)
-            if index is not None:
-                return candidates.factor_row(index)
-        return None
+        if not isinstance(candidates, CandidateSet):
+            raise ValueError(f"Expected candidates to be a CandidateSet, got "
+                             f"{type(candidates).__name__}")
+        if candidates.gp is not self.gp:
+            raise ValueError("Expected candidates from this skill's candidate_set(), got a set "
+                             "that follows another model")
+        index = candidates.index_of(context)
+        return None if index is None else candidates.factor_row(index)
 
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,

@@ -171,7 +171,7 @@ def self_explore(skill: Skill, world: World, teacher: Teacher, candidates, unc_m
         else:
             j = strategy.choose(skill, candidates, uncertainties, available, rng)
             trajectory = teacher.demonstrate(candidates[j])
-            skill.add_demonstration(candidates[j], trajectory)
+            skill.add_demonstration(candidates[j], trajectory, candidates=scores)
             if on_item is not None:
                 on_item("human", candidates[j], trajectory)
             humans += 1

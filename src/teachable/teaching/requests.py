@@ -80,9 +80,8 @@ class IntegratedVarianceReduction:
     depend on the demonstrated trajectory), and the score is ``sum_i unc(s_i^2) - unc(s_i'^2)``
     (:meth:`teachable.gp.candidates.CandidateSet.uncertainty_reduction`).
 
-    The strategy holds the :class:`~teachable.gp.candidates.CandidateSet` of the skill and the
-    candidates it last saw; :meth:`Skill.candidate_set` hands that live set out again for equal
-    candidates (also to the loop that calls the strategy), so in a loop each request after a new
+    The strategy holds a :class:`~teachable.gp.candidates.CandidateSet` of the skill and the
+    candidates it last saw, so in a loop each request after a new
     demonstration costs O(K m) to bring the solves up to date plus O(K^2 (m + T)) for the
     scores, in blocks (no K x K matrix is held); a new skill or new candidates build a new set,
     O(K m^2).
@@ -91,10 +90,14 @@ class IntegratedVarianceReduction:
     name = "integrated-variance"
 
     def __init__(self) -> None:
-        self._candidate_set: CandidateSet | None = None   # keeps the shared set alive
+        self._candidate_set: CandidateSet | None = None
 
     def choose(self, skill, candidates, uncertainties, available, rng) -> int:
-        candidate_set = self._candidate_set = skill.candidate_set(candidates)
+        held = self._candidate_set
+        if (held is None or held.gp is not skill.gp or held.candidates.shape != candidates.shape
+                or not np.array_equal(held.candidates, candidates)):
+            held = self._candidate_set = skill.candidate_set(candidates)
+        candidate_set = held
         options = np.flatnonzero(available)
         scores = np.full(len(candidates), -np.inf)
         scores[options] = candidate_set.uncertainty_reduction(options)
@@ -186,7 +189,7 @@ def active_request(skill: Skill, teacher: Teacher, candidates, strategy: Request
             break
         j = strategy.choose(skill, candidates, uncertainties, available, rng)
         trajectory = teacher.demonstrate(candidates[j])
-        skill.add_demonstration(candidates[j], trajectory)
+        skill.add_demonstration(candidates[j], trajectory, candidates=scores)
         if on_demonstration is not None:
             on_demonstration(candidates[j], trajectory)
         demonstrated[j] = True
