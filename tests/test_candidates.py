@@ -22,6 +22,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from teachable import Skill
 from teachable.gp import regressor
 from teachable.gp.candidates import CandidateSet
+from teachable.gp.kernels import kernel_to_dict
 from teachable.gp.regressor import SharedKernelGP
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -38,16 +39,20 @@ def kernel():
 def assert_matches_fresh(candidates: CandidateSet, gp: SharedKernelGP, sklearn: bool = True):
     X = candidates.candidates
     if gp.n_samples == 0:
-        np.testing.assert_allclose(candidates.variance(), gp.kernel.diag(X), atol=ATOL)
+        np.testing.assert_allclose(candidates.variance(), gp.kernel_diag(X), atol=ATOL)
         return
-    fresh = SharedKernelGP(gp.kernel, gp.noise, gp.prior_mean).fit(gp.X_, gp.Y_)
+    fresh = SharedKernelGP(gp.kernel_, gp.noise_, gp.prior_mean)
+    fresh.set_hyperparameters(input_scale=gp.input_scale_)
+    fresh.fit(gp.X_, gp.Y_)
     mean, variance = fresh.predict(X)
     np.testing.assert_allclose(candidates.variance(), variance, atol=ATOL)
     np.testing.assert_allclose(candidates.mean(), mean, atol=ATOL)
     assert candidates.solves.shape == (gp.n_samples, len(X))
     if sklearn and gp.prior_mean == "zero":
-        reference = GaussianProcessRegressor(gp.kernel, alpha=gp.noise, optimizer=None)
-        ref_mean, ref_std = reference.fit(gp.X_, gp.Y_).predict(X, return_std=True)
+        scale = 1.0 if gp.input_scale_ is None else gp.input_scale_
+        reference = GaussianProcessRegressor(gp.kernel_, alpha=gp.noise_, optimizer=None)
+        ref_mean, ref_std = reference.fit(gp.X_ / scale, gp.Y_).predict(X / scale,
+                                                                         return_std=True)
         np.testing.assert_allclose(candidates.variance(), ref_std[:, 0] ** 2, atol=ATOL)
         np.testing.assert_allclose(candidates.mean(), ref_mean, atol=ATOL)
 
@@ -129,7 +134,7 @@ def test_removing_every_point_gives_the_prior(rng):
     candidates = CandidateSet(gp, rng.uniform(-1, 1, (10, 2)))
     for _ in range(3):
         gp.remove(0)
-    np.testing.assert_allclose(candidates.variance(), gp.kernel.diag(candidates.candidates))
+    np.testing.assert_allclose(candidates.variance(), gp.kernel_diag(candidates.candidates))
     assert candidates.solves.shape == (0, 10)
     np.testing.assert_array_equal(candidates.mean(n_outputs=2), np.zeros((10, 2)))
     gp.fit(rng.uniform(-1, 1, (1, 2)), rng.normal(size=(1, 2)))
@@ -142,13 +147,17 @@ def test_hyperparameter_changes_are_detected(rng):
     candidates = CandidateSet(gp, rng.uniform(-1, 1, (30, 2)))
     gp.fit_hyperparameters(fit_noise=True)
     assert_matches_fresh(candidates, gp)
-    # An in-place change of the kernel leaves the GP's revision alone; the set still notices
-    # and agrees with the GP's own predict (refit afterwards to make both consistent).
-    gp.kernel.set_params(k2__length_scale=0.3)
+    # The kernel the user passed is never changed; new hyperparameters come in through
+    # set_hyperparameters, which refactors, and the set rebuilds every row.
+    given = kernel_to_dict(gp.kernel)
+    gp.kernel.set_params(k2__length_scale=0.3)            # the given object: no effect
+    assert candidates.sync() == 0
+    gp.set_hyperparameters(kernel=gp.kernel_.clone_with_theta(np.log([1.0, 0.3])),
+                           input_scale=np.array([2.0, 0.5]))
     assert candidates.sync() == gp.n_samples
     np.testing.assert_allclose(candidates.variance(), gp.predict(candidates.candidates)[1],
                                atol=ATOL)
-    gp.fit(gp.X_, gp.Y_)
+    assert given != kernel_to_dict(gp.kernel_)
     assert_matches_fresh(candidates, gp)
 
 

@@ -144,8 +144,13 @@ def test_fit_hyperparameters_increases_likelihood_and_agrees_with_sklearn(rng):
     Y += 0.05 * rng.normal(size=(25, 2))
     gp = SharedKernelGP(ConstantKernel(1.0) * RBF(5.0), noise=1.0).fit(X, Y)
     before = gp.log_marginal_likelihood()
+    given = kernel_to_dict(gp.kernel)
     after = gp.fit_hyperparameters(fit_noise=True, n_restarts=2, random_state=0)
+    after = after.log_marginal_likelihood
     assert after > before + 10
+    assert after == pytest.approx(gp.log_marginal_likelihood())
+    assert kernel_to_dict(gp.kernel) == given and gp.noise == 1.0   # what the user passed
+    assert kernel_to_dict(gp.kernel_) != given and gp.noise_ < 0.1   # what was fitted
     # scikit-learn maximising the same objective (noise as a WhiteKernel) reaches the same value
     ref = GaussianProcessRegressor(ConstantKernel(1.0) * RBF(5.0) + WhiteKernel(1.0), alpha=0.0,
                                    n_restarts_optimizer=2, random_state=0).fit(X, Y)

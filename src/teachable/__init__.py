@@ -8,11 +8,14 @@ Uncertainty" (TU Darmstadt, 2017).
 
 from .gp.kernels import squared_exponential
 from .gp.solver import NotPositiveDefiniteError
+from .hyperparameters import HyperparameterBoundWarning
+from .prediction import Prediction
 from .promp import ProMPEncoder
-from .skill import Demonstration, Prediction, Skill
+from .skill import Demonstration, Skill
 from .store import SkillStore, StoreError
 
 __version__ = "0.1.0"
 
 __all__ = ["Skill", "Prediction", "Demonstration", "ProMPEncoder", "squared_exponential",
+           "HyperparameterBoundWarning",
            "NotPositiveDefiniteError", "SkillStore", "StoreError", "__version__"]

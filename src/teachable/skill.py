@@ -1,14 +1,17 @@
 """A context-dependent movement skill with uncertainty (thesis §3.1 and §3.1.1).
 
 ``Skill`` = ProMP encoder (trajectory ⇄ weights) + a shared-kernel GP from context to every weight.
-Its prediction for a context c is Gaussian, per dimension d:
+Its prediction for a context c is Gaussian (:class:`~teachable.prediction.Prediction`); with the
+thesis' model (``weight_covariance="isotropic"``), per dimension d:
 
     mu_tau,d = Phi mu_w,d(c)            Sigma_tau,d = sigma_ProMP^2 I + s^2(c) Phi Phi^T
 
 (the weights' posterior covariance is ``s^2(c) I`` because all weights share the kernel), and the
 uncertainty of §3.1.1 is ``unc(c) = 1/T sum_t sqrt(sum_d sigma^2_{d,t})``
 ``= mean_t sqrt(D (sigma_ProMP^2 + s^2(c) |phi_t|^2))``: one scalar ``s^2`` per context, so
-scoring many candidates never builds a T x T matrix.
+scoring many candidates never builds a T x T matrix. With ``weight_covariance="learned"`` the
+weights' covariance is ``s^2(c) B`` with ``B`` learned from the demonstrations
+(:mod:`teachable.gp.coregionalization`): still one scalar per context.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from sklearn.gaussian_process.kernels import Kernel
@@ -26,18 +30,33 @@ from ._validation import (
     check_index,
     check_int,
     check_nonnegative,
+    check_positive,
     check_random_state,
     check_trajectory,
 )
+from .basis import default_width
 from .gp.candidates import CandidateSet
+from .gp.coregionalization import (
+    WeightCovariancePrior,
+    diagonal_base,
+    posterior_weight_covariance,
+)
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 from .gp.regressor import PriorMean, SharedKernelGP
 from .gp.solver import NotPositiveDefiniteError
+from .hyperparameters import plan_fit, residual_noise, warn_at_bounds
+from .normalization import Standardization, estimate_standardization
+from .prediction import Prediction, _step_quadratic
 from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
 
 FORMAT_VERSION = 1
+
+WeightCovariance = Literal["isotropic", "learned"]
+
+#: Default pseudo-count kappa of the learned covariance's prior before it is fitted.
+DEFAULT_PSEUDO_COUNT = 2.0
 
 
 @dataclass(frozen=True)
@@ -57,53 +76,8 @@ class Demonstration:
     weights: np.ndarray
 
 
-@dataclass(frozen=True)
-class Prediction:
-    """The predicted trajectory distribution for one context.
-
-    Attributes
-    ----------
-    context : ndarray, shape (n_context_dims,)
-    mean : ndarray, shape (n_steps, n_dims)
-        ``mu_tau = Phi mu_w``.
-    variance : ndarray, shape (n_steps, n_dims)
-        Diagonal of ``Sigma_tau`` per dimension, ``sigma_ProMP^2 + s^2 |phi_t|^2``.
-    uncertainty : float
-        ``unc(c)`` of thesis §3.1.1.
-    weight_mean : ndarray, shape (n_basis, n_dims)
-        Posterior mean of the weights.
-    weight_variance : float
-        ``s^2(c)``: the weights' posterior covariance is ``s^2(c) I``.
-    basis : ndarray, shape (n_steps, n_basis)
-    promp_noise : float
-        sigma_ProMP^2.
-    """
-
-    context: np.ndarray
-    mean: np.ndarray
-    variance: np.ndarray
-    uncertainty: float
-    weight_mean: np.ndarray
-    weight_variance: float
-    basis: np.ndarray
-    promp_noise: float
-
-    @property
-    def std(self) -> np.ndarray:
-        """Per-step, per-dimension standard deviation, shape (n_steps, n_dims)."""
-        return np.sqrt(self.variance)
-
-    @property
-    def covariance(self) -> np.ndarray:
-        """``Sigma_tau`` of one dimension, shape (n_steps, n_steps) (the same for every d; the
-        dimensions are independent)."""
-        n_steps = self.basis.shape[0]
-        return (self.promp_noise * np.eye(n_steps)
-                + self.weight_variance * self.basis @ self.basis.T)
-
-
 class Skill:
-    """Learn trajectories as a function of a context, and know how uncertain they are.
+    """Learn trajectories as a function of a context, and know how uncertain it is.
 
     Parameters
     ----------
@@ -115,13 +89,16 @@ class Skill:
         Ridge factor lambda of the weight regression (thesis: 1e-4 toy, 0.01 arm).
     kernel : sklearn Kernel, optional
         Covariance over contexts shared by all weights. Default: the thesis' squared
-        exponential ``ConstantKernel(1.0) * RBF(1.0)``: sigma_k^2 = 1, l = 1 in context units.
+        exponential ``ConstantKernel(1.0) * RBF(1.0)``: sigma_k^2 = 1, l = 1 in context units
+        (in standard deviations of the contexts with ``normalize=True``). Never changed: the
+        kernel in use is :attr:`kernel_`.
     noise : float
         sigma_s^2, variance of the weights' observation noise (default 1e-4: demonstrations are
         matched closely, and duplicate contexts still keep the kernel matrix positive definite).
     promp_noise : float
         sigma_ProMP^2, variance of the trajectory noise around ``Phi w`` (default 1e-4: the
-        floor of the per-step variance, so ``unc`` never falls below ``sqrt(D * 1e-4)``).
+        floor of the per-step variance, so ``unc`` never falls below ``sqrt(D * 1e-4)``);
+        :meth:`fit_hyperparameters` fits it per dimension (:attr:`promp_noise_`).
     prior_mean : {"zero", "mean"}
         "zero" is the thesis' prior (far from the data the skill predicts the zero trajectory,
         with high uncertainty); "mean" predicts the average demonstration there instead.
@@ -130,23 +107,57 @@ class Skill:
     n_dims : int, optional
         Trajectory dimensions D, if known before the first demonstration (used for the prior
         prediction of an empty skill; otherwise D = 1 until the first demonstration).
+    weight_covariance : {"isotropic", "learned"}
+        "isotropic" is the thesis' model: the weights' covariance is ``s^2(c) I``, every band
+        has the same shape in every dimension. "learned" gives them ``s^2(c) B`` with ``B``
+        (all weights of all dimensions) learned from the demonstrations under an
+        inverse-Wishart prior with mean ``diag`` of the weights' spread and the strength of
+        ``pseudo_count`` demonstrations (:mod:`teachable.gp.coregionalization`): the bands
+        follow where and how people vary. The mean and the cost of scoring are the same.
+    normalize : bool
+        Standardize contexts and trajectories internally (:mod:`teachable.normalization`), so
+        that the defaults serve any units; predictions, bands and uncertainty stay in data
+        units. Every edit then refactors (O(m^3)): the standardization follows the data.
+    context_phase : float, optional
+        The context is the position at this phase (1: the goal, 0: the start) of the first
+        ``n_context_dims`` trajectory dimensions: predictions are conditioned to pass through
+        it (:meth:`Prediction.condition`), so they head for their goal however uncertain.
+    pseudo_count : float
+        kappa of the learned covariance's prior until :meth:`fit_hyperparameters` fits it.
 
     Notes
     -----
     The thesis never prints sigma_k, l, sigma_s or sigma_ProMP. The defaults suit contexts and
-    trajectories in units of order one; for other units pass a kernel with a matching length
-    scale, or call :meth:`fit_hyperparameters`. The experiments set them in their configs.
+    trajectories in units of order one; for other units pass ``normalize=True``, a kernel with a
+    matching length scale, or call :meth:`fit_hyperparameters`. The experiments set them in their
+    configs and keep the thesis' model.
     """
 
     def __init__(self, n_basis: int = 5, n_steps: int = 50, ridge: float = 1e-4, *,
                  kernel: Kernel | None = None, noise: float = 1e-4, promp_noise: float = 1e-4,
                  prior_mean: PriorMean = "zero", width: float | None = None,
-                 n_dims: int | None = None) -> None:
+                 n_dims: int | None = None, weight_covariance: WeightCovariance = "isotropic",
+                 normalize: bool = False, context_phase: float | None = None,
+                 pseudo_count: float = DEFAULT_PSEUDO_COUNT) -> None:
         self.encoder = ProMPEncoder(n_basis=n_basis, n_steps=n_steps, ridge=ridge, width=width)
         self.gp = SharedKernelGP(kernel=kernel, noise=noise, prior_mean=prior_mean)
         self.promp_noise = check_nonnegative(promp_noise, "promp_noise")
         self._n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
+        if weight_covariance not in ("isotropic", "learned"):
+            raise ValueError(f"Expected weight_covariance 'isotropic' or 'learned', got "
+                             f"{weight_covariance!r}")
+        self.weight_covariance = weight_covariance
+        if not isinstance(normalize, (bool, np.bool_)):
+            raise ValueError(f"Expected normalize to be True or False, got {normalize!r}")
+        self.normalize = bool(normalize)
+        self.context_phase = (None if context_phase is None
+                              else _check_unit_interval(context_phase, "context_phase"))
+        self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        self._pseudo_count = self.pseudo_count
+        self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
+        self._standardization: Standardization | None = None
         self._demonstrations: list[Demonstration] = []
+        self._cache: tuple | None = None                 # (key, B, step levels)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -163,13 +174,40 @@ class Skill:
 
     @property
     def kernel(self) -> Kernel:
-        """The (possibly fitted) kernel."""
+        """The kernel as passed (never changed)."""
         return self.gp.kernel
 
     @property
+    def kernel_(self) -> Kernel:
+        """The kernel in use (fitted by :meth:`fit_hyperparameters`)."""
+        return self.gp.kernel_
+
+    @property
     def noise(self) -> float:
-        """sigma_s^2."""
+        """sigma_s^2 as passed."""
         return self.gp.noise
+
+    @property
+    def noise_(self) -> float:
+        """sigma_s^2 in use."""
+        return self.gp.noise_
+
+    @property
+    def promp_noise_(self) -> np.ndarray:
+        """sigma_ProMP^2 in use per dimension, shape (n_dims,) (model units)."""
+        if self._promp_noise is not None and len(self._promp_noise) == self._output_dims():
+            return self._promp_noise.copy()
+        return np.full(self._output_dims(), self.promp_noise)
+
+    @property
+    def pseudo_count_(self) -> float:
+        """kappa in use (the learned covariance's prior strength)."""
+        return self._pseudo_count
+
+    @property
+    def standardization_(self) -> Standardization | None:
+        """The standardization in use (``normalize=True``, with data), else None."""
+        return self._standardization
 
     @property
     def prior_mean(self) -> str:
@@ -206,7 +244,8 @@ class Skill:
 
     def __repr__(self) -> str:
         return (f"Skill(n_basis={self.n_basis}, n_steps={self.n_steps}, ridge={self.ridge:g}, "
-                f"kernel={self.kernel}, noise={self.noise:g}, promp_noise={self.promp_noise:g}, "
+                f"kernel_={self.kernel_}, noise_={self.noise_:g}, "
+                f"weight_covariance={self.weight_covariance!r}, normalize={self.normalize}, "
                 f"prior_mean={self.prior_mean!r}, n_demonstrations={self.n_demonstrations})")
 
     # ------------------------------------------------------------------ data
@@ -216,11 +255,43 @@ class Skill:
         if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
             raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
                              f"got {trajectory.shape}")
+        if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
+            raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
+                             f"(context_phase: it is a position), got {context.shape}")
         on_phase = self.encoder.to_phase(trajectory, times)
         weights = self.encoder.encode_on_phase(on_phase)
         for array in (context, on_phase, weights):
             array.flags.writeable = False
         return Demonstration(context, on_phase, weights)
+
+    def _outputs(self, weights: np.ndarray) -> np.ndarray:
+        """The GP's outputs of data-unit weights (n_basis, n_dims): flattened model units."""
+        if self._standardization is None:
+            return weights.ravel()
+        return self._standardization.to_model(weights).ravel()
+
+    def _restandardize(self, demonstrations: list[Demonstration]) -> None:
+        """Refit the GP on ``demonstrations`` with their standardization (normalize=True);
+        the skill is unchanged if the kernel matrix is not positive definite."""
+        if not demonstrations:
+            self._standardization = None
+            self.gp.set_hyperparameters(input_scale=None)
+            self.gp.fit(np.zeros((0, 1)), np.zeros((0, 1)))
+            return
+        contexts = np.array([d.context for d in demonstrations])
+        standardization = estimate_standardization(
+            contexts, np.array([d.trajectory for d in demonstrations]),
+            self.encoder.encode_on_phase(np.ones((self.n_steps, 1)))[:, 0])
+        old_standardization, old_scale = self._standardization, self.gp.input_scale_
+        self._standardization = standardization
+        Y = np.array([self._outputs(d.weights) for d in demonstrations])
+        try:
+            self.gp.set_hyperparameters(input_scale=standardization.context_scale)
+            self._gp_call(self.gp.fit, contexts, Y)
+        except NotPositiveDefiniteError:
+            self._standardization = old_standardization
+            self.gp.set_hyperparameters(input_scale=old_scale)
+            raise
 
     def add_demonstration(self, context, trajectory, times=None, *,
                           candidates: CandidateSet | None = None) -> int:
@@ -246,8 +317,11 @@ class Skill:
             Position of the demonstration (indices shift down when an earlier one is removed).
         """
         demonstration = self._make_demonstration(context, trajectory, times)
-        self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
-                      self._held_factor_row(demonstration.context, candidates))
+        if self.normalize:
+            self._restandardize([*self._demonstrations, demonstration])
+        else:
+            self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
+                          self._held_factor_row(demonstration.context, candidates))
         self._demonstrations.append(demonstration)
         self._n_dims = demonstration.trajectory.shape[1]
         return len(self._demonstrations) - 1
@@ -268,14 +342,22 @@ class Skill:
         if context is None:
             context = self._demonstrations[index].context
         demonstration = self._make_demonstration(context, trajectory, times)
-        self._gp_call(self.gp.replace, index, demonstration.context,
-                      demonstration.weights.ravel())
+        if self.normalize:
+            updated = list(self._demonstrations)
+            updated[index] = demonstration
+            self._restandardize(updated)
+        else:
+            self._gp_call(self.gp.replace, index, demonstration.context,
+                          demonstration.weights.ravel())
         self._demonstrations[index] = demonstration
 
     def remove_demonstration(self, index: int) -> Demonstration:
         """Remove demonstration ``index`` and return it; later indices shift down by one."""
         index = check_index(index, len(self._demonstrations))
-        self.gp.remove(index)
+        if self.normalize:
+            self._restandardize(self._demonstrations[:index] + self._demonstrations[index + 1:])
+        else:
+            self.gp.remove(index)
         return self._demonstrations.pop(index)
 
     def find_demonstration(self, context, tolerance: float = 1e-9) -> int | None:
@@ -292,22 +374,74 @@ class Skill:
             method(*args)
         except NotPositiveDefiniteError as error:
             raise NotPositiveDefiniteError(
-                f"{error}. The skill is unchanged (noise={self.noise:g}, kernel={self.kernel})."
-            ) from None
+                f"{error}. The skill is unchanged (noise_={self.noise_:g}, "
+                f"kernel_={self.kernel_}).") from None
 
-    # ------------------------------------------------------------------ prediction
+    # ------------------------------------------------------------------ the model's bands
     def _output_dims(self) -> int:
         return self._n_dims if self._n_dims is not None else 1
 
-    def _uncertainty_from_variance(self, weight_variance: np.ndarray) -> np.ndarray:
-        levels, counts = self.encoder.basis_sq_norm_levels
-        return mean_step_std(weight_variance, levels, counts / self.n_steps, self.promp_noise,
-                             self._output_dims())
+    def _data_scale(self) -> np.ndarray:
+        """sigma_d per dimension (ones unless normalized), shape (n_dims,)."""
+        if self._standardization is None:
+            return np.ones(self._output_dims())
+        return self._standardization.scale
 
+    def _thesis_model(self) -> bool:
+        """The thesis' isotropic model in data units with one sigma_ProMP^2: the scores then
+        take the fast path of :func:`mean_step_std` over the basis-norm levels."""
+        return (self.weight_covariance == "isotropic" and self._standardization is None
+                and self._promp_noise is None)
+
+    def weight_scale_matrix(self) -> np.ndarray:
+        """``B`` in the model's units, shape (P, P): the identity for "isotropic", else the
+        posterior mean ``E[B | Y]`` (recomputed when the data change)."""
+        return self._bands()[1]
+
+    def _bands(self) -> tuple:
+        """``(key, B, scaled, step_quadratic, levels, observation)`` for the current state:
+        ``B`` (P, P) in model units; ``scaled``, the weights' covariance per unit of ``s^2``
+        in data units (``B`` times :func:`spread_factor`, scaled by sigma_d); its
+        ``phi_t^T scaled_dd phi_t`` (n_steps, n_dims); the score levels ``(levels,
+        level_weights, constant)`` of :func:`mean_step_std`; sigma_ProMP,d^2 in data units."""
+        key = (self.gp.revision, id(self._standardization), self._pseudo_count,
+               None if self._promp_noise is None else self._promp_noise.tobytes(),
+               self._output_dims())
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache
+        D, P = self._output_dims(), self.n_basis * self._output_dims()
+        m = self.gp.n_samples
+        if self.weight_covariance == "isotropic" or m == 0:
+            B = np.eye(P)
+        else:
+            Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
+            prior = WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
+            B = posterior_weight_covariance(self.gp.residual_scatter(), m, prior)
+        scale = np.tile(self._data_scale(), self.n_basis)
+        scaled = spread_factor(m, self.weight_covariance) * B * scale[:, None] * scale[None, :]
+        quadratic = np.maximum(_step_quadratic(self.encoder.basis, scaled, D), 0.0)
+        observation = self.promp_noise_ * self._data_scale() ** 2
+        levels, counts = np.unique(np.round(quadratic.sum(axis=1), 12), return_counts=True)
+        totals = quadratic.sum(axis=1)
+        representative = np.array([totals[np.round(totals, 12) == v].mean() for v in levels])
+        self._cache = (key, B, scaled, quadratic, (representative, counts / self.n_steps,
+                                                float(observation.sum())), observation)
+        return self._cache
+
+    def _uncertainty_from_variance(self, weight_variance: np.ndarray) -> np.ndarray:
+        if self._thesis_model():
+            levels, counts = self.encoder.basis_sq_norm_levels
+            return mean_step_std(weight_variance, levels, counts / self.n_steps,
+                                 self.promp_noise, self._output_dims())
+        levels, level_weights, constant = self._bands()[4]
+        return mean_step_std(weight_variance, levels, level_weights, constant, 1)
+
+    # ------------------------------------------------------------------ prediction
     def predict(self, context) -> Prediction:
-        """The predicted trajectory distribution for one context.
+        """The predicted trajectory distribution for one context, in data units.
 
         With no demonstration yet this is the prior (as scikit-learn's unfitted GP answers).
+        With ``context_phase`` set it is conditioned to pass through the context there.
 
         Parameters
         ----------
@@ -316,30 +450,53 @@ class Skill:
         Returns
         -------
         Prediction
+            ``variance`` (the mean path's band, which ``uncertainty`` and the safety gate
+            use), ``predictive_variance`` (where a new demonstration is expected), the weight
+            covariances and :meth:`Prediction.condition`.
         """
         context = check_context(context, self.n_context_dims)
-        n_dims = self._output_dims()
-        mean, variance = self.gp.predict(context[None, :], n_outputs=self.n_basis * n_dims)
-        weight_mean = mean[0].reshape(self.n_basis, n_dims)
+        D = self._output_dims()
+        mean, variance = self.gp.predict(context[None, :], n_outputs=self.n_basis * D)
         s2 = float(variance[0])
-        trajectory_variance = self.promp_noise + s2 * self.encoder.basis_sq_norms
-        return Prediction(
-            context=context,
-            mean=self.encoder.decode(weight_mean),
-            variance=np.repeat(trajectory_variance[:, None], n_dims, axis=1),
+        weight_mean = mean[0].reshape(self.n_basis, D)
+        if self._standardization is not None:
+            weight_mean = self._standardization.to_data(weight_mean)
+        noise = self.noise_
+        total = s2 + noise
+        ratio = s2 / total if total > 0 else 1.0
+        if self._thesis_model():
+            norms = self.encoder.basis_sq_norms
+            band = np.repeat((self.promp_noise + s2 * norms)[:, None], D, axis=1)
+            predictive = np.repeat((self.promp_noise + total * norms)[:, None], D, axis=1)
+            covariance = total * np.eye(self.n_basis * D)
+            observation = np.full(D, self.promp_noise)
+        else:
+            _, _, scaled, quadratic, _, observation = self._bands()
+            band = s2 * quadratic + observation[None, :]
+            predictive = total * quadratic + observation[None, :]
+            covariance = total * scaled
+        covariance.flags.writeable = False
+        prediction = Prediction(
+            context=context, mean=self.encoder.decode(weight_mean), variance=band,
+            predictive_variance=predictive,
             uncertainty=float(self._uncertainty_from_variance(variance)[0]),
-            weight_mean=weight_mean,
-            weight_variance=s2,
-            basis=self.encoder.basis,
-            promp_noise=self.promp_noise,
-        )
+            weight_mean=weight_mean, weight_variance=s2, basis=self.encoder.basis,
+            predictive_weight_covariance=covariance, epistemic_ratio=ratio,
+            observation_noise=observation, basis_width=self._basis_width())
+        if self.context_phase is not None and self._demonstrations:
+            prediction = prediction.condition(self.context_phase, context,
+                                              dims=list(range(context.shape[0])))
+        return prediction
 
     def predict_mean(self, contexts) -> np.ndarray:
-        """Mean trajectories for many contexts, shape (K, n_steps, n_dims)."""
+        """Mean trajectories for many contexts, shape (K, n_steps, n_dims) (before any
+        ``context_phase`` conditioning)."""
         contexts = check_contexts(contexts, self.n_context_dims)
-        n_dims = self._output_dims()
-        mean, _ = self.gp.predict(contexts, n_outputs=self.n_basis * n_dims)
-        weights = mean.reshape(len(contexts), self.n_basis, n_dims)
+        D = self._output_dims()
+        mean, _ = self.gp.predict(contexts, n_outputs=self.n_basis * D)
+        weights = mean.reshape(len(contexts), self.n_basis, D)
+        if self._standardization is not None:
+            weights = self._standardization.to_data(weights)
         return np.einsum("tn,knd->ktd", self.encoder.basis, weights)
 
     def weight_variance(self, contexts) -> np.ndarray:
@@ -349,6 +506,10 @@ class Skill:
 
     def uncertainty(self, contexts) -> np.ndarray:
         """``unc(c)`` of thesis §3.1.1 for K contexts, shape (K,), in O(K m^2 + K T).
+
+        The mean over steps of the standard deviation of the predicted mean path (the
+        ``variance`` band, not ``predictive_variance``): how well the skill knows what to do
+        there, which is what the safety gate asks.
 
         Parameters
         ----------
@@ -363,13 +524,16 @@ class Skill:
 
     def weight_posterior(self, context) -> tuple[np.ndarray, float]:
         """Posterior of the weights: mean, shape (n_basis, n_dims), and the scalar variance
-        ``s^2`` (the covariance of the flattened weights is ``s^2 I``)."""
+        ``s^2`` (the covariance of the flattened weights is ``s^2 B``, see
+        :meth:`weight_scale_matrix`)."""
         prediction = self.predict(context)
         return prediction.weight_mean, prediction.weight_variance
 
     def sample(self, context, n_samples: int = 1,
-               random_state: int | np.random.Generator | None = None) -> np.ndarray:
-        """Sample trajectories from the predictive distribution ``N(mu_tau, Sigma_tau)``.
+               random_state: int | np.random.Generator | None = None,
+               predictive: bool = False) -> np.ndarray:
+        """Sample trajectories: of the mean path's distribution (``variance``), or with
+        ``predictive=True`` of a new demonstration's (``predictive_variance``).
 
         Returns
         -------
@@ -378,12 +542,25 @@ class Skill:
         n_samples = check_int(n_samples, "n_samples", 1)
         rng = check_random_state(random_state)
         prediction = self.predict(context)
-        weights = (prediction.weight_mean[None]
-                   + np.sqrt(prediction.weight_variance)
-                   * rng.standard_normal((n_samples, *prediction.weight_mean.shape)))
-        noise = np.sqrt(self.promp_noise) * rng.standard_normal(
+        if self._thesis_model() and self.context_phase is None and not predictive:
+            weights = (prediction.weight_mean[None]
+                       + np.sqrt(prediction.weight_variance)
+                       * rng.standard_normal((n_samples, *prediction.weight_mean.shape)))
+        else:
+            covariance = (prediction.predictive_weight_covariance if predictive
+                          else prediction.weight_covariance)
+            values, vectors = np.linalg.eigh(covariance)
+            root = vectors * np.sqrt(np.maximum(values, 0.0))[None, :]
+            draws = rng.standard_normal((n_samples, root.shape[0])) @ root.T
+            weights = prediction.weight_mean[None] + draws.reshape(
+                n_samples, *prediction.weight_mean.shape)
+        noise = np.sqrt(prediction.observation_noise) * rng.standard_normal(
             (n_samples, *prediction.mean.shape))
         return np.einsum("tn,knd->ktd", self.encoder.basis, weights) + noise
+
+    def _basis_width(self) -> float:
+        return (default_width(self.n_basis) if self.encoder.width is None
+                else float(self.encoder.width))
 
     def candidate_set(self, contexts, chunk_size: int = 2048) -> CandidateSet:
         """Fixed candidate contexts whose scores follow this skill incrementally.
@@ -404,8 +581,9 @@ class Skill:
         Returns
         -------
         CandidateSet
-            ``uncertainty()`` and ``weight_variance()``, shape (K,); also ``mean(n_outputs)``,
-            ``hypothetical_variance(j)``, ``variance_reduction()``, ``uncertainty_reduction()``.
+            ``uncertainty()`` and ``weight_variance()``, shape (K,); also ``mean(n_outputs)``
+            (model units), ``hypothetical_variance(j)``, ``variance_reduction()``,
+            ``uncertainty_reduction()``.
         """
         contexts = check_contexts(contexts, self.n_context_dims)
         return CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
@@ -428,35 +606,110 @@ class Skill:
 
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
-                            random_state: int | np.random.Generator | None = None) -> Skill:
-        """Fit the kernel hyperparameters (and sigma_s^2) by maximising the log marginal
-        likelihood summed over all weights (O(m^3) per optimiser step). Returns ``self``."""
+                            random_state: int | np.random.Generator | None = None, *,
+                            fit_promp_noise: bool = True) -> Skill:
+        """Fit the hyperparameters by maximising the log marginal likelihood of all weights
+        (O(m^3) per optimiser step); see :mod:`teachable.hyperparameters`. Returns ``self``.
+
+        The kernel's hyperparameters, and with ``fit_noise`` sigma_s^2 (:attr:`kernel_`,
+        :attr:`noise_`); with ``weight_covariance="learned"`` the matrix-t likelihood and the
+        prior's pseudo-count (:attr:`pseudo_count_`); with ``fit_promp_noise`` sigma_ProMP^2 per
+        dimension from the ridge residuals (:attr:`promp_noise_`). Kernels with scikit-learn's
+        default bounds get bounds and a start relative to the data. Every hyperparameter that
+        ends at a bound raises a :class:`~teachable.hyperparameters.HyperparameterBoundWarning`.
+
+        Parameters
+        ----------
+        fit_noise : bool
+        n_restarts : int
+            Further random starts within the bounds.
+        random_state : int or Generator, optional
+            Seeds the restarts.
+        fit_promp_noise : bool
+        """
         if not self._demonstrations:
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
-        self.gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,
-                                    random_state=random_state)
+        n_restarts = check_int(n_restarts, "n_restarts", 0)
+        learned = self.weight_covariance == "learned"
+        X = self.gp.X_ if self.gp.input_scale_ is None else self.gp.X_ / self.gp.input_scale_
+        Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
+        variance = 1.0 if learned else float(np.mean(Y_centred ** 2))
+        plan = plan_fit(self.gp.kernel_, self.gp.noise_, X, variance, fit_noise,
+                        self._pseudo_count if learned else None)
+        prior = (WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
+                 if learned else None)
+        self._gp_call(self.gp.set_hyperparameters, plan.kernel)
+        result = self.gp.fit_hyperparameters(
+            fit_noise=fit_noise, n_restarts=n_restarts, random_state=random_state,
+            bounds=plan.bounds, starts=plan.starts, weight_prior=prior,
+            fit_pseudo_count=learned)
+        if learned:
+            self._pseudo_count = float(np.exp(result.theta[-1]))
+        if fit_promp_noise:
+            scale = self._data_scale()
+            noise = residual_noise(np.array([d.trajectory for d in self._demonstrations]),
+                                   np.array([d.weights for d in self._demonstrations]),
+                                   self.encoder.basis, self.ridge) / scale ** 2
+            self._promp_noise = np.maximum(noise, 1e-12)
+        warn_at_bounds(result.at_bounds(), "Skill.fit_hyperparameters")
+        self._fitted = True
         return self
 
     def log_marginal_likelihood(self) -> float:
-        """Log marginal likelihood of the weights under the current hyperparameters."""
-        return self.gp.log_marginal_likelihood()
+        """Log marginal likelihood of the weights under the current hyperparameters (the
+        matrix-t likelihood with ``weight_covariance="learned"``)."""
+        prior = None
+        if self.weight_covariance == "learned" and self.gp.n_samples:
+            Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
+            prior = WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
+        return self.gp.log_marginal_likelihood(weight_prior=prior)
 
     # ------------------------------------------------------------------ persistence
     def get_config(self) -> dict:
-        """The settings (JSON-able) that rebuild an empty skill of the same kind."""
-        return {
+        """The settings (JSON-able) that rebuild an empty skill of the same kind.
+
+        The hyperparameters as passed are at the top level (``kernel``, ``noise``,
+        ``promp_noise``, ``pseudo_count``); after :meth:`fit_hyperparameters` the fitted ones
+        in use are under ``"fitted"`` (``kernel_``, ``noise_``, ``promp_noise_``,
+        ``pseudo_count_``), and :meth:`from_config` restores both.
+        """
+        config = {
             "n_basis": self.n_basis, "n_steps": self.n_steps, "ridge": self.ridge,
             "width": self.encoder.width, "noise": self.noise, "promp_noise": self.promp_noise,
             "prior_mean": self.prior_mean, "n_dims": self._n_dims,
             "kernel": kernel_to_dict(self.kernel),
+            "weight_covariance": self.weight_covariance, "normalize": self.normalize,
+            "context_phase": self.context_phase, "pseudo_count": self.pseudo_count,
         }
+        if getattr(self, "_fitted", False):
+            config["fitted"] = {
+                "kernel_": kernel_to_dict(self.kernel_), "noise_": self.noise_,
+                "promp_noise_": None if self._promp_noise is None else self._promp_noise.tolist(),
+                "pseudo_count_": self._pseudo_count}
+        return config
 
     @classmethod
     def from_config(cls, config: dict) -> Skill:
-        """An empty skill with the settings of :meth:`get_config`."""
+        """A skill with the settings (and fitted hyperparameters) of :meth:`get_config`, and
+        no demonstrations."""
         config = dict(config)
         kernel = kernel_from_dict(config.pop("kernel"))
-        return cls(kernel=kernel, **config)
+        fitted = config.pop("fitted", None)
+        skill = cls(kernel=kernel, **config)
+        if fitted is not None:
+            skill.gp.set_hyperparameters(kernel=kernel_from_dict(fitted["kernel_"]),
+                                         noise=fitted["noise_"])
+            if fitted.get("promp_noise_") is not None:
+                values = np.array(fitted["promp_noise_"], dtype=float)
+                if values.ndim != 1 or not np.all(np.isfinite(values)) or np.any(values < 0):
+                    raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, "
+                                     f"got {fitted['promp_noise_']!r}")
+                skill._promp_noise = values
+            skill._pseudo_count = check_positive(fitted.get("pseudo_count_",
+                                                            skill.pseudo_count),
+                                                 "pseudo_count_")
+            skill._fitted = True
+        return skill
 
     def save(self, path: str | Path) -> None:
         """Write the skill to a ``.npz`` file (no pickle: arrays and a JSON header)."""
@@ -489,3 +742,25 @@ class Skill:
         for context, trajectory in zip(contexts, trajectories, strict=True):
             skill.add_demonstration(context, trajectory)
         return skill
+
+
+def spread_factor(n_samples: int, weight_covariance: str) -> float:
+    """How much wider a new demonstration's weights spread than ``E[B | Y]`` says, because
+    ``B`` is estimated from m demonstrations: a Student-t with m - 1 degrees of freedom has
+    (m - 1) / (m - 3) times the variance of its Gaussian (the matrix-t's own count, kappa + m +
+    2, would count the data-derived prior mean as kappa more demonstrations). 1 for the
+    thesis' fixed ``B = I``; capped at 3 below four demonstrations."""
+    if weight_covariance == "isotropic":
+        return 1.0
+    if n_samples < 4:
+        return 3.0
+    return (n_samples - 1.0) / (n_samples - 3.0)
+
+
+def _check_unit_interval(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected {name} to be a number in [0, 1], got {value!r}")
+    value = float(value)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"Expected {name} in [0, 1], got {value}")
+    return value

@@ -80,7 +80,7 @@ def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool 
         def refit_now():
             if refit:
                 t0 = time.perf_counter()
-                skill.fit_hyperparameters()
+                skill.fit_hyperparameters(fit_promp_noise=False)   # the thesis: fixed sigma_ProMP
                 refit_seconds.append(time.perf_counter() - t0)
 
         for i in config["initial"]:

@@ -71,9 +71,9 @@ def path_rmse(paths: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 def kernel_parameters(skill: Skill) -> dict:
-    kernel = skill.kernel
+    kernel = skill.kernel_
     return {"signal_variance": float(kernel.k1.constant_value),
-            "length_scale": float(np.mean(kernel.k2.length_scale)), "noise": float(skill.noise)}
+            "length_scale": float(np.mean(kernel.k2.length_scale)), "noise": float(skill.noise_)}
 
 
 def execution_row(execution, context: np.ndarray, uncertainty: float, unc_max: float) -> dict:

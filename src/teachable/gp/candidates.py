@@ -45,7 +45,6 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from .._validation import check_contexts, check_index, check_int
-from .kernels import kernel_to_dict
 from .regressor import SharedKernelGP
 
 __all__ = ["CandidateSet"]
@@ -164,9 +163,10 @@ class CandidateSet:
 
     # ------------------------------------------------------------------ keeping up with the GP
     def _current_fingerprint(self) -> tuple:
-        # Hyperparameters changed in place (kernel.set_params, gp.noise = ...) leave the GP's
-        # revision alone, so compare them too; a change means every row of V is stale.
-        return (kernel_to_dict(self.gp.kernel), float(self.gp.noise))
+        # The hyperparameters in use change only through SharedKernelGP.set_hyperparameters,
+        # which refactors (a change of every row); the objects identify them cheaply.
+        gp = self.gp
+        return (id(gp.kernel_), gp.noise_, id(gp.input_scale_))
 
     def sync(self) -> int:
         """Bring V and s^2 up to date with the GP.
@@ -190,7 +190,7 @@ class CandidateSet:
             first = gp.first_changed_row(self._revision)
         if first is None:           # never synced, hyperparameters changed, or log too short
             first, self._m = 0, 0
-            self._prior = gp.kernel.diag(self._X)
+            self._prior = gp.kernel_diag(self._X)
             self._s2 = self._prior.copy()
         old_m = self._m
         first = min(first, old_m, m)
@@ -237,7 +237,7 @@ class CandidateSet:
         # is the new last row of L; then s_i^2 <- s_i^2 - V[m, i]^2 (thesis §3.1, Sigma_f(c*)).
         L = self.gp.factor
         l, d = L[row, :row], L[row, row]
-        new = self.gp.kernel(self.gp.X_[row: row + 1], self._X)[0]
+        new = self.gp.kernel_matrix(self.gp.X_[row: row + 1], self._X)[0]
         if row:
             new -= l @ self._storage[:row]
         new /= d
@@ -254,7 +254,7 @@ class CandidateSet:
         coupling = L[first:m, :first]
         for start in range(0, self.n_candidates, self.chunk_size):
             block = slice(start, start + self.chunk_size)
-            rhs = self.gp.kernel(C, self._X[block])
+            rhs = self.gp.kernel_matrix(C, self._X[block])
             if first:
                 rhs -= coupling @ self._storage[:first, block]
             self._storage[first:m, block] = solve_triangular(
@@ -309,7 +309,7 @@ class CandidateSet:
         candidate ``j = index`` (one output), shape (K,). O(K m)."""
         self.sync()
         j = check_index(index, self.n_candidates, name="index")
-        prior = self.gp.kernel(self._X, self._X[j: j + 1])[:, 0]
+        prior = self.gp.kernel_matrix(self._X, self._X[j: j + 1])[:, 0]
         if self._m == 0:
             return prior
         V = self._storage[: self._m]
@@ -318,7 +318,7 @@ class CandidateSet:
     def _gain_denominator(self, variances: np.ndarray) -> np.ndarray:
         # d^2 = k(x_j, x_j) + sigma_s^2 - |v_j|^2 = s_j^2 + sigma_s^2: the squared pivot that
         # the factor would gain with a point at x_j (unclipped s^2, as the solver computes it).
-        return variances + self.gp.noise
+        return variances + self.gp.noise_
 
     def hypothetical_variance(self, index: int) -> np.ndarray:
         """Variance of every candidate after a demonstration at candidate ``index``, (K,).
@@ -359,7 +359,7 @@ class CandidateSet:
         for start in range(0, len(selected), step):
             block = slice(start, start + step)
             columns = selected[block]
-            cov = self.gp.kernel(self._X, self._X[columns])     # (K, b), prior covariance
+            cov = self.gp.kernel_matrix(self._X, self._X[columns])   # (K, b), prior covariance
             if self._m:
                 cov -= V.T @ V[:, columns]                        # minus v_i^T v_j
             yield block, cov

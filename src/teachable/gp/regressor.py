@@ -20,6 +20,7 @@ touches only the new last row, ``remove(i)`` and ``replace(i, ...)`` rows ``i`` 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -29,15 +30,19 @@ from sklearn.base import clone
 from sklearn.gaussian_process.kernels import Kernel
 
 from .._validation import check_nonnegative, check_random_state
+from .coregionalization import WeightCovariancePrior, matrix_t_log_likelihood
 from .kernels import check_kernel
 from .solver import IncrementalCholesky, NotPositiveDefiniteError
 
-__all__ = ["SharedKernelGP", "PriorMean"]
+__all__ = ["SharedKernelGP", "PriorMean", "HyperparameterFit"]
 
 PriorMean = Literal["zero", "mean"]
 
-#: Bounds of log(noise) when the noise is fitted by marginal likelihood.
+#: Default bounds of the noise when it is fitted by marginal likelihood.
 NOISE_BOUNDS = (1e-10, 1e2)
+
+#: Default bounds of the weight prior's pseudo-count when it is fitted.
+PSEUDO_COUNT_BOUNDS = (1e-2, 1e4)
 
 #: How many changes :meth:`SharedKernelGP.first_changed_row` remembers; a reader that fell
 #: further behind must recompute everything.
@@ -98,15 +103,23 @@ class SharedKernelGP:
     ----------
     kernel : sklearn Kernel, optional
         Covariance function over contexts. Default: the thesis' squared exponential,
-        ``ConstantKernel(1.0) * RBF(1.0)``.
+        ``ConstantKernel(1.0) * RBF(1.0)``. Never changed: the kernel in use is :attr:`kernel_`.
     noise : float
-        Observation noise variance sigma_s^2 added to the diagonal (scikit-learn's ``alpha``).
+        Observation noise variance sigma_s^2 added to the diagonal (scikit-learn's ``alpha``);
+        the value in use is :attr:`noise_`.
     prior_mean : {"zero", "mean"}
         "zero" is the thesis' prior; "mean" uses the mean of the training outputs (recomputed on
         every change), so far from the data the prediction is the average output.
 
     Attributes
     ----------
+    kernel_ : sklearn Kernel
+        The kernel in use: a copy of ``kernel`` until :meth:`fit_hyperparameters` or
+        :meth:`set_hyperparameters` replaces it (read-only: change it through those).
+    noise_ : float
+        The sigma_s^2 in use.
+    input_scale_ : ndarray, shape (n_context_dims,), or None
+        Contexts are divided by it before the kernel sees them (None: not scaled).
     X_ : ndarray, shape (m, n_context_dims)
         Training inputs (read-only; None before any).
     Y_ : ndarray, shape (m, P)
@@ -120,11 +133,77 @@ class SharedKernelGP:
         if prior_mean not in ("zero", "mean"):
             raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {prior_mean!r}")
         self.prior_mean = prior_mean
+        self._kernel = clone(self.kernel)
+        self._noise = self.noise
+        self._input_scale: np.ndarray | None = None
         self._solver = IncrementalCholesky()
         self.X_ = self.Y_ = self._Z = self._u = None
         # Change log: (revision, first row of L and C that the change may have altered).
         self._revision = 0
         self._changes: deque[tuple[int, int]] = deque(maxlen=CHANGE_LOG_LENGTH)
+        # Z^T Z, Z^T u, u^T u for the scatter Y_c^T A^-1 Y_c (valid at revision _scatter_at).
+        self._scatter_terms: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._scatter_at = -1
+
+    @property
+    def kernel_(self) -> Kernel:
+        return self._kernel
+
+    @property
+    def noise_(self) -> float:
+        return self._noise
+
+    @property
+    def input_scale_(self) -> np.ndarray | None:
+        return self._input_scale
+
+    def set_hyperparameters(self, kernel: Kernel | None = None, noise: float | None = None,
+                            input_scale: np.ndarray | None | bool = False) -> None:
+        """Use other hyperparameters (the kernel, sigma_s^2, the context scale) and refactor.
+
+        Parameters
+        ----------
+        kernel : sklearn Kernel, optional
+            The new :attr:`kernel_` (copied); default: keep it.
+        noise : float, optional
+            The new :attr:`noise_`; default: keep it.
+        input_scale : ndarray of shape (n_context_dims,), or None
+            The new :attr:`input_scale_` (None: unscaled); default (False): keep it.
+
+        Raises
+        ------
+        NotPositiveDefiniteError
+            If the new kernel matrix is not positive definite; nothing is changed then.
+        """
+        old = (self._kernel, self._noise, self._input_scale)
+        if kernel is not None:
+            self._kernel = clone(check_kernel(kernel))
+        if noise is not None:
+            self._noise = check_nonnegative(noise, "noise")
+        if input_scale is not False:
+            self._input_scale = (None if input_scale is None
+                                 else np.array(input_scale, dtype=float))
+        if self.X_ is None:
+            self._record_change(0)
+            return
+        try:
+            self.fit(self.X_, self.Y_)
+        except NotPositiveDefiniteError:
+            self._kernel, self._noise, self._input_scale = old
+            raise
+
+    def kernel_matrix(self, X1: np.ndarray, X2: np.ndarray | None = None, **kwargs):
+        """``k(X1, X2)`` of the kernel in use on scaled contexts, shape (K1, K2)."""
+        if self._input_scale is not None:
+            X1 = X1 / self._input_scale
+            X2 = None if X2 is None else X2 / self._input_scale
+        return self._kernel(X1, X2, **kwargs)
+
+    def kernel_diag(self, X: np.ndarray) -> np.ndarray:
+        """``k(x, x)`` of each context, shape (K,)."""
+        if self._input_scale is not None:
+            X = X / self._input_scale
+        return self._kernel.diag(X)
 
     # ------------------------------------------------------------------ state
     # Training inputs and outputs and the solves Z = L^-1 Y (m, P), u = L^-1 1 (m,), kept in
@@ -177,7 +256,7 @@ class SharedKernelGP:
         self._changes.append((self._revision, int(first_row)))
 
     def _diagonal(self, x: np.ndarray) -> np.ndarray:
-        return self.kernel.diag(x) + self.noise
+        return self.kernel_diag(x) + self._noise
 
     def mean_vector(self) -> np.ndarray | None:
         """The prior mean m of the outputs, shape (P,), or None while unknown."""
@@ -223,7 +302,7 @@ class SharedKernelGP:
             self._solver = IncrementalCholesky()
             self._record_change(0)
             return self
-        matrix = self.kernel(X) + self.noise * np.eye(X.shape[0])
+        matrix = self.kernel_matrix(X) + self._noise * np.eye(X.shape[0])
         solver = IncrementalCholesky()
         solver.reset(matrix)
         self._solver, self.X_, self.Y_ = solver, X, Y
@@ -254,15 +333,22 @@ class SharedKernelGP:
         if self.X_ is None:
             self.fit(x[None, :], y[None, :])
             return
-        column = None if factor_row is not None else self.kernel(self.X_, x[None, :])[:, 0]
+        column = None if factor_row is not None else self.kernel_matrix(self.X_, x[None, :])[:, 0]
         row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]),
                                          row=factor_row)
         # Forward substitution gains one row: z_new = (y - l^T Z) / d.
-        self._Z_rows.append((y - row @ self._Z) / pivot)
-        self._u_rows.append((1.0 - row @ self._u) / pivot)
+        z_new, u_new = (y - row @ self._Z) / pivot, (1.0 - row @ self._u) / pivot
+        self._Z_rows.append(z_new)
+        self._u_rows.append(u_new)
         self._X_rows.append(x)
         self._Y_rows.append(y)
+        current = self._scatter_at == self._revision
         self._record_change(self.n_samples - 1)   # only the new last row of L
+        if current:
+            ZZ, Zu, uu = self._scatter_terms
+            self._scatter_terms = (ZZ + np.outer(z_new, z_new), Zu + z_new * u_new,
+                                   uu + u_new * u_new)
+            self._scatter_at = self._revision
 
     def remove(self, index: int) -> None:
         """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve; the last
@@ -296,7 +382,7 @@ class SharedKernelGP:
             return
         X_rest = np.delete(self.X_, index, axis=0)
         column = np.empty(self.n_samples)
-        column[np.arange(self.n_samples) != index] = self.kernel(X_rest, x[None, :])[:, 0]
+        column[np.arange(self.n_samples) != index] = self.kernel_matrix(X_rest, x[None, :])[:, 0]
         column[index] = self._diagonal(x[None, :])[0]
         backup = self._solver.copy()
         self._solver.remove(index)
@@ -318,7 +404,7 @@ class SharedKernelGP:
         """``V = L^-1 K(C, X)``, shape (m, K): the triangular solves a prediction needs."""
         if self.n_samples == 0:
             return np.zeros((0, X.shape[0]))
-        return self._solver.solve_lower(self.kernel(self.X_, X))
+        return self._solver.solve_lower(self.kernel_matrix(self.X_, X))
 
     def predict(self, X: np.ndarray, return_mean: bool = True,
                 n_outputs: int = 1) -> tuple[np.ndarray | None, np.ndarray]:
@@ -339,7 +425,7 @@ class SharedKernelGP:
             ``s^2``, the same for every output; clipped at zero against round-off.
         """
         X = np.asarray(X, dtype=float)
-        prior_variance = self.kernel.diag(X)
+        prior_variance = self.kernel_diag(X)
         if self.n_samples == 0:
             mean = np.zeros((X.shape[0], n_outputs)) if return_mean else None
             return mean, np.maximum(prior_variance, 0.0)
@@ -359,50 +445,116 @@ class SharedKernelGP:
         """Posterior covariance ``k(X1, X2) - V1^T V2`` of one output, shape (K1, K2)."""
         X1 = np.asarray(X1, dtype=float)
         X2 = np.asarray(X2, dtype=float)
-        prior = self.kernel(X1, X2)
+        prior = self.kernel_matrix(X1, X2)
         if self.n_samples == 0:
             return prior
         return prior - self.solve_against(X1).T @ self.solve_against(X2)
 
+    def residual_scatter(self) -> np.ndarray:
+        """``S = Y_c^T A^-1 Y_c``, shape (P, P), with ``Y_c`` the outputs minus the prior mean:
+        the statistic of the learned weight covariance (:mod:`.coregionalization`).
+
+        Kept up to date by appends in O(P^2) (``Z^T Z``, ``Z^T u`` and ``u^T u`` each gain one
+        term); any other change recomputes them in O(m P^2).
+        """
+        if self.n_samples == 0:
+            raise ValueError("the residual scatter needs data: add a demonstration first")
+        if self._scatter_at != self._revision:
+            self._scatter_terms = (self._Z.T @ self._Z, self._Z.T @ self._u,
+                                   float(self._u @ self._u))
+            self._scatter_at = self._revision
+        ZZ, Zu, uu = self._scatter_terms
+        if self.prior_mean == "zero":
+            return ZZ.copy()
+        m = self.mean_vector()
+        return ZZ - np.outer(Zu, m) - np.outer(m, Zu) + uu * np.outer(m, m)
+
     # ------------------------------------------------------------------ hyperparameters
-    def _theta(self, fit_noise: bool) -> np.ndarray:
-        theta = self.kernel.theta
-        return np.append(theta, np.log(max(self.noise, NOISE_BOUNDS[0]))) if fit_noise else theta
+    def hyperparameter_names(self, fit_noise: bool = False,
+                             fit_pseudo_count: bool = False) -> list[str]:
+        """Names of the entries of the log-hyperparameter vector ``theta``: the kernel's free
+        hyperparameters (one per element, ``k2__length_scale[1]``), then ``noise`` and
+        ``pseudo_count`` if fitted."""
+        names = []
+        for hyperparameter in self._kernel.hyperparameters:
+            if hyperparameter.fixed:
+                continue
+            if hyperparameter.n_elements == 1:
+                names.append(hyperparameter.name)
+            else:
+                names += [f"{hyperparameter.name}[{i}]"
+                          for i in range(hyperparameter.n_elements)]
+        return names + (["noise"] if fit_noise else []) + (
+            ["pseudo_count"] if fit_pseudo_count else [])
+
+    def _theta(self, fit_noise: bool, prior: WeightCovariancePrior | None = None,
+               fit_pseudo_count: bool = False) -> np.ndarray:
+        theta = self._kernel.theta
+        if fit_noise:
+            theta = np.append(theta, np.log(max(self._noise, 1e-300)))
+        if fit_pseudo_count:
+            theta = np.append(theta, np.log(prior.pseudo_count))
+        return theta
 
     def log_marginal_likelihood(self, theta: np.ndarray | None = None, eval_gradient: bool = False,
-                                fit_noise: bool = False):
-        """Log marginal likelihood summed over all P outputs.
+                                fit_noise: bool = False,
+                                weight_prior: WeightCovariancePrior | None = None,
+                                fit_pseudo_count: bool = False):
+        """Log marginal likelihood of all P outputs.
 
+        Without ``weight_prior`` (the thesis' model, ``B = I``):
         ``log p(Y) = -1/2 tr(Y_c^T A^-1 Y_c) - P/2 log|A| - m P/2 log 2 pi`` with ``Y_c`` the
         outputs minus the prior mean (for "mean" the data mean is held fixed at its value).
+        With it, the matrix-t likelihood of the learned weight covariance
+        (:func:`.coregionalization.matrix_t_log_likelihood`).
 
         Parameters
         ----------
         theta : ndarray, optional
-            Log-hyperparameters: ``kernel.theta``, followed by ``log(noise)`` if ``fit_noise``.
-            Default: the current ones.
+            Log-hyperparameters: ``kernel_.theta``, then ``log(noise)`` if ``fit_noise``, then
+            ``log(pseudo_count)`` if ``fit_pseudo_count``. Default: the current ones.
         eval_gradient : bool
             Also return the gradient with respect to ``theta``.
         fit_noise : bool
             Whether ``theta`` includes ``log(noise)``.
+        weight_prior : WeightCovariancePrior, optional
+            The inverse-Wishart prior of the learned weight covariance.
+        fit_pseudo_count : bool
+            Whether ``theta`` ends with ``log(pseudo_count)`` (needs ``weight_prior``).
         """
         if self.n_samples == 0:
             raise ValueError("the log marginal likelihood needs data: add a demonstration first")
-        theta = self._theta(fit_noise) if theta is None else np.asarray(theta, dtype=float)
-        n_kernel = len(self.kernel.theta)
-        kernel = self.kernel.clone_with_theta(theta[:n_kernel])
-        noise = float(np.exp(theta[n_kernel])) if fit_noise else self.noise
-        X, Y = self.X_, self.Y_ - self.mean_vector()[None, :]
+        if fit_pseudo_count and weight_prior is None:
+            raise ValueError("fit_pseudo_count needs a weight_prior")
+        theta = (self._theta(fit_noise, weight_prior, fit_pseudo_count) if theta is None
+                 else np.asarray(theta, dtype=float))
+        n_kernel = len(self._kernel.theta)
+        kernel = self._kernel.clone_with_theta(theta[:n_kernel])
+        noise = float(np.exp(theta[n_kernel])) if fit_noise else self._noise
+        if fit_pseudo_count:
+            weight_prior = WeightCovariancePrior(weight_prior.base, float(np.exp(theta[-1])))
+        X = self.X_ if self._input_scale is None else self.X_ / self._input_scale
+        Y = self.Y_ - self.mean_vector()[None, :]
         m, P = Y.shape
         if eval_gradient:
             K, K_gradient = kernel(X, eval_gradient=True)
         else:
             K = kernel(X)
         A = K + noise * np.eye(m)
+        failed = (-np.inf, np.zeros_like(theta)) if eval_gradient else -np.inf
         try:
             L = np.linalg.cholesky(A)
         except np.linalg.LinAlgError:
-            return (-np.inf, np.zeros_like(theta)) if eval_gradient else -np.inf
+            return failed
+        if weight_prior is not None:
+            if eval_gradient and fit_noise:
+                K_gradient = np.concatenate([K_gradient, noise * np.eye(m)[:, :, None]], axis=2)
+            try:
+                return matrix_t_log_likelihood(L, Y, weight_prior,
+                                               K_gradient if eval_gradient else None,
+                                               fit_pseudo_count)
+            except np.linalg.LinAlgError:
+                return failed
         alpha = cho_solve((L, True), Y)
         value = (-0.5 * np.sum(Y * alpha) - P * np.sum(np.log(np.diag(L)))
                  - 0.5 * m * P * np.log(2 * np.pi))
@@ -416,42 +568,105 @@ class SharedKernelGP:
         return float(value), gradient
 
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
-                            random_state: int | np.random.Generator | None = None) -> float:
-        """Maximise the log marginal likelihood over the kernel's (non-fixed) hyperparameters
-        and, if ``fit_noise``, the noise; refactor with the optimum.
+                            random_state: int | np.random.Generator | None = None, *,
+                            bounds: np.ndarray | None = None, starts=(),
+                            weight_prior: WeightCovariancePrior | None = None,
+                            fit_pseudo_count: bool = False) -> HyperparameterFit:
+        """Maximise the log marginal likelihood over the kernel's free hyperparameters (and the
+        noise, and the weight prior's pseudo-count) with L-BFGS-B; refactor with the optimum.
+
+        Parameters
+        ----------
+        fit_noise : bool
+            Also fit sigma_s^2.
+        n_restarts : int
+            Further starts drawn uniformly (in log space) within the bounds.
+        random_state : int or Generator, optional
+            Seeds the restarts.
+        bounds : ndarray, shape (n_theta, 2), optional
+            Bounds of the log-hyperparameters in the order of :meth:`hyperparameter_names`
+            (default: the kernel's own, :data:`NOISE_BOUNDS`, :data:`PSEUDO_COUNT_BOUNDS`).
+        starts : sequence of ndarray, shape (n_theta,)
+            Starting points tried besides the current hyperparameters (clipped into the bounds).
+        weight_prior : WeightCovariancePrior, optional
+            Fit the matrix-t likelihood of the learned weight covariance.
+        fit_pseudo_count : bool
+            Also fit the prior's pseudo-count.
 
         Returns
         -------
-        log_marginal_likelihood : float
-            The value at the optimum.
+        HyperparameterFit
+            The optimum, its bounds and the names of its entries.
         """
         if self.n_samples == 0:
             raise ValueError("fit_hyperparameters needs data: add a demonstration first")
         rng = check_random_state(random_state)
-        bounds = self.kernel.bounds
-        if fit_noise:
-            bounds = np.vstack([bounds, np.log(NOISE_BOUNDS)]) if len(bounds) else \
-                np.log([NOISE_BOUNDS])
-        if len(bounds) == 0:
-            return self.log_marginal_likelihood()
+        names = self.hyperparameter_names(fit_noise, fit_pseudo_count)
+        if bounds is None:
+            parts = [self._kernel.bounds.reshape(-1, 2)]
+            if fit_noise:
+                parts.append(np.log([NOISE_BOUNDS]))
+            if fit_pseudo_count:
+                parts.append(np.log([PSEUDO_COUNT_BOUNDS]))
+            bounds = np.vstack(parts)
+        bounds = np.asarray(bounds, dtype=float).reshape(-1, 2)
+        if len(bounds) != len(names):
+            raise ValueError(f"Expected bounds with shape ({len(names)}, 2), got {bounds.shape}")
+        current = self._theta(fit_noise, weight_prior, fit_pseudo_count)
+        if len(names) == 0:
+            value = self.log_marginal_likelihood(weight_prior=weight_prior)
+            return HyperparameterFit(value, current, bounds, names)
 
         def objective(theta):
-            value, gradient = self.log_marginal_likelihood(theta, True, fit_noise)
+            value, gradient = self.log_marginal_likelihood(theta, True, fit_noise, weight_prior,
+                                                           fit_pseudo_count)
             if not np.isfinite(value):
                 return 1e25, np.zeros_like(theta)
             return -value, -gradient
 
-        starts = [np.clip(self._theta(fit_noise), bounds[:, 0], bounds[:, 1])]
-        starts += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(n_restarts)]
+        candidates = [current, *[np.asarray(start, dtype=float) for start in starts]]
+        candidates = [np.clip(start, bounds[:, 0], bounds[:, 1]) for start in candidates]
+        candidates += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(n_restarts)]
         best = None
-        for start in starts:
+        for start in candidates:
             result = minimize(objective, start, jac=True, method="L-BFGS-B", bounds=bounds)
             if best is None or result.fun < best.fun:
                 best = result
-        n_kernel = len(self.kernel.theta)
-        kernel = clone(self.kernel).clone_with_theta(best.x[:n_kernel])
-        noise = float(np.exp(best.x[n_kernel])) if fit_noise else self.noise
-        X, Y = self.X_, self.Y_
-        self.kernel, self.noise = kernel, noise
-        self.fit(X, Y)
-        return float(-best.fun)
+        n_kernel = len(self._kernel.theta)
+        kernel = self._kernel.clone_with_theta(best.x[:n_kernel])
+        noise = float(np.exp(best.x[n_kernel])) if fit_noise else None
+        self.set_hyperparameters(kernel=kernel, noise=noise)
+        return HyperparameterFit(float(-best.fun), best.x.copy(), bounds, names)
+
+
+@dataclass(frozen=True)
+class HyperparameterFit:
+    """The result of :meth:`SharedKernelGP.fit_hyperparameters`.
+
+    Attributes
+    ----------
+    log_marginal_likelihood : float
+    theta : ndarray, shape (n_theta,)
+        The log-hyperparameters at the optimum.
+    bounds : ndarray, shape (n_theta, 2)
+    names : list of str
+        What each entry of ``theta`` is (:meth:`SharedKernelGP.hyperparameter_names`).
+    """
+
+    log_marginal_likelihood: float
+    theta: np.ndarray
+    bounds: np.ndarray
+    names: list[str]
+
+    def at_bounds(self, tolerance: float = 1e-3) -> list[tuple[str, str, float]]:
+        """``(name, "lower" | "upper", value)`` of every entry within ``tolerance`` (in log
+        space) of a bound."""
+        out = []
+        for name, value, (low, high) in zip(self.names, self.theta, self.bounds, strict=True):
+            if low == high:
+                continue
+            if value - low <= tolerance:
+                out.append((name, "lower", float(np.exp(value))))
+            elif high - value <= tolerance:
+                out.append((name, "upper", float(np.exp(value))))
+        return out

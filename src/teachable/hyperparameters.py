@@ -1,0 +1,175 @@
+"""Fitting a skill's hyperparameters so that the fit does not collapse, and saying when it does.
+
+:meth:`teachable.Skill.fit_hyperparameters` maximises the log marginal likelihood of the weights
+(thesis §3.1; the matrix-t likelihood with a learned weight covariance). Two things make that fit
+trustworthy on real data, whatever the units:
+
+* **bounds and starts relative to the data.** A kernel whose bounds are scikit-learn's defaults,
+  (1e-5, 1e5) in any units, gets instead length scales within ``[1e-2, 1e2]`` times the spread
+  of the contexts, an amplitude within ``[1e-3, 1e3]`` times the weights' variance, the noise
+  sigma_s^2 within ``[1e-8, 10]`` times it, and one more start at those data-scaled values
+  (spread, variance, a tenth of it for the noise) beside the current hyperparameters. With the
+  learned weight covariance the kernel's amplitude is fixed at one instead: ``B`` carries the
+  scale. Bounds a user chose are kept as they are.
+* **a warning for every hyperparameter that ends at a bound**
+  (:class:`HyperparameterBoundWarning`, naming it): a length scale at its lower bound means the
+  contexts explain nothing and the skill predicts the context-free mean; at its upper bound, that
+  the context is ignored.
+
+The observation noise sigma_ProMP^2 is fitted per dimension from the ridge residuals of the
+demonstrations, ``sum |tau_d - Phi w_d|^2 / (m (T - tr H))`` with ``H`` the ridge hat matrix.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.gaussian_process.kernels import Kernel
+
+from .gp.regressor import PSEUDO_COUNT_BOUNDS
+
+__all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
+           "warn_at_bounds"]
+
+#: scikit-learn's default bounds of every kernel hyperparameter.
+SKLEARN_DEFAULT_BOUNDS = (1e-5, 1e5)
+
+#: Bounds relative to the data (see the module docstring).
+LENGTH_SCALE_RANGE = (1e-2, 1e2)
+AMPLITUDE_RANGE = (1e-3, 1e3)
+NOISE_RANGE = (1e-8, 1e1)
+
+
+class HyperparameterBoundWarning(UserWarning):
+    """A fitted hyperparameter ended at one of its bounds (named in the message): the optimum
+    lies beyond the range searched, or the data say nothing about it."""
+
+
+@dataclass(frozen=True)
+class FitPlan:
+    """How to fit: the kernel with its bounds, the bounds of every log-hyperparameter, starts.
+
+    Attributes
+    ----------
+    kernel : sklearn Kernel
+        The kernel in use, with data-relative bounds where it had the defaults.
+    bounds : ndarray, shape (n_theta, 2) or None
+        Log-space bounds in the order of ``SharedKernelGP.hyperparameter_names`` (None: the
+        GP's defaults).
+    starts : list of ndarray
+        Starting points besides the current hyperparameters.
+    """
+
+    kernel: Kernel
+    bounds: np.ndarray | None
+    starts: list
+
+
+def _has_default_bounds(kernel: Kernel) -> bool:
+    free = [h for h in kernel.hyperparameters if not h.fixed]
+    return bool(free) and all(np.allclose(np.asarray(h.bounds, dtype=float).reshape(-1, 2),
+                                          [SKLEARN_DEFAULT_BOUNDS]) for h in free)
+
+
+def _relative(kernel: Kernel, spread: np.ndarray, variance: float | None) -> tuple[Kernel, dict]:
+    """A copy of ``kernel`` with data-relative bounds, and its data-scaled values by name;
+    ``variance=None`` fixes the amplitudes at one instead (the learned covariance carries the
+    scale)."""
+    params, values = {}, {}
+    for h in kernel.hyperparameters:
+        if h.fixed:
+            continue
+        size = h.n_elements
+        if variance is None and h.name.endswith("constant_value"):
+            params[h.name], params[f"{h.name}_bounds"] = 1.0, "fixed"
+            continue
+        if h.name.endswith("length_scale"):
+            scale = spread if size == spread.size else np.full(size, spread.mean())
+            (low, high), start = LENGTH_SCALE_RANGE, scale
+        elif h.name.endswith("noise_level"):
+            scale = np.full(size, variance or 1.0)
+            (low, high), start = NOISE_RANGE, 0.1 * scale
+        else:   # amplitudes (constant_value) and anything else of the weights' scale
+            scale = np.full(size, variance or 1.0)
+            (low, high), start = AMPLITUDE_RANGE, scale
+        bounds = np.column_stack([low * scale, high * scale])
+        params[f"{h.name}_bounds"] = tuple(bounds[0]) if size == 1 else bounds
+        values[h.name] = float(start[0]) if size == 1 else start
+    return clone(kernel).set_params(**params), values
+
+
+def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance: float,
+             fit_noise: bool, pseudo_count: float | None) -> FitPlan:
+    """Bounds and starts for a fit (see the module docstring).
+
+    Parameters
+    ----------
+    kernel : sklearn Kernel
+        The kernel in use (the fit starts from it).
+    noise : float
+        The sigma_s^2 in use.
+    contexts : ndarray, shape (m, n_context_dims)
+        In the kernel's input units.
+    output_variance : float
+        The scale of the weights' variance in the model's units.
+    fit_noise : bool
+    pseudo_count : float or None
+        The weight prior's pseudo-count if it is fitted too.
+    """
+    if not _has_default_bounds(kernel):
+        return FitPlan(kernel, None, [])
+    spread = contexts.std(axis=0) if contexts.shape[0] > 1 else np.ones(contexts.shape[1])
+    top = float(spread.max()) if spread.size and spread.max() > 0 else 1.0
+    spread = np.where(spread > 1e-3 * top, spread, top)
+    variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
+    relative, values = _relative(kernel, spread, None if pseudo_count is not None else variance)
+    start = clone(relative).set_params(**values).theta
+    bounds = [relative.bounds.reshape(-1, 2)]
+    if fit_noise:
+        bounds.append(np.log([[NOISE_RANGE[0] * variance, NOISE_RANGE[1] * variance]]))
+        start = np.append(start, np.log(0.1 * variance))
+    if pseudo_count is not None:
+        bounds.append(np.log([PSEUDO_COUNT_BOUNDS]))
+        start = np.append(start, np.log(pseudo_count))
+    return FitPlan(relative, np.vstack(bounds), [start])
+
+
+def residual_noise(on_phase: np.ndarray, weights: np.ndarray, basis: np.ndarray,
+                   ridge: float) -> np.ndarray:
+    """sigma_ProMP,d^2 per dimension from the ridge residuals, shape (n_dims,).
+
+    Parameters
+    ----------
+    on_phase : ndarray, shape (m, n_steps, n_dims)
+        The demonstrations on the phase grid.
+    weights : ndarray, shape (m, n_basis, n_dims)
+        Their ridge weights.
+    basis : ndarray, shape (n_steps, n_basis)
+    ridge : float
+    """
+    residuals = on_phase - np.einsum("tn,knd->ktd", basis, weights)
+    singular = np.linalg.svd(basis, compute_uv=False) ** 2
+    hat_trace = float(np.sum(singular / (singular + ridge))) if ridge > 0 else float(
+        np.count_nonzero(singular > 1e-12 * singular.max()))
+    n_steps = basis.shape[0]
+    dof = max(n_steps - hat_trace, 1.0) * on_phase.shape[0]
+    return np.einsum("ktd,ktd->d", residuals, residuals) / dof
+
+
+def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[str]:
+    """Issue one :class:`HyperparameterBoundWarning` per entry; return the messages."""
+    messages = []
+    for name, side, value in at_bounds:
+        hint = {"lower": "the data do not constrain it from below",
+                "upper": "the data do not constrain it from above"}[side]
+        if name.endswith("length_scale") or "length_scale[" in name:
+            hint = ("the contexts explain (almost) nothing: the skill predicts the context-free "
+                    "mean" if side == "lower" else "the prediction (almost) ignores the context")
+        message = (f"{what}: the fitted {name} = {value:.3g} is at its {side} bound ({hint}); "
+                   f"widen the bounds, add demonstrations, or fix it")
+        warnings.warn(message, HyperparameterBoundWarning, stacklevel=3)
+        messages.append(message)
+    return messages
