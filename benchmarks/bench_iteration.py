@@ -75,7 +75,27 @@ def make_skill(config: dict) -> Skill:
     return Skill(n_basis=config["n_basis"], n_steps=config["n_steps"], ridge=config["ridge"],
                  kernel=squared_exponential(config["signal_variance"], config["length_scale"]),
                  noise=config["noise"], promp_noise=config["promp_noise"],
-                 n_dims=config["n_dims"])
+                 n_dims=config["n_dims"], weight_covariance=config["weight_covariance"])
+
+
+def learned_weight_covariance(W: np.ndarray, alpha: np.ndarray, kappa: float) -> np.ndarray:
+    """The learned B of ``weight_covariance="learned"`` (zero prior mean), as a user would write
+    it from a fitted GP: ``(kappa diag(b0) + W^T A^-1 W) / (kappa + m)`` times the Student-t
+    factor (m - 1) / (m - 3), with ``b0`` each weight's mean square (floored at 1e-6 of their
+    mean) and ``alpha = A^-1 W``."""
+    m = len(W)
+    base = np.mean(W ** 2, axis=0)
+    base = np.maximum(base, 1e-6 * base.mean())
+    B = W.T @ alpha
+    B[np.diag_indices_from(B)] += kappa * base
+    return B / (kappa + m) * ((m - 1) / (m - 3) if m >= 4 else 3.0)
+
+
+def step_levels(B: np.ndarray, basis: np.ndarray, n_dims: int) -> np.ndarray:
+    """``sum_d phi_t^T B_dd phi_t`` per step, shape (n_steps,)."""
+    n = basis.shape[1]
+    blocks = B.reshape(n, n_dims, n, n_dims)
+    return sum(np.einsum("tn,nm,tm->t", basis, blocks[:, d, :, d], basis) for d in range(n_dims))
 
 
 def uncertainty_from_variance(s2, basis_sq_norms, promp_noise, n_dims, chunk=8192):
@@ -116,6 +136,8 @@ class SklearnRefit:
     name = "sklearn"
 
     def __init__(self, base: Skill, X_star: np.ndarray, max_block_bytes: int):
+        self.learned = base.weight_covariance == "learned"
+        self.kappa = base.pseudo_count_
         self.kernel, self.noise = base.kernel, base.noise
         self.encoder, self.promp_noise, self.n_dims = base.encoder, base.promp_noise, base.n_dims
         self.basis_sq = base.encoder.basis_sq_norms
@@ -139,7 +161,16 @@ class SklearnRefit:
             means.append(mean)
             variances.append(std[:, 0] ** 2)
         s2 = np.concatenate(variances)
-        unc = uncertainty_from_variance(s2, self.basis_sq, self.promp_noise, self.n_dims)
+        if self.learned:    # unc = mean_t sqrt(D sigma^2 + s^2 sum_d phi_t^T B_dd phi_t)
+            levels = step_levels(learned_weight_covariance(W, gpr.alpha_, self.kappa),
+                                 self.encoder.basis, self.n_dims)
+            unc = np.empty(len(s2))
+            for start in range(0, len(s2), 8192):
+                block = s2[start:start + 8192]
+                unc[start:start + 8192] = np.sqrt(self.n_dims * self.promp_noise
+                                                  + block[:, None] * levels[None, :]).mean(1)
+        else:
+            unc = uncertainty_from_variance(s2, self.basis_sq, self.promp_noise, self.n_dims)
         self._last = {"variance": s2, "mean": np.concatenate(means)}
         return int(np.argmax(unc)), unc
 
@@ -154,6 +185,8 @@ class NaiveFormula:
     name = "naive"
 
     def __init__(self, base: Skill, X_star: np.ndarray, block: int = 128):
+        self.learned = base.weight_covariance == "learned"
+        self.kappa, self.W = base.pseudo_count_, base.gp.Y_.copy()
         self.kernel, self.noise = base.kernel, base.noise
         self.encoder, self.promp_noise, self.n_dims = base.encoder, base.promp_noise, base.n_dims
         self.C = base.gp.X_.copy()
@@ -170,6 +203,10 @@ class NaiveFormula:
         L = np.linalg.cholesky(self.kernel(C) + self.noise * np.eye(m))   # fresh, O(m^3)
         n_steps, P = self.encoder.n_steps, self.Phi.shape[1]
         eye_P = np.eye(P)
+        if self.learned:    # Sigma_w = s^2 B, B from all m weights
+            W = np.vstack([self.W, self.encoder.encode(trajectory).ravel()])
+            alpha = np.linalg.solve(L.T, np.linalg.solve(L, W))
+            eye_P = learned_weight_covariance(W, alpha, self.kappa)
         floor = self.promp_noise * np.eye(self.Phi.shape[0])
         s2_all, unc_all = np.empty(len(self.X_star)), np.empty(len(self.X_star))
         for start in range(0, len(self.X_star), self.block):
@@ -547,6 +584,10 @@ def parse_args(argv=None):
                         help="BLAS/OpenMP threads for every method (default 1; see README)")
     parser.add_argument("--report-only", action="store_true",
                         help="redraw results.md and scaling.png from OUT/results.json")
+    parser.add_argument("--weight-covariance", choices=["isotropic", "learned"],
+                        default="isotropic",
+                        help="the skill's weight covariance: the thesis' s^2 I, or the learned "
+                             "s^2 B (every method then scores with B)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: m 10 100, K 100 1000, budget 0.5 s")
     return parser.parse_args(argv)
@@ -569,7 +610,7 @@ def main(argv=None) -> int:
               "max_iterations": args.max_iterations,
               "max_iterations_teachable": args.max_iterations_teachable,
               "max_block_bytes": 2**30, "naive_block": 128, "seed": args.seed,
-              "blas_threads": args.threads}
+              "blas_threads": args.threads, "weight_covariance": args.weight_covariance}
     results = {"config": config, "machine": machine_info(),
                "command": "python " + " ".join([sys.argv[0], *(argv or sys.argv[1:])]),
                "started": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),

@@ -16,6 +16,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import HyperparameterBoundWarning, Skill
+from teachable.bands import spread_factor
 from teachable.gp.coregionalization import (
     WeightCovariancePrior,
     diagonal_base,
@@ -23,7 +24,6 @@ from teachable.gp.coregionalization import (
     posterior_weight_covariance,
 )
 from teachable.gp.regressor import SharedKernelGP
-from teachable.skill import spread_factor
 
 
 def varied(context, rng, n_samples=60):
@@ -77,6 +77,8 @@ def test_the_scatter_follows_every_edit(rng):
         gp = SharedKernelGP(ConstantKernel(1.0) * RBF(0.7), noise=1e-2, prior_mean=prior_mean)
         for step in range(12):
             gp.add(rng.uniform(-1, 1, 2), rng.normal(size=5))
+            if step in (4, 8):
+                gp.remove(gp.n_samples - 1)         # an undo: O(P^2) on the kept terms
             if step == 6:
                 gp.remove(2)
             if step == 9:
@@ -89,7 +91,7 @@ def test_the_scatter_follows_every_edit(rng):
 
 # ---------------------------------------------------------------------------- the bands
 def test_learned_skill_keeps_the_mean_and_s2_and_builds_both_bands(rng):
-    skill, contexts = learned_skill(rng)
+    skill, contexts = learned_skill(rng, prior_mean="zero")
     isotropic = Skill(n_basis=6, n_steps=40, noise=1e-2)
     for c, d in zip(contexts, skill.demonstrations, strict=True):
         isotropic.add_demonstration(c, d.trajectory)
@@ -331,6 +333,13 @@ def test_isotropic_fit_from_default_units_does_not_collapse(rng):
         skill.fit_hyperparameters()
     length = skill.kernel_.get_params()["k2__length_scale"]
     assert 30 < length < 3e4
+
+
+def test_the_default_prior_mean_follows_the_model():
+    assert Skill().prior_mean == "zero"                               # the thesis
+    assert Skill(weight_covariance="learned").prior_mean == "mean"
+    assert Skill(normalize=True).prior_mean == "mean"
+    assert Skill(normalize=True, prior_mean="zero").prior_mean == "zero"
 
 
 def test_bad_settings_are_refused():

@@ -29,10 +29,11 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.gaussian_process.kernels import Kernel
 
+from .gp.coregionalization import WeightCovariancePrior, diagonal_base
 from .gp.regressor import PSEUDO_COUNT_BOUNDS
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
-           "warn_at_bounds"]
+           "warn_at_bounds", "SkillFit", "fit_skill"]
 
 #: scikit-learn's default bounds of every kernel hyperparameter.
 SKLEARN_DEFAULT_BOUNDS = (1e-5, 1e5)
@@ -173,3 +174,54 @@ def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[s
         warnings.warn(message, HyperparameterBoundWarning, stacklevel=3)
         messages.append(message)
     return messages
+
+
+@dataclass(frozen=True)
+class SkillFit:
+    """What :func:`fit_skill` fitted besides the GP's kernel and noise.
+
+    Attributes
+    ----------
+    pseudo_count : float or None
+        The learned covariance's kappa (None for the thesis' model).
+    promp_noise : ndarray of shape (n_dims,), or None
+        sigma_ProMP,d^2 in the model's units (None if not fitted).
+    warnings : list of str
+        The messages of the :class:`HyperparameterBoundWarning` issued.
+    """
+
+    pseudo_count: float | None
+    promp_noise: np.ndarray | None
+    warnings: list
+
+
+def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
+              fit_promp_noise: bool) -> SkillFit:
+    """Fit a skill's GP (kernel, noise; the matrix-t likelihood and kappa with the learned
+    covariance) with the plan of :func:`plan_fit`, and sigma_ProMP^2 from the residuals."""
+    gp = skill.gp
+    learned = skill.weight_covariance == "learned"
+    X = gp.X_ if gp.input_scale_ is None else gp.X_ / gp.input_scale_
+    Y_centred = gp.Y_ - gp.mean_vector()[None, :]
+    variance = 1.0 if learned else float(np.mean(Y_centred ** 2))
+    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise,
+                    skill.pseudo_count_ if learned else None)
+    prior = (WeightCovariancePrior(diagonal_base(Y_centred), skill.pseudo_count_)
+             if learned else None)
+    gp.set_hyperparameters(kernel=plan.kernel)
+    result = gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,
+                                    random_state=random_state, bounds=plan.bounds,
+                                    starts=plan.starts, weight_prior=prior,
+                                    fit_pseudo_count=learned)
+    promp_noise = None
+    if fit_promp_noise:
+        demonstrations = skill.demonstrations
+        scale = (np.ones(skill.n_dims) if skill.standardization_ is None
+                 else skill.standardization_.scale)
+        promp_noise = np.maximum(residual_noise(
+            np.array([d.trajectory for d in demonstrations]),
+            np.array([d.weights for d in demonstrations]), skill.encoder.basis,
+            skill.ridge) / scale ** 2, 1e-12)
+    messages = warn_at_bounds(result.at_bounds(), "Skill.fit_hyperparameters")
+    return SkillFit(float(np.exp(result.theta[-1])) if learned else None, promp_noise,
+                    messages)

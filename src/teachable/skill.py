@@ -34,19 +34,16 @@ from ._validation import (
     check_random_state,
     check_trajectory,
 )
+from .bands import Bands, compute_bands
 from .basis import default_width
 from .gp.candidates import CandidateSet
-from .gp.coregionalization import (
-    WeightCovariancePrior,
-    diagonal_base,
-    posterior_weight_covariance,
-)
+from .gp.coregionalization import WeightCovariancePrior, diagonal_base
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 from .gp.regressor import PriorMean, SharedKernelGP
 from .gp.solver import NotPositiveDefiniteError
-from .hyperparameters import plan_fit, residual_noise, warn_at_bounds
+from .hyperparameters import fit_skill
 from .normalization import Standardization, estimate_standardization
-from .prediction import Prediction, _step_quadratic
+from .prediction import Prediction
 from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
@@ -99,9 +96,12 @@ class Skill:
         sigma_ProMP^2, variance of the trajectory noise around ``Phi w`` (default 1e-4: the
         floor of the per-step variance, so ``unc`` never falls below ``sqrt(D * 1e-4)``);
         :meth:`fit_hyperparameters` fits it per dimension (:attr:`promp_noise_`).
-    prior_mean : {"zero", "mean"}
+    prior_mean : {"zero", "mean"}, optional
         "zero" is the thesis' prior (far from the data the skill predicts the zero trajectory,
         with high uncertainty); "mean" predicts the average demonstration there instead.
+        Default: "zero" for the thesis' model, "mean" with ``normalize=True`` or
+        ``weight_covariance="learned"`` (where zero would be a constant path at the data's
+        mean position).
     width : float, optional
         Basis width h (variance in phase units); default half the squared centre spacing.
     n_dims : int, optional
@@ -135,11 +135,14 @@ class Skill:
 
     def __init__(self, n_basis: int = 5, n_steps: int = 50, ridge: float = 1e-4, *,
                  kernel: Kernel | None = None, noise: float = 1e-4, promp_noise: float = 1e-4,
-                 prior_mean: PriorMean = "zero", width: float | None = None,
+                 prior_mean: PriorMean | None = None, width: float | None = None,
                  n_dims: int | None = None, weight_covariance: WeightCovariance = "isotropic",
                  normalize: bool = False, context_phase: float | None = None,
                  pseudo_count: float = DEFAULT_PSEUDO_COUNT) -> None:
         self.encoder = ProMPEncoder(n_basis=n_basis, n_steps=n_steps, ridge=ridge, width=width)
+        if prior_mean is None:
+            prior_mean = ("mean" if normalize is True or weight_covariance == "learned"
+                          else "zero")
         self.gp = SharedKernelGP(kernel=kernel, noise=noise, prior_mean=prior_mean)
         self.promp_noise = check_nonnegative(promp_noise, "promp_noise")
         self._n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
@@ -396,45 +399,27 @@ class Skill:
     def weight_scale_matrix(self) -> np.ndarray:
         """``B`` in the model's units, shape (P, P): the identity for "isotropic", else the
         posterior mean ``E[B | Y]`` (recomputed when the data change)."""
-        return self._bands()[1]
+        return self._bands().B
 
-    def _bands(self) -> tuple:
-        """``(key, B, scaled, step_quadratic, levels, observation)`` for the current state:
-        ``B`` (P, P) in model units; ``scaled``, the weights' covariance per unit of ``s^2``
-        in data units (``B`` times :func:`spread_factor`, scaled by sigma_d); its
-        ``phi_t^T scaled_dd phi_t`` (n_steps, n_dims); the score levels ``(levels,
-        level_weights, constant)`` of :func:`mean_step_std`; sigma_ProMP,d^2 in data units."""
+    def _bands(self) -> Bands:
+        """The covariance structure of the current data (cached per change)."""
         key = (self.gp.revision, id(self._standardization), self._pseudo_count,
                None if self._promp_noise is None else self._promp_noise.tobytes(),
                self._output_dims())
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache
-        D, P = self._output_dims(), self.n_basis * self._output_dims()
-        m = self.gp.n_samples
-        if self.weight_covariance == "isotropic" or m == 0:
-            B = np.eye(P)
-        else:
-            Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
-            prior = WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
-            B = posterior_weight_covariance(self.gp.residual_scatter(), m, prior)
-        scale = np.tile(self._data_scale(), self.n_basis)
-        scaled = spread_factor(m, self.weight_covariance) * B * scale[:, None] * scale[None, :]
-        quadratic = np.maximum(_step_quadratic(self.encoder.basis, scaled, D), 0.0)
-        observation = self.promp_noise_ * self._data_scale() ** 2
-        levels, counts = np.unique(np.round(quadratic.sum(axis=1), 12), return_counts=True)
-        totals = quadratic.sum(axis=1)
-        representative = np.array([totals[np.round(totals, 12) == v].mean() for v in levels])
-        self._cache = (key, B, scaled, quadratic, (representative, counts / self.n_steps,
-                                                float(observation.sum())), observation)
-        return self._cache
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, compute_bands(
+                self.gp, self.encoder.basis, self._output_dims(), self.weight_covariance,
+                self._pseudo_count, self._data_scale(), self.promp_noise_))
+        return self._cache[1]
 
     def _uncertainty_from_variance(self, weight_variance: np.ndarray) -> np.ndarray:
         if self._thesis_model():
             levels, counts = self.encoder.basis_sq_norm_levels
             return mean_step_std(weight_variance, levels, counts / self.n_steps,
                                  self.promp_noise, self._output_dims())
-        levels, level_weights, constant = self._bands()[4]
-        return mean_step_std(weight_variance, levels, level_weights, constant, 1)
+        bands = self._bands()
+        return mean_step_std(weight_variance, bands.levels, bands.level_weights,
+                             bands.constant, 1)
 
     # ------------------------------------------------------------------ prediction
     def predict(self, context) -> Prediction:
@@ -471,10 +456,11 @@ class Skill:
             covariance = total * np.eye(self.n_basis * D)
             observation = np.full(D, self.promp_noise)
         else:
-            _, _, scaled, quadratic, _, observation = self._bands()
-            band = s2 * quadratic + observation[None, :]
-            predictive = total * quadratic + observation[None, :]
-            covariance = total * scaled
+            bands = self._bands()
+            observation = bands.observation
+            band = s2 * bands.quadratic + observation[None, :]
+            predictive = total * bands.quadratic + observation[None, :]
+            covariance = total * bands.scaled
         covariance.flags.writeable = False
         prediction = Prediction(
             context=context, mean=self.encoder.decode(weight_mean), variance=band,
@@ -629,29 +615,12 @@ class Skill:
         """
         if not self._demonstrations:
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
-        n_restarts = check_int(n_restarts, "n_restarts", 0)
-        learned = self.weight_covariance == "learned"
-        X = self.gp.X_ if self.gp.input_scale_ is None else self.gp.X_ / self.gp.input_scale_
-        Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
-        variance = 1.0 if learned else float(np.mean(Y_centred ** 2))
-        plan = plan_fit(self.gp.kernel_, self.gp.noise_, X, variance, fit_noise,
-                        self._pseudo_count if learned else None)
-        prior = (WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
-                 if learned else None)
-        self._gp_call(self.gp.set_hyperparameters, plan.kernel)
-        result = self.gp.fit_hyperparameters(
-            fit_noise=fit_noise, n_restarts=n_restarts, random_state=random_state,
-            bounds=plan.bounds, starts=plan.starts, weight_prior=prior,
-            fit_pseudo_count=learned)
-        if learned:
-            self._pseudo_count = float(np.exp(result.theta[-1]))
-        if fit_promp_noise:
-            scale = self._data_scale()
-            noise = residual_noise(np.array([d.trajectory for d in self._demonstrations]),
-                                   np.array([d.weights for d in self._demonstrations]),
-                                   self.encoder.basis, self.ridge) / scale ** 2
-            self._promp_noise = np.maximum(noise, 1e-12)
-        warn_at_bounds(result.at_bounds(), "Skill.fit_hyperparameters")
+        fitted = fit_skill(self, fit_noise, check_int(n_restarts, "n_restarts", 0),
+                           random_state, fit_promp_noise)
+        if fitted.pseudo_count is not None:
+            self._pseudo_count = fitted.pseudo_count
+        if fitted.promp_noise is not None:
+            self._promp_noise = fitted.promp_noise
         self._fitted = True
         return self
 
@@ -742,19 +711,6 @@ class Skill:
         for context, trajectory in zip(contexts, trajectories, strict=True):
             skill.add_demonstration(context, trajectory)
         return skill
-
-
-def spread_factor(n_samples: int, weight_covariance: str) -> float:
-    """How much wider a new demonstration's weights spread than ``E[B | Y]`` says, because
-    ``B`` is estimated from m demonstrations: a Student-t with m - 1 degrees of freedom has
-    (m - 1) / (m - 3) times the variance of its Gaussian (the matrix-t's own count, kappa + m +
-    2, would count the data-derived prior mean as kappa more demonstrations). 1 for the
-    thesis' fixed ``B = I``; capped at 3 below four demonstrations."""
-    if weight_covariance == "isotropic":
-        return 1.0
-    if n_samples < 4:
-        return 3.0
-    return (n_samples - 1.0) / (n_samples - 3.0)
 
 
 def _check_unit_interval(value, name: str) -> float:

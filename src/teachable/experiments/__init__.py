@@ -48,6 +48,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
     Experiment("arm-joint-space", "teachable.experiments.arm", "run_joint_space",
                "report_joint_space", "§5, Learning in Joint Space (beyond the thesis)",
                requires="sim"),
+    Experiment("real-holdout", "teachable.experiments.real_holdout", "run_task", "report",
+               "beyond the thesis: calibration on real demonstrations"),
 ]}
 
 

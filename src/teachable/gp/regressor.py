@@ -354,6 +354,11 @@ class SharedKernelGP:
         """Delete training point ``index`` (O(m^2) factor update, O(m^2 P) re-solve; the last
         point, e.g. an undo, in O(m P): the other rows of L, Z and u stay as they are)."""
         last = index == self.n_samples - 1
+        current = last and self._scatter_at == self._revision and self.n_samples > 1
+        if current:   # Z^T Z, Z^T u, u^T u lose the last row's terms: O(P^2)
+            z, u = self._Z[-1], self._u[-1]
+            ZZ, Zu, uu = self._scatter_terms
+            self._scatter_terms = (ZZ - np.outer(z, z), Zu - z * u, uu - u * u)
         self._solver.remove(index)
         self.X_ = np.delete(self.X_, index, axis=0)
         self.Y_ = np.delete(self.Y_, index, axis=0)
@@ -366,6 +371,8 @@ class SharedKernelGP:
         else:
             self._refresh_solves()
         self._record_change(index)   # rows >= index of L moved up and were updated
+        if current:
+            self._scatter_at = self._revision
 
     def replace(self, index: int, x: np.ndarray | None, y: np.ndarray) -> None:
         """Replace training point ``index``; with the same input only the outputs change and the
@@ -454,8 +461,9 @@ class SharedKernelGP:
         """``S = Y_c^T A^-1 Y_c``, shape (P, P), with ``Y_c`` the outputs minus the prior mean:
         the statistic of the learned weight covariance (:mod:`.coregionalization`).
 
-        Kept up to date by appends in O(P^2) (``Z^T Z``, ``Z^T u`` and ``u^T u`` each gain one
-        term); any other change recomputes them in O(m P^2).
+        Kept up to date by appends and by removing the last point in O(P^2) (``Z^T Z``,
+        ``Z^T u`` and ``u^T u`` gain or lose one term); any other change recomputes them in
+        O(m P^2).
         """
         if self.n_samples == 0:
             raise ValueError("the residual scatter needs data: add a demonstration first")

@@ -1,0 +1,204 @@
+"""The predictors compared by ``real-holdout``: teachable's models and independent baselines.
+
+Each method takes the training demonstrations (contexts (m, c), trajectories on the phase grid
+(m, T, D)) and a held-out context, and returns the predicted mean (T, D), the variance where
+the held-out demonstration is expected (T, D) and a scalar uncertainty.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+from ..basis import phase as phase_grid
+from ..hyperparameters import HyperparameterBoundWarning
+from ..skill import Skill
+
+__all__ = ["Fold", "Answer", "METHODS", "method_names"]
+
+
+@dataclass(frozen=True)
+class Fold:
+    """One leave-one-out split.
+
+    Attributes
+    ----------
+    contexts : ndarray, shape (m, n_context_dims)
+    trajectories : ndarray, shape (m, n_steps, n_dims)
+        The training demonstrations on the phase grid.
+    raw : list of ndarray
+        The same demonstrations as recorded (any length), for the skills.
+    context : ndarray, shape (n_context_dims,)
+        The held-out demonstration's context (its start position).
+    settings : dict
+        ``n_basis``, ``n_steps``, ``ridge`` and the fit's ``n_restarts``, ``random_state``.
+    """
+
+    contexts: np.ndarray
+    trajectories: np.ndarray
+    raw: list
+    context: np.ndarray
+    settings: dict
+
+
+@dataclass(frozen=True)
+class Answer:
+    """A method's prediction for the held-out context.
+
+    Attributes
+    ----------
+    mean, variance : ndarray, shape (n_steps, n_dims)
+    uncertainty : float
+    warnings : int
+        Hyperparameter-at-bound warnings of the fit.
+    """
+
+    mean: np.ndarray
+    variance: np.ndarray
+    uncertainty: float
+    warnings: int = 0
+
+
+def _spread(trajectories: np.ndarray) -> np.ndarray:
+    """Per-step, per-dimension variance of the training demonstrations (ddof 1)."""
+    return np.maximum(trajectories.var(axis=0, ddof=1), 1e-12)
+
+
+def _mean_std(variance: np.ndarray) -> float:
+    return float(np.mean(np.sqrt(variance.sum(axis=1))))
+
+
+def _skill_answer(fold: Fold, condition_on_start: bool = False, **kwargs) -> Answer:
+    s = fold.settings
+    n_context = fold.contexts.shape[1]
+    skill = Skill(n_basis=s["n_basis"], n_steps=s["n_steps"], ridge=s["ridge"],
+                  kernel=ConstantKernel(1.0) * RBF(np.ones(n_context)), **kwargs)
+    for context, trajectory in zip(fold.contexts, fold.raw, strict=True):
+        skill.add_demonstration(context, trajectory)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", HyperparameterBoundWarning)
+        skill.fit_hyperparameters(n_restarts=s["n_restarts"], random_state=s["random_state"])
+    prediction = skill.predict(fold.context)
+    if condition_on_start:
+        prediction = prediction.condition(0.0, fold.context, dims=list(range(n_context)))
+    n_warnings = sum(issubclass(w.category, HyperparameterBoundWarning) for w in caught)
+    return Answer(prediction.mean, prediction.predictive_variance, prediction.uncertainty,
+                  n_warnings)
+
+
+def thesis_isotropic(fold: Fold) -> Answer:
+    """The thesis' model as a new user runs it: data units, fitted hyperparameters."""
+    return _skill_answer(fold)
+
+
+def calibrated(fold: Fold) -> Answer:
+    """Learned weight covariance on standardized data, fitted."""
+    return _skill_answer(fold, weight_covariance="learned", normalize=True)
+
+
+def calibrated_start(fold: Fold) -> Answer:
+    """The calibrated skill, its prediction conditioned to start at the context."""
+    return _skill_answer(fold, condition_on_start=True, weight_covariance="learned",
+                         normalize=True)
+
+
+def context_free_mean(fold: Fold) -> Answer:
+    variance = _spread(fold.trajectories)
+    return Answer(fold.trajectories.mean(axis=0), variance, _mean_std(variance))
+
+
+def nearest_context(fold: Fold) -> Answer:
+    nearest = int(np.argmin(np.linalg.norm(fold.contexts - fold.context, axis=1)))
+    variance = _spread(fold.trajectories)
+    return Answer(fold.trajectories[nearest], variance, _mean_std(variance))
+
+
+def _gpr(n_context: int) -> GaussianProcessRegressor:
+    kernel = (ConstantKernel(1.0) * RBF(np.ones(n_context))
+              + WhiteKernel(1e-2, (1e-8, 1e1)))
+    return GaussianProcessRegressor(kernel, normalize_y=True, n_restarts_optimizer=2,
+                                    random_state=0)
+
+
+def _fit(model: GaussianProcessRegressor, X: np.ndarray, Y: np.ndarray):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConvergenceWarning)
+        model.fit(X, Y)
+    return sum(issubclass(w.category, ConvergenceWarning) for w in caught)
+
+
+def sklearn_flat(fold: Fold) -> Answer:
+    """scikit-learn's GPR on the flattened resampled trajectories (ARD RBF + white noise)."""
+    m, T, D = fold.trajectories.shape
+    model = _gpr(fold.contexts.shape[1])
+    n_warnings = _fit(model, fold.contexts, fold.trajectories.reshape(m, T * D))
+    mean, std = model.predict(fold.context[None], return_std=True)
+    variance = np.maximum(std.reshape(T, D) ** 2, 1e-12)
+    return Answer(mean.reshape(T, D), variance, _mean_std(variance), n_warnings)
+
+
+def sklearn_weights(fold: Fold) -> Answer:
+    """scikit-learn's GPR on the ProMP weights, decoded (the weights independent)."""
+    s = fold.settings
+    skill = Skill(n_basis=s["n_basis"], n_steps=s["n_steps"], ridge=s["ridge"])
+    weights = np.array([skill.encoder.encode_on_phase(t) for t in fold.trajectories])
+    m, N, D = weights.shape
+    model = _gpr(fold.contexts.shape[1])
+    n_warnings = _fit(model, fold.contexts, weights.reshape(m, N * D))
+    mean, std = model.predict(fold.context[None], return_std=True)
+    basis = skill.encoder.basis
+    variance = np.maximum(np.einsum("tn,nd->td", basis ** 2, std.reshape(N, D) ** 2), 1e-12)
+    return Answer(basis @ mean.reshape(N, D), variance, _mean_std(variance), n_warnings)
+
+
+def promp_start(fold: Fold) -> Answer:
+    """A classic ProMP of ``movement_primitives`` (EM imitation), conditioned on the start."""
+    from movement_primitives.promp import ProMP
+
+    m, T, D = fold.trajectories.shape
+    times = np.tile(phase_grid(T), (m, 1))
+    promp = ProMP(n_dims=D, n_weights_per_dim=fold.settings["n_basis"])
+    promp.imitate(times, fold.trajectories)
+    n_context = fold.context.shape[0]
+    position = np.zeros(D)
+    position[:n_context] = fold.context
+    covariance = np.diag([0.0] * n_context + [1e12] * (D - n_context))   # free dims: unseen
+    conditioned = promp.condition_position(position, covariance, t=0.0, t_max=1.0)
+    grid = phase_grid(T)
+    noise = float(getattr(promp, "variance", 0.0))
+    variance = np.maximum(conditioned.var_trajectory(grid) + noise, 1e-12)
+    return Answer(conditioned.mean_trajectory(grid), variance, _mean_std(variance))
+
+
+def _promp_available() -> bool:
+    try:
+        import movement_primitives.promp  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+METHODS: dict[str, Callable[[Fold], Answer]] = {
+    "thesis (isotropic)": thesis_isotropic,
+    "calibrated": calibrated,
+    "calibrated, start": calibrated_start,
+    "context-free mean": context_free_mean,
+    "nearest context": nearest_context,
+    "GPR, flat trajectories": sklearn_flat,
+    "GPR, weights": sklearn_weights,
+    "ProMP, start": promp_start,
+}
+
+#: teachable's own configurations; the rest are baselines.
+TEACHABLE = ("thesis (isotropic)", "calibrated", "calibrated, start")
+
+
+def method_names() -> list[str]:
+    """The methods available here (the ProMP baseline needs ``movement_primitives``)."""
+    return [name for name in METHODS if name != "ProMP, start" or _promp_available()]
