@@ -36,8 +36,12 @@ def store_path(tmp_path):
     return tmp_path / "page.db"
 
 
+#: What a script sends with a request that changes something (it sends no Origin).
+SCRIPT = {"X-Teachable": "1"}
+
+
 def open_client(path, **kwargs):
-    return TestClient(create_app(path, **kwargs))
+    return TestClient(create_app(path, **kwargs), headers=SCRIPT)
 
 
 @pytest.fixture
@@ -607,7 +611,7 @@ def test_fuzz_the_whole_api_from_its_openapi_schema_finds_no_5xx(store_path):
 
     app = create_app(store_path)
     statuses = collections.Counter()
-    with TestClient(app) as client:
+    with TestClient(app, headers=SCRIPT) as client:
         goals = goals_of(client)
         for k in (0, 3, 7):
             post_demo(client, goals[k], seed=k)
@@ -637,7 +641,7 @@ def fuzz(operation, statuses):
               suppress_health_check=list(HealthCheck))
     @given(case=cases)
     def check(case):
-        response = case.call()
+        response = case.call(headers=SCRIPT)
         statuses[(operation.label, response.status_code // 100)] += 1
         assert response.status_code < 500, (case.as_curl_command(), response.text)
         if response.status_code >= 400:

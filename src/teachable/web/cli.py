@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from pathlib import Path
 
+from .limits import MAX_GOALS, SHUTDOWN_GRACE
+
 DEFAULT_STORE = "teachable.db"
+#: The environment variable that may hold ``--token``.
+TOKEN_VARIABLE = "TEACHABLE_TOKEN"
 
 
 def register(subparsers) -> None:
@@ -17,23 +23,36 @@ def register(subparsers) -> None:
     parser.add_argument("--store", type=Path, default=Path(DEFAULT_STORE),
                         help=f"the skill store (default: ./{DEFAULT_STORE}, created if missing)")
     parser.add_argument("--host", default="127.0.0.1",
-                        help="address to bind (default 127.0.0.1: this machine only)")
-    parser.add_argument("--port", type=_port, default=8000, help="port (default 8000)")
-    parser.add_argument("--goals", type=int, default=10,
-                        help="goals drawn reproducibly in the goal region (default 10); a "
-                             "store whose goals were edited on the page keeps its own")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the goals (default 0)")
+                        help="address to bind (default 127.0.0.1: this machine only; any other "
+                             "needs --token)")
+    parser.add_argument("--port", type=_integer("port", 0, 65535), default=8000,
+                        help="port (default 8000; 0: a free one, printed)")
+    parser.add_argument("--goals", type=_integer("goal count", 1, MAX_GOALS), default=10,
+                        help=f"goals drawn reproducibly in the goal region (1 to {MAX_GOALS}, "
+                             f"default 10); a store whose goals were edited on the page keeps "
+                             f"its own")
+    parser.add_argument("--seed", type=_integer("seed", 0, 2**63 - 1), default=0,
+                        help="seed of the goals (>= 0, default 0)")
+    parser.add_argument("--token", default=os.environ.get(TOKEN_VARIABLE),
+                        help=f"a secret of 8 or more characters that every request must carry "
+                             f"(default: ${TOKEN_VARIABLE}); required to bind anything but "
+                             f"loopback")
     parser.set_defaults(func=run)
 
 
-def _port(text: str) -> int:
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port in [0, 65535], got {port}")
-    return port
+def _integer(what: str, low: int, high: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a {what} (an integer), got "
+                                             f"{text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected a {what} in [{low}, {high}], got "
+                                             f"{value}")
+        return value
+
+    return parse
 
 
 def run(args) -> int:
@@ -45,18 +64,43 @@ def run(args) -> int:
         raise ImportError(f"teachable serve needs FastAPI and uvicorn ({error}): "
                           f"pip install 'teachable[web]'") from None
     from ..store import StoreError
+    from .security import HostPolicy, resolve_binding
 
-    if args.goals < 1:
-        raise ValueError(f"Expected --goals >= 1, got {args.goals}")
-    # On a loopback address, answer only to loopback host names: a web page whose domain
-    # resolves to 127.0.0.1 (DNS rebinding) is refused.
-    loopback = args.host in ("127.0.0.1", "localhost", "::1")
-    hosts = ["127.0.0.1", "localhost", "[::1]", "::1"] if loopback else None
+    binding = resolve_binding(args.host)
+    _check_exposure(args, binding)
+    # Bind before the store is opened or created: a port in use leaves nothing behind.
     try:
-        app = create_app(args.store, n_goals=args.goals, seed=args.seed, allowed_hosts=hosts)
-    except StoreError as error:
-        raise ValueError(str(error)) from None
-    print(f"teachable: serving {args.store} at http://{args.host}:{args.port}/ (Ctrl+C stops)",
-          flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+        sock = binding.listen(args.port)
+    except OSError as error:
+        raise ValueError(f"--host/--port: cannot listen on {binding.url(args.port)}: "
+                         f"{error.strerror or error}") from None
+    try:
+        app = create_app(args.store, n_goals=args.goals, seed=args.seed,
+                         allowed_hosts=HostPolicy.for_binding(binding), token=args.token)
+    except BaseException as error:
+        sock.close()
+        if isinstance(error, StoreError):
+            raise ValueError(str(error)) from None
+        raise
+    url = binding.url(sock.getsockname()[1])
+    opened = f"{url}?token={args.token}" if args.token else url
+    print(f"teachable: serving {args.store} at {url} (open {opened}; Ctrl+C stops)", flush=True)
+    config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=SHUTDOWN_GRACE)
+    uvicorn.Server(config).run(sockets=[sock])
     return 0
+
+
+def _check_exposure(args, binding) -> None:
+    """Refuse a non-loopback address without a token; warn with one."""
+    if args.token is not None and len(args.token) < 8:
+        raise ValueError(f"--token: expected at least 8 characters, got {len(args.token)}")
+    if binding.loopback:
+        return
+    where = "every interface" if binding.wildcard else f"{binding.address}"
+    if args.token is None:
+        raise ValueError(f"--host {args.host} ({where}) is not a loopback address, so anyone who "
+                         f"can reach this machine could read and write the store; pass --token "
+                         f"SECRET (or set {TOKEN_VARIABLE}) to require it on every request, or "
+                         f"bind 127.0.0.1")
+    print(f"teachable serve: warning: listening on {where} ({args.host}): every request needs "
+          f"the token; the traffic is not encrypted", file=sys.stderr, flush=True)

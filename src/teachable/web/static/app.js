@@ -59,7 +59,9 @@
   }
 
   async function api(method, url, body) {
-    const options = { method, headers: {} };
+    // X-Teachable: the server refuses a request that changes something without it (or a
+    // same-origin Origin header); a cross-site form cannot send it.
+    const options = { method, headers: { "X-Teachable": "1" } };
     if (body !== undefined) {
       options.headers["Content-Type"] = "application/json";
       options.body = JSON.stringify(body);

@@ -1,0 +1,39 @@
+"""The bounds of the page's API: every input size, every wait and every answer is capped here.
+
+Each limit is the answer to one way a client could make the server work, wait or send without
+end (issue 12): a body, a trajectory, a goal set, an exploration run, an error list, a lock wait.
+"""
+
+from __future__ import annotations
+
+#: Most samples in one trajectory (a 10 s stroke at 500 Hz).
+MAX_SAMPLES = 5000
+#: Most bytes in one request body (a 5000-sample trajectory with time stamps is about 300 kB).
+MAX_BODY_BYTES = 1 << 20
+#: Every coordinate (cm) must lie in [-COORDINATE_LIMIT, COORDINATE_LIMIT].
+COORDINATE_LIMIT = 1000.0
+#: Most seconds a time stamp may have.
+TIME_LIMIT = 1e6
+#: Most goals on the page (``--goals`` included, and a store's own goal set).
+MAX_GOALS = 100
+#: Most self-exploration steps one request may run.
+MAX_EXPLORE_STEPS = 50
+#: Largest heat map side (cells).
+MAX_HEATMAP = 100
+#: An item whose context lies within this distance (cm) of a goal is that goal's data.
+GOAL_RADIUS = 0.25
+#: The sheet (cm): goals must lie on it, and the heat map covers it.
+SHEET = ((0.0, 0.0), (10.0, 10.0))
+#: Events of the history sent with the state (all of them: ``GET /api/history``).
+STATE_HISTORY = 50
+#: Most entries in the ``errors`` list of a 422 answer (the rest are counted, not listed).
+MAX_ERRORS = 20
+#: Most characters of an error's ``message`` (longer ones are cut and marked).
+MAX_MESSAGE_CHARS = 2000
+#: Most seconds a request waits for the page (another request of this server) or for the
+#: store's write lock (another process) before it is answered 503 with ``Retry-After``.
+LOCK_WAIT = 2.0
+#: Seconds a client is told to wait (``Retry-After``) after a 503.
+RETRY_AFTER = 1
+#: Most seconds uvicorn waits for open requests after SIGTERM or Ctrl+C.
+SHUTDOWN_GRACE = 1.0

@@ -1,0 +1,353 @@
+"""What the page shows and does, over one skill store: the page's teaching logic in one place.
+
+Reading: the state (goals coloured by ``unc(c)``, thesis §3.1.1; the next request of every
+strategy, Alg. 2), a prediction with the safe-execution verdict (Alg. 1) and the heat map.
+Writing: demonstrations, refinements (Alg. 4), self-exploration (Alg. 3), undo and redo, and the
+goal set (:mod:`teachable.web.goals`). Every change goes to the store at once. Each method holds
+the page lock for at most :data:`LOCK_WAIT` seconds of waiting, then answers :class:`Busy`.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import threading
+import weakref
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..gp.candidates import CandidateSet
+from ..skill import Skill
+from ..store import SkillStore
+from ..teaching.exploration import choose_exploration
+from ..teaching.requests import STRATEGIES, is_certain, make_strategy
+from ..teaching.safety import execute_if_certain
+from ..worlds.drawing import DrawingWorkspace, DrawingWorld
+from .errors import Busy, Conflict
+from .goals import PageGoals
+from .limits import GOAL_RADIUS, LOCK_WAIT, RETRY_AFTER, SHEET, STATE_HISTORY
+from .models import DemonstrationIn, ExploreIn, GoalIn, RefinementIn
+
+__all__ = ["TeachingPage"]
+
+
+class TeachingPage:
+    """What the page shows and does, over one store (the app is a thin face over this).
+
+    Parameters
+    ----------
+    store : SkillStore
+        Of a skill with 2-D contexts and 2-D trajectories.
+    goals : array-like, shape (K, 2)
+        The page's goals until they are first edited: from then on the goal set lives in the
+        store (:meth:`SkillStore.add_goals`), and a store whose goals were edited brings its
+        own goal set, whatever ``goals`` says.
+    unc_max : float
+        The uncertainty trigger of safe execution and self-exploration.
+    workspace : DrawingWorkspace
+    seed : int
+        Seeds the random request strategy and the exploration world, per event count, so that
+        the same store state gives the same answers.
+    """
+
+    def __init__(self, store: SkillStore, goals, unc_max: float,
+                 workspace: DrawingWorkspace | None = None, seed: int = 0) -> None:
+        self.store = store
+        self.workspace = workspace or DrawingWorkspace()
+        self.unc_max = float(unc_max)
+        self.seed = int(seed)
+        self.lock = threading.RLock()
+        for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
+            if value not in (None, 2):
+                raise ValueError(f"the page teaches 2-D drawing skills: expected a store with "
+                                 f"2-D {name}s, got {value}-D ones in {store.path}")
+        config = store.config
+        if config.get("n_dims") not in (None, 2):
+            raise ValueError(f"the page teaches 2-D drawing skills: expected a store with 2-D "
+                             f"trajectories, got n_dims = {config.get('n_dims')} in {store.path}")
+        self._empty_skill = Skill.from_config({**config, "n_dims": 2})
+        self._goals = PageGoals(store, goals)
+        # The heat map's grid as a candidate set of the live skill (n, a weak reference to the
+        # skill, the set): after each new item it costs O(n^2 m), not O(n^2 m^2). One grid is
+        # kept, so a client asking for many sizes cannot pile up n^2 x m arrays.
+        self._heatmap_grid: tuple[int, weakref.ref, CandidateSet] | None = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def goals(self) -> np.ndarray:
+        """The page's goals, shape (K, 2), as last read from the store."""
+        return self._goals.contexts
+
+    @contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the page lock (waiting at most LOCK_WAIT s), with the goal set read from the
+        store (another process may have edited it): every request sees one goal set."""
+        if not self.lock.acquire(timeout=LOCK_WAIT):
+            raise Busy(f"the page is busy with other requests (waited {LOCK_WAIT:g} s): retry "
+                       f"in {RETRY_AFTER} s")
+        try:
+            self._goals.sync()
+            yield
+        finally:
+            self.lock.release()
+
+    @property
+    def skill(self) -> Skill:
+        """The store's live skill (an empty 2-D one while the store is empty)."""
+        skill = self.store.skill
+        return skill if len(skill) else self._empty_skill
+
+    def _n_events(self) -> int:
+        history = self.store.history()
+        return history[-1].id if history else 0
+
+    def _nearest_item(self, skill: Skill, contexts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each context: the id of the nearest active item within GOAL_RADIUS (or -1), and
+        whether there is one."""
+        ids = np.full(len(contexts), -1)
+        if len(skill) == 0 or len(contexts) == 0:
+            return ids, ids >= 0
+        item_ids = np.array(self.store.item_ids)
+        distance = np.linalg.norm(contexts[:, None, :] - skill.contexts[None, :, :], axis=2)
+        nearest = np.argmin(distance, axis=1)
+        near = distance[np.arange(len(contexts)), nearest] <= GOAL_RADIUS
+        ids[near] = item_ids[nearest[near]]
+        return ids, near
+
+    def _goal_index(self, context: np.ndarray) -> int | None:
+        return self._goals.index_of(context, GOAL_RADIUS)
+
+    def _uncertainty(self, skill: Skill, context) -> float:
+        return float(skill.uncertainty(np.asarray(context, float)[None])[0])
+
+    def _request(self, name: str, skill: Skill, uncertainties: np.ndarray,
+                 available: np.ndarray, n_events: int) -> int | None:
+        """Alg. 2: the goal the robot asks a demonstration for (None: all certain, or none
+        left without data)."""
+        if (len(self.goals) == 0 or not available.any()
+                or is_certain(uncertainties, self.unc_max, "all")):
+            return None
+        rng = np.random.default_rng([self.seed, 2, n_events])
+        return int(make_strategy(name).choose(skill, self.goals, uncertainties, available, rng))
+
+    # ------------------------------------------------------------------ reading
+    def state(self, strategy: str = "max-uncertainty") -> dict:
+        with self._locked():
+            skill = self.skill
+            n_events = self._n_events()
+            uncertainties = (skill.uncertainty(self.goals) if len(self.goals)
+                             else np.zeros(0))
+            item_of_goal, has_data = self._nearest_item(skill, self.goals)
+            requests = {name: self._request(name, skill, uncertainties, ~has_data, n_events)
+                        for name in STRATEGIES}
+            goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
+                      "certain": bool(u < self.unc_max), "has_data": bool(has),
+                      "item_id": int(item) if has else None}
+                     for i, (goal, u, has, item) in enumerate(
+                         zip(self.goals, uncertainties, has_data, item_of_goal, strict=True))]
+            items = [{"id": item.id, "source": item.source, "created": item.created,
+                      "context": item.context.tolist(), "replaces": item.replaces,
+                      "n_samples": int(item.trajectory.shape[0]),
+                      "path": skill.encoder.to_phase(item.trajectory, item.times).tolist()}
+                     for item in self.store.items()]
+            return {
+                "store": self.store.path.name,
+                "unc_max": self.unc_max,
+                "workspace": self._workspace(),
+                "goals": goals,
+                "strategy": strategy,
+                "strategies": list(STRATEGIES),
+                "requests": requests,
+                "next_request": requests[strategy],
+                "all_certain": bool(len(self.goals) == 0
+                                    or is_certain(uncertainties, self.unc_max, "all")),
+                "mean_uncertainty": float(uncertainties.mean()) if len(self.goals) else 0.0,
+                "items": items,
+                "n_events": n_events,
+                "history": self._events()[-STATE_HISTORY:],
+                "undoable": self.store.undoable,
+                "redoable": self.store.redoable,
+            }
+
+    def _workspace(self) -> dict:
+        ws = self.workspace
+        return {"start": list(ws.start), "goal_low": list(ws.goal_low),
+                "goal_high": list(ws.goal_high), "sheet": [list(SHEET[0]), list(SHEET[1])]}
+
+    def _events(self) -> list[dict]:
+        return [{**vars(event), "text": event.describe()} for event in self.store.history()]
+
+    def history(self) -> list[dict]:
+        """Every event of the store's log, oldest first (``EventOut``)."""
+        with self._locked():
+            return self._events()
+
+    def predict(self, x: float, y: float) -> dict:
+        with self._locked():
+            skill = self.skill
+            context = np.array([x, y], dtype=float)
+            prediction = skill.predict(context)
+            certain = prediction.uncertainty < self.unc_max
+            item, _ = self._nearest_item(skill, context[None])
+            relation = "<" if certain else ">="
+            message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
+                       f"{self.unc_max:g}: "
+                       + ("execute the predicted path" if certain
+                          else "ask for a demonstration first"))
+            return {"context": context.tolist(), "mean": prediction.mean.tolist(),
+                    "std": prediction.std.tolist(), "uncertainty": prediction.uncertainty,
+                    "unc_max": self.unc_max, "verdict": "execute" if certain else "ask",
+                    "message": message, "goal_index": self._goal_index(context),
+                    "item_id": int(item[0]) if item[0] >= 0 else None}
+
+    def heatmap(self, n: int) -> dict:
+        with self._locked():
+            skill = self.skill
+            (x0, y0), (x1, y1) = SHEET
+            xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
+            ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
+            held = self._heatmap_grid
+            if held is None or held[0] != n or held[1]() is not skill:
+                grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
+                held = self._heatmap_grid = (n, weakref.ref(skill), skill.candidate_set(grid))
+            values = held[2].uncertainty().reshape(n, n)
+            low = float(np.sqrt(2 * skill.promp_noise))
+            prior = skill.kernel.diag(np.zeros((1, 2)))
+            high = float(skill.uncertainty_from_weight_variance(prior)[0])
+            return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
+                    "unc_max": self.unc_max, "low": low, "high": max(high, low)}
+
+    def download(self) -> bytes:
+        """A consistent copy of the store (SQLite's backup), written to a temporary file that
+        is deleted before this returns."""
+        with self._locked(), tempfile.TemporaryDirectory(prefix="teachable-download-") as folder:
+            return self.store.backup(Path(folder) / "store.db").read_bytes()
+
+    # ------------------------------------------------------------------ writing
+    def _record_out(self, item_id: int, source: str, context: np.ndarray, replaces,
+                    before: float) -> dict:
+        return {"id": item_id, "source": source, "context": context.tolist(),
+                "replaces": replaces, "goal_index": self._goal_index(context),
+                "uncertainty_before": before,
+                "uncertainty_after": self._uncertainty(self.skill, context),
+                "n_items": len(self.store)}
+
+    def demonstrate(self, body: DemonstrationIn) -> dict:
+        with self._locked():
+            context = np.array(body.context, dtype=float)
+            before = self._uncertainty(self.skill, context)
+            item_id = self.store.record_demonstration(context, body.trajectory, body.times,
+                                                      source="human")
+            return self._record_out(item_id, "human", context, None, before)
+
+    def refine(self, body: RefinementIn) -> dict:
+        """Alg. 4: the correction replaces the data of its context (``replaces``, or the item
+        within GOAL_RADIUS of the context); with no data there it is added as a demonstration."""
+        with self._locked():
+            skill = self.skill
+            context = np.array(body.context, dtype=float)
+            before = self._uncertainty(skill, context)
+            replaces = body.replaces
+            if replaces is None:
+                item, near = self._nearest_item(skill, context[None])
+                replaces = int(item[0]) if near[0] else None
+            elif replaces not in self.store.item_ids:
+                raise Conflict(f"replaces: expected the id of an active item (one of "
+                               f"{list(self.store.item_ids)}), got {replaces}")
+            if replaces is None:
+                item_id = self.store.record_demonstration(context, body.trajectory, body.times,
+                                                          source="human")
+                return self._record_out(item_id, "human", context, None, before)
+            try:
+                item_id = self.store.record_refinement(replaces, body.trajectory,
+                                                       context=context, times=body.times)
+            except ValueError:
+                if replaces in self.store.item_ids:
+                    raise                           # the data, not a race
+                what = (f"replaces: item {replaces}" if body.replaces is not None else
+                        f"context: the item near {context.tolist()} (id {replaces})")
+                raise Conflict(f"{what} was undone or replaced meanwhile (by another server on "
+                               f"this store?); active items: {list(self.store.item_ids)}"
+                               ) from None
+            return self._record_out(item_id, "refinement", context, replaces, before)
+
+    def explore(self, body: ExploreIn) -> dict:
+        """Alg. 3, ``steps`` iterations over the page's goals: execute the most uncertain goal
+        still below the trigger (through the safety gate) in the drawing world, and record
+        (reached end point, executed path) as an exploration item. Stops early when no goal
+        without data is left, or none is certain enough (then ``request`` is the goal the
+        robot asks a human for)."""
+        with self._locked():
+            world = DrawingWorld(self.workspace,
+                                 random_state=np.random.default_rng([self.seed, 3,
+                                                                     self._n_events()]))
+            used = np.zeros(len(self.goals), dtype=bool)
+            added, stopped, request = [], None, None
+            for _ in range(body.steps):
+                step = self._explore_step(world, used, body.strategy)
+                if isinstance(step, dict):
+                    added.append(step)
+                    continue
+                stopped, request = step
+                break
+            return {"steps_requested": body.steps, "added": added, "stopped": stopped,
+                    "request": request}
+
+    def _explore_step(self, world: DrawingWorld, used: np.ndarray,
+                      strategy: str) -> dict | tuple[str, int | None]:
+        """One iteration of Alg. 3: the item added (``ExploredOut``), or why it stopped and
+        the goal to ask for. Marks the explored goal in ``used``."""
+        skill = self.skill
+        if len(self.goals) == 0:
+            return "there are no goals", None
+        uncertainties = skill.uncertainty(self.goals)
+        _, has_data = self._nearest_item(skill, self.goals)
+        available = ~has_data & ~used
+        if not available.any():
+            return "every goal has data", None
+        j = choose_exploration(uncertainties, available, self.unc_max)
+        if j is None:
+            request = self._request(strategy, skill, uncertainties, available, self._n_events())
+            return (f"no goal without data is certain enough to explore (unc < "
+                    f"{self.unc_max:g}): demonstrate goal {request} first"), request
+        execution, _ = execute_if_certain(skill, world, self.goals[j], self.unc_max)
+        item_id = self.store.record_demonstration(execution.reached, execution.trajectory,
+                                                  source="exploration")
+        used[j] = True
+        return {"id": item_id, "goal_index": j, "goal": self.goals[j].tolist(),
+                "reached": execution.reached.tolist(),
+                "uncertainty_before": float(uncertainties[j]),
+                "uncertainty_after": self._uncertainty(self.skill, self.goals[j])}
+
+    def undo(self) -> dict:
+        with self._locked():
+            item = self.store.undo()
+            if item is None:
+                raise Conflict("nothing to undo: the store has no item that is not undone yet")
+            return {"undone": item.id, "source": item.source, "context": item.context.tolist(),
+                    "restored": item.replaces, "n_items": len(self.store)}
+
+    def redo(self) -> dict:
+        with self._locked():
+            item = self.store.redo()
+            if item is None:
+                raise Conflict("nothing to redo: no item was undone since the last new item")
+            # Which undone item came back is read from the log, not guessed before the redo:
+            # another server may have undone or redone in between.
+            redone = next(event.redoes for event in reversed(self.store.history())
+                          if event.id == item.id)
+            return {"redone": redone, "id": item.id, "source": item.source,
+                    "context": item.context.tolist(), "replaces": item.replaces,
+                    "n_items": len(self.store)}
+
+    def add_goal(self, body: GoalIn) -> dict:
+        with self._locked():
+            self._goals.add(np.array(body.context, dtype=float))
+            return {"goals": self.goals.tolist()}
+
+    def remove_goal(self, index: int) -> dict:
+        with self._locked():
+            self._goals.remove(index)
+            return {"goals": self.goals.tolist()}
