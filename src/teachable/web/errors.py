@@ -32,7 +32,8 @@ class Conflict(Exception):
 
 
 class Busy(Exception):
-    """The page or the store stayed locked longer than the wait allows (503, ``Retry-After``)."""
+    """The page or the store stayed locked longer than the wait allows (409, ``Retry-After``:
+    the state refuses the request now, and will not in a moment)."""
 
 
 # An absolute POSIX or Windows path of two or more parts (its last part is kept).
@@ -133,13 +134,13 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(Busy)
     async def busy(request: Request, error: Busy):
-        return error_response(503, "busy", str(error), retry)
+        return error_response(409, "busy", str(error), retry)
 
     @app.exception_handler(StoreError)
     async def store_error(request: Request, error: StoreError):
         logger.warning("store error on %s %s: %s", request.method, request.url.path, error)
         if _is_locked(error):
-            return error_response(503, "busy", f"the store {_store_name(request)} is locked by "
+            return error_response(409, "busy", f"the store {_store_name(request)} is locked by "
                                   f"another process: retry in {RETRY_AFTER} s", retry)
         return error_response(409, "store", str(error))
 

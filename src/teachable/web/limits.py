@@ -10,6 +10,9 @@ from __future__ import annotations
 MAX_SAMPLES = 5000
 #: Most bytes in one request body (a 5000-sample trajectory with time stamps is about 300 kB).
 MAX_BODY_BYTES = 1 << 20
+#: Most commas in one request body: a bound on its list items and fields, checked before the
+#: JSON is parsed (a 5000-sample trajectory with time stamps has about 15,000).
+MAX_SEPARATORS = 3 * MAX_SAMPLES + 100
 #: Every coordinate (cm) must lie in [-COORDINATE_LIMIT, COORDINATE_LIMIT].
 COORDINATE_LIMIT = 1000.0
 #: Most seconds a time stamp may have.
@@ -31,9 +34,10 @@ MAX_ERRORS = 20
 #: Most characters of an error's ``message`` (longer ones are cut and marked).
 MAX_MESSAGE_CHARS = 2000
 #: Most seconds a request waits for the page (another request of this server) or for the
-#: store's write lock (another process) before it is answered 503 with ``Retry-After``.
-LOCK_WAIT = 2.0
-#: Seconds a client is told to wait (``Retry-After``) after a 503.
+#: store's write lock (another process) before it is answered 409 with ``Retry-After``.
+LOCK_WAIT = 1.0
+#: Seconds a client is told to wait (``Retry-After``) when the page or the store was busy.
 RETRY_AFTER = 1
-#: Most seconds uvicorn waits for open requests after SIGTERM or Ctrl+C.
-SHUTDOWN_GRACE = 1.0
+#: Most seconds uvicorn waits for open requests after SIGTERM or Ctrl+C (more than the two lock
+#: waits a request may have, so that a waiting request gets its answer, not a cancellation).
+SHUTDOWN_GRACE = 2.5

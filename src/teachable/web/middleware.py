@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 from .errors import error_response
-from .limits import MAX_BODY_BYTES
+from .limits import MAX_BODY_BYTES, MAX_SEPARATORS
 
 __all__ = ["BodyLimit", "HeadAsGet"]
 
 
 class BodyLimit:
-    """ASGI middleware: refuse request bodies over ``limit`` bytes with 413 (read at most
-    ``limit + 1`` bytes, whatever Content-Length claims)."""
+    """ASGI middleware: refuse request bodies over ``limit`` bytes (read at most ``limit + 1``
+    bytes, whatever Content-Length claims) or with more than ``separators`` commas (before
+    the JSON is parsed, so that a body of 90,000 keys costs a byte count) with 413."""
 
-    def __init__(self, app, limit: int = MAX_BODY_BYTES) -> None:
+    def __init__(self, app, limit: int = MAX_BODY_BYTES,
+                 separators: int = MAX_SEPARATORS) -> None:
         self.app = app
         self.limit = limit
+        self.separators = separators
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -38,6 +41,10 @@ class BodyLimit:
             chunks.append(chunk)
             more = message.get("more_body", False)
         body = b"".join(chunks)
+        commas = body.count(b",")
+        if commas > self.separators:
+            await self._refuse(scope, receive, send, f"{commas} commas", "list items and fields")
+            return
         sent = False
 
         async def replay():
@@ -49,9 +56,10 @@ class BodyLimit:
 
         await self.app(scope, replay, send)
 
-    async def _refuse(self, scope, receive, send, got: str) -> None:
+    async def _refuse(self, scope, receive, send, got: str, what: str = "bytes") -> None:
+        limit = self.limit if what == "bytes" else self.separators
         response = error_response(413, "request too large",
-                                  f"body: expected at most {self.limit} bytes, got {got}")
+                                  f"body: expected at most {limit} {what}, got {got}")
         await response(scope, receive, send)
 
 

@@ -234,4 +234,4 @@ class ErrorOut(BaseModel):
 
 #: The error answers every route documents.
 ERRORS: dict[int | str, dict[str, Any]] = {
-    status: {"model": ErrorOut} for status in (400, 401, 403, 409, 413, 422, 503)}
+    status: {"model": ErrorOut} for status in (400, 401, 403, 409, 413, 422)}

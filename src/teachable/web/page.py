@@ -4,7 +4,7 @@ Reading: the state (goals coloured by ``unc(c)``, thesis §3.1.1; the next reque
 strategy, Alg. 2), a prediction with the safe-execution verdict (Alg. 1) and the heat map.
 Writing: demonstrations, refinements (Alg. 4), self-exploration (Alg. 3), undo and redo, and the
 goal set (:mod:`teachable.web.goals`). Every change goes to the store at once. Each method holds
-the page lock for at most :data:`LOCK_WAIT` seconds of waiting, then answers :class:`Busy`.
+the page lock after at most :data:`LOCK_WAIT` seconds of waiting, or answers :class:`Busy`.
 """
 
 from __future__ import annotations
