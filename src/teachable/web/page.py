@@ -9,6 +9,7 @@ the page lock after at most :data:`LOCK_WAIT` seconds of waiting, or answers :cl
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 import threading
 import weakref
@@ -177,7 +178,8 @@ class TeachingPage:
                 "goal_high": list(ws.goal_high), "sheet": [list(SHEET[0]), list(SHEET[1])]}
 
     def _events(self) -> list[dict]:
-        return [{**vars(event), "text": event.describe()} for event in self.store.history()]
+        return [{**dataclasses.asdict(event), "text": event.describe()}
+                for event in self.store.history()]
 
     def history(self) -> list[dict]:
         """Every event of the store's log, oldest first (``EventOut``)."""

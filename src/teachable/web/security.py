@@ -226,7 +226,8 @@ class TokenGuard:
 
     def __init__(self, app, token: str) -> None:
         if not isinstance(token, str) or len(token) < 8:
-            raise ValueError("Expected a token of at least 8 characters")
+            got = f"{len(token)} characters" if isinstance(token, str) else repr(type(token))
+            raise ValueError(f"Expected token to be a string of at least 8 characters, got {got}")
         self.app = app
         self.token = token.encode()
 
