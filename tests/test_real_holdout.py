@@ -31,8 +31,8 @@ def test_summary_follows_the_folds(result):
     result, _ = result
     summary = result["summary"]
     at95 = summary["levels"].index(0.95)
-    for task, methods in summary["tasks"].items():
-        for name, entry in methods.items():
+    for methods in summary["tasks"].values():
+        for entry in methods.values():
             assert entry["folds"] == 3
             coverage = np.array(entry["coverage"])
             assert np.all(np.diff(coverage) >= 0)          # wider bands cover more

@@ -215,8 +215,9 @@ class TeachingPage:
                 grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
                 held = self._heatmap_grid = (n, weakref.ref(skill), skill.candidate_set(grid))
             values = held[2].uncertainty().reshape(n, n)
-            low = float(np.sqrt(2 * skill.promp_noise))
-            prior = skill.kernel.diag(np.zeros((1, 2)))
+            # the colour scale: from a demonstrated context (s^2 = 0) to the prior
+            low = float(skill.uncertainty_from_weight_variance(0.0)[0])
+            prior = skill.gp.kernel_diag(np.zeros((1, 2)))
             high = float(skill.uncertainty_from_weight_variance(prior)[0])
             return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
                     "unc_max": self.unc_max, "low": low, "high": max(high, low)}
