@@ -78,18 +78,38 @@ def run_seeds(run_seed: Callable[[dict, int], dict], config: dict, seeds: Sequen
               jobs: int | None = None, progress: bool = True, label: str = "") -> list[dict]:
     """Run ``run_seed(config, seed)`` for every seed, in parallel, in seed order.
 
+    The seeds go through :class:`joblib.Parallel` on the active joblib backend: the local one
+    (processes on this machine) unless the caller selected another, e.g. a Dask cluster inside
+    ``with joblib.parallel_config(backend="dask"):`` after connecting a
+    ``dask.distributed.Client``, or ``"ray"`` (see docs/experiments.md and
+    ``teachable experiment NAME --scheduler ADDRESS``). Results do not depend on the backend
+    or on ``jobs``: every seed draws its randomness from :func:`seed_rng`.
+
     Parameters
     ----------
+    run_seed : callable
+        ``run_seed(config, seed) -> dict``, importable by the workers (a module-level function).
+    config : dict
+        The experiment's config, passed to every seed unchanged.
+    seeds : sequence of int
+        The seeds to run, shape (n_seeds,).
     jobs : int, optional
-        joblib workers (default: all cores, ``-1``). Any joblib backend works, e.g. inside
-        ``with joblib.parallel_config(backend="dask"):`` or ``"ray"`` (see docs/experiments.md).
+        Seeds run at once (joblib's ``n_jobs``; default ``-1``: every local core, or every
+        worker thread of the selected cluster). ``1`` on the local backend runs them one after
+        another in this process.
+    progress : bool
+        Show a progress bar over the seeds.
+    label : str
+        The progress bar's label (default: the config's name).
+
+    Returns
+    -------
+    list of dict
+        ``run_seed``'s results, one per seed, in the order of ``seeds``.
     """
     jobs = -1 if jobs is None else jobs
     tasks = (delayed(run_seed)(config, seed) for seed in seeds)
-    if jobs == 1:
-        iterator = (run_seed(config, seed) for seed in seeds)
-    else:
-        iterator = Parallel(n_jobs=jobs, return_as="generator")(tasks)
+    iterator = Parallel(n_jobs=jobs, return_as="generator")(tasks)
     results = []
     for result in tqdm(iterator, total=len(seeds), desc=label or config["name"], unit="seed",
                        disable=not progress, leave=False):
