@@ -33,7 +33,7 @@ def _common_arguments(parser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="hand the seeds to a running Dask scheduler, e.g. "
                              "tcp://127.0.0.1:8786 (needs teachable[dask]; the workers need "
-                             "teachable installed); --jobs then caps the seeds run at once")
+                             "teachable installed)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
