@@ -64,7 +64,7 @@ def report_refinement(summary: dict, config: dict) -> str:
         f"{config.get('goal_jitter', 0)} m per seed. Demonstrated first: goals "
         f"{', '.join(str(i + 1) for i in config['initial'])}; executed and refined in turn: "
         f"contexts {', '.join(executed)}. Units: metres (cm where marked).", "",
-        "| what the issue asks | measured |", "|---|---|",
+        "| checked | measured |", "|---|---|",
         f"| context {c3}'s first execution touches the pole | {d['c3_first_contact']}/{runs} "
         "seeds |",
         f"| refinements until context {c3} runs contact-free | "
@@ -106,8 +106,9 @@ def report_refinement(summary: dict, config: dict) -> str:
         cells = [f"{100 * m['goal_error_before'][int(o) - 1]['mean']:.1f} → "
                  f"{100 * m['goal_error_after'][int(o) - 1]['mean']:.1f}" for o in executed]
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    lines += ["", "**Fixed vs re-fitted hyperparameters** (THESIS-NOTES: with fixed "
-              "hyperparameters the posterior variance depends only on the contexts):", "",
+    lines += ["", "**Fixed vs re-fitted hyperparameters** (with fixed hyperparameters a GP's "
+              "posterior variance depends only on the contexts, never on the trajectories; "
+              "the thesis' Fig. 4.9 shows it rising after refinements):", "",
               "| | fixed | re-fitted after every item |", "|---|---|---|"]
     refit = summary["modes"].get("refit")
     if refit is not None:
@@ -225,7 +226,7 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"{config['max_iterations']} iterations, stopping when "
         f"{'every' if config['stopping'] == 'all' else 'the mean'} cell is below unc_max. "
         + _skill_line(config) + " No pole in this scene.", "",
-        "| what the issue asks | measured |", "|---|---|",
+        "| checked | measured |", "|---|---|",
         f"| certain area after the initial demos → at the end | {fmt(summary['initial_area'])} "
         f"→ {fmt(summary['final_area'])} |",
         f"| seeds whose certain area never fell / grew at every iteration | "

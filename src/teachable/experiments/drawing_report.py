@@ -7,6 +7,8 @@ import numpy as np
 #: Thesis Table 4.2 (one run each).
 THESIS_TABLE_4_2 = {"max-uncertainty": [2.8054, 0.0392, 0.0002],
                     "random": [1.2735, 0.6858, 0.0003, 0.0002, 0.0008, 0.0009, 0.0009]}
+#: Thesis §4.1.1: iterations until every goal was certain (one run each).
+THESIS_ITERATIONS = {"max-uncertainty": 3, "random": 6}
 #: Thesis Table 4.4: self-exploration, one human demonstration requested.
 THESIS_TABLE_4_4 = [1.943, 0.1163, 0.0004]
 
@@ -54,9 +56,8 @@ def report_active_request(summary: dict, config: dict) -> str:
     s = summary["strategies"]
     lines = _header(summary, config, "Active request", "§4.1.1, Table 4.2, Fig. 4.1/4.2")
     lines += ITERATION_HEADER
-    thesis_iterations = {"max-uncertainty": "3", "random": "6"}
     for name, entry in s.items():
-        lines.append(_iterations_row(name, entry, thesis_iterations.get(name, "–")))
+        lines.append(_iterations_row(name, entry, str(THESIS_ITERATIONS.get(name, "–"))))
     lines += ["", "Path RMSE [cm] per iteration (iteration 1 = after the 3 initial demos; a run "
               "that became certain keeps its final value):", ""]
     n_cols = 7
@@ -85,7 +86,8 @@ def report_active_request(summary: dict, config: dict) -> str:
               + ("needed fewer" if faster else "did not need fewer")
               + " iterations than random on average "
               f"({mu['iterations_to_certain']['mean']:.2f} vs "
-              f"{rnd['iterations_to_certain']['mean']:.2f}; thesis, one run: 3 vs 6), and its "
+              f"{rnd['iterations_to_certain']['mean']:.2f}; thesis, one run: "
+              f"{THESIS_ITERATIONS['max-uncertainty']} vs {THESIS_ITERATIONS['random']}), and its "
               f"RMSE at iteration 2 is {mu['rmse']['mean'][1]:.3f} vs "
               f"{rnd['rmse']['mean'][1]:.3f} cm for random. The integrated-variance strategy "
               "(beyond the thesis) needed "

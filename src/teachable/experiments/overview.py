@@ -1,0 +1,221 @@
+"""The opening of ``results/REPORT.md``: what was reproduced, where it differs from the thesis
+and the figures that show it, readable in a minute. Every number comes from the experiments'
+summaries; each experiment's own report (linked) holds the tables and the reasons in full."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from .arm_report import THESIS_REFINEMENTS
+from .drawing_report import THESIS_ITERATIONS, THESIS_TABLE_4_2
+
+__all__ = ["Finding", "overview"]
+
+
+@dataclass
+class Finding:
+    """One experiment's line in the overview.
+
+    Attributes
+    ----------
+    title : str
+        The experiment in a few words, with the thesis' section.
+    reproduced : str
+        What the thesis showed and what we measured (Markdown, one sentence or two).
+    differs : str or None
+        Where we differ from the thesis and why, or ``None``.
+    figures : list of (str, str)
+        ``(file under the experiment's folder, what it shows)``.
+    """
+
+    title: str
+    reproduced: str
+    differs: str | None = None
+    figures: list[tuple[str, str]] = field(default_factory=list)
+
+
+def _count(value: float, noun: str) -> str:
+    """``"no <noun>"`` for zero, else the value with two decimals."""
+    return f"no {noun}" if value == 0 else f"{value:.2f} {noun}"
+
+
+def _sine(s: dict) -> Finding:
+    at = {name: entry["rmse_at"] for name, entry in s["strategies"].items()}
+    n = "20" if "20" in at["max-variance"] else max(at["max-variance"], key=int)
+    mv, rnd = at["max-variance"][n]["mean"], at["random"][n]["mean"]
+    return Finding(
+        "Learning sin(x) (§3.2.2, Fig. 3.3)",
+        f"Adding the point of largest GP variance {'beat' if mv < rnd else 'did not beat'} "
+        f"adding random points: RMSE {mv:.1e} vs {rnd:.1e} after {n} points.",
+        figures=[("rmse.png", "the RMSE as points are added, both designs")])
+
+
+def _active_request(s: dict) -> Finding:
+    st = s["strategies"]
+    mu, rnd = (st[k]["iterations_to_certain"]["mean"] for k in ("max-uncertainty", "random"))
+    return Finding(
+        "Active request (§4.1.1, Table 4.2)",
+        f"Asking for the goal the robot is most uncertain about made every goal certain after "
+        f"{mu:.2f} iterations, a random choice after {rnd:.2f} (thesis, one run: "
+        f"{THESIS_ITERATIONS['max-uncertainty']} and {THESIS_ITERATIONS['random']}).",
+        f"The path RMSE levels off at {st['max-uncertainty']['final_rmse']['mean']:.2f} cm "
+        f"where the thesis' falls to {min(THESIS_TABLE_4_2['max-uncertainty']):g}: our "
+        "simulated teacher's paths are nonlinear in the goal and carry human imperfection, so "
+        "the GP interpolates between them with an error that the thesis' reference paths did "
+        "not show.",
+        [("curves.png", "RMSE and uncertain goals per iteration, each strategy"),
+         ("paths_max-uncertainty.png", "the predicted paths of one seed")])
+
+
+def _self_exploration(s: dict) -> Finding:
+    st, n0 = s["strategies"], s["config"]["n_initial"]
+    humans = {k: st[k]["final_human_demonstrations"]["mean"] - n0 for k in st}
+    e, a = st["self-exploration"], st["active-request"]
+    return Finding(
+        "Self-exploration (§4.1.2, Table 4.4)",
+        "Executing the goals it is already certain enough about, and learning where each "
+        f"execution really ended, the robot asked for "
+        f"{_count(humans['self-exploration'], 'human demonstrations')} beyond the {n0} initial "
+        f"ones, against {humans['active-request']:.2f} with active request alone (thesis: 1).",
+        f"It takes more iterations in all ({e['iterations_to_certain']['mean']:.1f} vs "
+        f"{a['iterations_to_certain']['mean']:.1f}) and its paths follow the teacher's less "
+        f"closely (final path RMSE {e['final_rmse']['mean']:.2f} vs "
+        f"{a['final_rmse']['mean']:.2f} cm): a self-explored sample is the robot's own path, "
+        "not the teacher's.",
+        [("curves.png", "human demonstrations and RMSE per iteration")])
+
+
+def _grid_exploration(s: dict) -> Finding:
+    st, config = s["strategies"], s["config"]
+    e = st["self-exploration"]
+    area = e["certain_fraction"]["mean"]
+    humans = e["final_human_demonstrations"]["mean"] - config["n_initial"]
+    differs = None
+    zero = st.get("self-exploration, zero prior")
+    if zero is not None:
+        differs = ("With the thesis' zero prior mean, self-explored paths drift in shape "
+                   "(the path RMSE of the certain goals ends at "
+                   f"{zero['rmse_certain']['mean'][-1]:.1f} cm, against "
+                   f"{e['rmse_certain']['mean'][-1]:.1f} cm with the data-mean prior we use): "
+                   "the thesis' \"convoluted trajectories\", measured.")
+    return Finding(
+        "Grid exploration (§4.1.3, Fig. 4.4)",
+        f"From {config['n_initial']} demonstrations, self-exploration made the certain part of "
+        f"an {config['grid_size']} x {config['grid_size']} grid of goals grow from "
+        f"{area[0]:.0%} to {area[-1]:.0%}, with {_count(humans, 'further human demonstrations')}.",
+        differs,
+        [("certainty_maps.png", "the certain area growing, one seed"),
+         ("grid_paths.png", "that seed's final predicted paths")])
+
+
+def _arm_refinement(s: dict) -> Finding:
+    d = s["modes"]["fixed"]["digest"]
+    executed = [str(c + 1) for c in s["config"]["execute"]]
+    first, last = executed[0], executed[-1]
+    r = {c: d["refinements"][c]["mean"] for c in executed}
+    return Finding(
+        "Refinement around a pole (§4.2.1, Table 4.6; a simulated KUKA iiwa)",
+        f"Context {last}'s first execution touched the pole in {d['c3_first_contact']} of "
+        f"{d['runs']} seeds, its last one in {d['c3_last_contact']}, after {r[last]:.1f} "
+        f"refinements (thesis: {THESIS_REFINEMENTS.get(last, '–')}).",
+        f"Context {first} needed {r[first]:.1f} refinements where the thesis needed "
+        f"{THESIS_REFINEMENTS.get(first, '–')}: in our scene it lies "
+        f"{100 * s['nearest_demonstration'][first]:.0f} cm from the nearest demonstration, and "
+        "the simulated teacher accepts only paths close to its own.",
+        [("camera_c3_contact.png", f"context {last} hitting the pole"),
+         ("camera_c3_refined.png", "the same context after its refinements"),
+         ("refinement_c3.png", "its paths, refinement by refinement")])
+
+
+def _arm_exploration(s: dict) -> Finding:
+    n = s["config"]["grid_size"]
+    ratio = s["curves"]["length_ratio_certain"]["mean"][-1]
+    bad = s.get("degenerate_seeds", [])
+    longer = (f", and in {len(bad)} of {len(s['seeds'])} seeds more than twice as long, "
+              "because every execution is learned, also those that hit the table" if bad else "")
+    return Finding(
+        "Self-exploration on the arm (§4.2.2, Fig. 4.13)",
+        f"The certain part of a {n} x {n} grid on the table grew from "
+        f"{s['initial_area']['mean']:.0%} to {s['final_area']['mean']:.0%} in "
+        f"{s['iterations']['mean']:.0f} iterations, with "
+        f"{_count(s['humans_after_initial']['mean'], 'human demonstrations')} after the "
+        "initial ones.",
+        "Self-explored paths grow convoluted, as the thesis saw on Darias: at the end the "
+        f"predicted paths of certain cells are {ratio:.2f} times as long as the teacher's"
+        f"{longer}.",
+        [("certainty_maps.png", "the certain area, iteration by iteration"),
+         ("grid_rmse.png", "the error per cell at the end")])
+
+
+def _arm_joint_space(s: dict) -> Finding:
+    c, j = (s["spaces"][k]["certain"]["goal_error"]["mean"] for k in ("cartesian", "joint"))
+    return Finding(
+        "Joint vs Cartesian space (beyond the thesis: its §5)",
+        f"On the tests the robot was certain about, the goal error was {100 * c:.1f} cm for "
+        f"the Cartesian skill and {100 * j:.1f} cm for the joint-space one; both were equally "
+        f"certain (the same normalised variance in {s['same_normalised_variance']} tests).",
+        figures=[("comparison.png", "goal error and path length, both spaces")])
+
+
+FINDINGS: dict[str, Callable[[dict], Finding]] = {
+    "sine": _sine, "active-request": _active_request, "self-exploration": _self_exploration,
+    "grid-exploration": _grid_exploration, "arm-refinement": _arm_refinement,
+    "arm-exploration": _arm_exploration, "arm-joint-space": _arm_joint_space,
+}
+
+
+def _gate(summaries: dict[str, dict]) -> str | None:
+    """The safety gate over every robot execution of the arm experiments."""
+    speeds = []
+    if "arm-refinement" in summaries:
+        speeds.append(summaries["arm-refinement"]["modes"]["fixed"]["digest"]["speed"])
+    if "arm-exploration" in summaries:
+        speeds.append(summaries["arm-exploration"]["speed"])
+    if "arm-joint-space" in summaries:
+        speeds += [space["speed"] for space in summaries["arm-joint-space"]["spaces"].values()]
+    if not speeds:
+        return None
+    total = sum(sp["executions"] for sp in speeds)
+    above = sum(sp["above"] for sp in speeds)
+    fast = sum(sp["above_full_speed"] for sp in speeds)
+    return (f"**The safety gate (Alg. 1).** Of the {total} executions of the simulated arm, "
+            f"{above} had an uncertainty at or above unc_max, and {fast} of those ran at full "
+            "speed.")
+
+
+def overview(summaries: dict[str, dict]) -> list[str]:
+    """Markdown lines of the one-minute overview.
+
+    Parameters
+    ----------
+    summaries : dict
+        ``{experiment name: its summary}`` (with ``"config"``), in report order; experiments
+        that were not run are left out of the overview.
+
+    Returns
+    -------
+    list of str
+        The lines, from the section header on, ending with an empty line.
+    """
+    findings = {name: FINDINGS[name](summary) for name, summary in summaries.items()
+                if name in FINDINGS}
+    seeds = sorted({len(s["seeds"]) for s in summaries.values()})
+    counts = (f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]} to {seeds[-1]}")
+    lines = ["## In one minute", "",
+             f"Every experiment ran over {counts} seeds, where the thesis shows one run; the "
+             "numbers are means over seeds (each experiment's report gives the 95 % intervals "
+             "and the tables).", "", "**What was reproduced.**", ""]
+    lines += [f"- **{f.title}.** {f.reproduced} ([report]({name}/report.md))"
+              for name, f in findings.items()]
+    gate = _gate(summaries)
+    if gate:
+        lines.append(f"- {gate}")
+    lines += ["", "**Where we differ from the thesis, and why.**", ""]
+    lines += [f"- **{f.title}.** {f.differs}" for f in findings.values() if f.differs]
+    lines += ["", "**The figures that show it.**", ""]
+    for name, f in findings.items():
+        if f.figures:
+            lines.append(f"- {f.title}: " + "; ".join(f"[{file}]({name}/{file}) ({what})"
+                                                   for file, what in f.figures))
+    return lines + [""]

@@ -1,0 +1,69 @@
+"""``teachable reproduce`` writes ``REPORT.md``: it opens with the one-minute overview (what was
+reproduced, where it differs, the figures), every number of which comes from the summaries, every
+link of which exists, and it speaks to users only."""
+
+import json
+import re
+
+import pytest
+
+import teachable.experiments.cli as experiments_cli
+from teachable.cli import main
+from teachable.experiments import experiment_names
+
+#: Words that belong to the project's own work, not to a user's report.
+INTERNAL = re.compile(r"issue asks|THESIS-NOTES|the issue|the lead|\bbrief\b", re.IGNORECASE)
+TWO_D = ["sine", "active-request", "self-exploration", "grid-exploration"]
+
+
+def check_report(out, names):
+    report = (out / "REPORT.md").read_text()
+    assert report.startswith("# teachable: reproduction of the thesis' experiments\n")
+    opening = report.split("## The experiments", 1)[0]
+    assert "## In one minute" in opening
+    for header in ("**What was reproduced.**", "**Where we differ from the thesis, and why.**",
+                   "**The figures that show it.**"):
+        assert header in opening
+    assert len(opening.splitlines()) < 45, "the overview must stay short"
+    links = re.findall(r"\]\(([^)]+)\)", report)
+    assert {f"{n}/report.md" for n in names} <= set(links)
+    for link in links:                                   # every report and figure exists
+        assert (out / link).is_file(), link
+    for name in names:
+        assert f"({name}/report.md)" in opening
+        assert any(link.startswith(f"{name}/") and link.endswith(".png") for link in links)
+    assert not INTERNAL.search(report), INTERNAL.search(report)
+    return report, opening
+
+
+def test_reproduce_opens_with_the_overview(tmp_path, monkeypatch):
+    monkeypatch.setattr(experiments_cli, "experiment_names", lambda: TWO_D)
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress",
+                 "--jobs", "1"]) == 0
+    report, opening = check_report(tmp_path, TWO_D)
+    summary = json.loads((tmp_path / "active-request" / "summary.json").read_text())
+    it = summary["strategies"]["max-uncertainty"]["iterations_to_certain"]["mean"]
+    rnd = summary["strategies"]["random"]["iterations_to_certain"]["mean"]
+    assert f"certain after {it:.2f} iterations, a random choice after {rnd:.2f}" in opening
+    grid = json.loads((tmp_path / "grid-exploration" / "summary.json").read_text())
+    area = grid["strategies"]["self-exploration"]["certain_fraction"]["mean"]
+    assert f"grow from {area[0]:.0%} to {area[-1]:.0%}" in opening
+    assert "safety gate" not in opening                   # no arm experiment ran
+
+
+@pytest.mark.slow
+def test_reproduce_quick_with_the_arm(tmp_path):
+    import pybullet  # noqa: F401  (teachable[sim] is part of the test install: fail, not skip)
+
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    names = experiment_names()
+    report, opening = check_report(tmp_path, names)
+    # The gate's line adds up every arm execution of the summaries.
+    speeds = [json.loads((tmp_path / "arm-exploration" / "summary.json").read_text())["speed"]]
+    refinement = json.loads((tmp_path / "arm-refinement" / "summary.json").read_text())
+    speeds.append(refinement["modes"]["fixed"]["digest"]["speed"])
+    joint = json.loads((tmp_path / "arm-joint-space" / "summary.json").read_text())
+    speeds += [space["speed"] for space in joint["spaces"].values()]
+    total, above = (sum(s[k] for s in speeds) for k in ("executions", "above"))
+    assert (f"Of the {total} executions of the simulated arm, {above} had an uncertainty at "
+            "or above unc_max, and 0 of those ran at full speed.") in opening
