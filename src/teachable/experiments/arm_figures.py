@@ -324,7 +324,8 @@ def _certainty_maps(run, config):
     if len(maps) > 6:
         picks = [0, 1, 2, 3, len(maps) // 2, len(maps) - 1]
     extent = _grid_extent(config)
-    figure, axes = plt.subplots(1, len(picks), figsize=(3.1 * len(picks), 3.6), squeeze=False)
+    figure, axes = plt.subplots(1, len(picks), figsize=(2.7 * len(picks), 3.6), squeeze=False,
+                                layout="constrained")
     grid = np.asarray(run["grid"])
     ys = np.unique(grid[:, 1])
     xs = np.unique(grid[:, 0])
@@ -342,8 +343,7 @@ def _certainty_maps(run, config):
         ax.set_xlabel("y [m]")
         ax.invert_xaxis()
     axes[0][0].set_ylabel("x [m]")
-    figure.subplots_adjust(wspace=0.35)
-    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="unc")
+    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.9, pad=0.01, aspect=20, label="unc")
     figure.suptitle(f"Fig. 4.13: certainty maps (seed {run['seed']}): white = unc_max "
                     f"{config['unc_max']}, red = training contexts (3 human, then explored)",
                     fontsize=9)

@@ -297,21 +297,35 @@ def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> l
     return files
 
 
-def _grid_paths_figure(run, config):
-    """Predicted paths to every third grid goal at the end of one seed's exploration."""
+def _grid_paths_figure(run, config, every: int = 3):
+    """Predicted paths to every ``every``-th grid goal at the end of one seed's exploration
+    (all of them would hide each other), over the training data and all the grid's goals."""
     paths, grid = run["final_paths"], np.asarray(run["grid"])
-    figure, ax = plt.subplots(figsize=(6, 6))
+    figure, ax = plt.subplots(figsize=(6, 6.4), layout="constrained")
     for demo in paths["demonstrations"]:
-        ax.plot(demo[:, 0], demo[:, 1], color="0.8", lw=0.8)
-    for k in range(0, len(grid), 3):
+        ax.plot(demo[:, 0], demo[:, 1], color="0.75", lw=0.8)
+    drawn = range(0, len(grid), every)
+    for k in drawn:
         certain = paths["uncertainty"][k] < config["unc_max"]
         mean = np.asarray(paths["means"][k])
         ax.plot(mean[:, 0], mean[:, 1], color="C0" if certain else "C3", lw=0.8)
     ax.plot(grid[:, 0], grid[:, 1], "k.", ms=2)
+    handles = [plt.Line2D([], [], color="C0", lw=1.5, label="predicted, certain (unc < "
+                          f"unc_max = {config['unc_max']})"),
+               plt.Line2D([], [], color="C3", lw=1.5, label="predicted, uncertain"),
+               plt.Line2D([], [], color="0.75", lw=1.5,
+                          label="training data (demonstrated and self-explored)"),
+               plt.Line2D([], [], color="k", marker=".", ls="", label="grid goals (all)")]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2,
+              fontsize=7, frameon=False)
     ax.set_aspect("equal")
-    ax.set_title(f"grid exploration, seed {run['seed']}, final model (prior mean "
-                 f"{config['skill']['prior_mean']}): predicted paths (blue certain, red "
-                 "uncertain), grey = training data", fontsize=8)
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    prior = "data mean" if config["skill"]["prior_mean"] == "mean" else "zero"
+    nth = {1: "", 2: "second ", 3: "third "}.get(every, f"{every}th ")
+    ax.set_title(f"grid exploration, seed {run['seed']}, final model (prior mean: {prior}):\n"
+                 f"predicted paths to every {nth}grid goal ({len(drawn)} of {len(grid)} goals "
+                 "drawn)", fontsize=9)
     return figure
 
 
@@ -434,7 +448,8 @@ def _maps_figure(run, config):
     picks = list(range(min(len(maps), 6)))
     if len(maps) > 6:
         picks[-1] = len(maps) - 1
-    figure, axes = plt.subplots(1, len(picks), figsize=(2.8 * len(picks), 3), squeeze=False)
+    figure, axes = plt.subplots(1, len(picks), figsize=(2.6 * len(picks), 2.4), squeeze=False,
+                                layout="constrained")
     low, high = grid.min(0), grid.max(0)
     for ax, i in zip(axes[0], picks, strict=True):
         unc = np.asarray(maps[i]["uncertainty"]).reshape(n_side, n_side)
@@ -446,7 +461,7 @@ def _maps_figure(run, config):
         ax.plot(contexts[:, 0], contexts[:, 1], "r.", ms=4)
         ax.set_title(f"iteration {i + 1}: {np.mean(unc < config['unc_max']):.0%} certain",
                      fontsize=9)
-    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="unc")
+    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.9, pad=0.01, aspect=15, label="unc")
     figure.suptitle(f"grid exploration (seed {run['seed']}): white = unc_max "
                     f"{config['unc_max']}, red = training contexts", fontsize=9)
     return figure
