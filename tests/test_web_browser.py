@@ -263,3 +263,154 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     assert screenshot.stat().st_size > 20000
     assert errors == [], errors
     context.close()
+
+
+# ---------------------------------------------------------------------------- what the page says
+def record(url: str, goal) -> None:
+    """A demonstration to ``goal`` through the JSON API (as a script would send it)."""
+    s = np.linspace(0.0, 1.0, 30)[:, None]
+    path = np.array([5.0, 0.0]) + s * (np.asarray(goal) - [5.0, 0.0]) \
+        + 0.5 * np.sin(np.pi * s) * [1.0, 0.0]
+    response = httpx.post(f"{url}/api/demonstrations",
+                          json={"context": list(goal), "trajectory": path.tolist()})
+    assert response.status_code == 201, response.text
+
+
+def drag(page, points) -> None:
+    page.mouse.move(*points[0])
+    page.mouse.down()
+    for point in points[1:]:
+        page.mouse.move(*point)
+    page.mouse.up()
+
+
+def boxes(page, selector: str) -> list[dict]:
+    """Client rectangles of the elements ``selector`` matches (with their data-index)."""
+    return page.evaluate(f"""[...document.querySelectorAll({json.dumps(selector)})].map((e) => {{
+        const r = e.getBoundingClientRect();
+        return {{x0: r.left, y0: r.top, x1: r.right, y1: r.bottom,
+                 index: e.dataset.index ?? e.parentNode.dataset.goal ?? null}}; }})""")
+
+
+def meet(a: dict, b: dict) -> bool:
+    return a["x0"] < b["x1"] and b["x0"] < a["x1"] and a["y0"] < b["y1"] and b["y0"] < a["y1"]
+
+
+def explore_log_ids(page) -> list[int]:
+    return [int(i) for i in page.eval_on_selector_all("#explore-log li",
+                                                      "(ls) => ls.map((l) => l.dataset.id)")]
+
+
+def active_ids(page, source: str) -> list[int]:
+    return json.loads(page.evaluate(
+        "JSON.stringify(window.teachable.view.state.items"
+        f".filter((i) => i.source === '{source}').map((i) => i.id))"))
+
+
+def test_the_page_explains_what_it_shows(server, browser, tmp_path):
+    url, _ = server
+    state = httpx.get(f"{url}/api/state").json()
+    goals = {g["index"]: g["context"] for g in state["goals"]}
+    record(url, goals[0])
+    record(url, goals[httpx.get(f"{url}/api/state").json()["next_request"]])
+    context = browser.new_context(viewport={"width": 1280, "height": 800}, has_touch=True)
+    page = context.new_page()
+    errors = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.goto(url + "/")
+    page.wait_for_selector("body[data-ready='1']")
+
+    # -- a stroke that does not begin at the black square: said so, nothing recorded -------
+    for start, away in (([8.0, 1.0], "3.2"), ([6.3, 0.0], "1.3")):
+        s = np.linspace(0.0, 1.0, 25)[:, None]
+        points = np.asarray(start) + s * (np.asarray(goals[3]) - start)
+        drag(page, [client_point(page, x, y) for x, y in points])
+        page.wait_for_function("document.getElementById('status').classList.contains('error')")
+        text = page.text_content("#status")
+        assert f"began {away} cm from the start" in text and "Not recorded" in text, text
+        assert "flash" in page.get_attribute("#start", "class")
+        assert page.evaluate("window.teachable.view.selection") is None   # not a click either
+        page.wait_for_timeout(300)
+        assert page.evaluate("document.body.dataset.events") == "2"
+    with_ok = httpx.get(f"{url}/api/state").json()
+    assert with_ok["n_events"] == 2
+
+    # -- a legend for every kind of line and mark, styled like the sheet ------------------
+    kinds = page.eval_on_selector_all("#line-legend li", "(ls) => ls.map((l) => l.dataset.kind)")
+    assert set(kinds) >= {"human", "refinement", "exploration", "aim", "execute", "ask", "band",
+                          "request", "start", "region"}, kinds
+    style = ("(e) => { const s = getComputedStyle(e); "
+             "return [s.stroke, s.strokeDasharray, s.fill]; }")
+    assert (page.eval_on_selector("#line-legend li[data-kind='human'] line", style)
+            == page.eval_on_selector("#items .item.human", style))
+
+    # -- goal labels: none meets another, a goal's disc, the ring or its "?" ----------------
+    def check_labels():
+        labels = boxes(page, "#goal-labels .label")
+        discs = boxes(page, "#goals .goal circle")
+        ring = boxes(page, "#request-marker circle") + boxes(page, "#request-marker text")
+        assert len(labels) == len(discs) == len(goals)
+        for i, a in enumerate(labels):
+            for b in labels[i + 1:] + discs + ring:
+                assert not meet(a, b), (a, b)
+        return labels
+
+    assert np.linalg.norm(np.subtract(goals[5], goals[6])) < 0.5   # close: their labels would meet
+    check_labels()
+
+    # -- the band of an uncertain goal stays on the sheet ----------------------------------
+    requested = int(page.get_attribute("#request-marker .next-request", "data-goal"))
+    page.click(f"#goal-table tr[data-index='{requested}']")
+    page.wait_for_function(f"window.teachable.view.prediction && "
+                           f"window.teachable.view.prediction.goal_index === {requested}")
+    page.wait_for_function("!document.body.dataset.busy")
+    prediction = json.loads(page.evaluate("JSON.stringify(window.teachable.view.prediction)"))
+    mean, std = np.asarray(prediction["mean"]), np.asarray(prediction["std"])[:, 0]
+    radius = np.minimum(2 * std, 6)
+    t = int(np.argmin(mean[:, 1] - radius))                    # the disc reaching lowest
+    assert mean[t, 1] - radius[t] < -0.45, "the band must reach the tick labels for this check"
+    hits = "(p) => document.elementsFromPoint(p.x, p.y).filter((e) => e.closest('#band')).length"
+    below = dict(zip("xy", client_point(page, mean[t, 0], -0.4), strict=True))   # tick labels
+    inside = dict(zip("xy", client_point(page, mean[t, 0], max(mean[t, 1], 0.1)), strict=True))
+    assert page.evaluate(hits, inside) > 0                     # the band is there on the sheet
+    assert page.evaluate(hits, below) == 0                     # and clipped at its edge
+
+    # -- explore: what it did, and why a path ends where it ends ---------------------------
+    assert "where it really ended" in page.text_content("#explore-help")
+    page.fill("#explore-steps", "10")
+    page.click("#explore")
+    page.wait_for_function("document.getElementById('explore-message').textContent !== ''")
+    page.wait_for_function("!document.body.dataset.busy")
+    explored = active_ids(page, "exploration")
+    assert explored, "the two demonstrations leave a goal certain enough to explore"
+    message = page.text_content("#explore-message")
+    assert f"ran {len(explored)} of the 10 steps" in message, message
+    assert "where it really ended" in message and "cm from" in message, message
+    if len(explored) < 10:
+        assert "It stopped because" in message, message
+    assert explore_log_ids(page) == explored
+    aims = page.eval_on_selector_all("#aims line", "(ls) => ls.map((l) => [l.dataset.id, "
+                                     "[+l.getAttribute('x2'), 10 - l.getAttribute('y2')]])")
+    assert [int(i) for i, _ in aims] == explored
+    for _, end in aims:                                       # each line ends at a goal
+        assert min(np.linalg.norm(np.subtract(end, g)) for g in goals.values()) < 1e-9
+    check_labels()
+    for width, height in ((1280, 800), (390, 844)):
+        page.set_viewport_size({"width": width, "height": height})
+        page.wait_for_timeout(200)
+        page.mouse.move(1, 1)
+        shot = tmp_path / f"teach-page-{width}x{height}.png"
+        page.screenshot(path=str(shot), full_page=True)
+        assert shot.stat().st_size > 20000
+        assert page.evaluate("document.documentElement.scrollWidth") <= width
+    page.set_viewport_size({"width": 1280, "height": 800})
+
+    # -- undo: the undone item leaves the explore log and the sheet ------------------------
+    page.click("#undo")
+    wait_for_events(page, 3 + len(explored))
+    assert explore_log_ids(page) == explored[:-1] == active_ids(page, "exploration")
+    assert page.locator("#aims line").count() == len(explored) - 1
+    assert page.text_content("#explore-message") == ""
+    assert errors == [], errors
+    context.close()

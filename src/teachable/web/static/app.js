@@ -9,6 +9,9 @@
   const SNAP_RADIUS = 0.7;    // cm: a stroke that ends this close to a goal demonstrates that goal
   const PATH_GRAB = 0.5;      // cm: pressing this close to the predicted path starts a refinement
   const GOAL_PICK = 0.45;     // cm: a click this close to a goal selects it
+  const CLICK_SLOP = 0.3;     // cm: a press that moves farther than this is a stroke, not a click
+  const GOAL_RADIUS = 0.22;   // cm: a goal's disc
+  const RING_RADIUS = 0.5;    // cm: the ring round the goal the robot asks for
   const REFINE_WIDTH = 8;     // phase steps: width of the bump a drag applies to the path
   const MAX_SAMPLES = 5000;   // the API's limit
   const HEATMAP_N = 50;
@@ -18,6 +21,8 @@
   const view = {
     state: null, heat: null, prediction: null, selection: null,
     strategy: "max-uncertainty", newItems: new Set(), version: 0, greeted: false,
+    explored: new Map(),   // exploration item id -> what its execution aimed at (this session)
+    lastExplore: null,     // the message of the latest Explore
   };
 
   // ---------------------------------------------------------------- small helpers
@@ -180,9 +185,11 @@
     renderItems(state);
     renderPrediction();
     renderGoals(state, heat);
+    placeLabels(state);
     renderTable(state);
     renderHistory(state);
     renderRequest(state);
+    renderExploreLog(state);
     if (!view.greeted) {
       status("Ready: draw from the black square to a goal.");
       view.greeted = true;
@@ -249,7 +256,14 @@
   function renderItems(state) {
     const group = $("items");
     group.replaceChildren();
+    const aims = $("aims");
+    aims.replaceChildren();
     for (const item of state.items) {
+      const aim = view.explored.get(item.id);
+      if (aim) {   // a self-explored sample: from where its execution ended to the goal it aimed at
+        const [x1, y1] = toSvg(item.context), [x2, y2] = toSvg(aim.goal);
+        el("line", { class: "aim", x1, y1, x2, y2, "data-id": item.id }, aims);
+      }
       const cls = `${item.source}${view.newItems.has(item.id) ? " new" : ""}`;
       el("polyline", {
         class: `item ${cls}`, points: pointsAttr(item.path), "data-id": item.id,
@@ -304,6 +318,8 @@
   function renderGoals(state, heat) {
     const group = $("goals");
     group.replaceChildren();
+    const labels = $("goal-labels");
+    labels.replaceChildren();
     const selected = view.selection && view.selection.kind === "goal" ? view.selection.index : -1;
     for (const goal of state.goals) {
       const [x, y] = toSvg(goal.context);
@@ -312,9 +328,10 @@
         "data-index": goal.index, "data-uncertainty": goal.uncertainty,
         "data-certain": goal.certain, "data-has-data": goal.has_data,
       }, group);
-      el("circle", { cx: x, cy: y, r: 0.22, fill: goalColour(goal.uncertainty, heat) }, g);
-      el("text", { x: x + 0.27, y: y - 0.12 }, g).textContent = goal.index;
-      el("text", { class: "value", x: x + 0.27, y: y + 0.2 }, g).textContent = fmt(goal.uncertainty);
+      el("circle", { cx: x, cy: y, r: GOAL_RADIUS, fill: goalColour(goal.uncertainty, heat) }, g);
+      const label = el("g", { class: "label", "data-index": goal.index }, labels);
+      el("text", { x: 0, y: 0 }, label).textContent = goal.index;
+      el("text", { class: "value", x: 0, y: 0.3 }, label).textContent = fmt(goal.uncertainty);
     }
     const marker = $("request-marker");
     marker.replaceChildren();
@@ -322,8 +339,62 @@
       const goal = state.goals[state.next_request];
       const [x, y] = toSvg(goal.context);
       const g = el("g", { class: "next-request", "data-goal": goal.index }, marker);
-      el("circle", { cx: x, cy: y, r: 0.5 }, g);
-      el("text", { x: x - 0.62, y: y - 0.32 }, g).textContent = "?";
+      el("circle", { cx: x, cy: y, r: RING_RADIUS }, g);
+      el("text", { x: 0, y: 0 }, g).textContent = "?";
+    }
+  }
+
+  // ---------------------------------------------------------------- label layout
+  // Greedy placement in SVG units: the "?" first, then each goal's number and value, at the
+  // first of a few spots round its disc (round the ring, for the requested goal) whose box
+  // meets no goal disc, no ring and no label placed before, and stays on the drawing.
+  const boxOf = (cx, cy, r) => ({ x0: cx - r, y0: cy - r, x1: cx + r, y1: cy + r });
+  const meets = (a, b) => a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1;
+  const overlap = (a, b) => Math.max(0, Math.min(a.x1, b.x1) - Math.max(a.x0, b.x0))
+    * Math.max(0, Math.min(a.y1, b.y1) - Math.max(a.y0, b.y0));
+
+  function spots(cx, cy, radius, w, h) {
+    const out = [];
+    for (const r of [radius + 0.04, radius + 0.35]) {
+      const d = r * Math.SQRT1_2;
+      out.push([cx + r, cy - h / 2], [cx - r - w, cy - h / 2], [cx - w / 2, cy - r - h],
+        [cx - w / 2, cy + r], [cx + d, cy - d - h], [cx + d, cy + d], [cx - d - w, cy - d - h],
+        [cx - d - w, cy + d]);
+    }
+    return out;
+  }
+
+  function place(node, cx, cy, radius, obstacles) {
+    node.removeAttribute("transform");
+    const b = node.getBBox();
+    const bounds = { x0: -0.6, y0: -0.6, x1: 10.6, y1: 10.6 };   // the SVG's viewBox
+    let best = null, bestCost = Infinity;
+    for (const [x0, y0] of spots(cx, cy, radius, b.width, b.height)) {
+      const box = { x0, y0, x1: x0 + b.width, y1: y0 + b.height };
+      const outside = box.x0 < bounds.x0 || box.y0 < bounds.y0 || box.x1 > bounds.x1
+        || box.y1 > bounds.y1;
+      const cost = obstacles.reduce((sum, o) => sum + overlap(box, o), 0) + (outside ? 100 : 0);
+      if (cost < bestCost) { best = box; bestCost = cost; }
+      if (cost === 0) break;
+    }
+    node.setAttribute("transform", `translate(${best.x0 - b.x} ${best.y0 - b.y})`);
+    obstacles.push(best);
+  }
+
+  function placeLabels(state) {
+    const centres = new Map(state.goals.map((g) => [g.index, toSvg(g.context)]));
+    const obstacles = [...centres.values()].map(([x, y]) => boxOf(x, y, GOAL_RADIUS + 0.02));
+    const ring = $("request-marker").querySelector(".next-request");
+    const requested = ring ? Number(ring.dataset.goal) : null;
+    if (ring) {
+      const [x, y] = centres.get(requested);
+      obstacles.push(boxOf(x, y, RING_RADIUS + 0.04));
+      place(ring.querySelector("text"), x, y, RING_RADIUS, obstacles);
+    }
+    for (const label of $("goal-labels").children) {
+      const index = Number(label.dataset.index);
+      const [x, y] = centres.get(index);
+      place(label, x, y, index === requested ? RING_RADIUS + 0.04 : GOAL_RADIUS, obstacles);
     }
   }
 
@@ -389,6 +460,46 @@
     } else {
       text.textContent = "Every uncertain goal already has data: no request.";
     }
+  }
+
+  // The log lists the self-explored items that are in the skill now (an undone one leaves it),
+  // with what their execution aimed at where this page ran it.
+  function renderExploreLog(state) {
+    const log = $("explore-log");
+    log.replaceChildren();
+    for (const item of state.items.filter((i) => i.source === "exploration")) {
+      const li = document.createElement("li");
+      li.dataset.id = item.id;
+      const aim = view.explored.get(item.id);
+      li.textContent = aim
+        ? `item ${item.id}: executed goal ${aim.goal_index} (unc ${fmt(aim.uncertainty_before)}), `
+          + `ended at ${pointText(item.context)}, ${dist(item.context, aim.goal).toFixed(2)} cm from it; `
+          + `learned there, goal ${aim.goal_index}'s unc → ${fmt(aim.uncertainty_after)}`
+        : `item ${item.id}: a self-explored sample, learned where it ended, ${pointText(item.context)}`;
+      log.appendChild(li);
+    }
+    const message = $("explore-message");
+    message.textContent = view.lastExplore || "";
+    log.scrollTop = log.scrollHeight;
+  }
+
+  function exploreMessage(r) {
+    const n = r.added.length;
+    let text = `Self-exploration ran ${n} of the ${r.steps_requested} `
+      + `step${r.steps_requested === 1 ? "" : "s"}`;
+    if (n === 1) {
+      const [a] = r.added;
+      text += `: it executed goal ${a.goal_index} and learned the path where it really ended, `
+        + `${pointText(a.reached)}, ${dist(a.reached, a.goal).toFixed(2)} cm from goal ${a.goal_index}.`;
+    } else if (n > 1) {
+      text += `: it executed goals ${r.added.map((a) => a.goal_index).join(", ")} and learned each `
+        + "path where it really ended, "
+        + `${r.added.map((a) => dist(a.reached, a.goal).toFixed(2)).join(", ")} cm from its goal.`;
+    } else {
+      text += ": nothing was executed.";
+    }
+    if (r.stopped) text += ` It stopped because ${r.stopped}.`;
+    return text;
   }
 
   // ---------------------------------------------------------------- actions
@@ -511,11 +622,8 @@
     } else if (view.prediction && nearestStep(view.prediction.mean, point).distance <= PATH_GRAB) {
       const { step } = nearestStep(view.prediction.mean, point);
       gesture = { kind: "refine", step, origin: point, path: view.prediction.mean, moved: null };
-    } else {
-      const goal = nearestGoal(point, GOAL_PICK);
-      select(goal !== null ? { kind: "goal", index: goal }
-        : { kind: "point", context: [round(point[0], 2), round(point[1], 2)] });
-      return;
+    } else {   // a click (select) unless it moves: then a stroke that missed the start
+      gesture = { kind: "press", origin: point, points: [point], stray: false };
     }
     svg.setPointerCapture(event.pointerId);
     event.preventDefault();
@@ -533,6 +641,18 @@
         gesture.times.push(e.timeStamp);
       }
       $("stroke").setAttribute("points", pointsAttr(gesture.points));
+    } else if (gesture.kind === "press") {
+      const point = fromEvent(event);
+      gesture.points.push(point);
+      if (!gesture.stray && dist(point, gesture.origin) > CLICK_SLOP) {
+        gesture.stray = true;
+        status(strayMessage(gesture.origin), true);
+        $("start").classList.add("flash");
+      }
+      if (gesture.stray) {
+        $("stroke").setAttribute("points", pointsAttr(gesture.points));
+        $("stroke").classList.add("stray");
+      }
     } else {
       const point = fromEvent(event);
       const delta = [point[0] - gesture.origin[0], point[1] - gesture.origin[1]];
@@ -542,17 +662,33 @@
     event.preventDefault();
   });
 
+  function strayMessage(origin) {
+    const away = dist(origin, view.state.workspace.start);
+    return `Not recorded: that stroke began ${away.toFixed(1)} cm from the start (the black `
+      + `square); a demonstration must begin within ${START_RADIUS} cm of it. Draw again from the square.`;
+  }
+
   function endGesture(event, cancelled) {
     if (!gesture) return;
     const done = gesture;
     gesture = null;
     if (svg.hasPointerCapture(event.pointerId)) svg.releasePointerCapture(event.pointerId);
     $("stroke").setAttribute("points", "");
+    $("stroke").classList.remove("stray");
     if (cancelled) {
       $("preview-path").setAttribute("points", "");
       return;
     }
-    if (done.kind === "draw") {
+    if (done.kind === "press") {
+      if (done.stray) {
+        status(strayMessage(done.origin), true);
+        setTimeout(() => $("start").classList.remove("flash"), 1600);
+        return;
+      }
+      const goal = nearestGoal(done.origin, GOAL_PICK);
+      select(goal !== null ? { kind: "goal", index: goal }
+        : { kind: "point", context: [round(done.origin[0], 2), round(done.origin[1], 2)] });
+    } else if (done.kind === "draw") {
       submitDrawing(done.points, done.times);
     } else if (done.moved && dist(fromEvent(event), done.origin) >= 0.05) {
       submitRefinement(done.moved);
@@ -575,29 +711,17 @@
     const steps = Number($("explore-steps").value);
     act("Explore", async () => {
       const r = await api("POST", "/api/explore", { steps, strategy: view.strategy });
+      for (const a of r.added) view.explored.set(a.id, a);
       view.newItems = new Set(r.added.map((a) => a.id));
-      const log = $("explore-log");
-      for (const a of r.added) {
-        const li = document.createElement("li");
-        li.textContent = `item ${a.id}: executed goal ${a.goal_index} (unc ${fmt(a.uncertainty_before)}), `
-          + `reached ${pointText(a.reached)}; unc → ${fmt(a.uncertainty_after)}`;
-        log.appendChild(li);
-      }
-      if (r.stopped) {
-        const li = document.createElement("li");
-        li.className = "stopped";
-        li.textContent = `stopped: ${r.stopped}`;
-        log.appendChild(li);
-      }
-      log.scrollTop = log.scrollHeight;
-      return `Self-exploration: ${r.added.length} of ${r.steps_requested} steps added an item`
-        + (r.stopped ? ` (stopped: ${r.stopped})` : "") + ".";
+      view.lastExplore = exploreMessage(r);
+      return view.lastExplore;
     });
   });
 
   $("undo").addEventListener("click", () => act("Undo", async () => {
     const r = await api("POST", "/api/undo");
     view.newItems = new Set(r.restored !== null ? [r.restored] : []);
+    view.lastExplore = null;
     return `Undid item ${r.undone} (${r.source})`
       + (r.restored !== null ? `; item ${r.restored} is back.` : ".") + " The history keeps both.";
   }));
@@ -605,6 +729,7 @@
   $("redo").addEventListener("click", () => act("Redo", async () => {
     const r = await api("POST", "/api/redo");
     view.newItems = new Set([r.id]);
+    if (view.explored.has(r.redone)) view.explored.set(r.id, view.explored.get(r.redone));
     return `Redid item ${r.redone} (${r.source}) as item ${r.id}`
       + (r.replaces !== null ? `, replacing item ${r.replaces}.` : ".");
   }));
