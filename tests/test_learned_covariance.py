@@ -148,7 +148,7 @@ def test_candidate_set_scores_follow_the_learned_covariance(rng):
 
 
 def test_learned_with_one_demonstration_has_the_identity_as_prior_mean(rng):
-    learned, isotropic = Skill(weight_covariance="learned"), Skill()
+    learned, isotropic = Skill(weight_covariance="learned", prior_mean="zero"), Skill()
     c = np.array([0.3, 0.1])
     for skill in (learned, isotropic):
         skill.add_demonstration(c, smooth_trajectory(c))
@@ -349,3 +349,37 @@ def test_bad_settings_are_refused():
                           ({"pseudo_count": 0.0}, "pseudo_count")):
         with pytest.raises(ValueError, match=match):
             Skill(**kwargs)
+
+
+# ---------------------------------------------------------------------------- per-item noise
+def test_per_item_noise_equals_scikit_learn_with_an_alpha_vector(rng, tmp_path):
+    """Item i with noise sigma_s^2 * r_i: the skill (incrementally, through edits) equals
+    scikit-learn's GPR with alpha = sigma_s^2 r; a candidate set follows; save/load keeps r."""
+    kernel = ConstantKernel(0.9) * RBF(0.5)
+    skill = Skill(n_basis=5, n_steps=30, kernel=kernel, noise=1e-3)
+    contexts = rng.uniform(-1, 1, (7, 2))
+    scales = np.array([1.0, 1.0, 50.0, 1.0, 8.0, 1.0, 3.0])
+    candidates = skill.candidate_set(rng.uniform(-1, 1, (40, 2)))
+    for c, r in zip(contexts, scales, strict=True):
+        skill.add_demonstration(c, smooth_trajectory(c), noise_scale=r)
+    skill.replace_demonstration(4, smooth_trajectory(contexts[4]) * 1.1, noise_scale=1.0)
+    scales[4] = 1.0
+    skill.remove_demonstration(1)
+    contexts, scales = np.delete(contexts, 1, 0), np.delete(scales, 1)
+    W = np.array([d.weights.ravel() for d in skill.demonstrations])
+    gpr = GaussianProcessRegressor(kernel, alpha=1e-3 * scales, optimizer=None).fit(contexts, W)
+    X = rng.uniform(-1.2, 1.2, (6, 2))
+    mean, std = gpr.predict(X, return_std=True)
+    np.testing.assert_allclose(skill.weight_variance(X), std[:, 0] ** 2, atol=1e-10)
+    np.testing.assert_allclose([skill.predict(x).weight_mean.ravel() for x in X], mean,
+                               atol=1e-8)
+    np.testing.assert_allclose(candidates.uncertainty(),
+                               skill.uncertainty(candidates.candidates), rtol=1e-10)
+    path = tmp_path / "s.npz"
+    skill.save(path)
+    loaded = Skill.load(path)
+    assert [d.noise_scale for d in loaded.demonstrations] == scales.tolist()
+    np.testing.assert_allclose(loaded.weight_variance(X), skill.weight_variance(X), atol=1e-14)
+    with pytest.raises(ValueError, match="noise_scale"):
+        skill.add_demonstration(contexts[0], smooth_trajectory(contexts[0]), noise_scale=0.0)
+    assert skill.n_demonstrations == 6

@@ -66,11 +66,14 @@ class Demonstration:
     trajectory : ndarray, shape (n_steps, n_dims)
         The demonstration resampled onto the skill's phase grid.
     weights : ndarray, shape (n_basis, n_dims)
+    noise_scale : float
+        Its multiplier of sigma_s^2 (1 for a human demonstration; larger counts for less).
     """
 
     context: np.ndarray
     trajectory: np.ndarray
     weights: np.ndarray
+    noise_scale: float = 1.0
 
 
 class Skill:
@@ -252,7 +255,8 @@ class Skill:
                 f"prior_mean={self.prior_mean!r}, n_demonstrations={self.n_demonstrations})")
 
     # ------------------------------------------------------------------ data
-    def _make_demonstration(self, context, trajectory, times) -> Demonstration:
+    def _make_demonstration(self, context, trajectory, times,
+                            noise_scale: float = 1.0) -> Demonstration:
         context = check_context(context, self.n_context_dims)
         trajectory = check_trajectory(trajectory, self._n_dims if self._demonstrations else None)
         if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
@@ -265,7 +269,7 @@ class Skill:
         weights = self.encoder.encode_on_phase(on_phase)
         for array in (context, on_phase, weights):
             array.flags.writeable = False
-        return Demonstration(context, on_phase, weights)
+        return Demonstration(context, on_phase, weights, _check_noise_scale(noise_scale))
 
     def _outputs(self, weights: np.ndarray) -> np.ndarray:
         """The GP's outputs of data-unit weights (n_basis, n_dims): flattened model units."""
@@ -288,16 +292,18 @@ class Skill:
         old_standardization, old_scale = self._standardization, self.gp.input_scale_
         self._standardization = standardization
         Y = np.array([self._outputs(d.weights) for d in demonstrations])
+        scales = np.array([d.noise_scale for d in demonstrations])
         try:
             self.gp.set_hyperparameters(input_scale=standardization.context_scale)
-            self._gp_call(self.gp.fit, contexts, Y)
+            self._gp_call(self.gp.fit, contexts, Y, scales)
         except NotPositiveDefiniteError:
             self._standardization = old_standardization
             self.gp.set_hyperparameters(input_scale=old_scale)
             raise
 
     def add_demonstration(self, context, trajectory, times=None, *,
-                          candidates: CandidateSet | None = None) -> int:
+                          candidates: CandidateSet | None = None,
+                          noise_scale: float = 1.0) -> int:
         """Add a demonstration; O(m^2) (one new row of the Cholesky factor).
 
         Parameters
@@ -313,23 +319,29 @@ class Skill:
             among its candidates, e.g. the set a request was chosen from: the new factor row
             is then read from its solves, O(m) instead of O(m^2). Ignored if it does not hold
             the context.
+        noise_scale : float
+            This item's multiplier of sigma_s^2 (> 0): a self-explored sample can be given a
+            larger noise than a human demonstration so that it counts for less (exact; only
+            its diagonal entry of the kernel matrix changes, still O(m^2)).
 
         Returns
         -------
         index : int
             Position of the demonstration (indices shift down when an earlier one is removed).
         """
-        demonstration = self._make_demonstration(context, trajectory, times)
+        demonstration = self._make_demonstration(context, trajectory, times, noise_scale)
         if self.normalize:
             self._restandardize([*self._demonstrations, demonstration])
         else:
             self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
-                          self._held_factor_row(demonstration.context, candidates))
+                          self._held_factor_row(demonstration.context, candidates),
+                          demonstration.noise_scale)
         self._demonstrations.append(demonstration)
         self._n_dims = demonstration.trajectory.shape[1]
         return len(self._demonstrations) - 1
 
-    def replace_demonstration(self, index: int, trajectory, context=None, times=None) -> None:
+    def replace_demonstration(self, index: int, trajectory, context=None, times=None, *,
+                              noise_scale: float | None = None) -> None:
         """Replace demonstration ``index`` (thesis §3.4, refinement), exactly, in O(m^2).
 
         Parameters
@@ -340,18 +352,23 @@ class Skill:
         context : array-like, shape (n_context_dims,), optional
             A new context (e.g. where the corrected movement really ended); default: keep it.
         times : array-like, shape (n_samples,), optional
+        noise_scale : float, optional
+            The item's new multiplier of sigma_s^2 (a human correction of an explored sample:
+            1); default: keep it.
         """
         index = check_index(index, len(self._demonstrations))
+        old = self._demonstrations[index]
         if context is None:
-            context = self._demonstrations[index].context
-        demonstration = self._make_demonstration(context, trajectory, times)
+            context = old.context
+        demonstration = self._make_demonstration(
+            context, trajectory, times, old.noise_scale if noise_scale is None else noise_scale)
         if self.normalize:
             updated = list(self._demonstrations)
             updated[index] = demonstration
             self._restandardize(updated)
         else:
             self._gp_call(self.gp.replace, index, demonstration.context,
-                          demonstration.weights.ravel())
+                          demonstration.weights.ravel(), demonstration.noise_scale)
         self._demonstrations[index] = demonstration
 
     def remove_demonstration(self, index: int) -> Demonstration:
@@ -690,6 +707,9 @@ class Skill:
             "trajectories": (np.array([d.trajectory for d in self._demonstrations])
                              if self._demonstrations else np.zeros((0, self.n_steps, 0))),
         }
+        scales = np.array([d.noise_scale for d in self._demonstrations])
+        if np.any(scales != 1.0):            # written only when used: older readers still read
+            arrays["noise_scales"] = scales
         with path.open("wb") as handle:
             np.savez(handle, **arrays)
 
@@ -701,6 +721,8 @@ class Skill:
                 config = json.loads(str(data["config"]))
                 contexts = data["contexts"]
                 trajectories = data["trajectories"]
+                scales = (data["noise_scales"] if "noise_scales" in data.files
+                          else np.ones(len(contexts)))
         except (OSError, KeyError, ValueError) as error:
             raise ValueError(f"Expected a skill file written by Skill.save, could not read "
                              f"{path}: {error}") from None
@@ -708,9 +730,18 @@ class Skill:
         if version != FORMAT_VERSION:
             raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
         skill = cls.from_config(config)
-        for context, trajectory in zip(contexts, trajectories, strict=True):
-            skill.add_demonstration(context, trajectory)
+        for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
+            skill.add_demonstration(context, trajectory, noise_scale=float(scale))
         return skill
+
+
+def _check_noise_scale(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value}")
+    return value
 
 
 def _check_unit_interval(value, name: str) -> float:

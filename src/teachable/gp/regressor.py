@@ -122,6 +122,9 @@ class SharedKernelGP:
         Contexts are divided by it before the kernel sees them (None: not scaled).
     X_ : ndarray, shape (m, n_context_dims)
         Training inputs (read-only; None before any).
+    noise_scale_ : ndarray, shape (m,)
+        Each point's multiplier of sigma_s^2: point i has noise ``noise_ * noise_scale_[i]``
+        (1 for all unless given; read-only; None before any).
     Y_ : ndarray, shape (m, P)
         Training outputs (read-only; None before any).
     """
@@ -137,7 +140,7 @@ class SharedKernelGP:
         self._noise = self.noise
         self._input_scale: np.ndarray | None = None
         self._solver = IncrementalCholesky()
-        self.X_ = self.Y_ = self._Z = self._u = None
+        self.X_ = self.Y_ = self._Z = self._u = self.noise_scale_ = None
         # Change log: (revision, first row of L and C that the change may have altered).
         self._revision = 0
         self._changes: deque[tuple[int, int]] = deque(maxlen=CHANGE_LOG_LENGTH)
@@ -187,7 +190,7 @@ class SharedKernelGP:
             self._record_change(0)
             return
         try:
-            self.fit(self.X_, self.Y_)
+            self.fit(self.X_, self.Y_, self.noise_scale_)
         except NotPositiveDefiniteError:
             self._kernel, self._noise, self._input_scale = old
             raise
@@ -210,6 +213,7 @@ class SharedKernelGP:
     # growing row buffers so that an append copies one row, not the whole arrays.
     X_ = _RowsAttribute()
     Y_ = _RowsAttribute()
+    noise_scale_ = _RowsAttribute()
     _Z = _RowsAttribute()
     _u = _RowsAttribute()
 
@@ -255,8 +259,8 @@ class SharedKernelGP:
         self._revision += 1
         self._changes.append((self._revision, int(first_row)))
 
-    def _diagonal(self, x: np.ndarray) -> np.ndarray:
-        return self.kernel_diag(x) + self._noise
+    def _diagonal(self, x: np.ndarray, noise_scale: float = 1.0) -> np.ndarray:
+        return self.kernel_diag(x) + self._noise * noise_scale
 
     def mean_vector(self) -> np.ndarray | None:
         """The prior mean m of the outputs, shape (P,), or None while unknown."""
@@ -284,33 +288,42 @@ class SharedKernelGP:
         self._u = self._solver.solve_lower(np.ones(self.n_samples))
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, X: np.ndarray, Y: np.ndarray) -> SharedKernelGP:
+    def fit(self, X: np.ndarray, Y: np.ndarray,
+            noise_scale: np.ndarray | None = None) -> SharedKernelGP:
         """Fit to all data at once (a fresh O(m^3) factorisation).
 
         Parameters
         ----------
         X : ndarray, shape (m, n_context_dims)
         Y : ndarray, shape (m, P)
+        noise_scale : ndarray, shape (m,), optional
+            Each point's multiplier of sigma_s^2 (default: all 1).
         """
         X = np.array(X, dtype=float)
         Y = np.array(Y, dtype=float)
         if X.ndim != 2 or Y.ndim != 2 or X.shape[0] != Y.shape[0]:
             raise ValueError(f"Expected X (m, n_context_dims) and Y (m, P) with the same m, "
                              f"got {X.shape} and {Y.shape}")
+        scale = (np.ones(X.shape[0]) if noise_scale is None
+                 else np.array(noise_scale, dtype=float))
+        if scale.shape != (X.shape[0],) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise ValueError(f"Expected noise_scale with shape ({X.shape[0]},) of positive "
+                             f"numbers, got {scale.shape}")
         if X.shape[0] == 0:
-            self.X_ = self.Y_ = self._Z = self._u = None
+            self.X_ = self.Y_ = self._Z = self._u = self.noise_scale_ = None
             self._solver = IncrementalCholesky()
             self._record_change(0)
             return self
-        matrix = self.kernel_matrix(X) + self._noise * np.eye(X.shape[0])
+        matrix = self.kernel_matrix(X) + self._noise * np.diag(scale)
         solver = IncrementalCholesky()
         solver.reset(matrix)
-        self._solver, self.X_, self.Y_ = solver, X, Y
+        self._solver, self.X_, self.Y_, self.noise_scale_ = solver, X, Y, scale
         self._refresh_solves()
         self._record_change(0)
         return self
 
-    def add(self, x: np.ndarray, y: np.ndarray, factor_row: np.ndarray | None = None) -> None:
+    def add(self, x: np.ndarray, y: np.ndarray, factor_row: np.ndarray | None = None,
+            noise_scale: float = 1.0) -> None:
         """Append one training point in O(m^2 + m P) (O(m P) with ``factor_row``).
 
         Parameters
@@ -321,6 +334,10 @@ class SharedKernelGP:
             ``L^-1 k(C, x)`` when the caller already holds it: a
             :class:`~teachable.gp.candidates.CandidateSet` does for each of its candidates, so a
             demonstration at a requested candidate skips the O(m^2) triangular solve.
+        noise_scale : float
+            This point's multiplier of sigma_s^2 (> 0): e.g. larger for a self-explored
+            sample than for a human demonstration, so that it counts for less. Only the new
+            diagonal entry changes: still O(m^2).
 
         Raises
         ------
@@ -330,18 +347,20 @@ class SharedKernelGP:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         self._check_point(x, y)
+        noise_scale = _check_noise_scale(noise_scale)
         if self.X_ is None:
-            self.fit(x[None, :], y[None, :])
+            self.fit(x[None, :], y[None, :], np.array([noise_scale]))
             return
         column = None if factor_row is not None else self.kernel_matrix(self.X_, x[None, :])[:, 0]
-        row, pivot = self._solver.append(column, float(self._diagonal(x[None, :])[0]),
-                                         row=factor_row)
+        row, pivot = self._solver.append(
+            column, float(self._diagonal(x[None, :], noise_scale)[0]), row=factor_row)
         # Forward substitution gains one row: z_new = (y - l^T Z) / d.
         z_new, u_new = (y - row @ self._Z) / pivot, (1.0 - row @ self._u) / pivot
         self._Z_rows.append(z_new)
         self._u_rows.append(u_new)
         self._X_rows.append(x)
         self._Y_rows.append(y)
+        self._noise_scale_rows.append(noise_scale)
         current = self._scatter_at == self._revision
         self._record_change(self.n_samples - 1)   # only the new last row of L
         if current:
@@ -362,8 +381,9 @@ class SharedKernelGP:
         self._solver.remove(index)
         self.X_ = np.delete(self.X_, index, axis=0)
         self.Y_ = np.delete(self.Y_, index, axis=0)
+        self.noise_scale_ = np.delete(self.noise_scale_, index)
         if self.n_samples == 0:
-            self.X_ = self.Y_ = None
+            self.X_ = self.Y_ = self.noise_scale_ = None
         if last and self.X_ is not None:
             # Forward substitution row by row: rows 0..m-2 of Z = L^-1 Y and u do not depend
             # on the last point.
@@ -374,13 +394,17 @@ class SharedKernelGP:
         if current:
             self._scatter_at = self._revision
 
-    def replace(self, index: int, x: np.ndarray | None, y: np.ndarray) -> None:
-        """Replace training point ``index``; with the same input only the outputs change and the
-        factor is kept, otherwise the point is removed and re-inserted at ``index`` (O(m^2))."""
+    def replace(self, index: int, x: np.ndarray | None, y: np.ndarray,
+                noise_scale: float | None = None) -> None:
+        """Replace training point ``index``; with the same input (and noise scale) only the
+        outputs change and the factor is kept, otherwise the point is removed and re-inserted
+        at ``index`` (O(m^2)). ``noise_scale`` None keeps the point's own."""
         y = np.asarray(y, dtype=float)
         x = self.X_[index] if x is None else np.asarray(x, dtype=float)
         self._check_point(x, y)
-        if np.array_equal(x, self.X_[index]):
+        old_scale = float(self.noise_scale_[index])
+        noise_scale = old_scale if noise_scale is None else _check_noise_scale(noise_scale)
+        if np.array_equal(x, self.X_[index]) and noise_scale == old_scale:
             Y = self.Y_.copy()
             Y[index] = y
             self.Y_ = Y
@@ -390,7 +414,7 @@ class SharedKernelGP:
         X_rest = np.delete(self.X_, index, axis=0)
         column = np.empty(self.n_samples)
         column[np.arange(self.n_samples) != index] = self.kernel_matrix(X_rest, x[None, :])[:, 0]
-        column[index] = self._diagonal(x[None, :])[0]
+        column[index] = self._diagonal(x[None, :], noise_scale)[0]
         backup = self._solver.copy()
         self._solver.remove(index)
         try:
@@ -402,7 +426,9 @@ class SharedKernelGP:
         X[index] = x
         Y = self.Y_.copy()
         Y[index] = y
-        self.X_, self.Y_ = X, Y
+        scales = self.noise_scale_.copy()
+        scales[index] = noise_scale
+        self.X_, self.Y_, self.noise_scale_ = X, Y, scales
         self._refresh_solves()
         self._record_change(index)   # rows >= index of L were downdated / replaced
 
@@ -548,7 +574,8 @@ class SharedKernelGP:
             K, K_gradient = kernel(X, eval_gradient=True)
         else:
             K = kernel(X)
-        A = K + noise * np.eye(m)
+        scale = self.noise_scale_
+        A = K + noise * np.diag(scale)
         failed = (-np.inf, np.zeros_like(theta)) if eval_gradient else -np.inf
         try:
             L = np.linalg.cholesky(A)
@@ -556,7 +583,8 @@ class SharedKernelGP:
             return failed
         if weight_prior is not None:
             if eval_gradient and fit_noise:
-                K_gradient = np.concatenate([K_gradient, noise * np.eye(m)[:, :, None]], axis=2)
+                K_gradient = np.concatenate([K_gradient, noise * np.diag(scale)[:, :, None]],
+                                            axis=2)
             try:
                 return matrix_t_log_likelihood(L, Y, weight_prior,
                                                K_gradient if eval_gradient else None,
@@ -572,7 +600,7 @@ class SharedKernelGP:
         inner = alpha @ alpha.T - P * cho_solve((L, True), np.eye(m))
         gradient = 0.5 * np.einsum("ij,jik->k", inner, K_gradient)
         if fit_noise:
-            gradient = np.append(gradient, 0.5 * noise * np.trace(inner))
+            gradient = np.append(gradient, 0.5 * noise * np.sum(np.diag(inner) * scale))
         return float(value), gradient
 
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
@@ -645,6 +673,15 @@ class SharedKernelGP:
         noise = float(np.exp(best.x[n_kernel])) if fit_noise else None
         self.set_hyperparameters(kernel=kernel, noise=noise)
         return HyperparameterFit(float(-best.fun), best.x.copy(), bounds, names)
+
+
+def _check_noise_scale(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value}")
+    return value
 
 
 @dataclass(frozen=True)
