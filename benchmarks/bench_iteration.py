@@ -75,7 +75,8 @@ def make_skill(config: dict) -> Skill:
     return Skill(n_basis=config["n_basis"], n_steps=config["n_steps"], ridge=config["ridge"],
                  kernel=squared_exponential(config["signal_variance"], config["length_scale"]),
                  noise=config["noise"], promp_noise=config["promp_noise"],
-                 n_dims=config["n_dims"], weight_covariance=config["weight_covariance"])
+                 n_dims=config["n_dims"], weight_covariance=config["weight_covariance"],
+                 prior_mean="zero")
 
 
 def learned_weight_covariance(W: np.ndarray, alpha: np.ndarray, kappa: float) -> np.ndarray:
@@ -112,7 +113,8 @@ def uncertainty_from_variance(s2, basis_sq_norms, promp_noise, n_dims, chunk=819
 class Teachable:
     name = "teachable"
 
-    def __init__(self, base: Skill, X_star: np.ndarray):
+    def __init__(self, base: Skill, X_star: np.ndarray, noise_scale: float = 1.0):
+        self.noise_scale = noise_scale
         start = time.perf_counter()
         self.skill = copy.deepcopy(base)
         self.candidates = self.skill.candidate_set(X_star)
@@ -120,7 +122,8 @@ class Teachable:
         self.setup_s = time.perf_counter() - start
 
     def iteration(self, context, trajectory):
-        self.skill.add_demonstration(context, trajectory, candidates=self.candidates)  # O(m)
+        self.skill.add_demonstration(context, trajectory, candidates=self.candidates,
+                                     noise_scale=self.noise_scale)               # O(m)
         unc = self.candidates.uncertainty()                      # O(K m) sync + O(K T)
         return int(np.argmax(unc)), unc
 
@@ -135,7 +138,9 @@ class Teachable:
 class SklearnRefit:
     name = "sklearn"
 
-    def __init__(self, base: Skill, X_star: np.ndarray, max_block_bytes: int):
+    def __init__(self, base: Skill, X_star: np.ndarray, max_block_bytes: int,
+                 noise_scale: float = 1.0):
+        self.noise_scale = noise_scale
         self.learned = base.weight_covariance == "learned"
         self.kappa = base.pseudo_count_
         self.kernel, self.noise = base.kernel, base.noise
@@ -153,8 +158,8 @@ class SklearnRefit:
         weights = self.encoder.encode(self.encoder.to_phase(trajectory)).ravel()
         C = np.vstack([self.C, context])
         W = np.vstack([self.W, weights])
-        gpr = GaussianProcessRegressor(kernel=self.kernel, alpha=self.noise,
-                                       optimizer=None).fit(C, W)
+        alpha = self.noise * np.append(np.ones(len(C) - 1), self.noise_scale)  # per item
+        gpr = GaussianProcessRegressor(kernel=self.kernel, alpha=alpha, optimizer=None).fit(C, W)
         means, variances = [], []
         for start in range(0, len(self.X_star), self.block):
             mean, std = gpr.predict(self.X_star[start:start + self.block], return_std=True)
@@ -184,7 +189,9 @@ class SklearnRefit:
 class NaiveFormula:
     name = "naive"
 
-    def __init__(self, base: Skill, X_star: np.ndarray, block: int = 128):
+    def __init__(self, base: Skill, X_star: np.ndarray, block: int = 128,
+                 noise_scale: float = 1.0):
+        self.noise_scale = noise_scale
         self.learned = base.weight_covariance == "learned"
         self.kappa, self.W = base.pseudo_count_, base.gp.Y_.copy()
         self.kernel, self.noise = base.kernel, base.noise
@@ -200,7 +207,8 @@ class NaiveFormula:
         # Only the uncertainty is scored: no weights, no means are needed for Sigma_tau.
         C = np.vstack([self.C, context])
         m = len(C)
-        L = np.linalg.cholesky(self.kernel(C) + self.noise * np.eye(m))   # fresh, O(m^3)
+        noise = self.noise * np.append(np.ones(m - 1), self.noise_scale)   # per item
+        L = np.linalg.cholesky(self.kernel(C) + np.diag(noise))           # fresh, O(m^3)
         n_steps, P = self.encoder.n_steps, self.Phi.shape[1]
         eye_P = np.eye(P)
         if self.learned:    # Sigma_w = s^2 B, B from all m weights
@@ -331,9 +339,11 @@ def run_cell(base: Skill, m: int, K: int, config: dict, rng: np.random.Generator
 
     budget, cap = config["budget_s"], config["max_iterations"]
     factories = {
-        "teachable": lambda: Teachable(base, X_star),
-        "sklearn": lambda: SklearnRefit(base, X_star, config["max_block_bytes"]),
-        "naive": lambda: NaiveFormula(base, X_star, config["naive_block"]),
+        "teachable": lambda: Teachable(base, X_star, config["noise_scale"]),
+        "sklearn": lambda: SklearnRefit(base, X_star, config["max_block_bytes"],
+                                        config["noise_scale"]),
+        "naive": lambda: NaiveFormula(base, X_star, config["naive_block"],
+                                      config["noise_scale"]),
     }
     caps = {"teachable": config["max_iterations_teachable"], "sklearn": cap, "naive": cap}
     cell = {"m": m, "K": K, "methods": {}}
@@ -588,6 +598,9 @@ def parse_args(argv=None):
                         default="isotropic",
                         help="the skill's weight covariance: the thesis' s^2 I, or the learned "
                              "s^2 B (every method then scores with B)")
+    parser.add_argument("--noise-scale", type=float, default=1.0,
+                        help="the added demonstration's multiplier of sigma_s^2 (a self-explored "
+                             "item counting for less; every method uses it)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: m 10 100, K 100 1000, budget 0.5 s")
     return parser.parse_args(argv)
@@ -610,7 +623,8 @@ def main(argv=None) -> int:
               "max_iterations": args.max_iterations,
               "max_iterations_teachable": args.max_iterations_teachable,
               "max_block_bytes": 2**30, "naive_block": 128, "seed": args.seed,
-              "blas_threads": args.threads, "weight_covariance": args.weight_covariance}
+              "blas_threads": args.threads, "weight_covariance": args.weight_covariance,
+              "noise_scale": args.noise_scale}
     results = {"config": config, "machine": machine_info(),
                "command": "python " + " ".join([sys.argv[0], *(argv or sys.argv[1:])]),
                "started": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
