@@ -38,7 +38,7 @@ def main() -> None:
     if args.wait:
         sys.stdin.readline()
     if args.hold:
-        connection = store._connection  # the test kills us inside this open transaction
+        connection = store._db()  # the test kills us inside this open transaction
         connection.execute("BEGIN IMMEDIATE")
         connection.execute(
             "INSERT INTO events (kind, created, source, n_context_dims, context, n_samples, "

@@ -320,7 +320,7 @@ def test_open_refuses_other_version(store):
     store.close()
     with sqlite3.connect(store.path) as connection:
         connection.execute("PRAGMA user_version = 7")
-    with pytest.raises(StoreError, match="format version 7.*reads version 1.*newer"):
+    with pytest.raises(StoreError, match="format version 7.*reads versions 1, 2.*newer"):
         SkillStore.open(store.path)
 
 

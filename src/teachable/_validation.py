@@ -1,11 +1,15 @@
 """Input validation shared by every public entry point.
 
 Each ``check_*`` function returns a clean, C-contiguous float64 *copy* of its input, so that no
-public function ever writes into (or keeps a view of) the caller's arrays. Error messages follow
-one shape: ``"Expected <name> with shape (...), got (...)"``.
+public function ever writes into (or keeps a view of) the caller's arrays. Types are strict:
+where real numbers are expected, strings, booleans, complex numbers and None are refused, not
+converted (``float("1e-4")`` or dropping an imaginary part would hide a caller's mistake).
+Error messages follow one shape: ``"Expected <name> with shape (...), got (...)"``.
 """
 
 from __future__ import annotations
+
+import numbers
 
 import numpy as np
 
@@ -21,13 +25,43 @@ __all__ = [
 ]
 
 
+def _describe(value) -> str:
+    """What a caller passed, for an error message: ``None``, ``str '1e-4'``, ``complex128
+    array of shape (3,)``."""
+    if value is None:
+        return "None"
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype} array of shape {value.shape}"
+    text = repr(value)
+    return f"{type(value).__name__} {text[:60] + '...' if len(text) > 60 else text}"
+
+
 def _as_float_array(value, name: str) -> np.ndarray:
+    """A float64 copy of an array of real numbers; refuses what is not one (None, strings,
+    booleans, complex numbers, ragged or object sequences) instead of converting it."""
     try:
-        array = np.array(value, dtype=float, copy=True)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"Expected {name} to be an array of numbers, got {type(value).__name__}: "
-                         f"{error}") from None
-    return array
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        array = None              # ragged sequences: numpy refuses them
+    if array is not None and array.dtype.kind == "O":
+        array = _object_array(array)
+    if array is None or array.dtype.kind not in "fiu":
+        what = ("a ragged sequence" if array is None and value is not None
+                else _describe(value))
+        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes"}.get(
+            "" if array is None else array.dtype.kind)
+        raise ValueError(f"Expected {name} to be an array of numbers, got {what}"
+                         + (f" ({kind} are refused)" if kind else ""))
+    return np.array(array, dtype=float, copy=True)
+
+
+def _object_array(array: np.ndarray) -> np.ndarray | None:
+    """An object array whose elements are all real numbers, as floats; else None."""
+    flat = array.ravel()
+    if flat.size and all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+                         for v in flat):
+        return array.astype(float)
+    return None
 
 
 def _check_finite(array: np.ndarray, name: str) -> None:
@@ -186,10 +220,12 @@ def check_int(value, name: str, minimum: int) -> int:
 
 
 def _scalar(value, name: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"Expected {name} to be a number, got {value!r}") from None
+    """A real number (not a bool, a string or a complex number) as a float."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"Expected {name} to be a real number, got {_describe(value)}")
+    number = float(value)
     if not np.isfinite(number):
         raise ValueError(f"Expected {name} to be finite, got {value!r}")
     return number

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from sklearn.gaussian_process.kernels import Kernel
 
+from ._config import check_skill_arrays, check_skill_config, parse_skill_config
 from ._validation import (
     check_context,
     check_contexts,
@@ -692,7 +693,7 @@ class Skill:
     def from_config(cls, config: dict) -> Skill:
         """A skill with the settings (and fitted hyperparameters) of :meth:`get_config`, and
         no demonstrations."""
-        config = dict(config)
+        config = check_skill_config(config)   # ValueError naming a bad key, type or size
         kernel = kernel_from_dict(config.pop("kernel"))
         fitted = config.pop("fitted", None)
         skill = cls(kernel=kernel, **config)
@@ -729,7 +730,8 @@ class Skill:
         """Read a skill written by :meth:`save`."""
         try:
             with np.load(Path(path), allow_pickle=False) as data:
-                config = json.loads(str(data["config"]))
+                config = parse_skill_config(str(data["config"]), extra=("format_version",))
+                check_skill_arrays(data, config)   # sizes from the headers, before reading
                 contexts = data["contexts"]
                 trajectories = data["trajectories"]
         except (OSError, KeyError, ValueError) as error:

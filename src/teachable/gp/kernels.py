@@ -3,12 +3,14 @@ any scikit-learn kernel tree to plain JSON-able dictionaries."""
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
 from sklearn.gaussian_process import kernels as sk_kernels
 
-__all__ = ["squared_exponential", "check_kernel", "kernel_to_dict", "kernel_from_dict"]
+__all__ = ["squared_exponential", "check_kernel", "kernel_to_dict", "kernel_from_dict",
+           "KERNEL_CLASSES", "MAX_KERNEL_DEPTH", "MAX_KERNEL_NODES"]
 
 
 def squared_exponential(signal_variance: float = 1.0, length_scale=1.0,
@@ -50,17 +52,71 @@ def _encode(value: Any) -> Any:
     return value
 
 
-def _decode(value: Any) -> Any:
+#: Deepest kernel tree :func:`kernel_from_dict` rebuilds (kernels inside kernels).
+MAX_KERNEL_DEPTH = 32
+#: Most kernels (nodes) in one tree :func:`kernel_from_dict` rebuilds.
+MAX_KERNEL_NODES = 256
+#: Most numbers in one array-valued parameter (e.g. ARD length scales).
+MAX_PARAMETER_VALUES = 100_000
+#: The kernel classes a description may name: the concrete kernels of
+#: :mod:`sklearn.gaussian_process.kernels` (no abstract base, nothing else).
+KERNEL_CLASSES = {cls.__name__: cls for cls in (
+    sk_kernels.ConstantKernel, sk_kernels.WhiteKernel, sk_kernels.RBF, sk_kernels.Matern,
+    sk_kernels.RationalQuadratic, sk_kernels.ExpSineSquared, sk_kernels.DotProduct,
+    sk_kernels.PairwiseKernel, sk_kernels.Sum, sk_kernels.Product, sk_kernels.Exponentiation,
+    sk_kernels.CompoundKernel)}
+
+
+class _Budget:
+    """Counts the kernels of one description (bounded width as well as depth)."""
+
+    def __init__(self) -> None:
+        self.nodes = 0
+
+    def spend(self) -> None:
+        self.nodes += 1
+        if self.nodes > MAX_KERNEL_NODES:
+            raise ValueError(f"Expected a kernel description of at most {MAX_KERNEL_NODES} "
+                             f"kernels, got more")
+
+
+def _decode_numbers(value: Any, name: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) > MAX_PARAMETER_VALUES:
+        raise ValueError(f"Expected {name} to be a list of at most {MAX_PARAMETER_VALUES} "
+                         f"numbers, got {type(value).__name__}")
+    try:
+        array = np.asarray(value)
+    except ValueError:
+        raise ValueError(f"Expected {name} to be a list of numbers, got a ragged one") from None
+    if array.dtype.kind not in "fiu" or array.size > MAX_PARAMETER_VALUES or array.ndim > 2:
+        raise ValueError(f"Expected {name} to be a list of numbers, got one of "
+                         f"{array.dtype} with shape {array.shape}")
+    return array.astype(float)
+
+
+def _decode(value: Any, name: str, depth: int, budget: _Budget) -> Any:
     if isinstance(value, dict):
         if "__array__" in value:
-            return np.asarray(value["__array__"], dtype=float)
-        if "__tuple__" in value:
-            return tuple(_decode(v) for v in value["__tuple__"])
+            return _decode_numbers(value["__array__"], name)
+        if "__tuple__" in value and isinstance(value["__tuple__"], list):
+            items = value["__tuple__"]
+            if len(items) > MAX_PARAMETER_VALUES:
+                raise ValueError(f"Expected {name} to be a short tuple, got {len(items)} items")
+            return tuple(_decode(v, name, depth + 1, budget) for v in items)
         if "kernel" in value:
-            return kernel_from_dict(value)
+            return _from_dict(value, depth + 1, budget)
+        raise ValueError(f"Expected {name} to be a number, an array, a tuple or a kernel, got "
+                         f"a dict with keys {sorted(map(str, value))[:5]}")
     if isinstance(value, list):
-        return [_decode(v) for v in value]
-    return value
+        if depth > MAX_KERNEL_DEPTH or len(value) > MAX_PARAMETER_VALUES:
+            raise ValueError(f"Expected {name} to be a short, flat list")
+        return [_decode(v, name, depth + 1, budget) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        raise ValueError(f"Expected {name} to be finite, got {value}")
+    if value is None or isinstance(value, (int, float, str)) and not isinstance(value, bool):
+        return value
+    raise ValueError(f"Expected {name} to be a number, a string, an array or a kernel, got "
+                     f"{type(value).__name__}")
 
 
 def kernel_to_dict(kernel: sk_kernels.Kernel) -> dict:
@@ -74,15 +130,44 @@ def kernel_to_dict(kernel: sk_kernels.Kernel) -> dict:
 def kernel_from_dict(description: dict) -> sk_kernels.Kernel:
     """Rebuild a kernel written by :func:`kernel_to_dict`.
 
-    Only classes of :mod:`sklearn.gaussian_process.kernels` are accepted, so a stored file cannot
-    make the loader construct arbitrary objects.
+    Only the concrete classes of :data:`KERNEL_CLASSES` are accepted, with the parameters their
+    constructors take, at most :data:`MAX_KERNEL_DEPTH` deep and :data:`MAX_KERNEL_NODES`
+    kernels in all, so that a stored file cannot make the loader construct arbitrary objects,
+    recurse without bound or allocate without bound.
+
+    Raises
+    ------
+    ValueError
+        Naming what is wrong with the description.
     """
+    return _from_dict(description, 1, _Budget())
+
+
+def _from_dict(description: Any, depth: int, budget: _Budget) -> sk_kernels.Kernel:
+    if depth > MAX_KERNEL_DEPTH:
+        raise ValueError(f"Expected a kernel description at most {MAX_KERNEL_DEPTH} kernels "
+                         f"deep, got a deeper one")
     if not isinstance(description, dict) or "kernel" not in description:
-        raise ValueError(f"Expected a kernel description with a 'kernel' key, got {description!r}")
+        text = repr(description)
+        raise ValueError(f"Expected a kernel description with a 'kernel' key, got "
+                         f"{text[:80] + '...' if len(text) > 80 else text}")
+    budget.spend()
     name = description["kernel"]
-    cls = getattr(sk_kernels, str(name), None)
-    if not (isinstance(cls, type) and issubclass(cls, sk_kernels.Kernel)):
-        raise ValueError(f"Expected a kernel class of sklearn.gaussian_process.kernels, "
-                         f"got {name!r}")
-    params = {key: _decode(value) for key, value in description.get("params", {}).items()}
-    return cls(**params)
+    cls = KERNEL_CLASSES.get(name) if isinstance(name, str) else None
+    if cls is None:
+        raise ValueError(f"Expected a kernel class among {sorted(KERNEL_CLASSES)}, got "
+                         f"{str(name)[:80]!r}")
+    params = description.get("params", {})
+    if not isinstance(params, dict):
+        raise ValueError(f"Expected the params of kernel {name} to be a dict, got "
+                         f"{type(params).__name__}")
+    known = list(inspect.signature(cls.__init__).parameters)[1:]
+    unknown = sorted(str(key) for key in params if key not in known)
+    if unknown:
+        raise ValueError(f"Expected parameters of {name} among {known}, got {unknown[:5]}")
+    decoded = {key: _decode(value, f"{name}.{key}", depth, budget)
+               for key, value in params.items()}
+    try:
+        return cls(**decoded)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"Expected valid parameters of {name}, got {error}") from None

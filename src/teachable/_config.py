@@ -1,0 +1,209 @@
+"""Checks of skill settings and skill files read from disk (a store's ``meta``, a ``.npz``).
+
+A file may have been damaged or written by someone hostile: whatever it holds, reading it gives
+a skill or a ``ValueError`` that says what is wrong, never a ``RecursionError``, a
+``MemoryError`` or a ``TypeError`` from deep inside. Sizes are bounded before anything is
+allocated, keys and types are checked, and kernels are rebuilt by
+:func:`teachable.gp.kernels.kernel_from_dict` (a whitelist, bounded depth).
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+import zipfile
+
+import numpy as np
+
+__all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_CONFIG_BYTES",
+           "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config",
+           "check_skill_arrays"]
+
+#: Keys of a skill's settings that this module passes on without checking their values (the
+#: skill checks them): settings documented by :class:`~teachable.Skill` beyond the core ones
+#: below. Extend this list when ``Skill.get_config`` gains a key.
+DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted"]
+
+#: Largest number of basis functions per dimension read from a file.
+MAX_N_BASIS = 1_000
+#: Largest number of phase samples per trajectory read from a file.
+MAX_N_STEPS = 100_000
+#: Largest number of trajectory dimensions read from a file.
+MAX_N_DIMS = 1_000
+#: Largest settings text read (a kernel tree of any sensible size is a few kB).
+MAX_CONFIG_BYTES = 1 << 20
+#: Largest array read from a skill file (2**27 float64 values: 1 GiB).
+MAX_ARRAY_ELEMENTS = 1 << 27
+#: Largest basis matrix (n_steps x n_basis) a file may ask for.
+_MAX_BASIS_ELEMENTS = 1 << 24
+
+
+def _integer(value, name: str, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"Expected {name} to be an integer, got {_show(value)}")
+    if not low <= value <= high:
+        raise ValueError(f"Expected {name} in [{low}, {high}], got {value}")
+    return int(value)
+
+
+def _real(value, name: str, low: float = 0.0, *, none: bool = False) -> float | None:
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"Expected {name} to be a number, got {_show(value)}")
+    if not (np.isfinite(value) and value >= low):
+        raise ValueError(f"Expected {name} to be finite and >= {low:g}, got {value!r}")
+    return float(value)
+
+
+def _show(value) -> str:
+    text = repr(value)
+    return f"{type(value).__name__} {text[:60] + '...' if len(text) > 60 else text}"
+
+
+def _check_kernel(value, name: str):
+    if not isinstance(value, dict):
+        raise ValueError(f"Expected {name} to be a kernel description (a dict), got "
+                         f"{_show(value)}")
+    from .gp.kernels import kernel_from_dict
+
+    kernel_from_dict(value)          # depth, classes and parameters checked there
+    return value
+
+
+_CORE = {
+    "n_basis": lambda v: _integer(v, "n_basis", 1, MAX_N_BASIS),
+    "n_steps": lambda v: _integer(v, "n_steps", 2, MAX_N_STEPS),
+    "ridge": lambda v: _real(v, "ridge"),
+    "width": lambda v: None if v is None else _real(v, "width", 1e-300),
+    "noise": lambda v: _real(v, "noise"),
+    "promp_noise": lambda v: _real(v, "promp_noise"),
+    "prior_mean": lambda v: v if v in ("zero", "mean") else _bad_choice(v),
+    "n_dims": lambda v: None if v is None else _integer(v, "n_dims", 1, MAX_N_DIMS),
+    "kernel": lambda v: _check_kernel(v, "kernel"),
+}
+
+
+def _bad_choice(value):
+    raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {_show(value)}")
+
+
+def check_skill_config(config, extra: tuple[str, ...] = ()) -> dict:
+    """Check a skill's settings read from a file, as :meth:`Skill.get_config` writes them.
+
+    Parameters
+    ----------
+    config : dict
+        Keys of :meth:`Skill.get_config`, or of :data:`DOCUMENTED_KEYS`.
+    extra : tuple of str
+        More keys the caller accepts (and removes), e.g. a file's ``format_version``.
+
+    Returns
+    -------
+    config : dict
+        A shallow copy, numbers as Python ints and floats.
+
+    Raises
+    ------
+    ValueError
+        Naming the key: not a dict, an unknown key, a value of the wrong type, a size above
+        the bounds (:data:`MAX_N_BASIS`, :data:`MAX_N_STEPS`, :data:`MAX_N_DIMS`), a kernel
+        that is too deep, not a kernel class or has unknown parameters.
+    """
+    if not isinstance(config, dict):
+        raise ValueError(f"Expected the skill settings to be a JSON object (a dict of "
+                         f"Skill.get_config()), got {_show(config)}")
+    unknown = sorted(str(k) for k in config
+                     if k not in _CORE and k not in DOCUMENTED_KEYS and k not in extra)
+    if unknown:
+        raise ValueError(f"Expected skill settings with keys among {sorted(_CORE)} (or "
+                         f"{DOCUMENTED_KEYS}), got unknown keys {unknown[:10]}")
+    if "kernel" not in config:
+        raise ValueError("Expected skill settings with a 'kernel' key (Skill.get_config() "
+                         "writes one), got none")
+    checked = dict(config)
+    for key, check in _CORE.items():
+        if key in config:
+            checked[key] = check(config[key])
+    n_basis, n_steps = checked.get("n_basis", 5), checked.get("n_steps", 50)
+    if n_basis * n_steps > _MAX_BASIS_ELEMENTS:
+        raise ValueError(f"Expected n_basis * n_steps <= {_MAX_BASIS_ELEMENTS}, got "
+                         f"{n_basis} * {n_steps}")
+    return checked
+
+
+def parse_skill_config(text, extra: tuple[str, ...] = ()) -> dict:
+    """Parse and check the JSON text of a skill's settings (:func:`check_skill_config`, which
+    gets ``extra``).
+
+    Raises
+    ------
+    ValueError
+        For text that is too long (:data:`MAX_CONFIG_BYTES`), not JSON, nested too deeply for
+        the parser, or settings that fail :func:`check_skill_config`.
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"Expected the skill settings as JSON text, got {_show(text)}")
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ValueError(f"Expected skill settings of at most {MAX_CONFIG_BYTES} characters, "
+                         f"got {len(text)}")
+    try:
+        config = json.loads(text)
+    except RecursionError:
+        raise ValueError("Expected skill settings as JSON, got text nested too deeply to "
+                         "parse") from None
+    except ValueError as error:
+        raise ValueError(f"Expected skill settings as JSON, got text that is not: "
+                         f"{error}") from None
+    return check_skill_config(config, extra)
+
+
+def _header(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], np.dtype]:
+    with archive.open(member) as handle:
+        version = np.lib.format.read_magic(handle)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(handle)
+        else:
+            shape, _, dtype = np.lib.format.read_array_header_2_0(handle)
+    return shape, dtype
+
+
+def check_skill_arrays(data: np.lib.npyio.NpzFile, config: dict) -> None:
+    """Check the arrays of a skill file from their headers, before any is read.
+
+    Parameters
+    ----------
+    data : NpzFile
+        ``np.load(path)`` of a file written by :meth:`Skill.save`.
+    config : dict
+        Its checked settings (``n_steps``).
+
+    Raises
+    ------
+    ValueError
+        For an array larger than :data:`MAX_ARRAY_ELEMENTS`, of a dtype other than numbers,
+        or ``contexts`` (n, K) and ``trajectories`` (n, n_steps, D) that do not match.
+    """
+    shapes = {}
+    for member in data.zip.namelist():
+        name = member.removesuffix(".npy")
+        try:
+            shape, dtype = _header(data.zip, member)
+        except (ValueError, OSError, zipfile.BadZipFile) as error:
+            raise ValueError(f"Expected a skill file with readable arrays, got {name!r}: "
+                             f"{error}") from None
+        if int(np.prod(shape, dtype=float)) > MAX_ARRAY_ELEMENTS:
+            raise ValueError(f"Expected arrays of at most {MAX_ARRAY_ELEMENTS} values in a "
+                             f"skill file, got {name!r} of shape {shape}")
+        if name != "config" and dtype.kind not in "fiu":
+            raise ValueError(f"Expected {name!r} to hold real numbers, got dtype {dtype}")
+        shapes[name] = shape
+    contexts, trajectories = shapes.get("contexts"), shapes.get("trajectories")
+    if contexts is None or trajectories is None:
+        return                                   # the loader names the missing array
+    n_steps = config.get("n_steps", 50)
+    if (len(contexts) != 2 or len(trajectories) != 3 or contexts[0] != trajectories[0]
+            or (trajectories[0] and trajectories[1] != n_steps)):
+        raise ValueError(f"Expected contexts (n, n_context_dims) and trajectories (n, "
+                         f"{n_steps}, n_dims) for the same n, got {contexts} and "
+                         f"{trajectories}")

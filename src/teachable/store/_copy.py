@@ -1,0 +1,91 @@
+"""Copies of a store: the whole log replayed with other settings, and single-file backups."""
+
+from __future__ import annotations
+
+import os
+import sqlite3
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import _goals
+from ._records import StoreError
+
+if TYPE_CHECKING:
+    from ._store import SkillStore
+
+__all__ = ["copy_store", "backup_store"]
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (b.exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def copy_store(store: SkillStore, path: Path, config: dict) -> SkillStore:
+    """:meth:`SkillStore.copy_to`: a new store at ``path`` with ``store``'s whole log (same ids
+    and times, goals too) replayed with the settings ``config``."""
+    if _same_file(store.path, path):
+        raise StoreError(f"cannot copy {store.path} onto itself: choose a new file for the copy "
+                         f"(a store is never overwritten)")
+    with store.lock, store._database.read():
+        rows = store._rows(0)
+        goals = _goals.goal_rows(store._db(), store._limits["goals"])
+    target = type(store).create(path, config)
+    try:
+        with target.lock, target._write() as state:
+            for row in rows:
+                if row.kind == "record":
+                    new_id = target._insert(state, row.source, row.replaces, row.context,
+                                            row.trajectory, row.times, created=row.created)
+                else:
+                    if not state.stack or state.stack[-1] != row.undoes:
+                        raise StoreError(f"{store.path}: event {row.id} undoes {row.undoes}, "
+                                         f"which is not the latest event not yet undone")
+                    new_id = target._insert_undo(state, created=row.created)
+                if new_id != row.id:   # ids are the commit order: a copy keeps them
+                    raise StoreError(f"{store.path}: event ids are not consecutive "
+                                     f"({row.id} became {new_id} in the copy)")
+            _goals.copy_goal_rows(target._db(), goals)
+    except (StoreError, ValueError, IndexError, np.linalg.LinAlgError) as error:
+        target.close()
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{path}{suffix}").unlink(missing_ok=True)
+        raise StoreError(f"cannot copy {store.path} to {path} with these settings: "
+                         f"{error}") from None
+    return target
+
+
+def backup_store(store: SkillStore, path: Path) -> Path:
+    """:meth:`SkillStore.backup`: a consistent single-file copy at ``path``."""
+    if path.exists():
+        raise StoreError(f"{path} already exists: choose a new file for the backup")
+    with store.lock:
+        source = store._db()
+        try:
+            target = sqlite3.connect(path)
+        except sqlite3.Error as error:
+            raise StoreError(_write_error(path, error)) from None
+        try:
+            source.backup(target)
+            # A download should be one self-contained file, not a WAL database.
+            target.execute("PRAGMA journal_mode = DELETE")
+        except sqlite3.Error as error:
+            target.close()
+            path.unlink(missing_ok=True)
+            raise StoreError(_write_error(path, error)) from None
+        except BaseException:
+            target.close()
+            path.unlink(missing_ok=True)
+            raise
+        target.close()
+    return path
+
+
+def _write_error(path: Path, error: sqlite3.Error) -> str:
+    """Name the file that could not be written, and its folder (a full disk or TMPDIR)."""
+    return (f"cannot write the copy {path} (in {path.parent}): {error}; is that folder full "
+            f"or not writable? (a download's copy goes to TMPDIR)")
