@@ -139,7 +139,7 @@ def run_export(args) -> int:
 
 @_store_errors
 def run_info(args) -> int:
-    with SkillStore.open(args.store) as store:
+    with SkillStore.open(args.store, recover=args.verify) as store:
         config = store.config
         history = store.history()
         records = [event for event in history if event.kind == "record"]
@@ -148,6 +148,7 @@ def run_info(args) -> int:
         print(f"store        {store.path} (format {meta['format_version']}, created "
               f"{meta['created']} by {meta['created_by']}, integrity "
               f"{store.integrity_check()})")
+        print(f"checksums    {_checksums_line(store.verification)}")
         print(f"skill        n_basis={config['n_basis']} n_steps={config['n_steps']} "
               f"ridge={config['ridge']:g} noise={config['noise']:g} "
               f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
@@ -164,7 +165,24 @@ def run_info(args) -> int:
         for event in history[-args.last:] if args.last else []:
             state = "active" if event.id in active else ""
             print(f"  {event.created}  {event.describe()} {state}".rstrip())
-    return 0
+        damage = store.verification.damage
+    for problem in damage:
+        print(f"teachable store-info: damaged: {problem.describe()}", file=sys.stderr)
+    if damage:
+        print(f"teachable store-info: {args.store} is damaged: {len(damage)} record(s) do not "
+              f"match their checksums; what is shown above is the log before the first "
+              f"damaged record", file=sys.stderr)
+    return 1 if damage else 0
+
+
+def _checksums_line(report) -> str:
+    if not report.chained:
+        return "none (a format-1 store: it gets them when it is next opened for writing)"
+    if report.ok:
+        return f"ok ({report.n_checked} rows, each chained to the one before)"
+    good = report.good
+    return (f"DAMAGED: {len(report.damage)} record(s); intact up to event {good['events']} "
+            f"and goal event {good['goals']}")
 
 
 def _item_or_none(item_id: int | None) -> str:
@@ -175,6 +193,13 @@ def _item_or_none(item_id: int | None) -> str:
 def run_fit(args) -> int:
     """Fit the kernel hyperparameters (and the noise) to a store's active items and write the
     whole log into a new store with them."""
+    out = Path(args.out)
+    if out.exists():
+        same = out.resolve() == Path(args.store).resolve()
+        raise StoreError(f"--out {out} is the store to fit itself: choose a new file (the fitted "
+                         f"store is a copy; {args.store} is left as it is)" if same else
+                         f"--out {out} already exists: choose a new file (a store is never "
+                         f"overwritten)")
     with SkillStore.open(args.store) as store:
         skill = store.build_skill()
         if len(skill) < 2:
@@ -268,8 +293,15 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
     parser.set_defaults(func=run_fit)
 
-    parser = subparsers.add_parser("store-info", help="summarise a skill store")
+    parser = subparsers.add_parser(
+        "store-info", help="summarise a skill store",
+        description="Summarise a skill store. Opening it checks every record against its "
+                    "checksum; a damaged store is refused unless --verify is given, which "
+                    "lists every damaged record and shows the log before the first one "
+                    "(read-only; exit status 1 when anything is damaged).")
     parser.add_argument("--store", required=True)
+    parser.add_argument("--verify", action="store_true",
+                        help="check every record's checksum and list the damaged ones")
     parser.add_argument("--last", type=int, default=10,
                         help="show the last N events (default 10, 0 for none)")
     parser.set_defaults(func=run_info)

@@ -15,9 +15,10 @@ phase u in [0, 1] (d = g - start, L = |d|, n = d rotated by +90 degrees / L):
 * obstacle variant: where the path would pass within ``radius + margin`` of the obstacle, a
   smooth Gaussian bump in phase pushes it out, away from the obstacle centre.
 
-Human imperfection (``imperfection > 0``): a smooth perturbation ``sum_k a_k sin(k pi u)``
-(k = 1..3, ``a_k ~ N(0, (imperfection L / k)^2)``, zero at both ends, so demonstrations still
-reach the goal), a random monotone time warp, and a random number of samples (60-120).
+Human imperfection (``imperfection > 0``, the model of :mod:`._imperfection`, shared with the
+kinesthetic teacher): a smooth perturbation ``sum_k a_k sin(k pi u)`` (k = 1..3,
+``a_k ~ N(0, (imperfection L / k)^2)``, zero at both ends, so demonstrations still reach the
+goal), a random monotone time warp, and a random number of samples (60-120).
 
 Execution starts with the pen at the start point (where it really is, whatever the commanded
 path's first sample says), follows the commanded path with a small, smooth tracking error (a
@@ -33,6 +34,7 @@ import numpy as np
 
 from .._validation import check_context, check_nonnegative, check_random_state, check_trajectory
 from ..teaching.protocols import Execution
+from ._imperfection import HumanImperfection
 
 __all__ = ["DrawingWorkspace", "DrawingTeacher", "DrawingWorld", "minimum_jerk"]
 
@@ -103,10 +105,16 @@ class DrawingTeacher:
                  random_state: int | np.random.Generator | None = None,
                  correction_gain: float = 0.7, tolerance: float = 0.05) -> None:
         self.workspace = workspace or DrawingWorkspace()
-        self.imperfection = check_nonnegative(imperfection, "imperfection")
+        self._human = HumanImperfection(check_nonnegative(imperfection, "imperfection"),
+                                        (60, 120))
         self.rng = check_random_state(random_state)
         self.correction_gain = correction_gain
         self.tolerance = tolerance
+
+    @property
+    def imperfection(self) -> float:
+        """Size of the human perturbation relative to the path length."""
+        return self._human.size
 
     def ideal_path(self, goal, n_samples: int = 50, phase: np.ndarray | None = None) -> np.ndarray:
         """The teacher's noise-free path to ``goal``, shape (n_samples, 2)."""
@@ -141,17 +149,9 @@ class DrawingTeacher:
     def demonstrate(self, context) -> np.ndarray:
         """A human-like demonstration to ``context`` (see module docstring), shape (n, 2)."""
         goal = check_context(context, 2, "context")
-        n_samples = int(self.rng.integers(60, 121))
-        u = np.linspace(0.0, 1.0, n_samples)
-        if self.imperfection == 0:
-            return self.ideal_path(goal, n_samples)
-        warp = self.rng.uniform(-0.25, 0.25) / np.pi
-        path = self.ideal_path(goal, phase=u + warp * np.sin(np.pi * u))
         length = np.linalg.norm(goal - np.asarray(self.workspace.start))
-        for k in (1, 2, 3):
-            a = self.rng.normal(0.0, self.imperfection * length / k, size=2)
-            path = path + np.sin(k * np.pi * u)[:, None] * a[None, :]
-        return path
+        return self._human.demonstration(lambda u: self.ideal_path(goal, phase=u), length,
+                                         self.rng)
 
     def correct(self, context, executed) -> np.ndarray | None:
         """Push the executed path ``correction_gain`` of the way towards the teacher's own path
@@ -163,11 +163,7 @@ class DrawingTeacher:
         if error < self.tolerance and not self.workspace.hits_obstacle(executed):
             return None
         corrected = executed + self.correction_gain * (ideal - executed)
-        if self.imperfection > 0:
-            u = np.linspace(0.0, 1.0, len(executed))
-            a = self.rng.normal(0.0, self.imperfection * 0.2, size=2)
-            corrected = corrected + np.sin(np.pi * u)[:, None] * a[None, :]
-        return corrected
+        return self._human.nudge(corrected, self.imperfection * 0.2, self.rng)
 
 
 class DrawingWorld:

@@ -1,0 +1,85 @@
+"""PyBullet, imported lazily and quietly, and a client whose functions are bound once."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+__all__ = ["INSTALL_HINT", "import_pybullet", "quiet_c_stdout", "BoundClient"]
+
+INSTALL_HINT = "pip install 'teachable[sim]'"
+
+
+@contextlib.contextmanager
+def quiet_c_stdout():
+    """Silence what C code writes to the process' stdout (PyBullet prints ``argv[0]=`` on every
+    connect and its build time on import, which would break progress bars and CLI output)."""
+    fd = 1                                  # C writes to file descriptor 1, whatever sys.stdout is
+    try:
+        saved = os.dup(fd)
+    except OSError:                         # no descriptor 1 at all: nothing to silence
+        yield
+        return
+    with contextlib.suppress(AttributeError, OSError, ValueError):
+        sys.stdout.flush()
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+            yield
+    finally:
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            sys.stdout.flush()
+        _flush_c_stdio()      # C's stdio buffers a pipe: flush it while it still goes nowhere
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):   # no C library to flush (non-POSIX): nothing to do
+        pass
+
+
+def import_pybullet():
+    """Import PyBullet lazily.
+
+    Returns
+    -------
+    (pybullet, pybullet_data, bullet_client)
+
+    Raises
+    ------
+    ImportError
+        Naming the optional extra, when PyBullet is not installed.
+    """
+    try:
+        with quiet_c_stdout():          # PyBullet prints its build time on import
+            import pybullet
+            import pybullet_data
+            from pybullet_utils import bullet_client
+    except ImportError as error:
+        raise ImportError("The simulated arm (teachable.worlds.arm) needs PyBullet, an optional "
+                          f"extra: {INSTALL_HINT}") from error
+    return pybullet, pybullet_data, bullet_client
+
+
+class BoundClient:
+    """A ``BulletClient`` whose functions are bound to the client once, not at every call.
+
+    ``BulletClient.__getattr__`` builds a new ``functools.partial`` (after an
+    ``inspect.isbuiltin`` check) at every attribute access, and the arm makes a physics step
+    and two contact queries per 1/240 s; the bound functions are the same, so are the results
+    (docs/performance.md has the measurement).
+    """
+
+    def __init__(self, client) -> None:
+        self._client = client            # kept alive: its __del__ disconnects
+
+    def __getattr__(self, name: str):
+        value = getattr(self._client, name)
+        setattr(self, name, value)       # later lookups find it in the instance dict
+        return value
