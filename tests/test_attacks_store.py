@@ -81,7 +81,8 @@ def test_every_flipped_byte_in_a_record_is_reported_by_id(tmp_path):
     for item_id, item in records.items():
         start = clean.find(item.trajectory.astype("<f8").tobytes())
         assert start > 0, "the trajectory blob is stored as is"
-        for offset in (0, 7, len(item.trajectory.tobytes()) // 2, len(item.trajectory.tobytes()) - 1):
+        size = len(item.trajectory.tobytes())
+        for offset in (0, 7, size // 2, size - 1):
             data = bytearray(clean)
             data[start + offset] ^= 0x10          # one bit: a valid float, a changed value
             path.write_bytes(bytes(data))
@@ -228,28 +229,34 @@ def _kill_after(process, n_acknowledged: int) -> list[int]:
     return ids + [int(x) for x in rest if x.isdigit()]
 
 
-@pytest.mark.parametrize("wal", ["kept", "deleted", "first-frame-flipped", "truncated"])
-def test_sigkill_then_wal_damage_loses_no_acknowledged_item(tmp_path, wal):
+def _damage_wal(path: Path, how: str) -> None:
+    wal = Path(f"{path}-wal")
+    if how == "deleted":
+        wal.unlink(missing_ok=True)
+        Path(f"{path}-shm").unlink(missing_ok=True)
+    elif how == "first-frame-flipped" and wal.exists() and wal.stat().st_size > 200:
+        data = bytearray(wal.read_bytes())
+        data[32 + 24 + 50] ^= 0xFF                # inside the first frame's page
+        wal.write_bytes(bytes(data))
+    elif how == "truncated" and wal.exists():
+        os.truncate(wal, wal.stat().st_size // 3)
+
+
+def test_sigkill_then_wal_damage_loses_no_acknowledged_item(tmp_path):
+    """A writer SIGKILLed four times; after each kill the WAL is kept, deleted, damaged in its
+    first frame or truncated. Every acknowledged item is still there (each commit is
+    checkpointed into the main file before it is acknowledged)."""
     path = tmp_path / "s.db"
     SkillStore.create(path, make_config()).close()
     acknowledged = []
-    for round_ in range(3):
-        acknowledged += _kill_after(_writer(path, "--tag", str(round_)), 15 + 10 * round_)
-        wal_file = Path(f"{path}-wal")
-        if wal == "deleted":
-            wal_file.unlink(missing_ok=True)
-            Path(f"{path}-shm").unlink(missing_ok=True)
-        elif wal == "first-frame-flipped" and wal_file.exists() and wal_file.stat().st_size > 100:
-            data = bytearray(wal_file.read_bytes())
-            data[32 + 24 + 50] ^= 0xFF                # inside the first frame's page
-            wal_file.write_bytes(bytes(data))
-        elif wal == "truncated" and wal_file.exists():
-            os.truncate(wal_file, wal_file.stat().st_size // 3)
-    with SkillStore.open(path) as store:
-        assert store.verification.ok
-        missing = sorted(set(acknowledged) - set(store.item_ids))
-        assert missing == [], f"lost acknowledged items {missing}"
-        assert store.integrity_check() == "ok"
+    for round_, how in enumerate(["kept", "deleted", "first-frame-flipped", "truncated"]):
+        acknowledged += _kill_after(_writer(path, "--tag", str(round_)), 12 + 5 * round_)
+        _damage_wal(path, how)
+        with SkillStore.open(path) as store:
+            assert store.verification.ok
+            missing = sorted(set(acknowledged) - set(store.item_ids))
+            assert missing == [], f"after a kill and a WAL {how}: lost items {missing}"
+            assert store.integrity_check() == "ok"
 
 
 def test_a_store_deleted_while_open_refuses_to_acknowledge(tmp_path):

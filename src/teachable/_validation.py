@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 
-def _describe(value) -> str:
+def describe_value(value) -> str:
     """What a caller passed, for an error message: ``None``, ``str '1e-4'``, ``complex128
     array of shape (3,)``."""
     if value is None:
@@ -40,14 +40,13 @@ def _as_float_array(value, name: str) -> np.ndarray:
     """A float64 copy of an array of real numbers; refuses what is not one (None, strings,
     booleans, complex numbers, ragged or object sequences) instead of converting it."""
     try:
-        array = np.asarray(value)
+        array, ragged = np.asarray(value), False
     except (TypeError, ValueError):
-        array = None              # ragged sequences: numpy refuses them
+        array, ragged = None, True      # ragged sequences: numpy refuses them
     if array is not None and array.dtype.kind == "O":
         array = _object_array(array)
     if array is None or array.dtype.kind not in "fiu":
-        what = ("a ragged sequence" if array is None and value is not None
-                else _describe(value))
+        what = "a ragged sequence" if ragged else describe_value(value)
         kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes"}.get(
             "" if array is None else array.dtype.kind)
         raise ValueError(f"Expected {name} to be an array of numbers, got {what}"
@@ -224,7 +223,7 @@ def _scalar(value, name: str) -> float:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"Expected {name} to be a real number, got {_describe(value)}")
+        raise ValueError(f"Expected {name} to be a real number, got {describe_value(value)}")
     number = float(value)
     if not np.isfinite(number):
         raise ValueError(f"Expected {name} to be finite, got {value!r}")

@@ -243,6 +243,13 @@ def _at_bounds(skill: Skill, fit_noise: bool) -> list[str]:
 
 
 def register(subparsers) -> None:
+    """Add ``import``, ``export``, ``store-fit`` and ``store-info`` to the CLI."""
+    _register_import(subparsers)
+    _register_export_and_fit(subparsers)
+    _register_info(subparsers)
+
+
+def _register_import(subparsers) -> None:
     parser = subparsers.add_parser(
         "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
                        "skill store",
@@ -265,6 +272,8 @@ def register(subparsers) -> None:
                        help="prior mean of the weights (default zero, as in the thesis)")
     parser.set_defaults(func=run_import)
 
+
+def _register_export_and_fit(subparsers) -> None:
     parser = subparsers.add_parser(
         "export", help="write the predicted trajectory for a context as CSV or JSON",
         description="Predict the trajectory for a context from a skill store and write it for "
@@ -293,6 +302,8 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
     parser.set_defaults(func=run_fit)
 
+
+def _register_info(subparsers) -> None:
     parser = subparsers.add_parser(
         "store-info", help="summarise a skill store",
         description="Summarise a skill store. Opening it checks every record against its "

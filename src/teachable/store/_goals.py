@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_contexts
+from .._validation import check_contexts, describe_value
 from . import _chain
 from ._records import Goal, StoreError
 from ._schema import GOAL_COLUMNS, GOALS_SCHEMA, from_blob, now, to_blob
@@ -58,8 +58,9 @@ def check_new_goals(contexts, goals: list[Goal], n_context_dims: int | None) -> 
     except ValueError:     # ragged
         ndim = None
     if ndim != 2:
-        raise ValueError(f"Expected contexts with shape (n_goals, n_context_dims), got "
-                         f"{'a ragged sequence' if ndim is None else np.shape(contexts)}")
+        what = ("a ragged sequence" if ndim is None else str(np.shape(contexts))
+                if isinstance(contexts, (list, tuple, np.ndarray)) else describe_value(contexts))
+        raise ValueError(f"Expected contexts with shape (n_goals, n_context_dims), got {what}")
     contexts = check_contexts(contexts, name="contexts")
     sizes = {g.context.shape[0] for g in goals} | (
         {n_context_dims} if n_context_dims is not None else set())

@@ -21,16 +21,10 @@ from ._schema import from_blob
 __all__ = ["Row", "LogState"]
 
 
-@dataclass
-class Row:
-    """A decoded event row (arrays only for records)."""
+@dataclass(frozen=True)
+class Row(Event):
+    """A decoded event row: the event and, for a record, its arrays."""
 
-    id: int
-    kind: str
-    created: str
-    source: str | None
-    replaces: int | None
-    undoes: int | None
     context: np.ndarray | None = None
     trajectory: np.ndarray | None = None
     times: np.ndarray | None = None
@@ -52,6 +46,7 @@ class Row:
                              f"damaged") from None
 
     def event(self, redoes: int | None = None) -> Event:
+        """The event without its arrays (``redoes`` as the log's replay found it)."""
         return Event(self.id, self.kind, self.created, self.source, self.replaces, self.undoes,
                      redoes)
 

@@ -61,17 +61,19 @@ class KinestheticTeacher:
                  margin: float = 0.03, lift: float = 0.04, demo_speed: float = 0.5) -> None:
         self.world = world
         self.scene = world.scene
-        # the hand moves half as much up and down as across the table
-        self._human = HumanImperfection(check_nonnegative(imperfection, "imperfection"),
-                                        (60, 150), (1.0, 1.0, 0.5))
         self.rng = check_random_state(random_state)
+        # how it moves the arm
         self.correction_gain = check_positive(correction_gain, "correction_gain")
-        self.tolerance = check_positive(tolerance, "tolerance")
-        self.goal_tolerance = check_positive(goal_tolerance, "goal_tolerance")
-        self.clearance = check_nonnegative(clearance, "clearance")
         self.margin = check_nonnegative(margin, "margin")
         self.lift = check_nonnegative(lift, "lift")
         self.demo_speed = check_positive(demo_speed, "demo_speed")
+        # the hand moves half as much up and down as across the table
+        self._human = HumanImperfection(check_nonnegative(imperfection, "imperfection"),
+                                        (60, 150), (1.0, 1.0, 0.5))
+        # what it accepts
+        self.tolerance = check_positive(tolerance, "tolerance")
+        self.goal_tolerance = check_positive(goal_tolerance, "goal_tolerance")
+        self.clearance = check_nonnegative(clearance, "clearance")
         self.recordings: list[Execution] = []
 
     @property

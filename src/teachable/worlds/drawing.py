@@ -92,7 +92,8 @@ class DrawingTeacher:
     ----------
     workspace : DrawingWorkspace
     imperfection : float
-        Size of the smooth human perturbation relative to the path length (0: ideal paths).
+        :attr:`HumanImperfection.size <._imperfection.HumanImperfection>` of its paths (0:
+        ideal paths, 60-120 samples).
     random_state : int, Generator or None
     correction_gain : float
         Fraction of the way a correction moves an executed path towards the teacher's own.
