@@ -314,6 +314,9 @@ HOSTILE = {
                            r"got 'os.system'"),
     "json-list": (lambda c: [1, 2], r"JSON object .*got list"),
     "string-noise": (lambda c: {**c, "noise": "1e-4"}, r"noise to be a number, got str"),
+    "fitted-list": (lambda c: {**c, "fitted": [1, 2]}, r"fitted to be a dict with kernel_"),
+    "fitted-deep": (lambda c: {**c, "fitted": {"kernel_": nested_kernel(40), "noise_": 0.1}},
+                    r"at most 32 kernels deep"),
     "wide-kernel": (lambda c: {**c, "kernel": {"kernel": "Sum", "params": {
         "k1": nested_kernel(20), "k2": {"kernel": "Sum", "params": {
             "k1": nested_kernel(20), "k2": {"kernel": "Sum", "params": {

@@ -19,9 +19,10 @@ __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_C
            "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config",
            "check_skill_arrays"]
 
-#: Keys of a skill's settings that this module passes on without checking their values (the
-#: skill checks them): settings documented by :class:`~teachable.Skill` beyond the core ones
-#: below. Extend this list when ``Skill.get_config`` gains a key.
+#: Keys of a skill's settings beyond the core ones checked below, documented by
+#: :class:`~teachable.Skill`: passed on as they are (the skill checks their values; ``fitted``
+#: is also checked here, because its kernel is rebuilt). Extend this list when
+#: ``Skill.get_config`` gains a key.
 DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted"]
 
 #: Largest number of basis functions per dimension read from a file.
@@ -71,6 +72,30 @@ def _check_kernel(value, name: str):
     return value
 
 
+def _check_fitted(value) -> dict:
+    """The fitted hyperparameters of :meth:`Skill.get_config` (``"fitted"``): their types."""
+    keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_")
+    if not isinstance(value, dict) or "kernel_" not in value or "noise_" not in value:
+        raise ValueError(f"Expected fitted to be a dict with kernel_ and noise_ (of {keys}), "
+                         f"got {_show(value)}")
+    unknown = sorted(str(k) for k in value if k not in keys)
+    if unknown:
+        raise ValueError(f"Expected fitted with keys among {keys}, got unknown keys "
+                         f"{unknown[:10]}")
+    _check_kernel(value["kernel_"], "fitted.kernel_")
+    _real(value["noise_"], "fitted.noise_")
+    if value.get("promp_noise_") is not None:
+        noise = value["promp_noise_"]
+        if not isinstance(noise, list) or len(noise) > MAX_N_DIMS:
+            raise ValueError(f"Expected fitted.promp_noise_ to be a list of at most "
+                             f"{MAX_N_DIMS} numbers, got {_show(noise)}")
+        for number in noise:
+            _real(number, "fitted.promp_noise_")
+    if value.get("pseudo_count_") is not None:
+        _real(value["pseudo_count_"], "fitted.pseudo_count_", 1e-300)
+    return value
+
+
 _CORE = {
     "n_basis": lambda v: _integer(v, "n_basis", 1, MAX_N_BASIS),
     "n_steps": lambda v: _integer(v, "n_steps", 2, MAX_N_STEPS),
@@ -81,6 +106,7 @@ _CORE = {
     "prior_mean": lambda v: v if v in ("zero", "mean") else _bad_choice(v),
     "n_dims": lambda v: None if v is None else _integer(v, "n_dims", 1, MAX_N_DIMS),
     "kernel": lambda v: _check_kernel(v, "kernel"),
+    "fitted": _check_fitted,
 }
 
 
@@ -113,10 +139,11 @@ def check_skill_config(config, extra: tuple[str, ...] = ()) -> dict:
     if not isinstance(config, dict):
         raise ValueError(f"Expected the skill settings to be a JSON object (a dict of "
                          f"Skill.get_config()), got {_show(config)}")
+    known = [k for k in _CORE if k not in DOCUMENTED_KEYS]
     unknown = sorted(str(k) for k in config
-                     if k not in _CORE and k not in DOCUMENTED_KEYS and k not in extra)
+                     if k not in known and k not in DOCUMENTED_KEYS and k not in extra)
     if unknown:
-        raise ValueError(f"Expected skill settings with keys among {sorted(_CORE)} (or "
+        raise ValueError(f"Expected skill settings with keys among {known} (or "
                          f"{DOCUMENTED_KEYS}), got unknown keys {unknown[:10]}")
     if "kernel" not in config:
         raise ValueError("Expected skill settings with a 'kernel' key (Skill.get_config() "
