@@ -145,7 +145,9 @@ def run_info(args) -> int:
         records = [event for event in history if event.kind == "record"]
         active = set(store.item_ids)
         meta = store.meta
-        print(f"store        {store.path} (format {meta['format_version']}, created "
+        migrated = (f", chained since {meta['format_2_since']}" if "format_2_since" in meta
+                    else "")
+        print(f"store        {store.path} (format {meta['format_version']}{migrated}, created "
               f"{meta['created']} by {meta['created_by']}, integrity "
               f"{store.integrity_check()})")
         print(f"checksums    {_checksums_line(store.verification)}")
@@ -180,9 +182,9 @@ def _checksums_line(report) -> str:
         return "none (a format-1 store: it gets them when it is next opened for writing)"
     if report.ok:
         return f"ok ({report.n_checked} rows, each chained to the one before)"
-    good = report.good
-    return (f"DAMAGED: {len(report.damage)} record(s); intact up to event {good['events']} "
-            f"and goal event {good['goals']}")
+    good = [f"{name} {report.good[table]}" if report.good[table] else f"no {name}"
+            for table, name in (("events", "event"), ("goals", "goal event"))]
+    return f"DAMAGED: {len(report.damage)} record(s); intact up to {good[0]} and {good[1]}"
 
 
 def _item_or_none(item_id: int | None) -> str:
