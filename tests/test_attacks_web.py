@@ -355,16 +355,22 @@ def test_every_input_size_is_bounded(tmp_path, shared):
     assert not (tmp_path / "many.db").exists()
     with pytest.raises(ValueError, match="at most 100 goals, got 101"):
         create_app(tmp_path / "big.db", goals=np.full((101, 2), 5.0))
-    # A store whose goal table was written by hand with 20,000 goals is refused at start-up.
-    store = tmp_path / "tampered.db"
+    # A store whose goal set another program grew to 2,000 goals is refused at start-up;
+    # rows written by hand behind the store's back are reported as damage (the chain).
+    store = tmp_path / "many-goals.db"
     with SkillStore.create(store, _skill_config()) as opened:
+        opened.add_goals(np.column_stack([np.linspace(0, 9, 2000), np.ones(2000)]))
+    stopped = run_serve("--store", str(store), "--port", "0")
+    assert stopped.returncode == 1 and "at most 100 goals" in stopped.stderr
+    tampered = tmp_path / "tampered.db"
+    with SkillStore.create(tampered, _skill_config()) as opened:
         opened.add_goals([[5.0, 5.0]])
-    with sqlite3.connect(store) as connection:
+    with sqlite3.connect(tampered) as connection:
         connection.executemany(
             "INSERT INTO goals (kind, created, n_context_dims, context) VALUES ('add', 'x', 2, ?)",
             [(np.array([k, 1.0]).tobytes(),) for k in range(20_000)])
-    stopped = run_serve("--store", str(store), "--port", "0")
-    assert stopped.returncode == 1 and "at most 100 goals" in stopped.stderr
+    stopped = run_serve("--store", str(tampered), "--port", "0")
+    assert stopped.returncode == 1 and "is damaged" in stopped.stderr
     client = shared.client
     for body in ({"steps": 51}, {"steps": 10**9}):
         assert client.post("/api/explore", json=body).status_code == 422

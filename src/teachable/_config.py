@@ -23,7 +23,8 @@ __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_C
 #: :class:`~teachable.Skill`: passed on as they are (the skill checks their values; ``fitted``
 #: is also checked here, because its kernel is rebuilt). Extend this list when
 #: ``Skill.get_config`` gains a key.
-DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted"]
+DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted",
+                   "dim_names"]
 
 #: Largest number of basis functions per dimension read from a file.
 MAX_N_BASIS = 1_000
@@ -107,7 +108,16 @@ _CORE = {
     "n_dims": lambda v: None if v is None else _integer(v, "n_dims", 1, MAX_N_DIMS),
     "kernel": lambda v: _check_kernel(v, "kernel"),
     "fitted": _check_fitted,
+    "dim_names": lambda v: _check_names(v),
 }
+
+
+def _check_names(value):
+    if not isinstance(value, list) or len(value) > MAX_N_DIMS or not all(
+            isinstance(name, str) and 0 < len(name) <= 64 for name in value):
+        raise ValueError(f"Expected dim_names to be a list of at most {MAX_N_DIMS} names, got "
+                         f"{_show(value)}")
+    return value
 
 
 def _bad_choice(value):
@@ -234,3 +244,7 @@ def check_skill_arrays(data: np.lib.npyio.NpzFile, config: dict) -> None:
         raise ValueError(f"Expected contexts (n, n_context_dims) and trajectories (n, "
                          f"{n_steps}, n_dims) for the same n, got {contexts} and "
                          f"{trajectories}")
+    scales = shapes.get("noise_scales")
+    if scales is not None and tuple(scales) != (contexts[0],):
+        raise ValueError(f"Expected noise_scales with shape ({contexts[0]},) like the "
+                         f"contexts, got {tuple(scales)}")

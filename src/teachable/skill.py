@@ -128,6 +128,9 @@ class Skill:
         it (:meth:`Prediction.condition`), so they head for their goal however uncertain.
     pseudo_count : float
         kappa of the learned covariance's prior until :meth:`fit_hyperparameters` fits it.
+    dim_names : sequence of str, optional
+        Names of the trajectory dimensions (e.g. ``("px", "py", "pz")``), kept with the skill
+        for exports.
 
     Notes
     -----
@@ -142,7 +145,8 @@ class Skill:
                  prior_mean: PriorMean | None = None, width: float | None = None,
                  n_dims: int | None = None, weight_covariance: WeightCovariance = "isotropic",
                  normalize: bool = False, context_phase: float | None = None,
-                 pseudo_count: float = DEFAULT_PSEUDO_COUNT) -> None:
+                 pseudo_count: float = DEFAULT_PSEUDO_COUNT,
+                 dim_names: tuple[str, ...] | list[str] | None = None) -> None:
         self.encoder = ProMPEncoder(n_basis=n_basis, n_steps=n_steps, ridge=ridge, width=width)
         if prior_mean is None:
             prior_mean = ("mean" if normalize is True or weight_covariance == "learned"
@@ -160,6 +164,7 @@ class Skill:
         self.context_phase = (None if context_phase is None
                               else _check_unit_interval(context_phase, "context_phase"))
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        self.dim_names = _check_dim_names(dim_names, self._n_dims)
         self._pseudo_count = self.pseudo_count
         self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
         self._standardization: Standardization | None = None
@@ -263,6 +268,9 @@ class Skill:
         if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
             raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
                              f"got {trajectory.shape}")
+        if self.dim_names is not None and trajectory.shape[1] != len(self.dim_names):
+            raise ValueError(f"Expected trajectory with {len(self.dim_names)} dims (dim_names "
+                             f"{list(self.dim_names)}), got {trajectory.shape}")
         if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
             raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
                              f"(context_phase: it is a position), got {context.shape}")
@@ -668,6 +676,8 @@ class Skill:
             "weight_covariance": self.weight_covariance, "normalize": self.normalize,
             "context_phase": self.context_phase, "pseudo_count": self.pseudo_count,
         }
+        if self.dim_names is not None:
+            config["dim_names"] = list(self.dim_names)
         if getattr(self, "_fitted", False):
             config["fitted"] = {
                 "kernel_": kernel_to_dict(self.kernel_), "noise_": self.noise_,
@@ -735,6 +745,17 @@ class Skill:
         for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
             skill.add_demonstration(context, trajectory, noise_scale=float(scale))
         return skill
+
+
+def _check_dim_names(names, n_dims: int | None) -> tuple[str, ...] | None:
+    if names is None:
+        return None
+    if isinstance(names, str) or not all(isinstance(n, str) and n for n in names):
+        raise ValueError(f"Expected dim_names as a sequence of non-empty strings, got {names!r}")
+    names = tuple(names)
+    if len(set(names)) != len(names) or (n_dims is not None and len(names) != n_dims):
+        raise ValueError(f"Expected {n_dims or 'n_dims'} distinct dim_names, got {list(names)}")
+    return names
 
 
 def _check_noise_scale(value) -> float:

@@ -2,7 +2,7 @@
 the skill store from the command line.
 
     teachable import demos.csv more.npz --store reach.db       # creates reach.db if missing
-    teachable import real:scoop --store scoop.db --prior-mean mean --length-scale 3
+    teachable import real:scoop --store scoop.db                # fitted, calibrated model
     teachable export --store reach.db --context 0.5 0.2 --out plan.json --duration 4
     teachable store-info --store reach.db
     teachable store-fit --store reach.db --out reach-fitted.db    # hyperparameters, a new store
@@ -11,14 +11,17 @@ the skill store from the command line.
 from __future__ import annotations
 
 import functools
+import hashlib
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from tqdm import tqdm
 
 from .gp.kernels import squared_exponential
-from .gp.regressor import NOISE_BOUNDS
+from .hyperparameters import HyperparameterBoundWarning
 from .io import (
     RawDemonstration,
     export_prediction_csv,
@@ -31,14 +34,18 @@ from .store import SkillStore, StoreError
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
-    "n_basis": (int, "basis functions per dimension (default 5)"),
-    "n_steps": (int, "phase samples of every trajectory (default 50)"),
+    "n_basis": (int, "basis functions per dimension (default 15; the thesis model 5)"),
+    "n_steps": (int, "phase samples of every trajectory (default 100; the thesis model 50)"),
     "ridge": (float, "ridge factor of the weight regression (default 1e-4)"),
     "noise": (float, "sigma_s^2, the weights' observation noise (default 1e-4)"),
     "promp_noise": (float, "sigma_ProMP^2 (default 1e-4)"),
     "signal_variance": (float, "sigma_k^2 of the squared-exponential kernel (default 1)"),
-    "length_scale": (float, "l of the kernel, in context units (default 1)"),
+    "length_scale": (float, "l of the kernel, in context units (standard deviations of the "
+                            "contexts for the calibrated model; default 1)"),
 }
+
+#: The models ``teachable import`` can create a store with.
+MODELS = ("calibrated", "thesis")
 
 
 def _store_errors(command):
@@ -70,7 +77,10 @@ def _context_of(demo: RawDemonstration, how: str, n_dims: int | None):
     return demo.start(n_dims) if how == "start" else demo.end(n_dims)
 
 
-def _skill_config(args, exists: bool) -> dict | None:
+def _skill_config(args, exists: bool, items: list) -> dict | None:
+    """The settings of a new store: the calibrated model (learned weight covariance,
+    standardized units, an ARD kernel, predictions through the context where it is the start
+    or the end position) or the thesis' (isotropic, data units)."""
     given = {name: getattr(args, name) for name in _SETTINGS if getattr(args, name) is not None}
     if args.prior_mean is not None:
         given["prior_mean"] = args.prior_mean
@@ -80,16 +90,81 @@ def _skill_config(args, exists: bool) -> dict | None:
                              f"(they are fixed when a store is created), got "
                              f"{sorted(given)}")
         return None
-    kernel = squared_exponential(given.pop("signal_variance", 1.0),
-                                 given.pop("length_scale", 1.0))
-    return Skill(kernel=kernel, **given).get_config()
+    signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
+    names = {demo.dim_names for _, demo, _ in items}
+    dim_names = names.pop() if len(names) == 1 else None
+    if args.model == "thesis":
+        return Skill(kernel=squared_exponential(signal, length), dim_names=dim_names,
+                     **given).get_config()
+    n_context = items[0][2].size
+    settings = {"n_basis": 15, "n_steps": 100, "weight_covariance": "learned",
+                "normalize": True, "context_phase": _context_phase(items), **given}
+    return Skill(kernel=ConstantKernel(signal) * RBF(np.full(n_context, length)),
+                 dim_names=dim_names, **settings).get_config()
+
+
+def _context_phase(items: list) -> float | None:
+    """0 if every context is its demonstration's start position (leading dimensions), 1 if it
+    is the end, else None."""
+    for phase, row in ((0.0, 0), (1.0, -1)):
+        if all(context.size <= demo.n_dims
+               and np.allclose(context, demo.trajectory[row, :context.size], rtol=0, atol=1e-12)
+               for _, demo, context in items):
+            return phase
+    return None
+
+
+def _fingerprint(context, trajectory, times) -> str:
+    digest = hashlib.sha256(np.ascontiguousarray(context, float).tobytes())
+    digest.update(np.ascontiguousarray(trajectory, float).tobytes())
+    if times is not None:
+        digest.update(np.ascontiguousarray(times, float).tobytes())
+    return digest.hexdigest()
+
+
+def _check_duplicates(store: SkillStore, items: list) -> None:
+    """Refuse an item already in the store (or twice in this import): importing a file twice
+    would silently double its demonstrations."""
+    held = {_fingerprint(item.context, item.trajectory, item.times): item.id
+            for item in store.items(active_only=False)}
+    seen: dict[str, str] = {}
+    for source, demo, context in items:
+        key = _fingerprint(context, demo.trajectory, demo.times)
+        if key in held:
+            raise ValueError(f"Expected new demonstrations, got {demo.label!r} of {source}, "
+                             f"already in {store.path.name} as item {held[key]} (pass "
+                             f"--allow-duplicates to record it again)")
+        if key in seen:
+            raise ValueError(f"Expected distinct demonstrations, got {demo.label!r} of {source} "
+                             f"twice (also {seen[key]}); pass --allow-duplicates to keep both")
+        seen[key] = f"{demo.label!r} of {source}"
+
+
+def _fit_new_store(config: dict, items: list, args) -> dict:
+    """The new store's settings with hyperparameters fitted to the imported items; each
+    hyperparameter that ends at a bound is printed as a warning."""
+    skill = Skill.from_config(config)
+    for _, demo, context in items:
+        skill.add_demonstration(context, demo.trajectory, demo.times)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", HyperparameterBoundWarning)
+        skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
+    _print_warnings(caught, args.command)
+    print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
+          f"{skill.noise_:.3g}")
+    return skill.get_config()
+
+
+def _print_warnings(caught, command: str) -> None:
+    for warning in caught:
+        if issubclass(warning.category, HyperparameterBoundWarning):
+            print(f"teachable {command}: warning: {warning.message}", file=sys.stderr)
 
 
 @_store_errors
 def run_import(args) -> int:
     store_path = Path(args.store)
     exists = store_path.exists()
-    config = _skill_config(args, exists)
     # Read and check everything first: a bad file records nothing.
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
@@ -103,8 +178,13 @@ def run_import(args) -> int:
                              f"context of size {first_context.size} (like {first.label!r} of "
                              f"{first_source}), got {demo.n_dims} and {context.size} for "
                              f"{demo.label!r} of {source}")
+    config = _skill_config(args, exists, items)
+    if config is not None and len(items) >= 2 and not args.no_fit:
+        config = _fit_new_store(config, items, args)
     store = SkillStore.open(store_path) if exists else SkillStore.create(store_path, config)
     with store:
+        if not args.allow_duplicates:
+            _check_duplicates(store, items)
         if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
                 first.n_dims, first_context.size):
             raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
@@ -129,8 +209,12 @@ def run_export(args) -> int:
         if len(store) == 0:
             print(f"teachable export: warning: {args.store} has no active demonstration; "
                   f"writing the prior prediction", file=sys.stderr)
-        prediction = store.skill.predict(args.context)
-    dims = None if args.dims is None else args.dims.split(",")
+        skill = store.skill
+        prediction = skill.predict(args.context)
+        if len(store) and "fitted" not in store.config:
+            print(f"teachable export: warning: {args.store}'s hyperparameters were never fitted "
+                  f"to its items (teachable store-fit writes a fitted copy)", file=sys.stderr)
+    dims = skill.dim_names if args.dims is None else args.dims.split(",")
     writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
     print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
           f"{prediction.context.tolist()})")
@@ -154,7 +238,11 @@ def run_info(args) -> int:
         print(f"skill        n_basis={config['n_basis']} n_steps={config['n_steps']} "
               f"ridge={config['ridge']:g} noise={config['noise']:g} "
               f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
-              f"kernel={store.skill.kernel}")
+              f"weight_covariance={config.get('weight_covariance', 'isotropic')} "
+              f"normalize={config.get('normalize', False)}")
+        print(f"kernel       {store.skill.kernel_}" + (
+            f" (fitted; noise_ {store.skill.noise_:.3g})" if "fitted" in config
+            else " (as given, never fitted)"))
         print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}")
         print(f"items        {len(active)} active of {len(records)} recorded; "
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
@@ -207,41 +295,24 @@ def run_fit(args) -> int:
         if len(skill) < 2:
             raise StoreError(f"{args.store} has {len(skill)} active item(s): fitting "
                              f"hyperparameters needs at least 2")
-        before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel,
-                                               skill.noise)
-        skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
-                                  random_state=args.seed)
+        before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel_,
+                                               skill.noise_)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", HyperparameterBoundWarning)
+            skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
+                                      random_state=args.seed)
         after = skill.log_marginal_likelihood()
         config = skill.get_config()
         with store.copy_to(args.out, config) as fitted:
             n_events = len(fitted.history())
     print(f"log marginal likelihood {before:.6g} -> {after:.6g} over {len(skill)} active items")
-    print(f"kernel {kernel_before} -> {skill.kernel}")
-    print(f"noise  {noise_before:.6g} -> {skill.noise:.6g}"
+    print(f"kernel {kernel_before} -> {skill.kernel_}")
+    print(f"noise  {noise_before:.6g} -> {skill.noise_:.6g}"
           + (" (kept)" if args.keep_noise else ""))
     print(f"wrote {args.out}: {n_events} events replayed with the fitted settings "
           f"({args.store} is unchanged)")
-    for warning in _at_bounds(skill, fit_noise=not args.keep_noise):
-        print(f"teachable store-fit: warning: {warning}", file=sys.stderr)
+    _print_warnings(caught, args.command)
     return 0
-
-
-def _at_bounds(skill: Skill, fit_noise: bool) -> list[str]:
-    """The fitted hyperparameters that ended on a bound of their search range: the data do not
-    pin them down (too few or too similar items), so the fit deserves a second look."""
-    kernel, warnings = skill.kernel, []
-    free = [h for h in kernel.hyperparameters if not h.fixed]
-    for theta, (low, high), hyperparameter in zip(kernel.theta, kernel.bounds, free,
-                                                  strict=True):
-        for bound, side in ((low, "lower"), (high, "upper")):
-            if np.isclose(theta, bound, rtol=0, atol=1e-6):
-                warnings.append(f"{hyperparameter.name} = {np.exp(theta):.3g} is at its {side} "
-                                f"bound: the items do not determine it")
-    if fit_noise:
-        for bound, side in zip(NOISE_BOUNDS, ("lower", "upper"), strict=True):
-            if np.isclose(np.log(skill.noise), np.log(bound), rtol=0, atol=1e-6):
-                warnings.append(f"noise = {skill.noise:.3g} is at its {side} bound")
-    return warnings
 
 
 def register(subparsers) -> None:
@@ -267,11 +338,24 @@ def _register_import(subparsers) -> None:
     parser.add_argument("--context-dims", type=int, default=None,
                         help="with start/end: use the first K dimensions (default all)")
     parser.add_argument("--source", choices=("human", "exploration"), default="human")
+    parser.add_argument("--allow-duplicates", action="store_true",
+                        help="record a demonstration even if the store already holds it")
     group = parser.add_argument_group("skill settings (only when the store is created)")
+    group.add_argument("--model", choices=MODELS, default="calibrated",
+                       help="calibrated (default): learned weight covariance, standardized "
+                            "units, an ARD kernel, predictions through the context when it is "
+                            "the start or end position, hyperparameters fitted to the imported "
+                            "items; thesis: the thesis' isotropic model in data units")
+    group.add_argument("--no-fit", action="store_true",
+                       help="keep the given hyperparameters (do not fit them to the items)")
+    group.add_argument("--restarts", type=int, default=2,
+                       help="extra optimiser starts of the fit (default 2)")
+    group.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
     for name, (kind, text) in _SETTINGS.items():
         group.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None, help=text)
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
-                       help="prior mean of the weights (default zero, as in the thesis)")
+                       help="prior mean of the weights (default: mean for the calibrated "
+                            "model, zero for the thesis')")
     parser.set_defaults(func=run_import)
 
 
@@ -285,7 +369,9 @@ def _register_export_and_fit(subparsers) -> None:
     parser.add_argument("--out", required=True, help="FILE.csv or FILE.json")
     parser.add_argument("--duration", type=float, default=None,
                         help="seconds the movement takes (adds a time column)")
-    parser.add_argument("--dims", default=None, help="comma-separated dimension names")
+    parser.add_argument("--dims", default=None,
+                        help="comma-separated dimension names (default: the store's, e.g. "
+                             "px,py,pz of real data, else x0,x1,..)")
     parser.set_defaults(func=run_export)
 
     parser = subparsers.add_parser(
