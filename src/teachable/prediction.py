@@ -33,10 +33,11 @@ __all__ = ["Prediction"]
 
 def _step_quadratic(basis: np.ndarray, covariance: np.ndarray, n_dims: int) -> np.ndarray:
     """``phi_t^T Sigma_dd phi_t`` for every step and dimension, shape (n_steps, n_dims)."""
-    n_basis = basis.shape[1]
-    blocks = covariance.reshape(n_basis, n_dims, n_basis, n_dims)
-    diagonal = np.einsum("ndmd->dnm", blocks)                       # (D, N, N)
-    return np.einsum("tn,dnm,tm->td", basis, diagonal, basis)
+    out = np.empty((basis.shape[0], n_dims))
+    for d in range(n_dims):                 # Sigma_dd: the weights of dimension d
+        block = covariance[d::n_dims, d::n_dims]
+        out[:, d] = np.einsum("tn,tn->t", basis @ block, basis)
+    return out
 
 
 @dataclass(frozen=True)

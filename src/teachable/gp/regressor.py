@@ -253,7 +253,13 @@ class SharedKernelGP:
             return self.n_samples
         if since > self._revision or not self._changes or self._changes[0][0] > since + 1:
             return None
-        return min(row for revision, row in self._changes if revision > since)
+        # The log is in revision order: walk back from the newest change only as far as needed.
+        first = None
+        for revision, row in reversed(self._changes):
+            if revision <= since:
+                break
+            first = row if first is None else min(first, row)
+        return first
 
     def _record_change(self, first_row: int) -> None:
         self._revision += 1
