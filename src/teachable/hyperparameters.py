@@ -67,6 +67,7 @@ class FitPlan:
     kernel: Kernel
     bounds: np.ndarray | None
     starts: list
+    log_prior: object = None
 
 
 def _has_default_bounds(kernel: Kernel) -> bool:
@@ -135,7 +136,38 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     if pseudo_count is not None:
         bounds.append(np.log([PSEUDO_COUNT_BOUNDS]))
         start = np.append(start, np.log(pseudo_count))
-    return FitPlan(relative, np.vstack(bounds), [start])
+    return FitPlan(relative, np.vstack(bounds), [start],
+                   _length_scale_prior(relative, spread, len(start)))
+
+
+#: Standard deviation, in log space, of the hyperprior on each length scale (a factor e).
+LENGTH_SCALE_PRIOR_STD = 1.0
+
+
+def _length_scale_prior(kernel: Kernel, spread: np.ndarray, n_theta: int):
+    """A log-normal hyperprior on each length scale, centred on the contexts' spread: with a
+    handful of demonstrations the likelihood alone often runs to a bound (the contexts
+    'explain nothing'); the prior keeps a length scale near the data's scale unless the data
+    clearly say otherwise."""
+    centres = np.full(n_theta, np.nan)
+    index = 0
+    for h in kernel.hyperparameters:
+        if h.fixed:
+            continue
+        if h.name.endswith("length_scale"):
+            scale = spread if h.n_elements == spread.size else np.full(h.n_elements,
+                                                                       spread.mean())
+            centres[index:index + h.n_elements] = np.log(scale)
+        index += h.n_elements
+    used = np.isfinite(centres)
+    if not used.any():
+        return None
+    variance = LENGTH_SCALE_PRIOR_STD ** 2
+
+    def log_prior(theta):
+        difference = np.where(used, theta - np.where(used, centres, 0.0), 0.0)
+        return float(-0.5 * np.sum(difference ** 2) / variance), -difference / variance
+    return log_prior
 
 
 def residual_noise(on_phase: np.ndarray, weights: np.ndarray, basis: np.ndarray,
@@ -212,7 +244,7 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
     result = gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,
                                     random_state=random_state, bounds=plan.bounds,
                                     starts=plan.starts, weight_prior=prior,
-                                    fit_pseudo_count=learned)
+                                    fit_pseudo_count=learned, log_prior=plan.log_prior)
     promp_noise = None
     if fit_promp_noise:
         demonstrations = skill.demonstrations

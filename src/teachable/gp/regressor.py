@@ -613,7 +613,8 @@ class SharedKernelGP:
                             random_state: int | np.random.Generator | None = None, *,
                             bounds: np.ndarray | None = None, starts=(),
                             weight_prior: WeightCovariancePrior | None = None,
-                            fit_pseudo_count: bool = False) -> HyperparameterFit:
+                            fit_pseudo_count: bool = False,
+                            log_prior=None) -> HyperparameterFit:
         """Maximise the log marginal likelihood over the kernel's free hyperparameters (and the
         noise, and the weight prior's pseudo-count) with L-BFGS-B; refactor with the optimum.
 
@@ -634,6 +635,9 @@ class SharedKernelGP:
             Fit the matrix-t likelihood of the learned weight covariance.
         fit_pseudo_count : bool
             Also fit the prior's pseudo-count.
+        log_prior : callable, optional
+            ``log_prior(theta) -> (value, gradient)``, a hyperprior added to the likelihood
+            (the fit is then a maximum a posteriori).
 
         Returns
         -------
@@ -664,6 +668,9 @@ class SharedKernelGP:
                                                            fit_pseudo_count)
             if not np.isfinite(value):
                 return 1e25, np.zeros_like(theta)
+            if log_prior is not None:
+                prior, prior_gradient = log_prior(theta)
+                value, gradient = value + prior, gradient + prior_gradient
             return -value, -gradient
 
         candidates = [current, *[np.asarray(start, dtype=float) for start in starts]]
