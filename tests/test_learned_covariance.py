@@ -314,11 +314,12 @@ def test_fit_keeps_the_given_kernel_fits_the_rest_and_round_trips(rng, tmp_path)
 
 
 def test_a_fit_that_ends_at_a_bound_warns_and_names_it(rng):
-    """Contexts that explain nothing: the length scale runs to its lower bound."""
+    """Contexts that explain nothing: the amplitude runs to its lower bound, and says so."""
     skill = Skill(n_basis=4, n_steps=30, normalize=True)
     for c in rng.uniform(-1, 1, (12, 1)):
         skill.add_demonstration(c, smooth_trajectory(rng.uniform(-1, 1, 1)))
-    with pytest.warns(HyperparameterBoundWarning, match="length_scale .* bound"):
+    with pytest.warns(HyperparameterBoundWarning, match=r"fitted k1__constant_value = .* is at "
+                                                         r"its lower bound"):
         skill.fit_hyperparameters()
 
 
