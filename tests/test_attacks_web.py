@@ -443,16 +443,24 @@ def test_serve_names_the_flag_and_the_tampered_goal(tmp_path):
     stopped serve with numpy's "inhomogeneous shape"."""
     seed = run_serve("--store", str(tmp_path / "seed.db"), "--seed", "-1")
     assert seed.returncode == 2 and "argument --seed" in seed.stderr
+    # a 3-D goal set written by another program through the store (chained, so not damage)
     store = tmp_path / "goal.db"
     with SkillStore.create(store, _skill_config()) as opened:
-        opened.add_goals([[5.0, 5.0]])
-    with sqlite3.connect(store) as connection:
-        connection.execute("INSERT INTO goals (kind, created, n_context_dims, context) VALUES "
-                           "('add', 'x', 3, ?)", (np.ones(3).tobytes(),))
+        opened.add_goals([[1.0, 1.0, 1.0]])
     stopped = run_serve("--store", str(store), "--port", "0")
     assert stopped.returncode == 1, stopped.stderr
     assert "expected 2-D goals" in stopped.stderr and "3 coordinates" in stopped.stderr
     assert "Traceback" not in stopped.stderr and "inhomogeneous" not in stopped.stderr
+    # the same written by hand behind the store's back: reported as damage, no traceback
+    tampered = tmp_path / "tampered-goal.db"
+    with SkillStore.create(tampered, _skill_config()) as opened:
+        opened.add_goals([[5.0, 5.0]])
+    with sqlite3.connect(tampered) as connection:
+        connection.execute("INSERT INTO goals (kind, created, n_context_dims, context) VALUES "
+                           "('add', 'x', 3, ?)", (np.ones(3).tobytes(),))
+    stopped = run_serve("--store", str(tampered), "--port", "0")
+    assert stopped.returncode == 1 and "is damaged" in stopped.stderr
+    assert "Traceback" not in stopped.stderr
 
 
 def test_a_bind_failure_prints_no_serving_and_creates_no_store(tmp_path):

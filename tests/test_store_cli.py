@@ -25,8 +25,8 @@ def files(tmp_path, rng):
 def test_import_export_info(tmp_path, files, capsys):
     demos, first, second = files
     store_path = tmp_path / "s.db"
-    assert main(["import", str(first), str(second), "--store", str(store_path),
-                 "--n-basis", "7", "--length-scale", "0.5"]) == 0
+    assert main(["import", str(first), str(second), "--store", str(store_path), "--model",
+                 "thesis", "--no-fit", "--n-basis", "7", "--length-scale", "0.5"]) == 0
     assert "created" in capsys.readouterr().out
     with SkillStore.open(store_path) as store:
         assert store.config["n_basis"] == 7 and len(store) == 4
@@ -35,8 +35,13 @@ def test_import_export_info(tmp_path, files, capsys):
             np.testing.assert_array_equal(item.trajectory, demo.trajectory)
             np.testing.assert_array_equal(item.context, demo.context)
         expected = store.skill.predict([0.4, 0.6])
-    # Importing again appends (history is never rewritten).
-    assert main(["import", str(first), "--store", str(store_path)]) == 0
+    # Importing the same file again is refused (it would double the demonstrations); asked
+    # for, it appends (history is never rewritten).
+    assert main(["import", str(first), "--store", str(store_path)]) != 0
+    assert "already in s.db as item 1" in capsys.readouterr().err
+    with SkillStore.open(store_path) as store:
+        assert len(store) == 4
+    assert main(["import", str(first), "--store", str(store_path), "--allow-duplicates"]) == 0
     assert "recorded 2 items (ids 5..6)" in capsys.readouterr().out
 
     out = tmp_path / "plan.csv"
@@ -149,3 +154,30 @@ def test_store_fit_writes_a_new_store_with_the_fitted_hyperparameters(tmp_path, 
         store.record_demonstration([0.1, 0.1], smooth_trajectory([0.1, 0.1]))
     assert main(["store-fit", "--store", str(lonely), "--out", str(tmp_path / "x.db")]) == 1
     assert "needs at least 2" in capsys.readouterr().err
+
+
+def test_import_of_real_data_gives_a_fitted_calibrated_skill(tmp_path, capsys):
+    """``teachable import real:scoop`` with no settings, then ``export``: a fitted, normalized
+    skill whose path starts at the context and ends where the demonstrations end, columns
+    named as in the data; a fit at a bound is printed."""
+    from teachable.io import load_real_task
+
+    store_path, out = tmp_path / "s.db", tmp_path / "p.csv"
+    assert main(["import", "real:scoop", "--store", str(store_path)]) == 0
+    printed = capsys.readouterr()
+    assert "fitted to 9 demonstrations" in printed.out
+    with SkillStore.open(store_path) as store:
+        config = store.config
+        assert config["weight_covariance"] == "learned" and config["normalize"] is True
+        assert config["context_phase"] == 0.0 and "fitted" in config
+        assert config["dim_names"] == ["px", "py", "pz", "qw", "qx", "qy", "qz"]
+    assert main(["export", "--store", str(store_path), "--context", "42", "-55", "55",
+                 "--out", str(out)]) == 0
+    assert "never fitted" not in capsys.readouterr().err
+    with out.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    start = [float(rows[0][k]) for k in ("px", "py", "pz")]
+    end = [float(rows[-1][k]) for k in ("px", "py", "pz")]
+    np.testing.assert_allclose(start, [42, -55, 55], atol=1e-9)
+    ends = np.mean([d.trajectory[-1, :3] for d in load_real_task("scoop")], axis=0)
+    np.testing.assert_allclose(end, ends, atol=1.0)

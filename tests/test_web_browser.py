@@ -271,7 +271,7 @@ def record(url: str, goal) -> None:
     s = np.linspace(0.0, 1.0, 30)[:, None]
     path = np.array([5.0, 0.0]) + s * (np.asarray(goal) - [5.0, 0.0]) \
         + 0.5 * np.sin(np.pi * s) * [1.0, 0.0]
-    response = httpx.post(f"{url}/api/demonstrations",
+    response = httpx.post(f"{url}/api/demonstrations", headers={"X-Teachable": "1"},
                           json={"context": list(goal), "trajectory": path.tolist()})
     assert response.status_code == 201, response.text
 

@@ -158,10 +158,26 @@ def _arm_joint_space(s: dict) -> Finding:
         figures=[("comparison.png", "goal error and path length, both spaces")])
 
 
+def _real_holdout(s: dict) -> Finding:
+    at = s["levels"].index(0.95)
+    mine, thesis = s["overall"]["calibrated"], s["overall"]["thesis (isotropic)"]
+    in_range = sum(t["coverage95_in_0.90_0.98"] for t in s["targets"].values())
+    return Finding(
+        "Calibration on real demonstrations (beyond the thesis)",
+        f"Leaving one demonstration out of {len(s['tasks'])} real Franka tasks, the 95 % band "
+        f"of the calibrated skill (learned weight covariance, standardized) covered "
+        f"{mine['coverage'][at]:.0%} of the held-out coordinates ({in_range} of "
+        f"{len(s['tasks'])} tasks within 90-98 %), the thesis' model's "
+        f"{thesis['coverage'][at]:.0%}; mean NLPD {mine['nlpd_mean']['mean']:.2f} against "
+        f"{thesis['nlpd_mean']['mean']:.2f}.",
+        figures=[("calibration.png", "coverage against the nominal level, every method")])
+
+
 FINDINGS: dict[str, Callable[[dict], Finding]] = {
     "sine": _sine, "active-request": _active_request, "self-exploration": _self_exploration,
     "grid-exploration": _grid_exploration, "arm-refinement": _arm_refinement,
     "arm-exploration": _arm_exploration, "arm-joint-space": _arm_joint_space,
+    "real-holdout": _real_holdout,
 }
 
 
