@@ -1,11 +1,20 @@
-"""The four behaviours of thesis chapter 3 as composable pieces.
+"""The four behaviours of thesis chapter 3, as steps of one teaching session.
 
-* :class:`SafeExecutor` / :func:`execute_if_certain` — Alg. 1, safe execution;
-* :func:`active_request` with a :class:`RequestStrategy` — Alg. 2, active request;
-* :func:`self_explore` — Alg. 3, self-exploration;
-* :func:`refine` — Alg. 4, refinement.
+* :class:`TeachingSession` — the one owner of a teaching loop's state; its methods are the
+  steps: :meth:`~TeachingSession.next_request` / :meth:`~TeachingSession.demonstrate` (Alg. 2),
+  :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` (Alg. 3),
+  :meth:`~TeachingSession.execute` (Alg. 1, through the safety gate),
+  :meth:`~TeachingSession.correct` (Alg. 4), :meth:`~TeachingSession.undo`;
+* the loops over it: :func:`active_request` (Alg. 2), :func:`self_explore` (Alg. 3),
+  :func:`refine` (Alg. 4), :class:`SafeExecutor` (Alg. 1);
+* the seam: request strategies (:data:`REQUEST_STRATEGIES`) and exploration rules
+  (:data:`EXPLORATION_RULES`) are :class:`CandidateChooser` s with one method,
+  ``choose(session, available) -> int | None``;
+* :class:`SessionObserver` — the one way to watch a session (metrics, executions, items);
+* :func:`execute_prediction` — the gate, the only code that sends a prediction to a world.
 """
 
+from .choosers import CandidateChooser, SessionView
 from .exploration import (
     EXPLORATION_RULES,
     ExplorationRule,
@@ -15,10 +24,13 @@ from .exploration import (
     make_exploration_rule,
     self_explore,
 )
+from .observers import Evaluate, SessionObserver
 from .protocols import Execution, Teacher, World
-from .records import IterationRecord
+from .recorders import Recorder, SkillRecorder, StoreRecorder
+from .records import IterationRecord, SessionItem
 from .refinement import RefinementStep, refine
 from .requests import (
+    REQUEST_STRATEGIES,
     STRATEGIES,
     IntegratedVarianceReduction,
     MaxUncertainty,
@@ -26,16 +38,28 @@ from .requests import (
     RequestStrategy,
     active_request,
     is_certain,
+    make_request_strategy,
     make_strategy,
 )
-from .safety import SafeExecutionResult, SafeExecutor, UncertainExecutionError, execute_if_certain
+from .safe_execution import SafeExecutionResult, SafeExecutor
+from .safety import (
+    GatedExecution,
+    UncertainExecutionError,
+    execute_if_certain,
+    execute_prediction,
+)
+from .session import TeachingSession
 
 __all__ = [
-    "Teacher", "World", "Execution", "IterationRecord",
-    "SafeExecutor", "SafeExecutionResult", "UncertainExecutionError", "execute_if_certain",
+    "TeachingSession", "SessionView", "CandidateChooser",
+    "SessionObserver", "Evaluate", "Recorder", "SkillRecorder", "StoreRecorder",
+    "Teacher", "World", "Execution", "IterationRecord", "SessionItem",
+    "GatedExecution", "UncertainExecutionError", "execute_prediction", "execute_if_certain",
+    "SafeExecutor", "SafeExecutionResult",
     "RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
-    "STRATEGIES", "make_strategy", "is_certain", "active_request",
-    "choose_exploration", "self_explore", "ExplorationRule", "MostUncertainBelowTrigger",
-    "LargestCertainGain", "EXPLORATION_RULES", "make_exploration_rule",
+    "REQUEST_STRATEGIES", "make_request_strategy", "STRATEGIES", "make_strategy",
+    "is_certain", "active_request",
+    "ExplorationRule", "MostUncertainBelowTrigger", "LargestCertainGain", "EXPLORATION_RULES",
+    "make_exploration_rule", "choose_exploration", "self_explore",
     "RefinementStep", "refine",
 ]

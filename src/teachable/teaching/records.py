@@ -1,4 +1,5 @@
-"""Per-iteration records of the teaching loops (what the experiments aggregate)."""
+"""What a teaching session records: its states per iteration (what the experiments aggregate)
+and the items it added."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["IterationRecord"]
+__all__ = ["IterationRecord", "SessionItem"]
 
 
 @dataclass
@@ -31,7 +32,8 @@ class IterationRecord:
     chosen : int or None
         Index of the candidate acted on.
     metrics : dict
-        Evaluation results (e.g. ``{"rmse": ...}``) from the loop's ``evaluate`` callback.
+        Evaluation results (e.g. ``{"rmse": ...}``) from the session's observers
+        (:meth:`SessionObserver.on_state`).
     """
 
     iteration: int
@@ -45,3 +47,31 @@ class IterationRecord:
     def n_uncertain(self, unc_max: float) -> int:
         """Candidates whose uncertainty is not below ``unc_max``."""
         return int(np.count_nonzero(~(self.uncertainties < unc_max)))
+
+
+@dataclass(frozen=True)
+class SessionItem:
+    """One item a session added to its skill (or took back by undo).
+
+    Attributes
+    ----------
+    source : {"human", "exploration", "refinement"}
+        A demonstration, a self-explored sample (Alg. 3), or a correction (Alg. 4).
+    context : ndarray, shape (n_context_dims,)
+        The training context: for an exploration, where the execution really ended.
+    trajectory : ndarray, shape (n_samples, n_dims)
+        As given (a demonstration, a correction) or as executed (an exploration).
+    id : int
+        The recorder's id of the item (its index in the skill, or a store's item id).
+    candidate : int or None
+        The candidate it answered or explored, if any.
+    replaced : int or None
+        For a correction: the skill index of the demonstration it replaced (None: added).
+    """
+
+    source: str
+    context: np.ndarray
+    trajectory: np.ndarray
+    id: int
+    candidate: int | None = None
+    replaced: int | None = None

@@ -1,8 +1,19 @@
-"""Algorithm 1 of the thesis (§3.2.1): execute only when certain, otherwise ask first.
+"""Algorithm 1 of the thesis (§3.2.1): the safety gate, the only road from a prediction to the
+world.
 
-The only way the loops let a prediction reach ``world.execute`` at full speed is through
-:func:`execute_if_certain`, which recomputes the uncertainty of the exact context it
-is about to execute immediately before the call; anything at or above ``unc_max`` raises instead.
+Every execution of a prediction goes through :func:`execute_prediction`: it predicts the exact
+context it is about to execute, computes ``unc`` from that very prediction immediately before
+``world.execute``, and decides the speed itself:
+
+* ``require_certain=True`` (Alg. 1 after its requests, Alg. 3): anything at or above
+  ``unc_max`` raises :class:`UncertainExecutionError` and nothing is executed;
+* otherwise (a supervised run, thesis §4.2.1): a certain prediction runs at full speed, an
+  uncertain one at ``slow_speed``; a caller may ask for slow (e.g. an execution being
+  refined), never for fast.
+
+No other module of the package calls ``World.execute`` on a prediction (a test walks the
+source), so no stale score and no caller's own comparison can send an uncertain trajectory at
+full speed.
 """
 
 from __future__ import annotations
@@ -11,23 +22,95 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_context, check_int, check_positive
-from ..skill import Skill
-from .protocols import Execution, Teacher, World
+from .._validation import check_positive
+from ..skill import Prediction, Skill
+from .protocols import Execution, World
 
-__all__ = ["SafeExecutor", "SafeExecutionResult", "UncertainExecutionError", "execute_if_certain"]
+__all__ = ["GatedExecution", "UncertainExecutionError", "execute_prediction",
+           "execute_if_certain"]
 
 
 class UncertainExecutionError(RuntimeError):
     """Raised instead of executing a trajectory whose uncertainty is not below the threshold."""
 
 
-def execute_if_certain(skill: Skill, world: World, context: np.ndarray, unc_max: float,
-                       speed: float = 1.0) -> tuple[Execution, float]:
-    """The gate: execute the mean prediction for ``context`` only if ``unc(context) < unc_max``.
+@dataclass(frozen=True)
+class GatedExecution:
+    """One prediction executed through the gate.
 
-    The uncertainty is recomputed here, immediately before ``world.execute``, from the very
-    prediction whose mean is executed, so no stale score can let an uncertain trajectory through.
+    Attributes
+    ----------
+    prediction : Prediction
+        The prediction whose mean was executed (its ``uncertainty`` decided the speed).
+    execution : Execution
+    certain : bool
+        ``prediction.uncertainty < unc_max``.
+    candidate : int or None
+        The session's candidate index of the context, when it was one.
+    """
+
+    prediction: Prediction
+    execution: Execution
+    certain: bool
+    candidate: int | None = None
+
+    @property
+    def context(self) -> np.ndarray:
+        """The context executed, shape (n_context_dims,)."""
+        return self.prediction.context
+
+    @property
+    def uncertainty(self) -> float:
+        """``unc(c)`` of the executed prediction."""
+        return self.prediction.uncertainty
+
+
+def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
+                       slow_speed: float = 0.25, slow: bool = False,
+                       require_certain: bool = False) -> GatedExecution:
+    """The gate: predict ``context``, decide the speed from its ``unc``, execute the mean.
+
+    Parameters
+    ----------
+    skill : Skill
+    world : World
+    context : array-like, shape (n_context_dims,)
+    unc_max : float
+        The trigger: only ``unc < unc_max`` may run at full speed.
+    slow_speed : float
+        Speed (fraction of full, in (0, 1]) of uncertain or ``slow`` executions.
+    slow : bool
+        Run slowly even when certain (e.g. an execution a teacher is refining).
+    require_certain : bool
+        Refuse (raise) instead of running an uncertain prediction slowly.
+
+    Returns
+    -------
+    GatedExecution
+
+    Raises
+    ------
+    UncertainExecutionError
+        With ``require_certain``, if ``unc(context) >= unc_max`` (nothing is executed).
+    """
+    unc_max = check_positive(unc_max, "unc_max")
+    slow_speed = min(check_positive(slow_speed, "slow_speed"), 1.0)
+    prediction = skill.predict(context)
+    certain = bool(prediction.uncertainty < unc_max)   # Alg. 1 line 2: unc(c) < unc_max
+    if require_certain and not certain:
+        raise UncertainExecutionError(
+            f"refusing to execute: unc = {prediction.uncertainty:.4g} is not below "
+            f"unc_max = {unc_max:.4g}; request a demonstration first")
+    speed = 1.0 if certain and not slow else slow_speed
+    return GatedExecution(prediction, world.execute(prediction.mean, speed=speed), certain)
+
+
+def execute_if_certain(skill: Skill, world: World, context, unc_max: float,
+                       slow: bool = False) -> tuple[Execution, float]:
+    """Execute the mean prediction for ``context`` only if ``unc(context) < unc_max``.
+
+    :func:`execute_prediction` with ``require_certain=True``; ``slow`` runs it at the default
+    slow speed.
 
     Returns
     -------
@@ -39,81 +122,5 @@ def execute_if_certain(skill: Skill, world: World, context: np.ndarray, unc_max:
     UncertainExecutionError
         If ``unc(context) >= unc_max`` (nothing is executed).
     """
-    prediction = skill.predict(context)
-    if not prediction.uncertainty < unc_max:
-        raise UncertainExecutionError(
-            f"refusing to execute: unc = {prediction.uncertainty:.4g} is not below "
-            f"unc_max = {unc_max:.4g}; request a demonstration first")
-    return world.execute(prediction.mean, speed=speed), prediction.uncertainty
-
-
-@dataclass(frozen=True)
-class SafeExecutionResult:
-    """Outcome of one safe execution.
-
-    Attributes
-    ----------
-    execution : Execution
-    uncertainty_before : float
-        ``unc(c)`` before any request.
-    uncertainty : float
-        ``unc(c)`` of the executed prediction (< unc_max).
-    demonstrations_requested : int
-        Human demonstrations requested first (0 when the skill was already certain).
-    """
-
-    execution: Execution
-    uncertainty_before: float
-    uncertainty: float
-    demonstrations_requested: int
-
-
-class SafeExecutor:
-    """Safe execution with active request (thesis Alg. 1).
-
-    Parameters
-    ----------
-    skill : Skill
-    world : World
-    teacher : Teacher
-    unc_max : float
-        The uncertainty trigger; a prediction is executed only if ``unc(c) < unc_max``.
-    max_requests : int
-        Demonstrations requested for one context before giving up (Alg. 1 asks once; with a
-        threshold below the noise floor one request may not be enough).
-    on_demonstration : callable, optional
-        ``f(context, trajectory)`` called with each demonstration received (e.g. to record it).
-    """
-
-    def __init__(self, skill: Skill, world: World, teacher: Teacher, unc_max: float,
-                 max_requests: int = 3, on_demonstration=None) -> None:
-        self.skill = skill
-        self.world = world
-        self.teacher = teacher
-        self.unc_max = check_positive(unc_max, "unc_max")
-        self.max_requests = check_int(max_requests, "max_requests", 1)
-        self.on_demonstration = on_demonstration
-
-    def run(self, context, speed: float = 1.0) -> SafeExecutionResult:
-        """Alg. 1: predict; if uncertain, request a demonstration for ``context`` and retrain;
-        then execute the (now certain) mean prediction.
-
-        Raises
-        ------
-        UncertainExecutionError
-            If ``max_requests`` demonstrations did not make the skill certain at ``context``.
-        """
-        context = check_context(context, self.skill.n_context_dims)
-        before = float(self.skill.uncertainty(context[None])[0])
-        requested = 0
-        uncertainty = before
-        while not uncertainty < self.unc_max and requested < self.max_requests:
-            trajectory = self.teacher.demonstrate(context)
-            self.skill.add_demonstration(context, trajectory)
-            if self.on_demonstration is not None:
-                self.on_demonstration(context, trajectory)
-            requested += 1
-            uncertainty = float(self.skill.uncertainty(context[None])[0])
-        execution, uncertainty = execute_if_certain(self.skill, self.world, context,
-                                                    self.unc_max, speed)
-        return SafeExecutionResult(execution, before, uncertainty, requested)
+    gated = execute_prediction(skill, world, context, unc_max, slow=slow, require_certain=True)
+    return gated.execution, gated.uncertainty

@@ -1,0 +1,118 @@
+"""Where a session's items go: straight into its skill, or into a skill store.
+
+A recorder writes one item and says which id it got; the session keeps the bookkeeping (which
+candidate, counts, undo order). :class:`SkillRecorder` changes the skill directly;
+:class:`StoreRecorder` records into a :class:`~teachable.store.SkillStore` (acknowledged on
+disk), whose live skill the session then teaches.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from ..gp.candidates import CandidateSet
+from ..skill import Skill
+
+__all__ = ["Recorder", "SkillRecorder", "StoreRecorder"]
+
+
+class Recorder(Protocol):
+    """Writes a session's items; ids are whatever the recorder uses (index, item id)."""
+
+    @property
+    def skill(self) -> Skill:
+        """The skill the items end up in."""
+        ...
+
+    def add(self, context: np.ndarray, trajectory: np.ndarray, source: str, times=None,
+            candidates: CandidateSet | None = None) -> int:
+        """Add a new item; ``candidates`` holding ``context`` lets the skill reuse its solve."""
+        ...
+
+    def replace(self, index: int, trajectory: np.ndarray, context: np.ndarray,
+                times=None) -> int:
+        """Replace the skill's demonstration ``index`` (a correction, Alg. 4)."""
+        ...
+
+    def undo(self) -> None:
+        """Take back the latest item written through this recorder."""
+        ...
+
+
+class SkillRecorder:
+    """Writes into the skill itself; ids are skill indices.
+
+    Parameters
+    ----------
+    skill : Skill
+    """
+
+    def __init__(self, skill: Skill) -> None:
+        self._skill = skill
+        self._undo: list[tuple[int, object]] = []   # (index, replaced Demonstration or None)
+
+    @property
+    def skill(self) -> Skill:
+        return self._skill
+
+    def add(self, context, trajectory, source, times=None, candidates=None) -> int:
+        index = self._skill.add_demonstration(context, trajectory, times, candidates=candidates)
+        self._undo.append((index, None))
+        return index
+
+    def replace(self, index, trajectory, context, times=None) -> int:
+        previous = self._skill.demonstrations[index]
+        self._skill.replace_demonstration(index, trajectory, context=context, times=times)
+        self._undo.append((index, previous))
+        return index
+
+    def undo(self) -> None:
+        if not self._undo:
+            raise ValueError("nothing to undo: this recorder wrote no item that is not undone")
+        index, previous = self._undo.pop()
+        if previous is None:
+            self._skill.remove_demonstration(index)
+        else:   # the replaced demonstration back, from its on-phase samples
+            self._skill.replace_demonstration(index, previous.trajectory,
+                                              context=previous.context)
+
+
+class StoreRecorder:
+    """Records into a skill store; ids are the store's item ids.
+
+    Parameters
+    ----------
+    store : SkillStore
+        Open for writing; the session teaches ``store.skill``.
+    """
+
+    def __init__(self, store) -> None:
+        self.store = store
+        self._undo: list[int] = []
+
+    @property
+    def skill(self) -> Skill:
+        return self.store.skill
+
+    def add(self, context, trajectory, source, times=None, candidates=None) -> int:
+        item_id = self.store.record_demonstration(context, trajectory, times, source=source)
+        self._undo.append(item_id)
+        return item_id
+
+    def replace(self, index, trajectory, context, times=None) -> int:
+        replaces = self.store.item_ids[index]
+        item_id = self.store.record_refinement(replaces, trajectory, context=context,
+                                               times=times)
+        self._undo.append(item_id)
+        return item_id
+
+    def undo(self) -> None:
+        if not self._undo:
+            raise ValueError("nothing to undo: this recorder wrote no item that is not undone")
+        if self.store.undoable != self._undo[-1]:
+            raise ValueError(f"cannot undo item {self._undo[-1]}: the store's latest item not "
+                             f"undone is {self.store.undoable} (recorded elsewhere)")
+        self.store.undo()
+        self._undo.pop()

@@ -1,0 +1,401 @@
+"""The teaching session: the one owner of a teaching loop's state (thesis ch. 3).
+
+A :class:`TeachingSession` holds a skill, its candidate contexts C with their live uncertainty
+(the :class:`~teachable.gp.candidates.CandidateSet` it owns), which candidates were acted on,
+the per-iteration records and the items it added. Its methods are the steps of the thesis'
+algorithms, each usable on its own (a browser, an operator console, a script):
+
+* :meth:`~TeachingSession.next_request` — Alg. 2: the candidate a human should demonstrate;
+  :meth:`~TeachingSession.demonstrate` records the answer;
+* :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` — Alg. 3: the
+  certain candidate to execute, and its execution learned as (reached context, trajectory);
+* :meth:`~TeachingSession.execute` — Alg. 1: a prediction through the safety gate, the only
+  road to the world;
+* :meth:`~TeachingSession.correct` — Alg. 4: a correction replaces its context's data;
+* :meth:`~TeachingSession.undo` — takes the latest item back;
+* :meth:`~TeachingSession.record_state` — one iteration's record (observers add metrics).
+
+The loops :func:`~teachable.teaching.active_request`, :func:`~teachable.teaching.self_explore`
+and :func:`~teachable.teaching.refine` are thin drivers over these steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from .._validation import (
+    check_context,
+    check_contexts,
+    check_int,
+    check_positive,
+    check_random_state,
+)
+from ..gp.candidates import CandidateSet
+from ..skill import Skill
+from .choosers import CandidateChooser
+from .exploration import ExplorationRule, make_exploration_rule
+from .observers import SessionObserver
+from .protocols import Execution, World
+from .recorders import Recorder, SkillRecorder
+from .records import IterationRecord, SessionItem
+from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
+from .safety import GatedExecution, execute_prediction
+
+__all__ = ["TeachingSession"]
+
+
+class TeachingSession:
+    """A skill being taught over fixed candidate contexts, one step at a time.
+
+    Parameters
+    ----------
+    skill : Skill
+        Usually holding a few initial demonstrations; modified in place (through ``recorder``).
+    candidates : array-like, shape (K, n_context_dims), optional
+        The set C of contexts to master (needed by requests and exploration, not by
+        :meth:`execute` or :meth:`correct`).
+    unc_max : float
+        The uncertainty trigger of the gate, of exploration and of stopping.
+    world : World, optional
+        Where predictions are executed (needed by :meth:`execute` and :meth:`explore`).
+    strategy : str or RequestStrategy
+        Default request strategy (a name in :data:`~teachable.teaching.REQUEST_STRATEGIES`).
+    rule : str or ExplorationRule
+        Default exploration rule (a name in :data:`~teachable.teaching.EXPLORATION_RULES`).
+    stopping : {"all", "mean"}
+        When the candidates count as mastered (:func:`~teachable.teaching.is_certain`).
+    slow_speed : float
+        Speed (fraction of full) of uncertain and refined executions.
+    random_state : int or Generator, optional
+        The stream of randomised choosers.
+    observers : iterable of SessionObserver
+    human_demonstrations : int, optional
+        Human demonstrations already in the skill (default: ``skill.n_demonstrations``).
+    visited : array-like of bool, shape (K,), optional
+        Candidates that already have data (default: none).
+    recorder : Recorder, optional
+        Where items go (default: :class:`~teachable.teaching.recorders.SkillRecorder`, the skill
+        itself); its ``skill`` must be ``skill``.
+    """
+
+    def __init__(self, skill: Skill, candidates=None, *, unc_max: float,
+                 world: World | None = None,
+                 strategy: str | RequestStrategy = "max-uncertainty",
+                 rule: str | ExplorationRule = "max-uncertainty-below-trigger",
+                 stopping: Stopping = "all", slow_speed: float = 0.25,
+                 random_state: int | np.random.Generator | None = None,
+                 observers: Iterable[SessionObserver] = (),
+                 human_demonstrations: int | None = None, visited=None,
+                 recorder: Recorder | None = None) -> None:
+        if not isinstance(skill, Skill):
+            raise ValueError(f"Expected skill to be a Skill, got {type(skill).__name__}")
+        self._skill = skill
+        self._unc_max = check_positive(unc_max, "unc_max")
+        self._slow_speed = check_positive(slow_speed, "slow_speed")
+        is_certain(np.zeros(1), 1.0, stopping)          # checks the name
+        self.stopping: Stopping = stopping
+        self.world = world
+        self.strategy = _chooser(strategy, make_request_strategy, RequestStrategy, "strategy")
+        self.rule = _chooser(rule, make_exploration_rule, ExplorationRule, "rule")
+        self._rng = check_random_state(random_state)
+        self._recorder = recorder if recorder is not None else SkillRecorder(skill)
+        if self._recorder.skill is not skill:
+            raise ValueError("Expected a recorder that writes into this session's skill, got "
+                             "one that writes elsewhere")
+        self._observers: list[SessionObserver] = []
+        for observer in observers:
+            self.add_observer(observer)
+        self._set_candidates(candidates, visited)
+        self._records: list[IterationRecord] = []
+        self._items: list[SessionItem] = []
+        self.human_demonstrations = (skill.n_demonstrations if human_demonstrations is None
+                                     else check_int(human_demonstrations,
+                                                    "human_demonstrations", 0))
+        self.explorations = 0
+        self.refinements = 0
+
+    def _set_candidates(self, candidates, visited) -> None:
+        if candidates is None:
+            self._candidates, self._set = None, None
+            self._visited = np.zeros(0, dtype=bool)
+            return
+        self._candidates = check_contexts(candidates, self._skill.n_context_dims, "candidates")
+        self._candidates.flags.writeable = False
+        # V = L^-1 K(C, X*) kept between steps: O(K m) per new item instead of O(K m^2)
+        self._set = self._skill.candidate_set(self._candidates)
+        K = len(self._candidates)
+        if visited is None:
+            self._visited = np.zeros(K, dtype=bool)
+        else:
+            self._visited = np.array(visited, dtype=bool)
+            if self._visited.shape != (K,):
+                raise ValueError(f"Expected visited with shape ({K},), got "
+                                 f"{self._visited.shape}")
+
+    # ------------------------------------------------------------------ state (SessionView)
+    @property
+    def skill(self) -> Skill:
+        """The skill being taught."""
+        return self._skill
+
+    @property
+    def candidates(self) -> np.ndarray:
+        """The candidate contexts, shape (K, n_context_dims) (read-only)."""
+        self._need_candidates("candidates")
+        return self._candidates
+
+    @property
+    def candidate_set(self) -> CandidateSet:
+        """The session's candidate set of :attr:`candidates`, in step with the skill."""
+        self._need_candidates("candidate_set")
+        return self._set
+
+    @property
+    def uncertainties(self) -> np.ndarray:
+        """``unc`` of every candidate now, shape (K,)."""
+        return self.candidate_set.uncertainty()
+
+    @property
+    def unc_max(self) -> float:
+        return self._unc_max
+
+    @property
+    def slow_speed(self) -> float:
+        return self._slow_speed
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return self._rng
+
+    @property
+    def visited(self) -> np.ndarray:
+        """Candidates demonstrated or explored, shape (K,) (a copy); an exploration the
+        ``learn`` filter rejected counts as visited too."""
+        return self._visited.copy()
+
+    @property
+    def available(self) -> np.ndarray:
+        """Candidates not visited yet, shape (K,)."""
+        return ~self._visited
+
+    @property
+    def records(self) -> tuple[IterationRecord, ...]:
+        """The states recorded so far (:meth:`record_state`)."""
+        return tuple(self._records)
+
+    @property
+    def items(self) -> tuple[SessionItem, ...]:
+        """The items this session added and did not undo, oldest first."""
+        return tuple(self._items)
+
+    @property
+    def observers(self) -> tuple[SessionObserver, ...]:
+        return tuple(self._observers)
+
+    def add_observer(self, observer: SessionObserver) -> None:
+        """Call ``observer``'s hooks from now on (after the observers added before)."""
+        if not isinstance(observer, SessionObserver):
+            raise ValueError(f"Expected a SessionObserver, got {type(observer).__name__}")
+        self._observers.append(observer)
+
+    def is_certain(self, uncertainties: np.ndarray | None = None) -> bool:
+        """Whether the candidates count as mastered (``stopping`` rule, thesis §3.2.2)."""
+        unc = self.uncertainties if uncertainties is None else uncertainties
+        return is_certain(unc, self._unc_max, self.stopping)
+
+    def is_done(self, uncertainties: np.ndarray | None = None) -> bool:
+        """Certain, or no candidate left to act on: a loop stops here."""
+        return self.is_certain(uncertainties) or not self.available.any()
+
+    def record_state(self) -> IterationRecord:
+        """Record the current state as the next iteration (observers add ``metrics``); the
+        next step marks it with what followed it."""
+        uncertainties = self.uncertainties
+        record = IterationRecord(len(self._records) + 1, uncertainties,
+                                 self.human_demonstrations, self.explorations)
+        for observer in self._observers:
+            metrics = observer.on_state(self, record)
+            if metrics:
+                record.metrics.update(metrics)
+        self._records.append(record)
+        return record
+
+    def predicted_means(self) -> np.ndarray:
+        """Mean trajectories of every candidate from the candidate set, shape
+        (K, n_steps, n_dims) (equal to ``skill.predict_mean(candidates)`` to round-off)."""
+        skill, K = self._skill, len(self.candidates)
+        n_dims = skill.n_dims or 1
+        weights = self.candidate_set.mean(skill.n_basis * n_dims).reshape(
+            K, skill.n_basis, n_dims)
+        return np.einsum("tn,knd->ktd", skill.encoder.basis, weights)
+
+    # ------------------------------------------------------------------ Alg. 2: request
+    def next_request(self, strategy: RequestStrategy | str | None = None) -> int | None:
+        """Alg. 2: the candidate to ask a demonstration for (None: certain, or no candidate
+        left without data)."""
+        chooser = self.strategy if strategy is None else _chooser(
+            strategy, make_request_strategy, RequestStrategy, "strategy")
+        if self.is_done():
+            return None
+        return chooser.choose(self, self.available)
+
+    def demonstrate(self, target, trajectory, times=None) -> SessionItem:
+        """Record a human demonstration.
+
+        Parameters
+        ----------
+        target : int or array-like, shape (n_context_dims,)
+            A candidate index (the answer to a request) or any context; a context equal to a
+            candidate counts as that candidate.
+        trajectory : array-like, shape (n_samples, n_dims)
+        times : array-like, shape (n_samples,), optional
+
+        Returns
+        -------
+        SessionItem
+            For a candidate the factor row was read from the candidate set (O(m)).
+        """
+        if isinstance(target, (int, np.integer)) and not isinstance(target, bool):
+            j: int | None = self._candidate_index(target)
+            context = self._candidates[j]
+        else:
+            context = check_context(target, self._skill.n_context_dims)
+            j = None if self._set is None else self._set.index_of(context)
+        item_id = self._recorder.add(context, trajectory, "human", times, candidates=self._set)
+        self.human_demonstrations += 1
+        if j is not None:
+            self._visited[j] = True
+            self._mark("request", j)
+        return self._added(SessionItem("human", context, np.asarray(trajectory), item_id,
+                                       candidate=j))
+
+    # ------------------------------------------------------------------ Alg. 1: the gate
+    def execute(self, context, *, slow: bool = False, require_certain: bool = False,
+                candidate: int | None = None) -> GatedExecution:
+        """Execute the prediction for ``context`` through the safety gate (Alg. 1): full speed
+        only if ``unc < unc_max`` (and not ``slow``), else ``slow_speed``; with
+        ``require_certain`` an uncertain prediction raises
+        :class:`~teachable.teaching.UncertainExecutionError` instead. Observers see it."""
+        if self.world is None:
+            raise ValueError("this session has no world: pass world= to execute predictions")
+        gated = execute_prediction(self._skill, self.world, context, self._unc_max,
+                                   slow_speed=self._slow_speed, slow=slow,
+                                   require_certain=require_certain)
+        if candidate is not None:
+            gated = GatedExecution(gated.prediction, gated.execution, gated.certain, candidate)
+        for observer in self._observers:
+            observer.on_execution(self, gated)
+        return gated
+
+    # ------------------------------------------------------------------ Alg. 3: exploration
+    def next_exploration(self, rule: ExplorationRule | str | None = None) -> int | None:
+        """Alg. 3: the available candidate to execute on its own (None: none is below the
+        trigger, or none is left)."""
+        chooser = self.rule if rule is None else _chooser(
+            rule, make_exploration_rule, ExplorationRule, "rule")
+        available = self.available
+        if not available.any():
+            return None
+        return chooser.choose(self, available)
+
+    def explore(self, candidate: int, learn=None) -> tuple[GatedExecution, SessionItem | None]:
+        """Alg. 3: execute candidate ``candidate`` through the gate (it must be certain) and
+        learn (reached context, executed trajectory), unless ``learn(execution)`` says no.
+
+        Returns
+        -------
+        gated : GatedExecution
+        item : SessionItem or None
+            The exploration item (None when ``learn`` rejected the execution).
+        """
+        j = self._candidate_index(candidate)
+        gated = self.execute(self._candidates[j], require_certain=True, candidate=j)
+        self._visited[j] = True
+        self._mark("explore", j)
+        execution: Execution = gated.execution
+        if learn is not None and not learn(execution):
+            return gated, None
+        item_id = self._recorder.add(execution.reached, execution.trajectory, "exploration")
+        self.explorations += 1
+        return gated, self._added(SessionItem("exploration", execution.reached,
+                                              execution.trajectory, item_id, candidate=j))
+
+    # ------------------------------------------------------------------ Alg. 4: refinement
+    def correct(self, context, trajectory, times=None) -> SessionItem:
+        """Alg. 4: a corrected trajectory for ``context`` replaces that context's
+        demonstration, or is added when the context has none."""
+        context = check_context(context, self._skill.n_context_dims)
+        index = self._skill.find_demonstration(context)
+        if index is None:
+            item_id = self._recorder.add(context, trajectory, "refinement", times)
+        else:
+            item_id = self._recorder.replace(index, trajectory, context, times)
+        self.refinements += 1
+        candidate = None if self._set is None else self._set.index_of(context)
+        self._mark("refine", candidate)
+        return self._added(SessionItem("refinement", context, np.asarray(trajectory), item_id,
+                                       candidate=candidate, replaced=index))
+
+    # ------------------------------------------------------------------ undo
+    def undo(self) -> SessionItem | None:
+        """Take back the latest item this session added (None: there is none): the skill, the
+        counts and the visited candidates are as before it (the records stay)."""
+        if not self._items:
+            return None
+        item = self._items[-1]
+        self._recorder.undo()
+        self._items.pop()
+        if item.source == "human":
+            self.human_demonstrations -= 1
+        elif item.source == "exploration":
+            self.explorations -= 1
+        else:
+            self.refinements -= 1
+        if item.candidate is not None and item.source != "refinement":
+            self._visited[item.candidate] = False
+        for observer in self._observers:
+            observer.on_undo(self, item)
+        return item
+
+    # ------------------------------------------------------------------ helpers
+    def _need_candidates(self, what: str) -> None:
+        if self._candidates is None:
+            raise ValueError(f"this session has no candidates ({what} needs them): pass "
+                             "candidates=")
+
+    def _candidate_index(self, candidate) -> int:
+        self._need_candidates("this step")
+        K = len(self._candidates)
+        if isinstance(candidate, bool) or not isinstance(candidate, (int, np.integer)) \
+                or not 0 <= candidate < K:
+            raise ValueError(f"Expected candidate to be an index in [0, {K}), got {candidate!r}")
+        return int(candidate)
+
+    def _mark(self, action: str, chosen: int | None) -> None:
+        """Mark the latest state record, if still open, with the step that followed it."""
+        if self._records and self._records[-1].action == "stop":
+            self._records[-1].action, self._records[-1].chosen = action, chosen
+
+    def _added(self, item: SessionItem) -> SessionItem:
+        self._items.append(item)
+        for observer in self._observers:
+            observer.on_item(self, item)
+        return item
+
+    def __repr__(self) -> str:
+        K = 0 if self._candidates is None else len(self._candidates)
+        return (f"TeachingSession(n_candidates={K}, visited={int(self._visited.sum())}, "
+                f"unc_max={self._unc_max:g}, human_demonstrations={self.human_demonstrations}, "
+                f"explorations={self.explorations}, refinements={self.refinements}, "
+                f"records={len(self._records)})")
+
+
+def _chooser(value, make, kind: type, name: str) -> CandidateChooser:
+    if isinstance(value, str):
+        return make(value)
+    if not isinstance(value, kind):
+        raise ValueError(f"Expected {name} to be a name or a {kind.__name__}, got "
+                         f"{type(value).__name__}")
+    return value
