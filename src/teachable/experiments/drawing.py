@@ -15,8 +15,13 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..skill import Skill
-from ..teaching import active_request, make_exploration_rule, make_strategy, self_explore
-from ..teaching.records import IterationRecord
+from ..teaching import (
+    IterationRecord,
+    SessionObserver,
+    TeachingSession,
+    active_request,
+    self_explore,
+)
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
@@ -41,29 +46,48 @@ def workspace(config: dict) -> DrawingWorkspace:
                             obstacle=tuple(obstacle) if obstacle else None)
 
 
-def rmse_against(teacher: DrawingTeacher, goals: np.ndarray, n_steps: int, unc_max: float):
-    """``evaluate(skill) -> dict``: the path RMSE against the teacher's ideal paths to ``goals``
-    (all of them, and only those the skill is certain about, i.e. would execute), and the mean
-    distance from each predicted end point to its goal (what self-exploration can improve
-    without a teacher)."""
-    reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
-    sets: dict[int, tuple] = {}   # one candidate set per skill evaluated, updated incrementally
+class PathErrors(SessionObserver):
+    """Metrics of every recorded state: the path RMSE against the teacher's ideal paths to the
+    session's candidates (all of them, and only those the skill is certain about, i.e. would
+    execute), and the mean distance from each predicted end point to its goal (what
+    self-exploration can improve without a teacher). The means come from the session's
+    candidate set (O(K m) per state).
 
-    def evaluate(skill: Skill) -> dict:
-        skill_ref, scores = sets.get(id(skill), (None, None))
-        if skill_ref is not skill:
-            scores = skill.candidate_set(goals)
-            sets[id(skill)] = (skill, scores)
-        weights = scores.mean(skill.n_basis * 2).reshape(len(goals), skill.n_basis, 2)
-        means = np.einsum("tn,knd->ktd", skill.encoder.basis, weights)
-        squared = np.mean(np.sum((means - reference) ** 2, axis=-1), axis=1)   # per goal
-        certain = scores.uncertainty() < unc_max
+    Parameters
+    ----------
+    teacher : DrawingTeacher
+    goals : ndarray, shape (K, 2)
+        The session's candidates.
+    n_steps : int
+    """
+
+    def __init__(self, teacher: DrawingTeacher, goals: np.ndarray, n_steps: int) -> None:
+        self.goals = np.asarray(goals, dtype=float)
+        self.reference = np.array([teacher.ideal_path(g, n_steps) for g in self.goals])
+
+    def on_state(self, session: TeachingSession, record: IterationRecord) -> dict:
+        if not np.array_equal(session.candidates, self.goals):
+            raise ValueError("Expected a session whose candidates are the goals PathErrors "
+                             "was made for")
+        means = session.predicted_means()
+        squared = np.mean(np.sum((means - self.reference) ** 2, axis=-1), axis=1)   # per goal
+        certain = record.uncertainties < session.unc_max
         return {"rmse": float(np.sqrt(np.mean(squared))),
                 "rmse_certain": float(np.sqrt(np.mean(squared[certain]))) if certain.any()
                 else float("nan"),
-                "goal_error": float(np.mean(np.linalg.norm(means[:, -1] - goals, axis=1)))}
+                "goal_error": float(np.mean(np.linalg.norm(means[:, -1] - self.goals,
+                                                           axis=1)))}
 
-    return evaluate
+
+class _Pictures(SessionObserver):
+    """``function(skill)`` appended to :attr:`shots` at every recorded state (figures)."""
+
+    def __init__(self, function) -> None:
+        self.function = function
+        self.shots: list = []
+
+    def on_state(self, session, record) -> None:
+        self.shots.append(self.function(session.skill))
 
 
 def initial_skill(config: dict, teacher: DrawingTeacher, initial_goals: np.ndarray,
@@ -119,17 +143,26 @@ def _world(config, ws, seed):
                         random_state=seed_rng(seed, 3))
 
 
-def _snapshot_hook(skill, goals, unc_max, enabled):
-    shots = []
-    if not enabled:
-        return shots, None
+def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: np.ndarray, *,
+         world: DrawingWorld | None = None, strategy: str = "max-uncertainty",
+         rule: str = "max-uncertainty-below-trigger", pictures=None):
+    """One teaching session over ``goals``: active request (no world) or self-exploration;
+    returns its per-iteration series and the pictures taken at every state (or None)."""
+    observers = [PathErrors(teacher, goals, config["skill"]["n_steps"])]
+    if pictures is not None:
+        observers.insert(0, _Pictures(pictures))
+    session = TeachingSession(skill, goals, unc_max=config["unc_max"], world=world,
+                              strategy=strategy, rule=rule, stopping=config["stopping"],
+                              random_state=seed_rng(seed, 2), observers=observers)
+    loop = active_request if world is None else self_explore
+    records = loop(session, teacher, max_iterations=config["max_iterations"])
+    shots = observers[0].shots if pictures is not None else None
+    return series(records, config["unc_max"], config["stopping"]), shots
 
-    def evaluate_and_snap(evaluate):
-        def wrapped(s):
-            shots.append(snapshot(s, goals, unc_max))
-            return evaluate(s)
-        return wrapped
-    return shots, evaluate_and_snap
+
+def _snapshots(goals: np.ndarray, unc_max: float, enabled: bool):
+    """Fig. 4.1-style panels at every state, when ``enabled``."""
+    return (lambda skill: snapshot(skill, goals, unc_max)) if enabled else None
 
 
 # ------------------------------------------------------------------------------ active request
@@ -137,19 +170,13 @@ def run_active_request(config: dict, seed: int) -> dict:
     """One seed of the active-request experiment: every strategy on the same goals, initial
     demonstrations and teacher noise; plus the length-scale sensitivity sweep."""
     ws, goals, initial = _setup(config, seed)
-    unc_max, stopping = config["unc_max"], config["stopping"]
-    n_steps = config["skill"]["n_steps"]
     out: dict = {"seed": seed, "strategies": {}, "sensitivity": {}}
+    pictures = _snapshots(goals, config["unc_max"], seed == config["snapshot_seed"])
     for name in config["strategies"]:
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial)
-        evaluate = rmse_against(teacher, goals, n_steps, unc_max)
-        shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
-        records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
-                                 stopping=stopping, max_iterations=config["max_iterations"],
-                                 random_state=seed_rng(seed, 2),
-                                 evaluate=wrap(evaluate) if wrap else evaluate)
-        out["strategies"][name] = series(records, unc_max, stopping)
+        out["strategies"][name], shots = _run(config, seed, teacher, skill, goals,
+                                              strategy=name, pictures=pictures)
         if shots:
             out.setdefault("snapshots", {})[name] = shots
     for scale in config.get("sensitivity", {}).get("length_scale", []):
@@ -158,11 +185,7 @@ def run_active_request(config: dict, seed: int) -> dict:
         for name in config["sensitivity"]["strategies"]:
             teacher = _teacher(config, ws, seed)
             skill = initial_skill(config, teacher, initial, settings)
-            records = active_request(skill, teacher, goals, make_strategy(name), unc_max,
-                                     stopping=stopping, max_iterations=config["max_iterations"],
-                                     random_state=seed_rng(seed, 2),
-                                     evaluate=rmse_against(teacher, goals, n_steps, unc_max))
-            row[name] = series(records, unc_max, stopping)
+            row[name], _ = _run(config, seed, teacher, skill, goals, strategy=name)
         out["sensitivity"][str(scale)] = row
     return out
 
@@ -172,25 +195,14 @@ def run_self_exploration(config: dict, seed: int) -> dict:
     """One seed: self-exploration of the given goals vs active request alone (max-uncertainty),
     on the same goals and initial demonstrations."""
     ws, goals, initial = _setup(config, seed)
-    unc_max, stopping = config["unc_max"], config["stopping"]
-    n_steps = config["skill"]["n_steps"]
     out: dict = {"seed": seed, "strategies": {}}
+    pictures = _snapshots(goals, config["unc_max"], seed == config["snapshot_seed"])
     for name in ("active-request", "self-exploration"):
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial)
-        evaluate = rmse_against(teacher, goals, n_steps, unc_max)
-        shots, wrap = _snapshot_hook(skill, goals, unc_max, seed == config["snapshot_seed"])
-        evaluate = wrap(evaluate) if wrap else evaluate
-        if name == "active-request":
-            records = active_request(skill, teacher, goals, make_strategy("max-uncertainty"),
-                                     unc_max, stopping=stopping,
-                                     max_iterations=config["max_iterations"],
-                                     random_state=seed_rng(seed, 2), evaluate=evaluate)
-        else:
-            records = self_explore(skill, _world(config, ws, seed), teacher, goals, unc_max,
-                                   stopping=stopping, max_iterations=config["max_iterations"],
-                                   random_state=seed_rng(seed, 2), evaluate=evaluate)
-        out["strategies"][name] = series(records, unc_max, stopping)
+        world = _world(config, ws, seed) if name == "self-exploration" else None
+        out["strategies"][name], shots = _run(config, seed, teacher, skill, goals, world=world,
+                                              pictures=pictures)
         if shots:
             out.setdefault("snapshots", {})[name] = shots
     return out
@@ -202,9 +214,8 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
     ws = workspace(config)
     grid = ws.grid(config["grid_size"])
     initial = ws.random_goals(config["n_initial"], seed_rng(seed, 0))
-    unc_max = config["unc_max"]
     out: dict = {"seed": seed, "strategies": {}}
-    prior_mean, thesis_rule = config["skill"]["prior_mean"], "max-uncertainty"
+    prior_mean, thesis_rule = config["skill"]["prior_mean"], "max-uncertainty-below-trigger"
     variants = {"self-exploration": (prior_mean, thesis_rule)}
     for prior in config.get("compare_prior_means", []):
         variants[f"self-exploration, {prior} prior"] = (prior, thesis_rule)
@@ -213,22 +224,13 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
     for name, (prior, rule) in variants.items():
         teacher = _teacher(config, ws, seed)
         skill = initial_skill(config, teacher, initial, {**config["skill"], "prior_mean": prior})
-        evaluate = rmse_against(teacher, grid, config["skill"]["n_steps"], unc_max)
-        maps: list = []
-
-        def evaluate_and_map(s, evaluate=evaluate, maps=maps, snap=name == "self-exploration"):
-            if snap and seed == config["snapshot_seed"]:
-                maps.append({"uncertainty": s.uncertainty(grid), "contexts": s.contexts})
-            return evaluate(s)
-
-        records = self_explore(skill, _world(config, ws, seed), teacher, grid, unc_max,
-                               stopping=config["stopping"],
-                               max_iterations=config["max_iterations"],
-                               random_state=seed_rng(seed, 2), evaluate=evaluate_and_map,
-                               rule=make_exploration_rule(rule))
-        out["strategies"][name] = series(records, unc_max, config["stopping"])
+        maps = name == "self-exploration" and seed == config["snapshot_seed"]
+        out["strategies"][name], shots = _run(
+            config, seed, teacher, skill, grid, world=_world(config, ws, seed), rule=rule,
+            pictures=(lambda s: {"uncertainty": s.uncertainty(grid), "contexts": s.contexts})
+            if maps else None)
         if maps:
-            out["maps"], out["grid"] = maps, grid
+            out["maps"], out["grid"] = shots, grid
             out["final_paths"] = {"means": skill.predict_mean(grid),
                                   "uncertainty": skill.uncertainty(grid),
                                   "demonstrations": [d.trajectory for d in skill.demonstrations]}
