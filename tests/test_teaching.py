@@ -10,14 +10,17 @@ from teachable import Skill
 from teachable.teaching import (
     Execution,
     IntegratedVarianceReduction,
+    LargestCertainGain,
     MaxUncertainty,
+    MostUncertainBelowTrigger,
     RandomRequest,
     SafeExecutor,
+    SessionObserver,
+    TeachingSession,
     UncertainExecutionError,
     active_request,
     execute_if_certain,
     is_certain,
-    make_strategy,
     refine,
     self_explore,
 )
@@ -61,8 +64,10 @@ def test_no_trajectory_above_the_threshold_is_ever_executed(seed, unc_max, n_ini
     for goal in workspace.random_goals(n_initial, rng):
         skill.add_demonstration(goal, teacher.demonstrate(goal))
     world = GateCheckingWorld(skill, candidates, unc_max, seed)
-    self_explore(skill, world, teacher, candidates, unc_max, max_iterations=8, random_state=rng)
-    executor = SafeExecutor(skill, world, teacher, unc_max, max_requests=1)
+    session = TeachingSession(skill, candidates, unc_max=unc_max, world=world,
+                              random_state=rng)
+    self_explore(session, teacher, max_iterations=8)
+    executor = SafeExecutor(session, teacher, max_requests=1)
     for j in range(3):   # thresholds below the noise floor make some of these refuse
         try:
             executor.run(candidates[j])
@@ -92,24 +97,46 @@ def test_safe_executor_requests_a_demonstration_only_when_uncertain():
     skill = make_skill()
     skill.add_demonstration([5.0, 5.0], teacher.demonstrate([5.0, 5.0]))
     world = DrawingWorld(random_state=0)
-    received = []
-    executor = SafeExecutor(skill, world, teacher, 0.2,
-                            on_demonstration=lambda c, t: received.append(c))
+    received = Collect()
+    executor = SafeExecutor(TeachingSession(skill, unc_max=0.2, world=world,
+                                            observers=[received]), teacher)
     certain = executor.run([5.0, 5.0])
     assert certain.demonstrations_requested == 0 and skill.n_demonstrations == 1
     far = executor.run([1.0, 9.0])
     assert far.uncertainty_before >= 0.2 > far.uncertainty
-    assert far.demonstrations_requested == 1 and len(received) == 1
+    assert far.demonstrations_requested == 1 and len(received.items) == 1
+    assert len(received.executions) == 2 and received.items[0].source == "human"
     np.testing.assert_allclose(far.execution.reached, [1.0, 9.0], atol=0.2)
 
 
 def test_safe_executor_gives_up_when_threshold_is_below_noise_floor():
     teacher = DrawingTeacher(random_state=0)
     skill = make_skill()
-    executor = SafeExecutor(skill, DrawingWorld(), teacher, unc_max=1e-4, max_requests=2)
+    executor = SafeExecutor(TeachingSession(skill, unc_max=1e-4, world=DrawingWorld()), teacher,
+                            max_requests=2)
     with pytest.raises(UncertainExecutionError):
         executor.run([5.0, 5.0])
     assert skill.n_demonstrations == 2
+
+
+class Collect(SessionObserver):
+    """Keeps everything a session reports."""
+
+    def __init__(self):
+        self.states, self.executions, self.items, self.undone = [], [], [], []
+
+    def on_state(self, session, record):
+        self.states.append(record)
+        return {"n": session.skill.n_demonstrations}
+
+    def on_execution(self, session, gated):
+        self.executions.append(gated)
+
+    def on_item(self, session, item):
+        self.items.append(item)
+
+    def on_undo(self, session, item):
+        self.undone.append(item)
 
 
 def taught(seed=0, n_initial=3):
@@ -122,15 +149,19 @@ def taught(seed=0, n_initial=3):
     return skill, teacher, workspace.random_goals(10, rng)
 
 
+def session_of(skill, goals, unc_max=0.2, **kwargs):
+    return TeachingSession(skill, goals, unc_max=unc_max, **kwargs)
+
+
 def test_max_uncertainty_and_random_choose_as_specified():
     skill, _, goals = taught()
-    unc = skill.uncertainty(goals)
+    session = session_of(skill, goals, random_state=0)
+    unc = session.uncertainties
     available = np.ones(10, bool)
     available[np.argmax(unc)] = False
-    rng = np.random.default_rng(0)
-    j = MaxUncertainty().choose(skill, goals, unc, available, rng)
+    j = MaxUncertainty().choose(session, available)
     assert j == np.argsort(unc)[-2]
-    picks = {RandomRequest().choose(skill, goals, unc, available, rng) for _ in range(200)}
+    picks = {RandomRequest().choose(session, available) for _ in range(200)}
     assert picks == set(np.flatnonzero(available))
 
 
@@ -144,78 +175,82 @@ def test_integrated_variance_closed_form_equals_adding_the_point():
     np.testing.assert_allclose(skill.weight_variance(goals), predicted, atol=1e-10)
 
 
-def test_integrated_variance_picks_the_largest_total_reduction():
-    skill, _, goals = taught()
-    unc = skill.uncertainty(goals)
-    available = np.ones(10, bool)
-    j = IntegratedVarianceReduction().choose(skill, goals, unc, available, None)
+def brute_force_totals(skill, goals):
+    """Summed uncertainty over the goals after really adding a (dummy) demonstration at each."""
     totals = []
-    for k in range(10):   # brute force: really add a (dummy) demonstration at each candidate
+    for k in range(len(goals)):
         trial = Skill.from_config(skill.get_config())
         for d in skill.demonstrations:
             trial.add_demonstration(d.context, d.trajectory)
         trial.add_demonstration(goals[k], np.zeros((50, 2)))
         totals.append(trial.uncertainty(goals).sum())
-    assert j == int(np.argmin(totals))
+    return np.array(totals)
 
 
-def test_integrated_variance_in_a_loop_keeps_its_candidate_set_in_step():
-    """In a loop the strategy's candidate set follows the skill: each pick equals the brute
-    force pick of a fresh strategy; a new skill or new candidates get a new set."""
+def test_integrated_variance_picks_the_largest_total_reduction():
+    skill, _, goals = taught()
+    j = IntegratedVarianceReduction().choose(session_of(skill, goals), np.ones(10, bool))
+    assert j == int(np.argmin(brute_force_totals(skill, goals)))
+
+
+def test_integrated_variance_in_a_loop_reads_the_sessions_candidate_set():
+    """In a loop the strategy scores on the session's own set, which follows the skill: each
+    pick equals the brute-force pick among the candidates not demonstrated yet."""
     skill, teacher, goals = taught()
-    strategy = IntegratedVarianceReduction()
-    available = np.ones(10, bool)
+    session = session_of(skill, goals, unc_max=1e-6, strategy="integrated-variance")
+    held = session.candidate_set
     for _ in range(4):
-        unc = skill.uncertainty(goals)
-        j = strategy.choose(skill, goals, unc, available, None)
-        assert j == IntegratedVarianceReduction().choose(skill, goals, unc, available, None)
-        held = strategy._candidate_set
-        skill.add_demonstration(goals[j], teacher.demonstrate(goals[j]))
-        available[j] = False
-    strategy.choose(skill, goals, skill.uncertainty(goals), available, None)
-    assert strategy._candidate_set is held                 # reused, updated in O(K m)
-    strategy.choose(skill, goals[:5], skill.uncertainty(goals[:5]), available[:5], None)
-    assert strategy._candidate_set is not held             # other candidates: a new set
+        totals = brute_force_totals(skill, goals)
+        totals[session.visited] = np.inf
+        j = session.next_request()
+        assert j == int(np.argmin(totals))
+        session.demonstrate(j, teacher.demonstrate(goals[j]))
+    assert session.candidate_set is held and held.solves.shape == (7, 10)
 
 
 def test_active_request_stops_when_certain_and_counts_iterations():
     skill, teacher, goals = taught()
-    records = active_request(skill, teacher, goals, make_strategy("max-uncertainty"), 0.2,
-                             stopping="all", max_iterations=30, random_state=0)
+    session = session_of(skill, goals, random_state=0)
+    records = active_request(session, teacher, max_iterations=30)
     assert is_certain(records[-1].uncertainties, 0.2, "all")
     assert not is_certain(records[-2].uncertainties, 0.2, "all")
     assert records[-1].action == "stop"
+    assert all(r.action == "request" for r in records[:-1])
     assert [r.human_demonstrations for r in records] == list(range(3, 3 + len(records)))
     assert skill.n_demonstrations == 3 + len(records) - 1
+    assert session.records == tuple(records)
 
 
 def test_mean_stopping_is_never_later_than_all():
     for seed in range(3):
-        a = active_request(*taught(seed)[:2], taught(seed)[2], MaxUncertainty(), 0.2,
-                           stopping="mean", max_iterations=30)
-        b = active_request(*taught(seed)[:2], taught(seed)[2], MaxUncertainty(), 0.2,
-                           stopping="all", max_iterations=30)
-        assert len(a) <= len(b)
+        lengths = []
+        for stopping in ("mean", "all"):
+            skill, teacher, goals = taught(seed)
+            session = session_of(skill, goals, stopping=stopping, strategy=MaxUncertainty())
+            lengths.append(len(active_request(session, teacher, max_iterations=30)))
+        assert lengths[0] <= lengths[1]
 
 
 def test_self_exploration_adds_reached_context_and_executed_trajectory():
     skill, teacher, goals = taught()
-    world = DrawingWorld(random_state=1)
-    items, executions = [], []
-    records = self_explore(skill, world, teacher, goals, 0.2, max_iterations=30,
-                           on_item=lambda s, c, t: items.append((s, c, t)),
-                           on_execution=lambda j, e: executions.append((j, e)))
-    explored = [i for i in items if i[0] == "exploration"]
-    assert len(explored) == len(executions) > 0
-    for (_, context, trajectory), (j, execution) in zip(explored, executions, strict=True):
-        np.testing.assert_array_equal(context, execution.reached)   # where it ended, not goal
-        assert not np.array_equal(context, goals[j])
-        np.testing.assert_array_equal(trajectory, execution.trajectory)
+    seen = Collect()
+    session = session_of(skill, goals, world=DrawingWorld(random_state=1), observers=[seen])
+    records = self_explore(session, teacher, max_iterations=30)
+    explored = [i for i in seen.items if i.source == "exploration"]
+    assert len(explored) == len(seen.executions) > 0
+    for item, gated in zip(explored, seen.executions, strict=True):
+        execution = gated.execution
+        np.testing.assert_array_equal(item.context, execution.reached)   # where it ended
+        assert not np.array_equal(item.context, goals[gated.candidate])
+        np.testing.assert_array_equal(item.trajectory, execution.trajectory)
+        assert gated.certain and execution.speed == 1.0 and item.candidate == gated.candidate
     humans = [r for r in records if r.action == "request"]
     for r in humans:   # a human was asked only when nothing was below the trigger
         below = r.uncertainties < 0.2
         assert not below[[j for j in range(10) if j not in
                           [q.chosen for q in records[:records.index(r)]]]].any()
+    assert seen.states == list(records)
+    assert [r.metrics["n"] for r in records] == [3 + k for k in range(len(records))]
 
 
 def test_refinement_replaces_that_contexts_data_until_accepted():
@@ -228,22 +263,28 @@ def test_refinement_replaces_that_contexts_data_until_accepted():
     for g in ([3.0, 6.0], [7.0, 6.5], [5.0, 7.0]):
         skill.add_demonstration(g, plain.demonstrate(g))   # no detour: hits the obstacle
     world = DrawingWorld(workspace, tracking_noise=0.0, lag=0.0)
-    assert world.execute(skill.predict(goal).mean).info["collision"]
-    steps = refine(skill, world, teacher, goal, unc_max=0.2, max_refinements=10)
+    seen = Collect()
+    session = TeachingSession(skill, unc_max=0.2, world=world, observers=[seen])
+    first = session.execute(goal)
+    assert first.execution.info["collision"] and first.certain
+    steps = refine(session, teacher, goal, max_refinements=10)
     assert steps[-1].corrected is False                      # accepted at the end
     assert all(s.replaced == 2 for s in steps[:-1])          # replaced, never added
     assert skill.n_demonstrations == 3
     assert not steps[-1].execution.info["collision"]
-    assert steps[0].execution.info["collision"]
+    assert steps[0].execution.info["collision"] and steps[0].execution.speed == 1.0
     # every execution after the first (being refined) ran slowly
     assert all(s.execution.speed < 1.0 for s in steps[1:])
+    assert [i.source for i in seen.items] == ["refinement"] * (len(steps) - 1)
+    assert session.refinements == len(steps) - 1
 
 
 def test_refinement_adds_when_context_has_no_data_and_runs_uncertain_slowly():
     skill, teacher, _ = taught()
     goal = np.array([9.0, 9.0])
     assert skill.predict(goal).uncertainty >= 0.2
-    steps = refine(skill, DrawingWorld(), teacher, goal, unc_max=0.2, max_refinements=1)
+    session = TeachingSession(skill, unc_max=0.2, world=DrawingWorld())
+    steps = refine(session, teacher, goal, max_refinements=1)
     assert steps[0].execution.speed < 1.0 and steps[0].replaced is None
     assert skill.find_demonstration(goal) is not None
 
@@ -255,14 +296,12 @@ def test_execution_record_is_immutable_value():
 
 
 def test_certain_area_rule_picks_the_largest_closed_form_gain():
-    from teachable.teaching import LargestCertainGain, MostUncertainBelowTrigger
-
     skill, teacher, _ = taught(seed=2)
     goals = DrawingWorkspace().grid(8)
-    scores = skill.candidate_set(goals)
-    unc = scores.uncertainty()
+    session = session_of(skill, goals)
+    unc = session.uncertainties
     available = np.ones(len(goals), bool)
-    j = LargestCertainGain().choose(skill, scores, unc, available, 0.2)
+    j = LargestCertainGain().choose(session, available)
     assert unc[j] < 0.2
     uncertain = unc >= 0.2
 
@@ -275,21 +314,21 @@ def test_certain_area_rule_picks_the_largest_closed_form_gain():
 
     below = np.flatnonzero(unc < 0.2)
     assert gain(j) == max(gain(k) for k in below)
-    assert MostUncertainBelowTrigger().choose(skill, scores, unc, available, 0.2) == \
+    assert MostUncertainBelowTrigger().choose(session, available) == \
         below[np.argmax(unc[below])]
-    assert LargestCertainGain().choose(skill, scores, unc, np.zeros(len(goals), bool),
-                                       0.2) is None
+    assert LargestCertainGain().choose(session, np.zeros(len(goals), bool)) is None
 
 
 def test_learn_filter_skips_executions_but_uses_the_candidate():
     skill, teacher, goals = taught()
     n_before = skill.n_demonstrations
-    seen = []
-    records = self_explore(skill, DrawingWorld(random_state=0), teacher, goals, 0.2,
-                           max_iterations=6, learn=lambda e: False,
-                           on_execution=lambda j, e: seen.append(j))
+    seen = Collect()
+    session = session_of(skill, goals, world=DrawingWorld(random_state=0), observers=[seen])
+    records = self_explore(session, teacher, max_iterations=6, learn=lambda e: False)
     explored = [r for r in records if r.action == "explore"]
     humans = [r for r in records if r.action == "request"]
-    assert len(explored) == len(seen) > 0
+    assert len(explored) == len(seen.executions) > 0
     assert skill.n_demonstrations == n_before + len(humans)   # nothing self-explored learned
-    assert len(set(seen)) == len(seen)                        # each candidate used once
+    cells = [g.candidate for g in seen.executions]
+    assert len(set(cells)) == len(cells)                      # each candidate used once
+    assert session.visited[cells].all() and session.explorations == 0

@@ -28,7 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..skill import Skill
-from ..teaching import make_exploration_rule, refine, self_explore
+from ..teaching import SessionObserver, TeachingSession, refine, self_explore
 from ..worlds.arm import ArmScene, ArmWorld, KinestheticTeacher, path_length
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_report import (  # noqa: F401  (the registry finds the reports here)
@@ -52,6 +52,90 @@ from .common import curve_stats, make_skill, mean_ci, seed_rng
 
 
 # ------------------------------------------------------------------------------ refinement
+class _SkillStates(SessionObserver):
+    """The skill's state after the initial demonstrations and after every correction:
+    per-goal path RMSE, goal error, uncertainty and kernel (with ``refit``, the
+    hyperparameters are re-fitted first, timed)."""
+
+    def __init__(self, world: ArmWorld, goals: np.ndarray, reference: np.ndarray, *,
+                 refit: bool, keep_paths: bool) -> None:
+        self.world, self.goals, self.reference = world, goals, reference
+        self.refit, self.keep_paths = refit, keep_paths
+        self.states: list[dict] = []
+        self.refit_seconds: list[float] = []
+
+    def refit_now(self, skill: Skill) -> None:
+        if self.refit:
+            t0 = time.perf_counter()
+            skill.fit_hyperparameters(fit_promp_noise=False)   # the thesis: fixed sigma_ProMP
+            self.refit_seconds.append(time.perf_counter() - t0)
+
+    def record(self, skill: Skill, refined: int | None) -> None:
+        ee = ee_paths(self.world, skill.predict_mean(self.goals))
+        state = {"refined": refined, "rmse": path_rmse(ee, self.reference),
+                 "goal_error": np.linalg.norm(ee[:, -1] - self.goals, axis=1),
+                 "uncertainty": skill.uncertainty(self.goals), "kernel": kernel_parameters(skill)}
+        if self.keep_paths:
+            state["means"] = ee
+        self.states.append(state)
+
+    def on_item(self, session, item) -> None:
+        if item.source == "refinement":      # Alg. 4: a correction of candidate goal c
+            self.refit_now(session.skill)
+            self.record(session.skill, item.candidate)
+
+
+def _refine_each(session: TeachingSession, teacher: KinestheticTeacher, states: _SkillStates,
+                 config: dict) -> tuple[list[dict], dict, list, list]:
+    """Execute and refine (Alg. 4) the goals ``config["execute"]`` in turn.
+
+    Returns the execution rows, per context the first and last state index of its refinement,
+    and the refinement steps and the teacher's corrected EE paths of the last context.
+    """
+    goals, unc_max = session.candidates, session.unc_max
+    executions: list[dict] = []
+    bounds: dict[int, tuple[int, int]] = {}
+    steps: list = []
+    for c in config["execute"]:
+        before, recorded = len(states.states) - 1, len(teacher.recordings)
+        steps = refine(session, teacher, goals[c], max_refinements=config["max_refinements"])
+        bounds[c] = (before, len(states.states) - 1)
+        for k, step in enumerate(steps):
+            row = execution_row(step.execution, goals[c], step.uncertainty, unc_max)
+            judged = teacher.judge(goals[c], step.execution.trajectory)
+            row.update(context=c + 1, attempt=k, corrected=step.corrected,
+                       teacher_rmse=judged["rmse"], clearance=judged["clearance"])
+            executions.append(row)
+    corrections = [r.info["ee_path"] for r in teacher.recordings[recorded:]]
+    return executions, bounds, steps, corrections
+
+
+def _final_executions(session: TeachingSession, executed) -> list[dict]:
+    """One execution through the gate per executed goal (Alg. 1 semantics: uncertain ->
+    slow)."""
+    rows = []
+    for c in executed:
+        gated = session.execute(session.candidates[c])
+        row = execution_row(gated.execution, gated.context, gated.uncertainty, session.unc_max)
+        row["context"] = c + 1
+        rows.append(row)
+    return rows
+
+
+def _moves(states: list[dict], bounds: dict, keep_paths: bool) -> dict:
+    """How refining each context moved the predictions of all goals."""
+    moves = {}
+    for c, (i0, i1) in bounds.items():
+        a, b = states[i0], states[i1]
+        entry = {"goal_error_before": a["goal_error"], "goal_error_after": b["goal_error"],
+                 "uncertainty_before": a["uncertainty"],
+                 "uncertainty_after": b["uncertainty"], "items": i1 - i0}
+        if keep_paths:
+            entry["displacement"] = path_rmse(a["means"], b["means"])
+        moves[str(c + 1)] = entry
+    return moves
+
+
 def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool = False,
                         space: str = "cartesian", keep_paths: bool = False,
                         images: bool = False) -> dict:
@@ -65,94 +149,39 @@ def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool 
     """
     scene = make_scene(config, seed)
     goals = scene.goal_contexts()
-    n_steps = settings["n_steps"]
     unc_max = config["unc_max"]
     if space == "joint":
         settings, unc_max = joint_settings(config, settings)
-    slow = config["slow_speed"]
     started = time.perf_counter()
-    refit_seconds: list[float] = []
     with make_world(config, scene, seed, space) as world:
         teacher = make_teacher(config, world, seed)
-        reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
+        reference = np.array([teacher.ideal_path(g, settings["n_steps"]) for g in goals])
         skill = make_skill(settings)
-
-        def refit_now():
-            if refit:
-                t0 = time.perf_counter()
-                skill.fit_hyperparameters(fit_promp_noise=False)   # the thesis: fixed sigma_ProMP
-                refit_seconds.append(time.perf_counter() - t0)
-
+        states = _SkillStates(world, goals, reference, refit=refit, keep_paths=keep_paths)
         for i in config["initial"]:
             skill.add_demonstration(goals[i], teacher.demonstrate(goals[i]))
-            refit_now()
+            states.refit_now(skill)
         n_demo_recordings = len(teacher.recordings)
-        states: list[dict] = []
-
-        def record_state(refined: int | None):
-            ee = ee_paths(world, skill.predict_mean(goals))
-            state = {"refined": refined, "rmse": path_rmse(ee, reference),
-                     "goal_error": np.linalg.norm(ee[:, -1] - goals, axis=1),
-                     "uncertainty": skill.uncertainty(goals), "kernel": kernel_parameters(skill)}
-            if keep_paths:
-                state["means"] = ee
-            states.append(state)
-
-        record_state(None)
-        executions: list[dict] = []
-        bounds: dict[int, tuple[int, int]] = {}
-        first_c3_execution = last_c3_execution = None
-        for c in config["execute"]:
-            before = len(states) - 1
-            recordings_before = len(teacher.recordings)
-
-            def on_refinement(context, corrected, index, c=c):
-                refit_now()
-                record_state(c)
-
-            steps = refine(skill, world, teacher, goals[c], unc_max=unc_max, slow_speed=slow,
-                           max_refinements=config["max_refinements"],
-                           on_refinement=on_refinement)
-            bounds[c] = (before, len(states) - 1)
-            for k, step in enumerate(steps):
-                row = execution_row(step.execution, goals[c], step.uncertainty, unc_max)
-                judged = teacher.judge(goals[c], step.execution.trajectory)
-                row.update(context=c + 1, attempt=k, corrected=step.corrected,
-                           teacher_rmse=judged["rmse"], clearance=judged["clearance"])
-                executions.append(row)
-            if c == config["execute"][-1]:
-                first_c3_execution, last_c3_execution = steps[0].execution, steps[-1].execution
-                corrections = [r.info["ee_path"] for r in teacher.recordings[recordings_before:]]
-        final = []
-        for c in config["execute"]:          # Alg. 1 semantics: uncertain -> slow
-            prediction = skill.predict(goals[c])
-            speed = 1.0 if prediction.uncertainty < unc_max else slow
-            execution = world.execute(prediction.mean, speed=speed)
-            row = execution_row(execution, goals[c], prediction.uncertainty, unc_max)
-            row["context"] = c + 1
-            final.append(row)
-        moves = {}
-        for c, (i0, i1) in bounds.items():
-            a, b = states[i0], states[i1]
-            entry = {"goal_error_before": a["goal_error"], "goal_error_after": b["goal_error"],
-                     "uncertainty_before": a["uncertainty"],
-                     "uncertainty_after": b["uncertainty"], "items": i1 - i0}
-            if keep_paths:
-                entry["displacement"] = path_rmse(a["means"], b["means"])
-            moves[str(c + 1)] = entry
-        out = {"states": states, "executions": executions, "final": final, "moves": moves,
+        states.record(skill, None)
+        session = TeachingSession(skill, goals, unc_max=unc_max, world=world,
+                                  slow_speed=config["slow_speed"], observers=[states])
+        executions, bounds, last_steps, corrections = _refine_each(session, teacher, states,
+                                                                   config)
+        final = _final_executions(session, config["execute"])
+        out = {"states": states.states, "executions": executions, "final": final,
+               "moves": _moves(states.states, bounds, keep_paths),
                "teacher_contacts": sum(r.info["pole_contact"] for r in teacher.recordings),
-               "refit_seconds": refit_seconds, "seconds": time.perf_counter() - started,
+               "refit_seconds": states.refit_seconds, "seconds": time.perf_counter() - started,
                "unc_max": unc_max, "goals": goals}
+        first_c3, last_c3 = last_steps[0].execution, last_steps[-1].execution
         if keep_paths:
             out["paths"] = {"demonstrations": [r.info["ee_path"]
                                                for r in teacher.recordings[:n_demo_recordings]],
-                            "c3_before": first_c3_execution.info["ee_path"],
+                            "c3_before": first_c3.info["ee_path"],
                             "c3_corrections": corrections,
-                            "c3_after": last_c3_execution.info["ee_path"],
-                            "reference": reference}
+                            "c3_after": last_c3.info["ee_path"], "reference": reference}
         if images:
-            out["images"] = _refinement_images(world, first_c3_execution, last_c3_execution)
+            out["images"] = _refinement_images(world, first_c3, last_c3)
     return out
 
 
@@ -227,9 +256,72 @@ def clean_execution(execution) -> bool:
     return not (info["collision"] or info["joint_limit_violations"])
 
 
+class _GridWatch(SessionObserver):
+    """What ``arm-exploration`` measures at every state over the grid (certain fraction and
+    fine-grid area, path RMSE, goal error, length ratio; uncertainty maps when ``snap``) and
+    one row per execution (with the uncertainty the gate saw)."""
+
+    def __init__(self, grid: np.ndarray, fine: np.ndarray, reference: np.ndarray,
+                 unc_max: float, snap: bool) -> None:
+        self.grid, self.fine, self.reference, self.unc_max = grid, fine, reference, unc_max
+        self.reference_length = np.array([path_length(r) for r in reference])
+        self.snap = snap
+        self.maps: list[dict] = []
+        self.cells: dict = {}
+        self.rows: list[dict] = []
+
+    def on_state(self, session, record) -> dict:
+        s, grid, unc_max = session.skill, self.grid, self.unc_max
+        means = s.predict_mean(grid)
+        unc = s.uncertainty(grid)
+        certain = unc < unc_max
+        rmse = path_rmse(means, self.reference)
+        goal_error = np.linalg.norm(means[:, -1] - grid, axis=1)
+        length_ratio = np.array([path_length(m) for m in means]) / self.reference_length
+        if self.snap:
+            self.maps.append({"uncertainty": unc, "contexts": s.contexts.copy()})
+        cells = {"rmse": rmse, "goal_error": goal_error, "uncertainty": unc}
+        self.cells.setdefault("first", cells)
+        self.cells["last"] = cells
+        squared = _mean_over(rmse**2, certain)
+        return {"certain_fraction": float(np.mean(certain)),
+                "certain_area_fine": float(np.mean(s.uncertainty(self.fine) < unc_max)),
+                "rmse": float(np.sqrt(np.mean(rmse**2))),
+                "rmse_certain": None if squared is None else float(np.sqrt(squared)),
+                "goal_error": float(np.mean(goal_error)),
+                "goal_error_certain": _mean_over(goal_error, certain),
+                "length_ratio_certain": _mean_over(length_ratio, certain)}
+
+    def on_execution(self, session, gated) -> None:
+        # before the sample is learned: the uncertainty the gate saw
+        row = execution_row(gated.execution, gated.context, gated.uncertainty, self.unc_max)
+        row["cell"] = int(gated.candidate)
+        self.rows.append(row)
+
+
+def _mean_over(values: np.ndarray, mask: np.ndarray) -> float | None:
+    return float(np.mean(values[mask])) if mask.any() else None
+
+
+def _growth(series: dict) -> dict:
+    """Whether and how steadily the certain area (grid cells and fine grid) grew."""
+    certain = np.asarray(series["certain_fraction"])
+    fine_area = np.asarray(series["certain_area_fine"])
+    return {"area_never_fell": bool(np.all(np.diff(certain) >= -1e-12)),
+            "area_grew_every_iteration": bool(np.all(np.diff(certain) > 0)),
+            "growth_fraction": float(np.mean(np.diff(certain) > 0)) if len(certain) > 1
+            else 0.0,
+            "grew_first_5": bool(np.all(np.diff(certain[:6]) > 0)),
+            "fine_area_never_fell": bool(np.all(np.diff(fine_area) >= -1e-12)),
+            "fine_growth_fraction": (float(np.mean(np.diff(fine_area) > 0))
+                                     if len(fine_area) > 1 else 0.0),
+            # iterations from the start during which the area grew every time
+            "fine_growth_streak": int(np.argmin(np.append(np.diff(fine_area) > 0, False)))}
+
+
 def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     max_iterations: int | None = None, snapshot: bool | None = None,
-                    clean: bool = False, rule: str = "max-uncertainty") -> dict:
+                    clean: bool = False, rule: str = "max-uncertainty-below-trigger") -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`)."""
     settings = settings or config["skill"]
@@ -238,62 +330,23 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     grid = scene.grid(config["grid_size"])
     # the grid cells are the goal marks of this scene (pictures only)
     scene = replace(scene, goals=tuple(tuple(g[:2]) for g in grid), n_highlighted=0)
-    unc_max = config["unc_max"]
     initial = scene.random_contexts(config["n_initial"], seed_rng(seed, 0))
     started = time.perf_counter()
     with make_world(config, scene, seed) as world:
         teacher = make_teacher(config, world, seed)
         reference = np.array([teacher.ideal_path(g, settings["n_steps"]) for g in grid])
-        # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
-        # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
-        fine = scene.grid(FINE_GRID)
-        reference_length = np.array([path_length(r) for r in reference])
         skill = make_skill(settings)
         for g in initial:
             skill.add_demonstration(g, teacher.demonstrate(g))
-        maps: list[dict] = []
-        cells: dict = {}
-
-        def evaluate(s: Skill) -> dict:
-            means = s.predict_mean(grid)
-            unc = s.uncertainty(grid)
-            certain = unc < unc_max
-            rmse = path_rmse(means, reference)
-            goal_error = np.linalg.norm(means[:, -1] - grid, axis=1)
-            length_ratio = np.array([path_length(m) for m in means]) / reference_length
-            if snap:
-                maps.append({"uncertainty": unc, "contexts": s.contexts.copy()})
-            cells.setdefault("first", {"rmse": rmse, "goal_error": goal_error,
-                                       "uncertainty": unc})
-            cells["last"] = {"rmse": rmse, "goal_error": goal_error, "uncertainty": unc}
-
-            def over(values, mask):
-                return float(np.mean(values[mask])) if mask.any() else None
-
-            squared = over(rmse**2, certain)
-            return {"certain_fraction": float(np.mean(certain)),
-                    "certain_area_fine": float(np.mean(s.uncertainty(fine) < unc_max)),
-                    "rmse": float(np.sqrt(np.mean(rmse**2))),
-                    "rmse_certain": None if squared is None else float(np.sqrt(squared)),
-                    "goal_error": float(np.mean(goal_error)),
-                    "goal_error_certain": over(goal_error, certain),
-                    "length_ratio_certain": over(length_ratio, certain)}
-
-        rows: list[dict] = []
-
-        def on_execution(j, execution):
-            # called before the sample is added: the uncertainty the gate saw
-            u = float(skill.uncertainty(grid[j][None])[0])
-            row = execution_row(execution, grid[j], u, unc_max)
-            row["cell"] = int(j)
-            rows.append(row)
-
-        records = self_explore(skill, world, teacher, grid, unc_max, stopping=config["stopping"],
+        # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
+        # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
+        watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, config["unc_max"], snap)
+        session = TeachingSession(skill, grid, unc_max=config["unc_max"], world=world,
+                                  rule=rule, stopping=config["stopping"],
+                                  random_state=seed_rng(seed, 2), observers=[watch])
+        records = self_explore(session, teacher,
                                max_iterations=max_iterations or config["max_iterations"],
-                               random_state=seed_rng(seed, 2), evaluate=evaluate,
-                               on_execution=on_execution,
-                               learn=clean_execution if clean else None,
-                               rule=make_exploration_rule(rule))
+                               learn=clean_execution if clean else None)
         image = None
         if snap:
             image = world.render(640, 480, points=skill.contexts,
@@ -303,21 +356,11 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                   explorations=[r.explorations for r in records],
                   actions=[r.action for r in records],
                   mean_uncertainty=[float(np.mean(r.uncertainties)) for r in records])
-    certain = np.asarray(series["certain_fraction"])
-    fine_area = np.asarray(series["certain_area_fine"])
-    out = {"seed": seed, "series": series, "executions": rows, "speed": speed_counts(rows),
-           "cells": cells, "initial": initial, "seconds": time.perf_counter() - started,
-           "area_never_fell": bool(np.all(np.diff(certain) >= -1e-12)),
-           "area_grew_every_iteration": bool(np.all(np.diff(certain) > 0)),
-           "growth_fraction": float(np.mean(np.diff(certain) > 0)) if len(certain) > 1 else 0.0,
-           "grew_first_5": bool(np.all(np.diff(certain[:6]) > 0)),
-           "fine_area_never_fell": bool(np.all(np.diff(fine_area) >= -1e-12)),
-           "fine_growth_fraction": (float(np.mean(np.diff(fine_area) > 0))
-                                    if len(fine_area) > 1 else 0.0),
-           # iterations from the start during which the area grew every time
-           "fine_growth_streak": int(np.argmin(np.append(np.diff(fine_area) > 0, False)))}
+    out = {"seed": seed, "series": series, "executions": watch.rows,
+           "speed": speed_counts(watch.rows), "cells": watch.cells, "initial": initial,
+           "seconds": time.perf_counter() - started, **_growth(series)}
     if snap:
-        out.update(maps=maps, grid=grid, image=image,
+        out.update(maps=watch.maps, grid=grid, image=image,
                    final_means=skill.predict_mean(grid), reference=reference)
     return out
 
@@ -327,7 +370,7 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     out = run_exploration(config, seed)
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
-    thesis_rule = "max-uncertainty"
+    thesis_rule = "max-uncertainty-below-trigger"
     variants = ([(f"l={v:g}", {"length_scale": v}, False, thesis_rule)
                  for v in sweep.get("length_scale", [])]
                 + [(f"sigma_s^2={v:g}", {"noise": v}, False, thesis_rule)
@@ -357,6 +400,48 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
 
 
 # ------------------------------------------------------------------------------ joint space
+def _ideal_teacher_runs(world: ArmWorld, teacher: KinestheticTeacher,
+                        goals: np.ndarray, n_steps: int) -> list:
+    """The noise-free teacher's own paths to ``goals`` moved on the arm at full speed (the
+    reference the predictions are measured against: not a prediction, so not the gate's)."""
+    return [world.execute(teacher.ideal_path(g, n_steps)) for g in goals]
+
+
+def _test_rows(session: TeachingSession, test: np.ndarray, reference: np.ndarray,
+               reference_joint_length: np.ndarray) -> tuple[list[dict], list]:
+    """One execution through the gate per test goal (uncertain -> slow), with the joint-space
+    comparison's measures; and the executions."""
+    signal_variance = kernel_parameters(session.skill)["signal_variance"]
+    rows, executions = [], []
+    for k, g in enumerate(test):
+        gated = session.execute(g)
+        executions.append(gated.execution)
+        info = gated.execution.info
+        row = execution_row(gated.execution, g, gated.uncertainty, session.unc_max)
+        row.update(test=k, certain=gated.certain,
+                   weight_variance_ratio=gated.prediction.weight_variance / signal_variance,
+                   joint_length_ratio=info["joint_path_length"] / reference_joint_length[k],
+                   path_rmse=float(path_rmse(info["ee_path"][None], reference[k][None])[0]),
+                   joint_reversals=_reversals(info["joint_path"]))
+        rows.append(row)
+    return rows, executions
+
+
+def _paths_of(execution) -> dict:
+    return {"joint_path": execution.info["joint_path"], "ee_path": execution.info["ee_path"]}
+
+
+def _encoding_end_error(skills: dict, world: ArmWorld, reference_runs: list) -> dict:
+    """What the ProMP encoding alone (ridge 0.01) does to the end point in each space."""
+    encoder_c, encoder_j = skills["cartesian"].encoder, skills["joint"].encoder
+    return {
+        "cartesian": [float(np.linalg.norm(encoder_c.decode(encoder_c.encode(
+            r.info["ee_path"]))[-1] - r.info["ee_path"][-1])) for r in reference_runs],
+        "joint": [float(np.linalg.norm(world.forward_kinematics(encoder_j.decode(
+            encoder_j.encode(r.info["joint_path"]))[-1]) - r.info["ee_path"][-1]))
+            for r in reference_runs]}
+
+
 def run_joint_space(config: dict, seed: int) -> dict:
     """One seed of ``arm-joint-space``: the same kinesthetic demonstrations learned in Cartesian
     and in joint space, evaluated on the same test goals; then the refinement protocol in both
@@ -369,7 +454,7 @@ def run_joint_space(config: dict, seed: int) -> dict:
     test = np.vstack([goals[config["execute"]], _free_contexts(scene, config["n_test"], rng)])
     settings_j, unc_max_j = joint_settings(config)
     settings_c, unc_max_c = config["skill"], config["unc_max"]
-    slow = config["slow_speed"]
+    snap, k_shown = seed == config["snapshot_seed"], config["execute"][-1]
     out: dict = {"seed": seed, "spaces": {}, "refinement": {}}
     with make_world(config, scene, seed) as world_c, \
             make_world(config, scene, seed, "joint") as world_j:
@@ -383,47 +468,23 @@ def run_joint_space(config: dict, seed: int) -> dict:
             k: v for k, v in config.get("teacher", {}).items() if k != "imperfection"})
         n_steps = settings_c["n_steps"]
         reference = np.array([ideal.ideal_path(g, n_steps) for g in test])
-        reference_runs = [world_c.execute(r) for r in reference]
+        reference_runs = _ideal_teacher_runs(world_c, ideal, test, n_steps)
         reference_joint_length = np.array([r.info["joint_path_length"] for r in reference_runs])
         examples = {}
         for space, world, unc_max in (("cartesian", world_c, unc_max_c),
                                       ("joint", world_j, unc_max_j)):
-            skill = skills[space]
-            rows = []
-            for k, g in enumerate(test):
-                prediction = skill.predict(g)
-                speed = 1.0 if prediction.uncertainty < unc_max else slow
-                execution = world.execute(prediction.mean, speed=speed)
-                row = execution_row(execution, g, prediction.uncertainty, unc_max)
-                row.update(test=k, certain=bool(prediction.uncertainty < unc_max),
-                           weight_variance_ratio=prediction.weight_variance
-                           / kernel_parameters(skill)["signal_variance"],
-                           joint_length_ratio=execution.info["joint_path_length"]
-                           / reference_joint_length[k],
-                           path_rmse=float(path_rmse(execution.info["ee_path"][None],
-                                                     reference[k][None])[0]),
-                           joint_reversals=_reversals(execution.info["joint_path"]))
-                rows.append(row)
-                if k == config["execute"][-1] and seed == config["snapshot_seed"]:
-                    examples[space] = {"joint_path": execution.info["joint_path"],
-                                       "ee_path": execution.info["ee_path"]}
+            session = TeachingSession(skills[space], unc_max=unc_max, world=world,
+                                      slow_speed=config["slow_speed"])
+            rows, executions = _test_rows(session, test, reference, reference_joint_length)
+            if snap:
+                examples[space] = _paths_of(executions[k_shown])
             out["spaces"][space] = {"rows": rows, "speed": speed_counts(rows),
                                     "unc_max": unc_max}
-        if seed == config["snapshot_seed"]:
-            k = config["execute"][-1]
-            examples["reference"] = {"joint_path": reference_runs[k].info["joint_path"],
-                                     "ee_path": reference_runs[k].info["ee_path"]}
-            out["examples"] = examples
-            out["test"] = test
+        if snap:
+            examples["reference"] = _paths_of(reference_runs[k_shown])
+            out["examples"], out["test"] = examples, test
         out["reference_reversals"] = [_reversals(r.info["joint_path"]) for r in reference_runs]
-        # what the ProMP encoding alone (ridge 0.01) does to the end point in each space
-        encoder_c, encoder_j = skills["cartesian"].encoder, skills["joint"].encoder
-        out["encoding_end_error"] = {
-            "cartesian": [float(np.linalg.norm(encoder_c.decode(encoder_c.encode(
-                r.info["ee_path"]))[-1] - r.info["ee_path"][-1])) for r in reference_runs],
-            "joint": [float(np.linalg.norm(world_c.forward_kinematics(encoder_j.decode(
-                encoder_j.encode(r.info["joint_path"]))[-1]) - r.info["ee_path"][-1]))
-                for r in reference_runs]}
+        out["encoding_end_error"] = _encoding_end_error(skills, world_c, reference_runs)
         out["reference_contacts"] = sum(r.info["pole_contact"] for r in reference_runs)
     for space in ("cartesian", "joint"):
         result = refinement_protocol(config, seed, config["skill"], space=space)
