@@ -193,7 +193,7 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="candidate to be an index in"):
         session.demonstrate(10, teacher.demonstrate(goals[0]))
     with pytest.raises(ValueError, match="no world"):
-        session.execute(goals[0])
+        session.execute_prediction(goals[0])
     with pytest.raises(ValueError, match="SessionObserver"):
         session.add_observer(print)
     with pytest.raises(ValueError, match="no candidates"):

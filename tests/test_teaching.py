@@ -265,7 +265,7 @@ def test_refinement_replaces_that_contexts_data_until_accepted():
     world = DrawingWorld(workspace, tracking_noise=0.0, lag=0.0)
     seen = Collect()
     session = TeachingSession(skill, unc_max=0.2, world=world, observers=[seen])
-    first = session.execute(goal)
+    first = session.execute_prediction(goal)
     assert first.execution.info["collision"] and first.certain
     steps = refine(session, teacher, goal, max_refinements=10)
     assert steps[-1].corrected is False                      # accepted at the end

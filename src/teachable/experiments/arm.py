@@ -115,7 +115,7 @@ def _final_executions(session: TeachingSession, executed) -> list[dict]:
     slow)."""
     rows = []
     for c in executed:
-        gated = session.execute(session.candidates[c])
+        gated = session.execute_prediction(session.candidates[c])
         row = execution_row(gated.execution, gated.context, gated.uncertainty, session.unc_max)
         row["context"] = c + 1
         rows.append(row)
@@ -414,7 +414,7 @@ def _test_rows(session: TeachingSession, test: np.ndarray, reference: np.ndarray
     signal_variance = kernel_parameters(session.skill)["signal_variance"]
     rows, executions = [], []
     for k, g in enumerate(test):
-        gated = session.execute(g)
+        gated = session.execute_prediction(g)
         executions.append(gated.execution)
         info = gated.execution.info
         row = execution_row(gated.execution, g, gated.uncertainty, session.unc_max)

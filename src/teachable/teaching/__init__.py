@@ -3,7 +3,7 @@
 * :class:`TeachingSession` — the one owner of a teaching loop's state; its methods are the
   steps: :meth:`~TeachingSession.next_request` / :meth:`~TeachingSession.demonstrate` (Alg. 2),
   :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` (Alg. 3),
-  :meth:`~TeachingSession.execute` (Alg. 1, through the safety gate),
+  :meth:`~TeachingSession.execute_prediction` (Alg. 1, through the safety gate),
   :meth:`~TeachingSession.correct` (Alg. 4), :meth:`~TeachingSession.undo`;
 * the loops over it: :func:`active_request` (Alg. 2), :func:`self_explore` (Alg. 3),
   :func:`refine` (Alg. 4), :class:`SafeExecutor` (Alg. 1);

@@ -4,7 +4,7 @@ The skill executes its prediction for a context; the teacher corrects the execut
 corrected trajectory replaces that context's data (or is added if the context has none); repeat
 until the teacher accepts. An uncertain prediction (``unc >= unc_max``) and every execution being
 refined run slowly (§4.2.1): the session's gate decides. :func:`refine` is the loop, a thin
-driver over :meth:`TeachingSession.execute` and :meth:`TeachingSession.correct`.
+driver over :meth:`TeachingSession.execute_prediction` and :meth:`TeachingSession.correct`.
 """
 
 from __future__ import annotations
@@ -67,7 +67,8 @@ def refine(session: TeachingSession, teacher: Teacher, context, *,
     max_refinements = check_int(max_refinements, "max_refinements", 0)
     steps: list[RefinementStep] = []
     for attempt in range(max_refinements + 1):
-        gated = session.execute(context, slow=attempt > 0)   # being refined: slowly (§4.2.1)
+        # §4.2.1: an execution being refined runs slowly; the gate decides the rest
+        gated = session.execute_prediction(context, slow=attempt > 0)
         executed = gated.execution.trajectory
         corrected = teacher.correct(context, executed) if attempt < max_refinements else None
         step = RefinementStep(gated.uncertainty, gated.execution, corrected is not None)

@@ -78,7 +78,7 @@ class SafeExecutor:
             session.demonstrate(context, self.teacher.demonstrate(context))
             requested += 1
             uncertainty = float(skill.uncertainty(context[None])[0])
-        gated = session.execute(context, require_certain=True)
+        gated = session.execute_prediction(context, require_certain=True)
         return SafeExecutionResult(gated.execution, before, gated.uncertainty, requested)
 
 

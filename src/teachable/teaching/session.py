@@ -9,8 +9,8 @@ algorithms, each usable on its own (a browser, an operator console, a script):
   :meth:`~TeachingSession.demonstrate` records the answer;
 * :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` — Alg. 3: the
   certain candidate to execute, and its execution learned as (reached context, trajectory);
-* :meth:`~TeachingSession.execute` — Alg. 1: a prediction through the safety gate, the only
-  road to the world;
+* :meth:`~TeachingSession.execute_prediction` — Alg. 1: a prediction through the safety gate,
+  the only road to the world;
 * :meth:`~TeachingSession.correct` — Alg. 4: a correction replaces its context's data;
 * :meth:`~TeachingSession.undo` — takes the latest item back;
 * :meth:`~TeachingSession.record_state` — one iteration's record (observers add metrics).
@@ -272,7 +272,7 @@ class TeachingSession:
                                        candidate=j))
 
     # ------------------------------------------------------------------ Alg. 1: the gate
-    def execute(self, context, *, slow: bool = False, require_certain: bool = False,
+    def execute_prediction(self, context, *, slow: bool = False, require_certain: bool = False,
                 candidate: int | None = None) -> GatedExecution:
         """Execute the prediction for ``context`` through the safety gate (Alg. 1): full speed
         only if ``unc < unc_max`` (and not ``slow``), else ``slow_speed``; with
@@ -311,7 +311,7 @@ class TeachingSession:
             The exploration item (None when ``learn`` rejected the execution).
         """
         j = self._candidate_index(candidate)
-        gated = self.execute(self._candidates[j], require_certain=True, candidate=j)
+        gated = self.execute_prediction(self._candidates[j], require_certain=True, candidate=j)
         self._visited[j] = True
         self._mark("explore", j)
         execution: Execution = gated.execution
