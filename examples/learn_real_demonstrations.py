@@ -35,6 +35,7 @@ from teachable.io import load_real_task
 from teachable.plotting import plt, save
 from teachable.promp import ProMPEncoder
 from teachable.store import SkillStore
+from teachable.teaching import StoreRecorder, TeachingSession
 
 N_BASIS, N_STEPS, RIDGE = 25, 100, 1e-4
 
@@ -122,10 +123,12 @@ def main(argv=None) -> None:
     for suffix in ("", "-wal", "-shm"):  # this example's own store, recreated on every run
         Path(f"{store_path}{suffix}").unlink(missing_ok=True)
 
-    # (1) Import: one committed item per demonstration, context = start position.
+    # (1) Import: one committed item per demonstration, context = start position, through a
+    # teaching session that records into the store.
     with SkillStore.create(store_path, skill_config(demonstrations)) as store:
-        ids = [store.record_demonstration(demo.context, demo.trajectory, source="human")
-               for demo in demonstrations]
+        session = TeachingSession(store.skill, unc_max=1.0,   # no requests here: unc_max unused
+                                  recorder=StoreRecorder(store))
+        ids = [session.demonstrate(demo.context, demo.trajectory).id for demo in demonstrations]
         live = store.skill
         print(f"recorded {len(ids)} demonstrations of {args.task} into {store_path}: "
               f"kernel {live.kernel}, noise {live.noise:.3g}")

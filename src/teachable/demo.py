@@ -9,6 +9,10 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from .plotting import plot_basis, plot_prediction_band, plt, save
 from .skill import Skill
+from .teaching import TeachingSession
+
+#: The uncertainty trigger the demo's session asks by.
+UNC_MAX = 0.2
 
 
 def demo_path(goal: np.ndarray, n_samples: int = 80) -> np.ndarray:
@@ -21,12 +25,16 @@ def demo_path(goal: np.ndarray, n_samples: int = 80) -> np.ndarray:
 
 
 def run_demo(out: Path) -> list[Path]:
-    """Teach from three demonstrations, write the two figures, return their paths."""
+    """Teach from three demonstrations through a teaching session, write the two figures (the
+    goal the session would ask a demonstration for next is marked), return their paths."""
     skill = Skill(n_basis=20, n_steps=50, ridge=1e-4,
                   kernel=ConstantKernel(1.0, "fixed") * RBF(1.5, "fixed"))
     goals = np.array([[4.0, 1.0], [3.0, 3.0], [1.0, 4.0]])
+    probes = np.array([[3.5, 2.0], [2.0, 5.5], [6.0, -1.0]])
+    session = TeachingSession(skill, probes, unc_max=UNC_MAX)
     for goal in goals:
-        skill.add_demonstration(goal, demo_path(goal))
+        session.demonstrate(goal, demo_path(goal))
+    asked = session.next_request()
     first = skill.demonstrations[0]
     paths = [save(plot_basis(skill.encoder.basis, first.weights[:, 0], first.trajectory[:, 0]),
                   out / "basis.png")]
@@ -34,16 +42,18 @@ def run_demo(out: Path) -> list[Path]:
     for goal in goals:
         path = demo_path(goal)
         ax.plot(path[:, 0], path[:, 1], color="0.6", lw=3)
-    for goal, color in zip([[3.5, 2.0], [2.0, 5.5], [6.0, -1.0]], ["C0", "C1", "C3"],
-                           strict=True):
+    for k, (goal, color) in enumerate(zip(probes, ["C0", "C1", "C3"], strict=True)):
         prediction = skill.predict(goal)
+        note = ", asked for next" if k == asked else ""
         plot_prediction_band(ax, prediction.mean, prediction.std, color=color,
-                             label=f"goal {goal}: unc = {prediction.uncertainty:.3f}")
+                             label=f"goal {goal.tolist()}: unc = {prediction.uncertainty:.3f}"
+                             f"{note}")
         ax.plot(*goal, "x", color=color, ms=10)
     ax.plot(0, 0, "ko", label="start")
     ax.set_aspect("equal")
     ax.legend(loc="lower left", fontsize=8)
-    ax.set_title("Predicted paths, 2-sigma bands (grey: the three demonstrations)")
+    ax.set_title(f"Predicted paths, 2-sigma bands (grey: the three demonstrations; "
+                 f"unc_max = {UNC_MAX:g})", fontsize=10)
     paths.append(save(figure, out / "prediction.png"))
     return paths
 

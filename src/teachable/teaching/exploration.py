@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validation import check_int
 from .choosers import CandidateChooser, SessionView
 from .protocols import Execution, Teacher
 from .records import IterationRecord
@@ -123,17 +122,11 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
     records : list of IterationRecord
         The states recorded by this call.
     """
-    max_iterations = check_int(max_iterations, "max_iterations", 1)
-    records = []
-    for iteration in range(1, max_iterations + 1):
-        record = session.record_state()
-        records.append(record)
-        if session.is_done(record.uncertainties) or iteration == max_iterations:
-            break
-        j = session.next_exploration()
-        if j is not None:
-            session.explore(j, learn=learn)
+    def step(s: TeachingSession) -> None:
+        j = s.next_exploration()
+        if j is None:
+            s.request_demonstration(teacher)
         else:
-            j = session.next_request()
-            session.demonstrate(j, teacher.demonstrate(session.candidates[j]))
-    return records
+            s.explore(j, learn=learn)
+
+    return session.iterate(step, max_iterations)

@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .._validation import check_int
 from .choosers import CandidateChooser
 from .protocols import Teacher
 from .records import IterationRecord
@@ -132,13 +131,4 @@ def active_request(session: TeachingSession, teacher: Teacher, *,
     records : list of IterationRecord
         The states recorded by this call.
     """
-    max_iterations = check_int(max_iterations, "max_iterations", 1)
-    records = []
-    for iteration in range(1, max_iterations + 1):
-        record = session.record_state()
-        records.append(record)
-        if session.is_done(record.uncertainties) or iteration == max_iterations:
-            break
-        j = session.next_request()
-        session.demonstrate(j, teacher.demonstrate(session.candidates[j]))
-    return records
+    return session.iterate(lambda s: s.request_demonstration(teacher), max_iterations)

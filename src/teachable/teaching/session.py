@@ -21,7 +21,7 @@ and :func:`~teachable.teaching.refine` are thin drivers over these steps.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -37,7 +37,7 @@ from ..skill import Skill
 from .choosers import CandidateChooser
 from .exploration import ExplorationRule, make_exploration_rule
 from .observers import SessionObserver
-from .protocols import Execution, World
+from .protocols import Execution, Teacher, World
 from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
@@ -270,6 +270,34 @@ class TeachingSession:
             self._mark("request", j)
         return self._added(SessionItem("human", context, np.asarray(trajectory), item_id,
                                        candidate=j))
+
+    def request_demonstration(self, teacher: Teacher) -> SessionItem | None:
+        """Alg. 2, one step: ask ``teacher`` to demonstrate :meth:`next_request`'s candidate
+        and record it (None: nothing to ask for)."""
+        j = self.next_request()
+        if j is None:
+            return None
+        return self.demonstrate(j, teacher.demonstrate(self._candidates[j]))
+
+    def iterate(self, step: Callable[[TeachingSession], object],
+                max_iterations: int) -> list[IterationRecord]:
+        """The loop skeleton of Alg. 2 and 3: record the state; stop when :meth:`is_done` or
+        after ``max_iterations`` states; otherwise ``step(self)``; repeat.
+
+        Returns
+        -------
+        records : list of IterationRecord
+            The states recorded by this call (the last one's action is "stop").
+        """
+        max_iterations = check_int(max_iterations, "max_iterations", 1)
+        records = []
+        for iteration in range(1, max_iterations + 1):
+            record = self.record_state()
+            records.append(record)
+            if self.is_done(record.uncertainties) or iteration == max_iterations:
+                break
+            step(self)
+        return records
 
     # ------------------------------------------------------------------ Alg. 1: the gate
     def execute_prediction(self, context, *, slow: bool = False, require_certain: bool = False,
