@@ -31,7 +31,6 @@ from .records import IterationRecord, SessionItem
 from .refinement import RefinementStep, refine
 from .requests import (
     REQUEST_STRATEGIES,
-    STRATEGIES,
     IntegratedVarianceReduction,
     MaxUncertainty,
     RandomRequest,
@@ -39,7 +38,6 @@ from .requests import (
     active_request,
     is_certain,
     make_request_strategy,
-    make_strategy,
 )
 from .safe_execution import SafeExecutionResult, SafeExecutor
 from .safety import (
@@ -57,7 +55,7 @@ __all__ = [
     "GatedExecution", "UncertainExecutionError", "execute_prediction", "execute_if_certain",
     "SafeExecutor", "SafeExecutionResult",
     "RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
-    "REQUEST_STRATEGIES", "make_request_strategy", "STRATEGIES", "make_strategy",
+    "REQUEST_STRATEGIES", "make_request_strategy",
     "is_certain", "active_request",
     "ExplorationRule", "MostUncertainBelowTrigger", "LargestCertainGain", "EXPLORATION_RULES",
     "make_exploration_rule", "choose_exploration", "self_explore",

@@ -32,7 +32,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
            "REQUEST_STRATEGIES", "make_request_strategy", "is_certain", "active_request",
-           "Stopping", "STRATEGIES", "make_strategy"]
+           "Stopping"]
 
 Stopping = Literal["mean", "all"]
 
@@ -85,8 +85,6 @@ REQUEST_STRATEGIES: dict[str, type[RequestStrategy]] = {
     RandomRequest.name: RandomRequest,
     IntegratedVarianceReduction.name: IntegratedVarianceReduction,
 }
-#: The former name of :data:`REQUEST_STRATEGIES`.
-STRATEGIES = REQUEST_STRATEGIES
 
 
 def make_request_strategy(name: str) -> RequestStrategy:
@@ -95,10 +93,6 @@ def make_request_strategy(name: str) -> RequestStrategy:
         raise ValueError(f"Expected request strategy in {sorted(REQUEST_STRATEGIES)}, got "
                          f"{name!r}")
     return REQUEST_STRATEGIES[name]()
-
-
-#: The former name of :func:`make_request_strategy`.
-make_strategy = make_request_strategy
 
 
 def is_certain(uncertainties: np.ndarray, unc_max: float, stopping: Stopping) -> bool:
