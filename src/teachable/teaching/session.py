@@ -6,14 +6,16 @@ the per-iteration records and the items it added. Its methods are the steps of t
 algorithms, each usable on its own (a browser, an operator console, a script):
 
 * :meth:`~TeachingSession.next_request` — Alg. 2: the candidate a human should demonstrate;
-  :meth:`~TeachingSession.demonstrate` records the answer;
+  :meth:`~TeachingSession.demonstrate` records the answer (both in one:
+  :meth:`~TeachingSession.request_demonstration`);
 * :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` — Alg. 3: the
   certain candidate to execute, and its execution learned as (reached context, trajectory);
 * :meth:`~TeachingSession.execute_prediction` — Alg. 1: a prediction through the safety gate,
   the only road to the world;
 * :meth:`~TeachingSession.correct` — Alg. 4: a correction replaces its context's data;
 * :meth:`~TeachingSession.undo` — takes the latest item back;
-* :meth:`~TeachingSession.record_state` — one iteration's record (observers add metrics).
+* :meth:`~TeachingSession.record_state` — one iteration's record (observers add metrics);
+  :meth:`~TeachingSession.iterate` — the loop skeleton over any step.
 
 The loops :func:`~teachable.teaching.active_request`, :func:`~teachable.teaching.self_explore`
 and :func:`~teachable.teaching.refine` are thin drivers over these steps.
@@ -94,7 +96,8 @@ class TeachingSession:
         self._skill = skill
         self._unc_max = check_positive(unc_max, "unc_max")
         self._slow_speed = check_positive(slow_speed, "slow_speed")
-        is_certain(np.zeros(1), 1.0, stopping)          # checks the name
+        if stopping not in ("all", "mean"):
+            raise ValueError(f"Expected stopping 'mean' or 'all', got {stopping!r}")
         self.stopping: Stopping = stopping
         self.world = world
         self.strategy = _chooser(strategy, make_request_strategy, RequestStrategy, "strategy")
