@@ -72,3 +72,31 @@ def test_cli_experiment_and_errors(tmp_path, capsys):
     assert "Expected seeds >= 1" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["experiment", "no-such-experiment"])
+
+
+def test_path_errors_read_the_sessions_candidate_set():
+    """The drawing experiments' metrics come from the session's own candidate set and equal a
+    fresh prediction; a session over other candidates is refused."""
+    from teachable.experiments.common import make_skill
+    from teachable.experiments.drawing import PathErrors
+    from teachable.teaching import TeachingSession
+    from teachable.worlds import DrawingTeacher, DrawingWorkspace
+
+    workspace = DrawingWorkspace()
+    rng = np.random.default_rng(0)
+    teacher = DrawingTeacher(workspace, imperfection=0.01, random_state=rng)
+    skill = make_skill({"n_basis": 5, "n_steps": 50, "ridge": 1e-4, "length_scale": 4.0,
+                        "noise": 2.5e-3})
+    for goal in workspace.random_goals(3, rng):
+        skill.add_demonstration(goal, teacher.demonstrate(goal))
+    goals = workspace.random_goals(10, rng)
+    errors = PathErrors(teacher, goals, 50)
+    record = TeachingSession(skill, goals, unc_max=0.2, observers=[errors]).record_state()
+    reference = np.array([teacher.ideal_path(g, 50) for g in goals])
+    means = skill.predict_mean(goals)
+    rmse = np.sqrt(np.mean(np.sum((means - reference) ** 2, axis=-1)))
+    np.testing.assert_allclose(record.metrics["rmse"], rmse, rtol=1e-10)
+    np.testing.assert_allclose(record.metrics["goal_error"],
+                               np.mean(np.linalg.norm(means[:, -1] - goals, axis=1)), rtol=1e-10)
+    with pytest.raises(ValueError, match="candidates are the goals"):
+        TeachingSession(skill, goals[:5], unc_max=0.2, observers=[errors]).record_state()
