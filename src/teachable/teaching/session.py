@@ -57,11 +57,11 @@ class TeachingSession:
         Usually holding a few initial demonstrations; modified in place (through ``recorder``).
     candidates : array-like, shape (K, n_context_dims), optional
         The set C of contexts to master (needed by requests and exploration, not by
-        :meth:`execute` or :meth:`correct`).
+        :meth:`execute_prediction` or :meth:`correct`).
     unc_max : float
         The uncertainty trigger of the gate, of exploration and of stopping.
     world : World, optional
-        Where predictions are executed (needed by :meth:`execute` and :meth:`explore`).
+        Where predictions are executed (needed by :meth:`execute_prediction` and :meth:`explore`).
     strategy : str or RequestStrategy
         Default request strategy (a name in :data:`~teachable.teaching.REQUEST_STRATEGIES`).
     rule : str or ExplorationRule
