@@ -10,7 +10,7 @@ pytest.importorskip("pybullet")
 
 from teachable.experiments import EXPERIMENTS, run_experiment  # noqa: E402
 from teachable.experiments.common import make_skill  # noqa: E402
-from teachable.teaching import refine  # noqa: E402
+from teachable.teaching import TeachingSession, refine  # noqa: E402
 from teachable.worlds.arm import (  # noqa: E402
     N_JOINTS,
     ArmScene,
@@ -201,8 +201,8 @@ def test_refinement_never_runs_an_uncertain_execution_at_full_speed():
                             "promp_noise": 4e-4, "prior_mean": "mean"})
         for goal in goals[3:]:
             skill.add_demonstration(goal, teacher.demonstrate(goal))
-        steps = refine(skill, world, teacher, goals[0], unc_max=0.055, slow_speed=0.25,
-                       max_refinements=3)
+        session = TeachingSession(skill, unc_max=0.055, world=world, slow_speed=0.25)
+        steps = refine(session, teacher, goals[0], max_refinements=3)
         assert steps[0].uncertainty >= 0.055          # three demos leave context 1 uncertain
         for step in steps:
             if step.uncertainty >= 0.055 or step.corrected:
