@@ -304,7 +304,7 @@ class TeachingSession:
 
     # ------------------------------------------------------------------ Alg. 1: the gate
     def execute_prediction(self, context, *, slow: bool = False, require_certain: bool = False,
-                candidate: int | None = None) -> GatedExecution:
+                           candidate: int | None = None) -> GatedExecution:
         """Execute the prediction for ``context`` through the safety gate (Alg. 1): full speed
         only if ``unc < unc_max`` (and not ``slow``), else ``slow_speed``; with
         ``require_certain`` an uncertain prediction raises
