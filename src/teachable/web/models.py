@@ -15,13 +15,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 
 from ..store import Event
-from ..teaching.requests import STRATEGIES
+from ..teaching.requests import REQUEST_STRATEGIES
 from .limits import COORDINATE_LIMIT, MAX_ERRORS, MAX_EXPLORE_STEPS, MAX_SAMPLES, SHEET, TIME_LIMIT
 
 StrategyName = Literal["max-uncertainty", "random", "integrated-variance"]
-if set(StrategyName.__args__) != set(STRATEGIES):  # pragma: no cover - the lists must agree
+if set(StrategyName.__args__) != set(REQUEST_STRATEGIES):  # pragma: no cover - the lists must agree
     raise ImportError(f"teachable.web lists strategies {StrategyName.__args__}, "
-                      f"teachable.teaching has {sorted(STRATEGIES)}")
+                      f"teachable.teaching has {sorted(REQUEST_STRATEGIES)}")
 
 # ---------------------------------------------------------------------------- request models
 Coordinate = Annotated[float, Field(ge=-COORDINATE_LIMIT, le=COORDINATE_LIMIT)]

@@ -22,9 +22,9 @@ import numpy as np
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from ..store import SkillStore
-from ..teaching.exploration import choose_exploration
-from ..teaching.requests import STRATEGIES, is_certain, make_strategy
-from ..teaching.safety import execute_if_certain
+from ..teaching.recorders import StoreRecorder
+from ..teaching.requests import REQUEST_STRATEGIES, is_certain
+from ..teaching.session import TeachingSession
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
 from .errors import Busy, Conflict
 from .goals import PageGoals
@@ -123,15 +123,23 @@ class TeachingPage:
     def _uncertainty(self, skill: Skill, context) -> float:
         return float(skill.uncertainty(np.asarray(context, float)[None])[0])
 
-    def _request(self, name: str, skill: Skill, uncertainties: np.ndarray,
-                 available: np.ndarray, n_events: int) -> int | None:
+    def _session(self, skill: Skill, strategy: str, visited: np.ndarray, n_events: int,
+                 world: DrawingWorld | None = None) -> TeachingSession:
+        """A teaching session over the page's goals that records into the store; its random
+        request strategy is seeded by the event count, so the same store state gives the
+        same answers."""
+        return TeachingSession(
+            skill, self.goals, unc_max=self.unc_max, world=world, strategy=strategy,
+            random_state=np.random.default_rng([self.seed, 2, n_events]), visited=visited,
+            recorder=StoreRecorder(self.store) if skill is self.store.skill else None)
+
+    def _request(self, name: str, skill: Skill, available: np.ndarray,
+                 n_events: int) -> int | None:
         """Alg. 2: the goal the robot asks a demonstration for (None: all certain, or none
         left without data)."""
-        if (len(self.goals) == 0 or not available.any()
-                or is_certain(uncertainties, self.unc_max, "all")):
+        if len(self.goals) == 0:
             return None
-        rng = np.random.default_rng([self.seed, 2, n_events])
-        return int(make_strategy(name).choose(skill, self.goals, uncertainties, available, rng))
+        return self._session(skill, name, ~available, n_events).next_request()
 
     # ------------------------------------------------------------------ reading
     def state(self, strategy: str = "max-uncertainty") -> dict:
@@ -141,8 +149,8 @@ class TeachingPage:
             uncertainties = (skill.uncertainty(self.goals) if len(self.goals)
                              else np.zeros(0))
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
-            requests = {name: self._request(name, skill, uncertainties, ~has_data, n_events)
-                        for name in STRATEGIES}
+            requests = {name: self._request(name, skill, ~has_data, n_events)
+                        for name in REQUEST_STRATEGIES}
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
                       "certain": bool(u < self.unc_max), "has_data": bool(has),
                       "item_id": int(item) if has else None}
@@ -159,7 +167,7 @@ class TeachingPage:
                 "workspace": self._workspace(),
                 "goals": goals,
                 "strategy": strategy,
-                "strategies": list(STRATEGIES),
+                "strategies": list(REQUEST_STRATEGIES),
                 "requests": requests,
                 "next_request": requests[strategy],
                 "all_certain": bool(len(self.goals) == 0
@@ -300,28 +308,27 @@ class TeachingPage:
 
     def _explore_step(self, world: DrawingWorld, used: np.ndarray,
                       strategy: str) -> dict | tuple[str, int | None]:
-        """One iteration of Alg. 3: the item added (``ExploredOut``), or why it stopped and
-        the goal to ask for. Marks the explored goal in ``used``."""
+        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), or
+        why it stopped and the goal to ask for. Marks the explored goal in ``used``."""
         skill = self.skill
         if len(self.goals) == 0:
             return "there are no goals", None
-        uncertainties = skill.uncertainty(self.goals)
         _, has_data = self._nearest_item(skill, self.goals)
-        available = ~has_data & ~used
-        if not available.any():
+        session = self._session(skill, strategy, has_data | used, self._n_events(), world)
+        if not session.available.any():
             return "every goal has data", None
-        j = choose_exploration(uncertainties, available, self.unc_max)
+        j = session.next_exploration() if len(self.store) else None
         if j is None:
-            request = self._request(strategy, skill, uncertainties, available, self._n_events())
-            return (f"no goal without data is certain enough to explore (unc < "
-                    f"{self.unc_max:g}): demonstrate goal {request} first"), request
-        execution, _ = execute_if_certain(skill, world, self.goals[j], self.unc_max)
-        item_id = self.store.record_demonstration(execution.reached, execution.trajectory,
-                                                  source="exploration")
+            request = session.next_request()
+            why = ("there are no items yet" if not len(self.store) else
+                   f"no goal without data is certain enough to explore (unc < "
+                   f"{self.unc_max:g})")
+            return f"{why}: demonstrate goal {request} first", request
+        gated, item = session.explore(j)            # through the gate: certain, full speed
         used[j] = True
-        return {"id": item_id, "goal_index": j, "goal": self.goals[j].tolist(),
-                "reached": execution.reached.tolist(),
-                "uncertainty_before": float(uncertainties[j]),
+        return {"id": item.id, "goal_index": j, "goal": self.goals[j].tolist(),
+                "reached": gated.execution.reached.tolist(),
+                "uncertainty_before": gated.uncertainty,
                 "uncertainty_after": self._uncertainty(self.skill, self.goals[j])}
 
     def undo(self) -> dict:
