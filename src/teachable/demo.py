@@ -27,7 +27,9 @@ def demo_path(goal: np.ndarray, n_samples: int = 80) -> np.ndarray:
 def run_demo(out: Path) -> list[Path]:
     """Teach from three demonstrations through a teaching session, write the two figures (the
     goal the session would ask a demonstration for next is marked), return their paths."""
-    skill = Skill(n_basis=20, n_steps=50, ridge=1e-4,
+    # The context is the goal (context_phase=1.0): every prediction ends at its goal, however
+    # uncertain, with its band pinched there; the uncertainty still says how well it is known.
+    skill = Skill(n_basis=20, n_steps=50, ridge=1e-4, context_phase=1.0,
                   kernel=ConstantKernel(1.0, "fixed") * RBF(1.5, "fixed"))
     goals = np.array([[4.0, 1.0], [3.0, 3.0], [1.0, 4.0]])
     probes = np.array([[3.5, 2.0], [2.0, 5.5], [6.0, -1.0]])
@@ -52,8 +54,8 @@ def run_demo(out: Path) -> list[Path]:
     ax.plot(0, 0, "ko", label="start")
     ax.set_aspect("equal")
     ax.legend(loc="lower left", fontsize=8)
-    ax.set_title(f"Predicted paths, 2-sigma bands (grey: the three demonstrations; "
-                 f"unc_max = {UNC_MAX:g})", fontsize=10)
+    ax.set_title(f"Predicted paths to each goal (x), 2-sigma bands (grey: the three "
+                 f"demonstrations; unc_max = {UNC_MAX:g})", fontsize=10)
     paths.append(save(figure, out / "prediction.png"))
     return paths
 

@@ -49,10 +49,11 @@ from .regressor import SharedKernelGP
 
 __all__ = ["CandidateSet"]
 
-#: Most candidates scored per call of ``uncertainty_from_variance``: a score that builds (k, T)
-#: temporaries then holds at most 16384 x T floats (6.25 MiB at T = 50). The skill's own score
-#: (:func:`teachable.promp.mean_step_std`) works in smaller blocks with one reused buffer.
-SCORE_BLOCK = 16384
+#: Most candidates handed to one call of ``uncertainty_from_variance``: a score that builds
+#: (k, T) temporaries then holds at most 16384 x T floats (6.25 MiB at T = 50). The skill's own
+#: score (:func:`teachable.promp.mean_step_std`) works inside in its own smaller blocks
+#: (:data:`teachable.promp.SCORE_BLOCK`) with one reused buffer.
+SCORE_CHUNK = 16384
 
 
 class CandidateSet:
@@ -287,7 +288,7 @@ class CandidateSet:
     def uncertainty(self) -> np.ndarray:
         """The score ``uncertainty_from_variance(s^2)`` of every candidate, shape (K,).
 
-        Computed in blocks of ``SCORE_BLOCK`` (16384) candidates, so a score that builds (k, T)
+        Computed in blocks of ``SCORE_CHUNK`` (16384) candidates, so a score that builds (k, T)
         arrays never holds more than ``16384 x T`` entries.
         """
         if self._score is None:
@@ -296,11 +297,11 @@ class CandidateSet:
         return self._score_variances(self.variance())
 
     def _score_variances(self, variance: np.ndarray) -> np.ndarray:
-        if len(variance) <= SCORE_BLOCK:
+        if len(variance) <= SCORE_CHUNK:
             return self._score(variance)
         out = np.empty(len(variance))
-        for start in range(0, len(variance), SCORE_BLOCK):
-            block = slice(start, start + SCORE_BLOCK)
+        for start in range(0, len(variance), SCORE_CHUNK):
+            block = slice(start, start + SCORE_CHUNK)
             out[block] = self._score(variance[block])
         return out
 
