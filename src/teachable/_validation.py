@@ -22,6 +22,9 @@ __all__ = [
     "check_positive",
     "check_nonnegative",
     "check_random_state",
+    "check_noise_scale",
+    "check_unit_interval",
+    "check_dim_names",
 ]
 
 
@@ -253,3 +256,32 @@ def check_index(index, size: int, name: str = "index") -> int:
     if not -size <= index < size:
         raise IndexError(f"Expected {name} in [0, {size}), got {index}")
     return int(index) % size
+
+
+def check_dim_names(names, n_dims: int | None) -> tuple[str, ...] | None:
+    if names is None:
+        return None
+    if isinstance(names, str) or not all(isinstance(n, str) and n for n in names):
+        raise ValueError(f"Expected dim_names as a sequence of non-empty strings, got {names!r}")
+    names = tuple(names)
+    if len(set(names)) != len(names) or (n_dims is not None and len(names) != n_dims):
+        raise ValueError(f"Expected {n_dims or 'n_dims'} distinct dim_names, got {list(names)}")
+    return names
+
+
+def check_noise_scale(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"Expected noise_scale to be a positive number, got {value}")
+    return value
+
+
+def check_unit_interval(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected {name} to be a number in [0, 1], got {value!r}")
+    value = float(value)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"Expected {name} in [0, 1], got {value}")
+    return value

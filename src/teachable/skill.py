@@ -16,40 +16,36 @@ weights' covariance is ``s^2(c) B`` with ``B`` learned from the demonstrations
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from sklearn.gaussian_process.kernels import Kernel
 
-from ._config import check_skill_arrays, check_skill_config, parse_skill_config
 from ._validation import (
     check_context,
     check_contexts,
-    check_index,
+    check_dim_names,
     check_int,
     check_nonnegative,
     check_positive,
     check_random_state,
-    check_trajectory,
+    check_unit_interval,
 )
 from .bands import Bands, compute_bands
 from .basis import default_width
+from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.candidates import CandidateSet
 from .gp.coregionalization import WeightCovariancePrior, diagonal_base
-from .gp.kernels import kernel_from_dict, kernel_to_dict
 from .gp.regressor import PriorMean, SharedKernelGP
-from .gp.solver import NotPositiveDefiniteError
 from .hyperparameters import fit_skill
-from .normalization import Standardization, estimate_standardization
+from .normalization import Standardization
+from .persistence import load_skill, save_skill, skill_config, skill_from_config
 from .prediction import Prediction
 from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
 
-FORMAT_VERSION = 1
 
 WeightCovariance = Literal["isotropic", "learned"]
 
@@ -57,27 +53,7 @@ WeightCovariance = Literal["isotropic", "learned"]
 DEFAULT_PSEUDO_COUNT = 2.0
 
 
-@dataclass(frozen=True)
-class Demonstration:
-    """One training item of a skill.
-
-    Attributes
-    ----------
-    context : ndarray, shape (n_context_dims,)
-    trajectory : ndarray, shape (n_steps, n_dims)
-        The demonstration resampled onto the skill's phase grid.
-    weights : ndarray, shape (n_basis, n_dims)
-    noise_scale : float
-        Its multiplier of sigma_s^2 (1 for a human demonstration; larger counts for less).
-    """
-
-    context: np.ndarray
-    trajectory: np.ndarray
-    weights: np.ndarray
-    noise_scale: float = 1.0
-
-
-class Skill:
+class Skill(DemonstrationsMixin):
     """Learn trajectories as a function of a context, and know how uncertain it is.
 
     Parameters
@@ -162,14 +138,15 @@ class Skill:
             raise ValueError(f"Expected normalize to be True or False, got {normalize!r}")
         self.normalize = bool(normalize)
         self.context_phase = (None if context_phase is None
-                              else _check_unit_interval(context_phase, "context_phase"))
+                              else check_unit_interval(context_phase, "context_phase"))
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
-        self.dim_names = _check_dim_names(dim_names, self._n_dims)
+        self.dim_names = check_dim_names(dim_names, self._n_dims)
         self._pseudo_count = self.pseudo_count
         self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
         self._standardization: Standardization | None = None
         self._demonstrations: list[Demonstration] = []
-        self._cache: tuple | None = None                 # (key, B, step levels)
+        self._cache: tuple | None = None                 # (key, Bands)
+        self._fitted = False
 
     # ------------------------------------------------------------------ properties
     @property
@@ -217,6 +194,26 @@ class Skill:
         return self._pseudo_count
 
     @property
+    def fitted_(self) -> bool:
+        """Whether :meth:`fit_hyperparameters` (or a fitted config) set the hyperparameters."""
+        return self._fitted
+
+    @property
+    def fitted_promp_noise_(self) -> np.ndarray | None:
+        """The fitted sigma_ProMP,d^2 (model units), or None if it was never fitted."""
+        return None if self._promp_noise is None else self._promp_noise.copy()
+
+    def set_fitted(self, kernel: Kernel, noise: float, promp_noise: np.ndarray | None = None,
+                   pseudo_count: float | None = None) -> None:
+        """Use fitted hyperparameters (as a stored config restores them); refactors."""
+        self._gp_call(self.gp.set_hyperparameters, kernel, noise)
+        if promp_noise is not None:
+            self._promp_noise = np.array(promp_noise, dtype=float)
+        if pseudo_count is not None:
+            self._pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        self._fitted = True
+
+    @property
     def standardization_(self) -> Standardization | None:
         """The standardization in use (``normalize=True``, with data), else None."""
         return self._standardization
@@ -259,152 +256,6 @@ class Skill:
                 f"kernel_={self.kernel_}, noise_={self.noise_:g}, "
                 f"weight_covariance={self.weight_covariance!r}, normalize={self.normalize}, "
                 f"prior_mean={self.prior_mean!r}, n_demonstrations={self.n_demonstrations})")
-
-    # ------------------------------------------------------------------ data
-    def _make_demonstration(self, context, trajectory, times,
-                            noise_scale: float = 1.0) -> Demonstration:
-        context = check_context(context, self.n_context_dims)
-        trajectory = check_trajectory(trajectory, self._n_dims if self._demonstrations else None)
-        if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
-            raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
-                             f"got {trajectory.shape}")
-        if self.dim_names is not None and trajectory.shape[1] != len(self.dim_names):
-            raise ValueError(f"Expected trajectory with {len(self.dim_names)} dims (dim_names "
-                             f"{list(self.dim_names)}), got {trajectory.shape}")
-        if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
-            raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
-                             f"(context_phase: it is a position), got {context.shape}")
-        on_phase = self.encoder.to_phase(trajectory, times)
-        weights = self.encoder.encode_on_phase(on_phase)
-        for array in (context, on_phase, weights):
-            array.flags.writeable = False
-        return Demonstration(context, on_phase, weights, _check_noise_scale(noise_scale))
-
-    def _outputs(self, weights: np.ndarray) -> np.ndarray:
-        """The GP's outputs of data-unit weights (n_basis, n_dims): flattened model units."""
-        if self._standardization is None:
-            return weights.ravel()
-        return self._standardization.to_model(weights).ravel()
-
-    def _restandardize(self, demonstrations: list[Demonstration]) -> None:
-        """Refit the GP on ``demonstrations`` with their standardization (normalize=True);
-        the skill is unchanged if the kernel matrix is not positive definite."""
-        if not demonstrations:
-            self._standardization = None
-            self.gp.set_hyperparameters(input_scale=None)
-            self.gp.fit(np.zeros((0, 1)), np.zeros((0, 1)))
-            return
-        contexts = np.array([d.context for d in demonstrations])
-        standardization = estimate_standardization(
-            contexts, np.array([d.trajectory for d in demonstrations]),
-            self.encoder.encode_on_phase(np.ones((self.n_steps, 1)))[:, 0])
-        old_standardization, old_scale = self._standardization, self.gp.input_scale_
-        self._standardization = standardization
-        Y = np.array([self._outputs(d.weights) for d in demonstrations])
-        scales = np.array([d.noise_scale for d in demonstrations])
-        try:
-            self.gp.set_hyperparameters(input_scale=standardization.context_scale)
-            self._gp_call(self.gp.fit, contexts, Y, scales)
-        except NotPositiveDefiniteError:
-            self._standardization = old_standardization
-            self.gp.set_hyperparameters(input_scale=old_scale)
-            raise
-
-    def add_demonstration(self, context, trajectory, times=None, *,
-                          candidates: CandidateSet | None = None,
-                          noise_scale: float = 1.0) -> int:
-        """Add a demonstration; O(m^2) (one new row of the Cholesky factor).
-
-        Parameters
-        ----------
-        context : array-like, shape (n_context_dims,)
-            E.g. the goal position the demonstration reaches.
-        trajectory : array-like, shape (n_samples, n_dims)
-            The recorded samples, any number >= 2; resampled onto ``n_steps`` phase values.
-        times : array-like, shape (n_samples,), optional
-            Time stamps of the samples (default: equally spaced).
-        candidates : CandidateSet, optional
-            A candidate set of this skill (from :meth:`candidate_set`) that holds ``context``
-            among its candidates, e.g. the set a request was chosen from: the new factor row
-            is then read from its solves, O(m) instead of O(m^2). Ignored if it does not hold
-            the context.
-        noise_scale : float
-            This item's multiplier of sigma_s^2 (> 0): a self-explored sample can be given a
-            larger noise than a human demonstration so that it counts for less (exact; only
-            its diagonal entry of the kernel matrix changes, still O(m^2)).
-
-        Returns
-        -------
-        index : int
-            Position of the demonstration (indices shift down when an earlier one is removed).
-        """
-        demonstration = self._make_demonstration(context, trajectory, times, noise_scale)
-        if self.normalize:
-            self._restandardize([*self._demonstrations, demonstration])
-        else:
-            self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
-                          self._held_factor_row(demonstration.context, candidates),
-                          demonstration.noise_scale)
-        self._demonstrations.append(demonstration)
-        self._n_dims = demonstration.trajectory.shape[1]
-        return len(self._demonstrations) - 1
-
-    def replace_demonstration(self, index: int, trajectory, context=None, times=None, *,
-                              noise_scale: float | None = None) -> None:
-        """Replace demonstration ``index`` (thesis §3.4, refinement), exactly, in O(m^2).
-
-        Parameters
-        ----------
-        index : int
-        trajectory : array-like, shape (n_samples, n_dims)
-            The corrected trajectory.
-        context : array-like, shape (n_context_dims,), optional
-            A new context (e.g. where the corrected movement really ended); default: keep it.
-        times : array-like, shape (n_samples,), optional
-        noise_scale : float, optional
-            The item's new multiplier of sigma_s^2 (a human correction of an explored sample:
-            1); default: keep it.
-        """
-        index = check_index(index, len(self._demonstrations))
-        old = self._demonstrations[index]
-        if context is None:
-            context = old.context
-        demonstration = self._make_demonstration(
-            context, trajectory, times, old.noise_scale if noise_scale is None else noise_scale)
-        if self.normalize:
-            updated = list(self._demonstrations)
-            updated[index] = demonstration
-            self._restandardize(updated)
-        else:
-            self._gp_call(self.gp.replace, index, demonstration.context,
-                          demonstration.weights.ravel(), demonstration.noise_scale)
-        self._demonstrations[index] = demonstration
-
-    def remove_demonstration(self, index: int) -> Demonstration:
-        """Remove demonstration ``index`` and return it; later indices shift down by one."""
-        index = check_index(index, len(self._demonstrations))
-        if self.normalize:
-            self._restandardize(self._demonstrations[:index] + self._demonstrations[index + 1:])
-        else:
-            self.gp.remove(index)
-        return self._demonstrations.pop(index)
-
-    def find_demonstration(self, context, tolerance: float = 1e-9) -> int | None:
-        """Index of the demonstration whose context is within ``tolerance``, or None."""
-        if not self._demonstrations:
-            return None
-        context = check_context(context, self.n_context_dims)
-        distances = np.linalg.norm(self.contexts - context[None, :], axis=1)
-        best = int(np.argmin(distances))
-        return best if distances[best] <= tolerance else None
-
-    def _gp_call(self, method, *args) -> None:
-        try:
-            method(*args)
-        except NotPositiveDefiniteError as error:
-            raise NotPositiveDefiniteError(
-                f"{error}. The skill is unchanged (noise_={self.noise_:g}, "
-                f"kernel_={self.kernel_}).") from None
 
     # ------------------------------------------------------------------ the model's bands
     def _output_dims(self) -> int:
@@ -601,21 +452,6 @@ class Skill:
         return CandidateSet(self.gp, contexts, self.uncertainty_from_weight_variance,
                             chunk_size=chunk_size)
 
-    def _held_factor_row(self, context: np.ndarray,
-                         candidates: CandidateSet | None) -> np.ndarray | None:
-        """``L^-1 k(C, context)`` if ``candidates`` follows this skill's GP and holds
-        ``context``: the GP then appends its factor row in O(m) instead of O(m^2)."""
-        if candidates is None or self.gp.n_samples == 0:
-            return None
-        if not isinstance(candidates, CandidateSet):
-            raise ValueError(f"Expected candidates to be a CandidateSet, got "
-                             f"{type(candidates).__name__}")
-        if candidates.gp is not self.gp:
-            raise ValueError("Expected candidates from this skill's candidate_set(), got a set "
-                             "that follows another model")
-        index = candidates.index_of(context)
-        return None if index is None else candidates.factor_row(index)
-
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
                             random_state: int | np.random.Generator | None = None, *,
@@ -668,109 +504,19 @@ class Skill:
         in use are under ``"fitted"`` (``kernel_``, ``noise_``, ``promp_noise_``,
         ``pseudo_count_``), and :meth:`from_config` restores both.
         """
-        config = {
-            "n_basis": self.n_basis, "n_steps": self.n_steps, "ridge": self.ridge,
-            "width": self.encoder.width, "noise": self.noise, "promp_noise": self.promp_noise,
-            "prior_mean": self.prior_mean, "n_dims": self._n_dims,
-            "kernel": kernel_to_dict(self.kernel),
-            "weight_covariance": self.weight_covariance, "normalize": self.normalize,
-            "context_phase": self.context_phase, "pseudo_count": self.pseudo_count,
-        }
-        if self.dim_names is not None:
-            config["dim_names"] = list(self.dim_names)
-        if getattr(self, "_fitted", False):
-            config["fitted"] = {
-                "kernel_": kernel_to_dict(self.kernel_), "noise_": self.noise_,
-                "promp_noise_": None if self._promp_noise is None else self._promp_noise.tolist(),
-                "pseudo_count_": self._pseudo_count}
-        return config
+        return skill_config(self)
 
     @classmethod
     def from_config(cls, config: dict) -> Skill:
         """A skill with the settings (and fitted hyperparameters) of :meth:`get_config`, and
         no demonstrations."""
-        config = check_skill_config(config)   # ValueError naming a bad key, type or size
-        kernel = kernel_from_dict(config.pop("kernel"))
-        fitted = config.pop("fitted", None)
-        skill = cls(kernel=kernel, **config)
-        if fitted is not None:
-            skill.gp.set_hyperparameters(kernel=kernel_from_dict(fitted["kernel_"]),
-                                         noise=fitted["noise_"])
-            if fitted.get("promp_noise_") is not None:
-                values = np.array(fitted["promp_noise_"], dtype=float)
-                if values.ndim != 1 or not np.all(np.isfinite(values)) or np.any(values < 0):
-                    raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, "
-                                     f"got {fitted['promp_noise_']!r}")
-                skill._promp_noise = values
-            skill._pseudo_count = check_positive(fitted.get("pseudo_count_",
-                                                            skill.pseudo_count),
-                                                 "pseudo_count_")
-            skill._fitted = True
-        return skill
+        return skill_from_config(cls, config)
 
     def save(self, path: str | Path) -> None:
         """Write the skill to a ``.npz`` file (no pickle: arrays and a JSON header)."""
-        path = Path(path)
-        arrays = {
-            "config": np.array(json.dumps({"format_version": FORMAT_VERSION,
-                                           **self.get_config()})),
-            "contexts": self.contexts,
-            "trajectories": (np.array([d.trajectory for d in self._demonstrations])
-                             if self._demonstrations else np.zeros((0, self.n_steps, 0))),
-        }
-        scales = np.array([d.noise_scale for d in self._demonstrations])
-        if np.any(scales != 1.0):            # written only when used: older readers still read
-            arrays["noise_scales"] = scales
-        with path.open("wb") as handle:
-            np.savez(handle, **arrays)
+        save_skill(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> Skill:
         """Read a skill written by :meth:`save`."""
-        try:
-            with np.load(Path(path), allow_pickle=False) as data:
-                config = parse_skill_config(str(data["config"]), extra=("format_version",))
-                check_skill_arrays(data, config)   # sizes from the headers, before reading
-                contexts = data["contexts"]
-                trajectories = data["trajectories"]
-                scales = (data["noise_scales"] if "noise_scales" in data.files
-                          else np.ones(len(contexts)))
-        except (OSError, KeyError, ValueError) as error:
-            raise ValueError(f"Expected a skill file written by Skill.save, could not read "
-                             f"{path}: {error}") from None
-        version = config.pop("format_version", None)
-        if version != FORMAT_VERSION:
-            raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
-        skill = cls.from_config(config)
-        for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
-            skill.add_demonstration(context, trajectory, noise_scale=float(scale))
-        return skill
-
-
-def _check_dim_names(names, n_dims: int | None) -> tuple[str, ...] | None:
-    if names is None:
-        return None
-    if isinstance(names, str) or not all(isinstance(n, str) and n for n in names):
-        raise ValueError(f"Expected dim_names as a sequence of non-empty strings, got {names!r}")
-    names = tuple(names)
-    if len(set(names)) != len(names) or (n_dims is not None and len(names) != n_dims):
-        raise ValueError(f"Expected {n_dims or 'n_dims'} distinct dim_names, got {list(names)}")
-    return names
-
-
-def _check_noise_scale(value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"Expected noise_scale to be a positive number, got {value!r}")
-    value = float(value)
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"Expected noise_scale to be a positive number, got {value}")
-    return value
-
-
-def _check_unit_interval(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"Expected {name} to be a number in [0, 1], got {value!r}")
-    value = float(value)
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(f"Expected {name} in [0, 1], got {value}")
-    return value
+        return load_skill(cls, path)

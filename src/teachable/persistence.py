@@ -1,0 +1,106 @@
+"""A skill's settings and files: :meth:`Skill.get_config`, :meth:`Skill.from_config`,
+:meth:`Skill.save` and :meth:`Skill.load` (no pickle: a JSON header and numpy arrays).
+
+The settings keep the hyperparameters as passed at the top level and, after a fit, the fitted
+ones in use under ``"fitted"``; files and stores written before a key existed still load (every
+new key has the old behaviour as its default).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ._config import check_skill_arrays, check_skill_config, parse_skill_config
+from ._validation import check_positive
+from .gp.kernels import kernel_from_dict, kernel_to_dict
+
+__all__ = ["FORMAT_VERSION", "skill_config", "skill_from_config", "save_skill", "load_skill"]
+
+#: Version of the ``.npz`` skill file.
+FORMAT_VERSION = 1
+
+
+def skill_config(skill) -> dict:
+    """The JSON-able settings of ``skill`` (see :meth:`Skill.get_config`)."""
+    config = {
+        "n_basis": skill.n_basis, "n_steps": skill.n_steps, "ridge": skill.ridge,
+        "width": skill.encoder.width, "noise": skill.noise, "promp_noise": skill.promp_noise,
+        "prior_mean": skill.prior_mean, "n_dims": skill.n_dims,
+        "kernel": kernel_to_dict(skill.kernel),
+        "weight_covariance": skill.weight_covariance, "normalize": skill.normalize,
+        "context_phase": skill.context_phase, "pseudo_count": skill.pseudo_count,
+    }
+    if skill.dim_names is not None:
+        config["dim_names"] = list(skill.dim_names)
+    if skill.fitted_:
+        noise = skill.fitted_promp_noise_
+        config["fitted"] = {
+            "kernel_": kernel_to_dict(skill.kernel_), "noise_": skill.noise_,
+            "promp_noise_": None if noise is None else noise.tolist(),
+            "pseudo_count_": skill.pseudo_count_}
+    return config
+
+
+def skill_from_config(cls, config: dict):
+    """An empty skill of class ``cls`` with the settings (and fitted hyperparameters) of
+    :func:`skill_config`; a bad key, type or size is a ValueError naming it."""
+    config = check_skill_config(config)
+    kernel = kernel_from_dict(config.pop("kernel"))
+    fitted = config.pop("fitted", None)
+    skill = cls(kernel=kernel, **config)
+    if fitted is not None:
+        promp_noise = None
+        if fitted.get("promp_noise_") is not None:
+            promp_noise = np.array(fitted["promp_noise_"], dtype=float)
+            if (promp_noise.ndim != 1 or not np.all(np.isfinite(promp_noise))
+                    or np.any(promp_noise < 0)):
+                raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, got "
+                                 f"{fitted['promp_noise_']!r}")
+        skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
+                         check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
+                                        "pseudo_count_"))
+    return skill
+
+
+def save_skill(skill, path: str | Path) -> None:
+    """Write ``skill`` to a ``.npz`` file: its settings and its demonstrations on the phase
+    grid (with their noise scales when any is not 1, so older readers still read the rest)."""
+    demonstrations = skill.demonstrations
+    arrays = {
+        "config": np.array(json.dumps({"format_version": FORMAT_VERSION,
+                                       **skill_config(skill)})),
+        "contexts": skill.contexts,
+        "trajectories": (np.array([d.trajectory for d in demonstrations])
+                         if demonstrations else np.zeros((0, skill.n_steps, 0))),
+    }
+    scales = np.array([d.noise_scale for d in demonstrations])
+    if np.any(scales != 1.0):
+        arrays["noise_scales"] = scales
+    with Path(path).open("wb") as handle:
+        np.savez(handle, **arrays)
+
+
+def load_skill(cls, path: str | Path):
+    """Read a skill written by :func:`save_skill`; the arrays' sizes are checked from their
+    headers before anything is read."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            config = parse_skill_config(str(data["config"]), extra=("format_version",))
+            check_skill_arrays(data, config)
+            contexts = data["contexts"]
+            trajectories = data["trajectories"]
+            scales = (data["noise_scales"] if "noise_scales" in data.files
+                      else np.ones(len(contexts)))
+    except (OSError, KeyError, ValueError) as error:
+        raise ValueError(f"Expected a skill file written by Skill.save, could not read "
+                         f"{path}: {error}") from None
+    version = config.pop("format_version", None)
+    if version != FORMAT_VERSION:
+        raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
+    skill = skill_from_config(cls, config)
+    for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
+        skill.add_demonstration(context, trajectory, noise_scale=float(scale))
+    return skill
