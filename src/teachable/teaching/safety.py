@@ -25,6 +25,7 @@ import numpy as np
 from .._validation import check_positive
 from ..skill import Prediction, Skill
 from .protocols import Execution, World
+from .workspace import bounds_of
 
 __all__ = ["GatedExecution", "UncertainExecutionError", "execute_prediction",
            "execute_if_certain"]
@@ -92,10 +93,16 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     ------
     UncertainExecutionError
         With ``require_certain``, if ``unc(context) >= unc_max`` (nothing is executed).
+    OutsideWorkspaceError
+        If the predicted path leaves the world's ``bounds``, whatever its uncertainty (nothing
+        is executed).
     """
     unc_max = check_positive(unc_max, "unc_max")
     slow_speed = min(check_positive(slow_speed, "slow_speed"), 1.0)
     prediction = skill.predict(context)
+    bounds = bounds_of(world)
+    if bounds is not None:                  # the workspace is a limit, certain or not
+        bounds.check(prediction.mean, "the predicted path")
     certain = bool(prediction.uncertainty < unc_max)   # Alg. 1 line 2: unc(c) < unc_max
     if require_certain and not certain:
         raise UncertainExecutionError(

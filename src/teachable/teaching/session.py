@@ -44,6 +44,7 @@ from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
 from .safety import GatedExecution, execute_prediction
+from .workspace import bounds_of
 
 __all__ = ["TeachingSession"]
 
@@ -266,6 +267,7 @@ class TeachingSession:
         else:
             context = check_context(target, self._skill.n_context_dims)
             j = None if self._set is None else self._set.index_of(context)
+        self._check_inside(trajectory, "the demonstration")
         item_id = self._recorder.add(context, trajectory, "human", times, candidates=self._set)
         self.human_demonstrations += 1
         if j is not None:
@@ -348,6 +350,7 @@ class TeachingSession:
         execution: Execution = gated.execution
         if learn is not None and not learn(execution):
             return gated, None
+        self._check_inside(execution.trajectory, "the executed path")
         item_id = self._recorder.add(execution.reached, execution.trajectory, "exploration")
         self.explorations += 1
         return gated, self._added(SessionItem("exploration", execution.reached,
@@ -358,6 +361,7 @@ class TeachingSession:
         """Alg. 4: a corrected trajectory for ``context`` replaces that context's
         demonstration, or is added when the context has none."""
         context = check_context(context, self._skill.n_context_dims)
+        self._check_inside(trajectory, "the correction")
         index = self._skill.find_demonstration(context)
         if index is None:
             item_id = self._recorder.add(context, trajectory, "refinement", times)
@@ -391,6 +395,12 @@ class TeachingSession:
         return item
 
     # ------------------------------------------------------------------ helpers
+    def _check_inside(self, trajectory, what: str) -> None:
+        """Refuse an item that leaves the world's workspace (nothing is recorded)."""
+        bounds = bounds_of(self.world)
+        if bounds is not None:
+            bounds.check(trajectory, what)
+
     def _need_candidates(self, what: str) -> None:
         if self._candidates is None:
             raise ValueError(f"this session has no candidates ({what} needs them): pass "

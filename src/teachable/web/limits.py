@@ -27,6 +27,9 @@ MAX_HEATMAP = 100
 GOAL_RADIUS = 0.25
 #: The sheet (cm): goals must lie on it, and the heat map covers it.
 SHEET = ((0.0, 0.0), (10.0, 10.0))
+#: How far (cm) a demonstrated or refined path may leave the sheet (the drawing world's
+#: workspace margin).
+SHEET_MARGIN = 1.0
 #: Events of the history sent with the state (all of them: ``GET /api/history``).
 STATE_HISTORY = 50
 #: Most entries in the ``errors`` list of a 422 answer (the rest are counted, not listed).

@@ -16,7 +16,15 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
 
 from ..store import Event
 from ..teaching.requests import REQUEST_STRATEGIES
-from .limits import COORDINATE_LIMIT, MAX_ERRORS, MAX_EXPLORE_STEPS, MAX_SAMPLES, SHEET, TIME_LIMIT
+from .limits import (
+    COORDINATE_LIMIT,
+    MAX_ERRORS,
+    MAX_EXPLORE_STEPS,
+    MAX_SAMPLES,
+    SHEET,
+    SHEET_MARGIN,
+    TIME_LIMIT,
+)
 
 StrategyName = Literal["max-uncertainty", "random", "integrated-variance"]
 if set(StrategyName.__args__) != set(REQUEST_STRATEGIES):  # pragma: no cover - the lists must agree
@@ -28,6 +36,12 @@ Coordinate = Annotated[float, Field(ge=-COORDINATE_LIMIT, le=COORDINATE_LIMIT)]
 SheetCoordinate = Annotated[float, Field(ge=SHEET[0][0], le=SHEET[1][0])]
 Point = Annotated[list[Coordinate], Field(min_length=2, max_length=2,
                                           description="[x, y] in cm")]
+#: A sample of a demonstrated or refined path: on the sheet, or at most SHEET_MARGIN off it
+#: (the drawing world's workspace: the gate refuses paths beyond it too).
+PathCoordinate = Annotated[float, Field(ge=SHEET[0][0] - SHEET_MARGIN,
+                                        le=SHEET[1][0] + SHEET_MARGIN)]
+PathPoint = Annotated[list[PathCoordinate], Field(
+    min_length=2, max_length=2, description="[x, y] in cm, within 1 cm of the sheet")]
 SheetPoint = Annotated[list[SheetCoordinate], Field(min_length=2, max_length=2,
                                                     description="[x, y] in cm, on the sheet")]
 Seconds = Annotated[float, Field(ge=-TIME_LIMIT, le=TIME_LIMIT)]
@@ -54,8 +68,9 @@ class DemonstrationIn(_Strict):
     """A demonstration: the context (goal) it reaches and the samples as recorded."""
 
     context: Point
-    trajectory: Annotated[list[Point], Field(min_length=2, max_length=MAX_SAMPLES,
-                                             description="samples [[x, y], ...] in cm")]
+    trajectory: Annotated[list[PathPoint], Field(
+        min_length=2, max_length=MAX_SAMPLES,
+        description="samples [[x, y], ...] in cm, within 1 cm of the sheet")]
     times: Annotated[list[Seconds] | None, Field(
         min_length=2, max_length=MAX_SAMPLES,
         description="time stamps (s) of the samples, strictly increasing (optional)")] = None

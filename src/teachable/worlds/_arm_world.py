@@ -18,6 +18,7 @@ from .._validation import (
     check_trajectory,
 )
 from ..teaching.protocols import Execution
+from ..teaching.workspace import Bounds
 from ._arm_scene import N_JOINTS, ArmScene, Space, path_length
 from ._pybullet import BoundClient, import_pybullet, quiet_c_stdout
 
@@ -70,6 +71,11 @@ class _Trace:
     def empty(cls, n: int) -> _Trace:
         return cls(np.empty((n, 3)), np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)),
                    np.empty(n))
+
+
+#: Where a Cartesian end-effector path may go (metres, robot base at the origin, table top at
+#: z = 0): the iiwa's reach (about 0.8 m) with room to spare, nothing 10 cm into the table.
+ARM_BOUNDS = Bounds((-1.3, -1.3, -0.10), (1.3, 1.3, 1.5))
 
 
 class ArmWorld:
@@ -317,6 +323,13 @@ class ArmWorld:
             return float("inf")
         points = self.client.getClosestPoints(self.robot, self.pole, 0.5)
         return min((float(pt[8]) for pt in points), default=float("inf"))
+
+    @property
+    def bounds(self) -> Bounds | None:
+        """The workspace the gate keeps every Cartesian path in: :data:`ARM_BOUNDS` (metres,
+        the iiwa's reach above the table, whose top is z = 0). None for joint paths (their
+        limits are reported by every execution)."""
+        return ARM_BOUNDS if self.space == "cartesian" else None
 
     def execute(self, trajectory, speed: float = 1.0, *, source: str = "robot") -> Execution:
         """Execute a trajectory from the home configuration with physics.

@@ -34,6 +34,7 @@ import numpy as np
 
 from .._validation import check_context, check_nonnegative, check_random_state, check_trajectory
 from ..teaching.protocols import Execution
+from ..teaching.workspace import Bounds
 from ._imperfection import HumanImperfection
 
 __all__ = ["DrawingWorkspace", "DrawingTeacher", "DrawingWorld", "minimum_jerk"]
@@ -56,6 +57,9 @@ class DrawingWorkspace:
     obstacle : tuple (x, y, radius) or None
     margin : float
         Clearance the teacher keeps from the obstacle.
+    sheet_low, sheet_high : tuple of float
+        Corners of the sheet; paths may go at most ``sheet_margin`` beyond them
+        (:attr:`bounds`, the world's safety limit).
     """
 
     start: tuple[float, float] = (5.0, 0.0)
@@ -63,6 +67,15 @@ class DrawingWorkspace:
     goal_high: tuple[float, float] = (9.0, 9.0)
     obstacle: tuple[float, float, float] | None = None
     margin: float = 0.3
+    sheet_low: tuple[float, float] = (0.0, 0.0)
+    sheet_high: tuple[float, float] = (10.0, 10.0)
+    sheet_margin: float = 1.0
+
+    @property
+    def bounds(self) -> Bounds:
+        """Where a path may go: the sheet and ``sheet_margin`` around it."""
+        return Bounds(tuple(np.subtract(self.sheet_low, self.sheet_margin)),
+                      tuple(np.add(self.sheet_high, self.sheet_margin)))
 
     def random_goals(self, n: int, random_state=None) -> np.ndarray:
         """``n`` goals uniformly in the goal region, shape (n, 2)."""
@@ -189,6 +202,11 @@ class DrawingWorld:
         self.lag = lag
         self.rng = check_random_state(random_state)
         self.executions = 0
+
+    @property
+    def bounds(self) -> Bounds:
+        """The workspace the gate keeps every executed prediction in (the sheet + margin)."""
+        return self.workspace.bounds
 
     def execute(self, trajectory, speed: float = 1.0) -> Execution:
         """Follow ``trajectory`` (n_steps, 2); ``speed`` only slows the pen (no effect on the path
