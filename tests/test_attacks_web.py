@@ -70,7 +70,8 @@ def _read_lines(process: subprocess.Popen, output: list[str]) -> None:
 def serve(store: Path, *arguments: str, host: str = "127.0.0.1"):
     """``teachable serve --port 0`` on ``store``; yields a :class:`Served` once it answers."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--port", "0",
+        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--create",
+         "--port", "0",
          "--host", host, *arguments],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
@@ -532,3 +533,12 @@ def test_create_app_refuses_values_of_the_wrong_type(tmp_path, argument, value, 
     with pytest.raises(ValueError, match=words):
         create_app(tmp_path / "typed.db", **{argument: value})
     assert not (tmp_path / "typed.db").exists()
+
+
+def test_a_store_that_is_gone_is_an_error_not_a_new_empty_store(tmp_path):
+    """Issue 12.6: deleting the store while serving, then a restart silently created an empty
+    store (4 items lost). Without --create a missing store is refused and nothing is made."""
+    missing = tmp_path / "gone.db"
+    stopped = run_serve("--store", str(missing), "--port", "0")
+    assert stopped.returncode == 1 and "--create" in stopped.stderr
+    assert "Traceback" not in stopped.stderr and not missing.exists()

@@ -46,7 +46,8 @@ def server(tmp_path):
     port = free_port()
     store = tmp_path / "browser.db"
     process = subprocess.Popen(
-        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--port", str(port)],
+        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--create", "--port",
+         str(port)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     url = f"http://127.0.0.1:{port}"

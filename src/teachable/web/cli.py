@@ -18,10 +18,14 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "serve", help="teach the 2-D drawing skill in the browser (a local web page over a store)",
         description="Serve the teaching page and its JSON API (/api/, schema at /openapi.json) "
-                    "over a skill store. The store is created with the skill of the 2-D "
-                    "experiments if it does not exist. Needs: pip install 'teachable[web]'.")
+                    "over a skill store. A store that does not exist is an error unless --create "
+                    "asks for a new one (with the skill of the 2-D experiments), so that a "
+                    "store moved or deleted is never silently replaced by an empty one. Needs: "
+                    "pip install 'teachable[web]'.")
     parser.add_argument("--store", type=Path, default=Path(DEFAULT_STORE),
-                        help=f"the skill store (default: ./{DEFAULT_STORE}, created if missing)")
+                        help=f"the skill store (default: ./{DEFAULT_STORE})")
+    parser.add_argument("--create", action="store_true",
+                        help="create the store if it does not exist (a new, empty one)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to bind (default 127.0.0.1: this machine only; any other "
                              "needs --token)")
@@ -68,6 +72,10 @@ def run(args) -> int:
 
     binding = resolve_binding(args.host)
     _check_exposure(args, binding)
+    if not args.store.exists() and not args.create:
+        raise ValueError(f"--store {args.store}: no store there. Pass --create to start a new, "
+                         f"empty one; if it existed, it was moved or deleted, and nothing was "
+                         f"created in its place")
     # Bind before the store is opened or created: a port in use leaves nothing behind.
     try:
         sock = binding.listen(args.port)
