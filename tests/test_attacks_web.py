@@ -470,7 +470,7 @@ def test_a_bind_failure_prints_no_serving_and_creates_no_store(tmp_path):
         taken.bind(("127.0.0.1", 0))
         taken.listen(1)
         port = taken.getsockname()[1]
-        failed = run_serve("--store", str(tmp_path / "new.db"), "--port", str(port))
+        failed = run_serve("--store", str(tmp_path / "new.db"), "--create", "--port", str(port))
     assert failed.returncode == 1 and "cannot listen" in failed.stderr
     assert "serving" not in failed.stdout and not (tmp_path / "new.db").exists()
 
