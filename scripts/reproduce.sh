@@ -4,7 +4,7 @@
 # Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, ~30 s) or --jobs 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh sim
+scripts/setup.sh sim,baselines
 .venv/bin/teachable demo --out results/demo
 .venv/bin/teachable reproduce --out results "$@"
 echo "report: results/REPORT.md (figures: results/demo/ and results/<experiment>/)"
