@@ -130,9 +130,9 @@ def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights
     Notes
     -----
     Works level-major in blocks of :data:`SCORE_BLOCK` variances with one reused (L, block)
-    buffer: one addition, one root and one matrix-vector product per block (10^4 variances,
-    L = 25: 0.52 ms here, against 1.0 ms for forming ``sigma^2_{d,t}`` first in blocks of 1024).
-    It agrees with the direct formula to round-off (a few 1e-16, relative).
+    buffer: one addition, one root and one matrix-vector product per block, instead of forming
+    every ``sigma^2_{d,t}`` first (``docs/performance.md`` has the timings). It agrees with the
+    direct formula to round-off (a few 1e-16, relative).
     """
     weight_variance = np.asarray(weight_variance, dtype=float)
     n = weight_variance.shape[0]

@@ -118,17 +118,18 @@ class LikelihoodMixin:
                                                fit_pseudo_count)
             except np.linalg.LinAlgError:
                 return failed
-        alpha = cho_solve((L, True), Y)
-        value = (-0.5 * np.sum(Y * alpha) - P * np.sum(np.log(np.diag(L)))
-                 - 0.5 * m * P * np.log(2 * np.pi))
-        if not eval_gradient:
-            return float(value)
-        # d/dtheta_j = 1/2 tr((alpha alpha^T - P A^-1) dA/dtheta_j)   (Rasmussen & Williams 5.9)
-        inner = alpha @ alpha.T - P * cho_solve((L, True), np.eye(m))
-        gradient = 0.5 * np.einsum("ij,jik->k", inner, K_gradient)
+        return _isotropic_log_likelihood(L, Y, K_gradient if eval_gradient else None,
+                                         (noise, scale) if fit_noise else None)
+
+    def _default_bounds(self, fit_noise: bool, fit_pseudo_count: bool) -> np.ndarray:
+        """The kernel's own bounds, then :data:`NOISE_BOUNDS` and :data:`PSEUDO_COUNT_BOUNDS`
+        (log space), shape (n_theta, 2)."""
+        parts = [self._kernel.bounds.reshape(-1, 2)]
         if fit_noise:
-            gradient = np.append(gradient, 0.5 * noise * np.sum(np.diag(inner) * scale))
-        return float(value), gradient
+            parts.append(np.log([NOISE_BOUNDS]))
+        if fit_pseudo_count:
+            parts.append(np.log([PSEUDO_COUNT_BOUNDS]))
+        return np.vstack(parts)
 
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
                             random_state: int | np.random.Generator | None = None, *,
@@ -169,14 +170,8 @@ class LikelihoodMixin:
             raise ValueError("fit_hyperparameters needs data: add a demonstration first")
         rng = check_random_state(random_state)
         names = self.hyperparameter_names(fit_noise, fit_pseudo_count)
-        if bounds is None:
-            parts = [self._kernel.bounds.reshape(-1, 2)]
-            if fit_noise:
-                parts.append(np.log([NOISE_BOUNDS]))
-            if fit_pseudo_count:
-                parts.append(np.log([PSEUDO_COUNT_BOUNDS]))
-            bounds = np.vstack(parts)
-        bounds = np.asarray(bounds, dtype=float).reshape(-1, 2)
+        bounds = (self._default_bounds(fit_noise, fit_pseudo_count) if bounds is None
+                  else np.asarray(bounds, dtype=float).reshape(-1, 2))
         if len(bounds) != len(names):
             raise ValueError(f"Expected bounds with shape ({len(names)}, 2), got {bounds.shape}")
         current = self._theta(fit_noise, weight_prior, fit_pseudo_count)
@@ -197,16 +192,33 @@ class LikelihoodMixin:
         candidates = [current, *[np.asarray(start, dtype=float) for start in starts]]
         candidates = [np.clip(start, bounds[:, 0], bounds[:, 1]) for start in candidates]
         candidates += [rng.uniform(bounds[:, 0], bounds[:, 1]) for _ in range(n_restarts)]
-        best = None
-        for start in candidates:
-            result = minimize(objective, start, jac=True, method="L-BFGS-B", bounds=bounds)
-            if best is None or result.fun < best.fun:
-                best = result
+        best = min((minimize(objective, start, jac=True, method="L-BFGS-B", bounds=bounds)
+                    for start in candidates), key=lambda result: result.fun)
         n_kernel = len(self._kernel.theta)
         kernel = self._kernel.clone_with_theta(best.x[:n_kernel])
         noise = float(np.exp(best.x[n_kernel])) if fit_noise else None
         self.set_hyperparameters(kernel=kernel, noise=noise)
         return HyperparameterFit(float(-best.fun), best.x.copy(), bounds, names)
+
+
+def _isotropic_log_likelihood(L: np.ndarray, Y: np.ndarray, K_gradient: np.ndarray | None,
+                              noise: tuple[float, np.ndarray] | None):
+    """``-1/2 tr(Y^T A^-1 Y) - P/2 log|A| - m P/2 log 2 pi`` from the factor L of A, and with
+    ``K_gradient`` its gradient (then that of ``log noise`` too if ``noise``, the pair
+    (sigma_s^2, each item's noise scale), is given)."""
+    m, P = Y.shape
+    alpha = cho_solve((L, True), Y)
+    value = (-0.5 * np.sum(Y * alpha) - P * np.sum(np.log(np.diag(L)))
+             - 0.5 * m * P * np.log(2 * np.pi))
+    if K_gradient is None:
+        return float(value)
+    # d/dtheta_j = 1/2 tr((alpha alpha^T - P A^-1) dA/dtheta_j)   (Rasmussen & Williams 5.9)
+    inner = alpha @ alpha.T - P * cho_solve((L, True), np.eye(m))
+    gradient = 0.5 * np.einsum("ij,jik->k", inner, K_gradient)
+    if noise is not None:
+        level, scale = noise
+        gradient = np.append(gradient, 0.5 * level * np.sum(np.diag(inner) * scale))
+    return float(value), gradient
 
 
 @dataclass(frozen=True)
