@@ -22,13 +22,25 @@ follows one more item (a refinement, a self-explored sample or a human demonstra
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import replace
 
 import numpy as np
 
 from ..skill import Skill
-from ..teaching import SessionObserver, TeachingSession, refine, self_explore
+from ..teaching import (
+    ARM_ACCEPTANCE,
+    RefineWorst,
+    SessionObserver,
+    TeachingSession,
+    active_request,
+    execute_prediction,
+    false_certainty,
+    make_learn_rule,
+    refine,
+    self_explore,
+)
 from ..worlds.arm import ArmScene, ArmWorld, KinestheticTeacher, path_length
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_report import (  # noqa: F401  (the registry finds the reports here)
@@ -50,6 +62,9 @@ from .arm_setup import (
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
 from .common import make_skill, seed_rng
+
+#: Offset of the evaluation arm's seed: its observation noise never meets the teaching's.
+EVALUATION_STREAM = 1_000_003
 
 
 # ------------------------------------------------------------------------------ refinement
@@ -248,6 +263,61 @@ def run_refinement(config: dict, seed: int) -> dict:
     return out
 
 
+# ------------------------------------------------------------------------------ false certainty
+def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference: np.ndarray,
+                  unc_max: float) -> dict:
+    """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
+    ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
+    from the teaching one, so that the teaching's random streams do not move — and judged by
+    :data:`~teachable.teaching.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
+    (K, n_steps, 3); end point and path from forward kinematics of the measured joints."""
+    unc = skill.uncertainty(contexts)
+    certain = np.flatnonzero(unc < unc_max)
+    if certain.size == 0:
+        return {"rate": None, "tested": 0, "failed": 0, "end": 0, "path": 0, "length": 0,
+                "unsafe": 0}
+    paths, unsafe = [], []
+    for k in certain:
+        info = execute_prediction(skill, world, contexts[k], unc_max).execution.info
+        paths.append(info["ee_path"])
+        unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
+    verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts[certain], reference[certain],
+                                    unsafe)
+    out = false_certainty(verdicts, np.ones(len(certain), bool))
+    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
+    out["length_ratio"] = float(np.mean(verdicts.length_ratio))
+    return out
+
+
+def evaluation_cells(grid_size: int, per_side: int) -> np.ndarray:
+    """Indices of an evenly spaced ``per_side`` x ``per_side`` sub-grid (corners included) of
+    a row-major ``grid_size`` x ``grid_size`` grid."""
+    picks = np.unique(np.round(np.linspace(0, grid_size - 1, per_side)).astype(int))
+    return np.array([r * grid_size + c for r in picks for c in picks])
+
+
+class _CertaintyWatch(SessionObserver):
+    """False certainty (:func:`judge_certain`) on the evaluation cells at iteration 1 and every
+    ``every`` iterations; the loop's driver adds the final state."""
+
+    def __init__(self, world: ArmWorld, cells: np.ndarray, reference: np.ndarray,
+                 every: int) -> None:
+        self.world, self.cells, self.reference, self.every = world, cells, reference, every
+        self.points: list[dict] = []
+
+    def judge(self, session, iteration: int) -> None:
+        if self.points and self.points[-1]["iteration"] == iteration:
+            return
+        result = judge_certain(session.skill, self.world, session.candidates[self.cells],
+                               self.reference[self.cells], session.unc_max)
+        self.points.append({"iteration": iteration, **result,
+                            "human_items": session.human_demonstrations + session.refinements})
+
+    def on_state(self, session, record) -> None:
+        if record.iteration == 1 or record.iteration % self.every == 0:
+            self.judge(session, record.iteration)
+
+
 # ------------------------------------------------------------------------------ exploration
 def clean_execution(execution) -> bool:
     """Learn only from executions that touched neither the pole nor the table and asked for no
@@ -291,7 +361,8 @@ class _GridWatch(SessionObserver):
                 "rmse_certain": None if squared is None else float(np.sqrt(squared)),
                 "goal_error": float(np.mean(goal_error)),
                 "goal_error_certain": _mean_over(goal_error, certain),
-                "length_ratio_certain": _mean_over(length_ratio, certain)}
+                "length_ratio_certain": _mean_over(length_ratio, certain),
+                "refinements": session.refinements}
 
     def on_execution(self, session, gated) -> None:
         # before the sample is learned: the uncertainty the gate saw
@@ -322,9 +393,14 @@ def _growth(series: dict) -> dict:
 
 def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     max_iterations: int | None = None, snapshot: bool | None = None,
-                    clean: bool = False, rule: str = "max-uncertainty-below-trigger") -> dict:
+                    clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
+                    learn=None, refine_worst: dict | None = None, request: bool = False,
+                    certainty: bool = False) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
-    learn only from executions without contacts or limit violations, :func:`clean_execution`)."""
+    learn only from executions without contacts or limit violations, :func:`clean_execution`;
+    ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
+    spec; ``request``: active request alone instead of Alg. 3; ``certainty``: measure the
+    false certainty on the config's evaluation cells in a second world, issue 13)."""
     settings = settings or config["skill"]
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -333,7 +409,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     scene = replace(scene, goals=tuple(tuple(g[:2]) for g in grid), n_highlighted=0)
     initial = scene.random_contexts(config["n_initial"], seed_rng(seed, 0))
     started = time.perf_counter()
-    with make_world(config, scene, seed) as world:
+    evaluate = config.get("evaluate", {})
+    with make_world(config, scene, seed) as world, \
+            _evaluation_world(config, scene, seed, certainty) as judge_world:
         teacher = make_teacher(config, world, seed)
         reference = np.array([teacher.ideal_path(g, settings["n_steps"]) for g in grid])
         skill = make_skill(settings)
@@ -342,12 +420,25 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
         # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
         # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
         watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, config["unc_max"], snap)
+        observers: list[SessionObserver] = [watch]
+        if certainty:
+            cells = evaluation_cells(config["grid_size"], evaluate.get("cells_per_side", 4))
+            observers.append(_CertaintyWatch(judge_world, cells, reference,
+                                             evaluate.get("every", 30)))
         session = TeachingSession(skill, grid, unc_max=config["unc_max"], world=world,
                                   rule=rule, stopping=config["stopping"],
-                                  random_state=seed_rng(seed, 2), observers=[watch])
-        records = self_explore(session, teacher,
-                               max_iterations=max_iterations or config["max_iterations"],
-                               learn=clean_execution if clean else None)
+                                  random_state=seed_rng(seed, 2), observers=observers)
+        n_iterations = max_iterations or config["max_iterations"]
+        if request:
+            records = active_request(session, teacher, max_iterations=n_iterations)
+        else:
+            rule_spec = make_learn_rule(learn) if learn is not None else None
+            records = self_explore(session, teacher, max_iterations=n_iterations,
+                                   learn=clean_execution if clean else rule_spec,
+                                   refine=None if refine_worst is None
+                                   else RefineWorst(**refine_worst))
+        if certainty:
+            observers[-1].judge(session, len(records))
         image = None
         if snap:
             image = world.render(640, 480, points=skill.contexts,
@@ -360,15 +451,45 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     out = {"seed": seed, "series": series, "executions": watch.rows,
            "speed": speed_counts(watch.rows), "cells": watch.cells, "initial": initial,
            "seconds": time.perf_counter() - started, **_growth(series)}
+    if certainty:
+        out["certainty"] = observers[-1].points
+        out["learned_unsafe"] = _learned_unsafe(session, watch.rows)
     if snap:
         out.update(maps=watch.maps, grid=grid, image=image,
                    final_means=skill.predict_mean(grid), reference=reference)
     return out
 
 
+def _learned_unsafe(session: TeachingSession, rows: list[dict]) -> int:
+    """Explorations learned although the world reported a contact or a limit violation."""
+    learned = {item.candidate for item in session.items if item.source == "exploration"}
+    return sum(1 for r in rows if r["cell"] in learned
+               and (r["pole_contact"] or r["table_contact"] or r["joint_limit_violations"]))
+
+
+@contextlib.contextmanager
+def _evaluation_world(config: dict, scene: ArmScene, seed: int, needed: bool):
+    """A second arm for the false-certainty executions (its own random stream), or None."""
+    if not needed:
+        yield None
+        return
+    with make_world(config, scene, seed + EVALUATION_STREAM) as world:
+        yield world
+
+
 def run_exploration_seed(config: dict, seed: int) -> dict:
-    """``arm-exploration`` for one seed, with the length-scale sweep (shorter runs)."""
-    out = run_exploration(config, seed)
+    """``arm-exploration`` for one seed, with the length-scale sweep (shorter runs), and the
+    strategies of issue 13 (active request alone, the variants of self-exploration), each with
+    its false certainty."""
+    out = run_exploration(config, seed, certainty=True)
+    out["strategies"] = {}
+    if config.get("compare_active_request"):
+        out["strategies"]["active-request"] = _strategy_digest(run_exploration(
+            config, seed, snapshot=False, request=True, certainty=True))
+    for name, spec in (config.get("variants") or {}).items():
+        out["strategies"][f"self-exploration, {name}"] = _strategy_digest(run_exploration(
+            config, seed, snapshot=False, certainty=True, learn=spec.get("learn"),
+            refine_worst=spec.get("refine")))
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
     thesis_rule = "max-uncertainty-below-trigger"
@@ -398,6 +519,17 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             "growth_fraction": result["growth_fraction"],
             "fine_growth_fraction": result["fine_growth_fraction"]}
     return out
+
+
+def _strategy_digest(result: dict) -> dict:
+    """What the trade-off of issue 13 needs of one strategy's run."""
+    s = result["series"]
+    return {"series": {k: s[k] for k in ("certain_fraction", "rmse", "rmse_certain",
+                                         "length_ratio_certain", "goal_error_certain",
+                                         "human_demonstrations", "refinements",
+                                         "explorations")},
+            "certainty": result["certainty"], "learned_unsafe": result["learned_unsafe"],
+            "speed": result["speed"]}
 
 
 # ------------------------------------------------------------------------------ joint space

@@ -7,7 +7,10 @@ import numpy as np
 from .arm_setup import FINE_GRID
 from .common import curve_stats, mean_ci
 
-__all__ = ["summarize"]
+__all__ = ["summarize", "strategy_stats", "certainty_curve"]
+
+#: The thesis' Alg. 3 among the strategies of issue 13.
+THESIS = "self-exploration"
 
 
 def summarize(runs: list[dict], config: dict) -> dict:
@@ -135,6 +138,7 @@ def _summarize_exploration(runs, config):
     summary["reach_error"] = mean_ci([row["goal_error"] for r in runs
                                       for row in r["executions"]])
     summary["seconds"] = mean_ci([r["seconds"] for r in runs])
+    summary["strategies"] = strategy_stats(runs, config)
     summary["sensitivity"] = {}
     for key in runs[0].get("sensitivity", {}):
         values = [r["sensitivity"][key] for r in runs]
@@ -176,3 +180,57 @@ def _summarize_joint_space(runs, config):
                                           r["spaces"]["joint"]["rows"], strict=True)]
     summary["same_normalised_variance"] = f"{sum(same)}/{len(same)}"
     return summary
+
+
+def certainty_curve(points_per_run: list[list[dict]]) -> dict:
+    """Mean and 95 % CI over runs of the false-certainty rate at every evaluated iteration (a
+    run that stopped earlier keeps its last evaluation; a run with nothing certain is left
+    out at that iteration)."""
+    iterations = sorted({p["iteration"] for points in points_per_run for p in points})
+    stats = []
+    for t in iterations:
+        rates = []
+        for points in points_per_run:
+            before = [p for p in points if p["iteration"] <= t]
+            if before and before[-1]["rate"] is not None:
+                rates.append(before[-1]["rate"])
+        stats.append(mean_ci(rates))
+    return {"iteration": iterations, "mean": [x["mean"] for x in stats],
+            "low": [x["low"] for x in stats], "high": [x["high"] for x in stats],
+            "n": [x["n"] for x in stats]}
+
+
+def strategy_stats(runs: list[dict], config: dict) -> dict:
+    """Per strategy of issue 13 (the thesis' Alg. 3 = the main run, active request alone, the
+    variants): the false-certainty curve and the final state (rate, pooled failures per
+    criterion, human items = demonstrations + refinements, grid path RMSE, path length ratio
+    of the certain cells, learned executions with contacts or limit violations)."""
+    names = [THESIS, *runs[0].get("strategies", {})]
+    out = {}
+    for name in names:
+        digests = [r if name == THESIS else r["strategies"][name] for r in runs]
+        if any("certainty" not in d for d in digests):
+            continue
+        finals = [d["certainty"][-1] for d in digests]
+        series = [d["series"] for d in digests]
+        humans = [s["human_demonstrations"][-1] + s["refinements"][-1] for s in series]
+        pooled = {k: int(sum(f[k] for f in finals))
+                  for k in ("tested", "failed", "end", "path", "length", "unsafe")}
+        out[name] = {
+            "false_certainty": certainty_curve([d["certainty"] for d in digests]),
+            "final_false_certainty": mean_ci([f["rate"] for f in finals
+                                              if f["rate"] is not None]),
+            "final_pooled": {**pooled, "rate": pooled["failed"] / pooled["tested"]
+                             if pooled["tested"] else None},
+            "final_human_items": mean_ci(humans),
+            "final_refinements": mean_ci([s["refinements"][-1] for s in series]),
+            "final_rmse": mean_ci([s["rmse"][-1] for s in series]),
+            "final_length_ratio_certain": mean_ci([s["length_ratio_certain"][-1]
+                                                   for s in series
+                                                   if s["length_ratio_certain"][-1] is not None]),
+            "final_certain_fraction": mean_ci([s["certain_fraction"][-1] for s in series]),
+            "all_certain": int(sum(s["certain_fraction"][-1] >= 1.0 for s in series)),
+            "learned_unsafe": int(sum(d["learned_unsafe"] for d in digests)),
+            "iterations": mean_ci([len(s["certain_fraction"]) for s in series]),
+            "runs": len(digests)}
+    return out

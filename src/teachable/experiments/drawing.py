@@ -16,14 +16,19 @@ import numpy as np
 from ..plotting import plt, save
 from ..skill import Skill
 from ..teaching import (
+    SHEET_ACCEPTANCE,
     IterationRecord,
+    RefineWorst,
     SessionObserver,
     TeachingSession,
     active_request,
+    false_certainty,
+    make_learn_rule,
     self_explore,
 )
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
+from .tradeoff import tradeoff_figure, tradeoff_points
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
     report_active_request,
     report_grid_exploration,
@@ -49,9 +54,12 @@ def workspace(config: dict) -> DrawingWorkspace:
 class PathErrors(SessionObserver):
     """Metrics of every recorded state: the path RMSE against the teacher's ideal paths to the
     session's candidates (all of them, and only those the skill is certain about, i.e. would
-    execute), and the mean distance from each predicted end point to its goal (what
-    self-exploration can improve without a teacher). The means come from the session's
-    candidate set (O(K m) per state).
+    execute), the mean distance from each predicted end point to its goal (what
+    self-exploration can improve without a teacher), and the false-certainty rate: of the
+    certain goals, the fraction whose path fails the sheet's acceptance test
+    (:data:`~teachable.teaching.SHEET_ACCEPTANCE`, on the commanded path: the sheet's pen
+    follows it to a few hundredths of a cm). The means come from the session's candidate set
+    (O(K m) per state).
 
     Parameters
     ----------
@@ -64,6 +72,7 @@ class PathErrors(SessionObserver):
     def __init__(self, teacher: DrawingTeacher, goals: np.ndarray, n_steps: int) -> None:
         self.goals = np.asarray(goals, dtype=float)
         self.reference = np.array([teacher.ideal_path(g, n_steps) for g in self.goals])
+        self.workspace = teacher.workspace
 
     def on_state(self, session: TeachingSession, record: IterationRecord) -> dict:
         if not np.array_equal(session.candidates, self.goals):
@@ -72,7 +81,12 @@ class PathErrors(SessionObserver):
         means = session.predicted_means()
         squared = np.mean(np.sum((means - self.reference) ** 2, axis=-1), axis=1)   # per goal
         certain = record.uncertainties < session.unc_max
-        return {"rmse": float(np.sqrt(np.mean(squared))),
+        hits = [self.workspace.hits_obstacle(m) for m in means]
+        verdicts = SHEET_ACCEPTANCE.judge(means, self.goals, self.reference, hits)
+        fc = false_certainty(verdicts, certain)
+        return {"false_certainty": fc["rate"], "false_certain": fc["failed"],
+                "refinements": session.refinements,
+                "rmse": float(np.sqrt(np.mean(squared))),
                 "rmse_certain": float(np.sqrt(np.mean(squared[certain]))) if certain.any()
                 else float("nan"),
                 "goal_error": float(np.mean(np.linalg.norm(means[:, -1] - self.goals,
@@ -108,9 +122,14 @@ def series(records: list[IterationRecord], unc_max: float, stopping: str) -> dic
         "goal_error": [r.metrics["goal_error"] for r in records],
         "rmse_certain": [r.metrics["rmse_certain"] for r in records],
         "n_uncertain": [r.n_uncertain(unc_max) for r in records],
+        "n_certain": [int(np.count_nonzero(r.uncertainties < unc_max)) for r in records],
         "certain_fraction": [float(np.mean(r.uncertainties < unc_max)) for r in records],
         "mean_uncertainty": [float(np.mean(r.uncertainties)) for r in records],
         "human_demonstrations": [r.human_demonstrations for r in records],
+        "false_certainty": [r.metrics["false_certainty"] for r in records],
+        "false_certain": [r.metrics["false_certain"] for r in records],
+        "refinements": [r.metrics["refinements"] for r in records],
+        "human_items": [r.human_demonstrations + r.metrics["refinements"] for r in records],
         "explorations": [r.explorations for r in records],
         "actions": [r.action for r in records],
         "iterations_to_certain": len(records) if certain else None,
@@ -145,8 +164,10 @@ def _world(config, ws, seed):
 
 def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: np.ndarray, *,
          world: DrawingWorld | None = None, strategy: str = "max-uncertainty",
-         rule: str = "max-uncertainty-below-trigger", pictures=None):
-    """One teaching session over ``goals``: active request (no world) or self-exploration;
+         rule: str = "max-uncertainty-below-trigger", pictures=None, learn=None,
+         refine: dict | None = None):
+    """One teaching session over ``goals``: active request (no world) or self-exploration
+    (with a learn rule spec and a :class:`~teachable.teaching.RefineWorst` spec, issue 13);
     returns its per-iteration series and the pictures taken at every state (or None)."""
     observers = [PathErrors(teacher, goals, config["skill"]["n_steps"])]
     if pictures is not None:
@@ -154,8 +175,12 @@ def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: 
     session = TeachingSession(skill, goals, unc_max=config["unc_max"], world=world,
                               strategy=strategy, rule=rule, stopping=config["stopping"],
                               random_state=seed_rng(seed, 2), observers=observers)
-    loop = active_request if world is None else self_explore
-    records = loop(session, teacher, max_iterations=config["max_iterations"])
+    if world is None:
+        records = active_request(session, teacher, max_iterations=config["max_iterations"])
+    else:
+        records = self_explore(session, teacher, max_iterations=config["max_iterations"],
+                               learn=None if learn is None else make_learn_rule(learn),
+                               refine=None if refine is None else RefineWorst(**refine))
     shots = observers[0].shots if pictures is not None else None
     return series(records, config["unc_max"], config["stopping"]), shots
 
@@ -205,7 +230,20 @@ def run_self_exploration(config: dict, seed: int) -> dict:
                                               pictures=pictures)
         if shots:
             out.setdefault("snapshots", {})[name] = shots
+    _run_variants(config, seed, ws, initial, goals, out)
     return out
+
+
+def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.ndarray,
+                  goals: np.ndarray, out: dict) -> None:
+    """The config's ``variants`` (issue 13: self-exploration that keeps quality), each a
+    ``{learn: <learn rule spec>, refine: {max_cost, budget}}`` on the thesis' rule and prior."""
+    for name, spec in (config.get("variants") or {}).items():
+        teacher = _teacher(config, ws, seed)
+        skill = initial_skill(config, teacher, initial)
+        out["strategies"][f"self-exploration, {name}"], _ = _run(
+            config, seed, teacher, skill, goals, world=_world(config, ws, seed),
+            learn=spec.get("learn"), refine=spec.get("refine"))
 
 
 # --------------------------------------------------------------------------- grid exploration
@@ -234,6 +272,11 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
             out["final_paths"] = {"means": skill.predict_mean(grid),
                                   "uncertainty": skill.uncertainty(grid),
                                   "demonstrations": [d.trajectory for d in skill.demonstrations]}
+    if config.get("compare_active_request"):
+        teacher = _teacher(config, ws, seed)
+        skill = initial_skill(config, teacher, initial)
+        out["strategies"]["active-request"], _ = _run(config, seed, teacher, skill, grid)
+    _run_variants(config, seed, ws, initial, grid, out)
     return out
 
 
@@ -252,7 +295,7 @@ def summarize(runs: list[dict], config: dict) -> dict:
         entry = {key: curve_stats([s[key] for s in per_seed], length)
                  for key in ("rmse", "rmse_certain", "goal_error", "n_uncertain",
                              "certain_fraction", "human_demonstrations", "explorations",
-                             "mean_uncertainty")}
+                             "mean_uncertainty", "false_certainty", "human_items")}
         entry["iterations_to_certain"] = {**mean_ci(reached),
                                           "median": float(np.median(reached)) if reached
                                           else None,
@@ -263,6 +306,7 @@ def summarize(runs: list[dict], config: dict) -> dict:
         entry["final_goal_error"] = mean_ci([s["goal_error"][-1] for s in per_seed])
         entry["final_human_demonstrations"] = mean_ci(
             [s["human_demonstrations"][-1] for s in per_seed])
+        entry.update(_certainty_finals(per_seed))
         summary["strategies"][name] = entry
     if runs[0].get("sensitivity"):
         sensitivity = {}
@@ -280,11 +324,40 @@ def summarize(runs: list[dict], config: dict) -> dict:
     return summary
 
 
+def _certainty_finals(per_seed: list[dict]) -> dict:
+    """Issue 13's final numbers of one strategy: false certainty (mean over seeds, and pooled
+    over all certain goals), human items (demonstrations + refinements), the path RMSE over
+    the certain goals, and how far its mean curve rose above iteration 1."""
+    failed = sum(s["false_certain"][-1] for s in per_seed)
+    tested = sum(s["n_certain"][-1] for s in per_seed)
+    length = max(len(s["rmse_certain"]) for s in per_seed)
+    curve = curve_stats([s["rmse_certain"] for s in per_seed], length)["mean"]
+    return {"final_false_certainty": mean_ci([s["false_certainty"][-1] for s in per_seed]),
+            "final_pooled": {"tested": int(tested), "failed": int(failed),
+                             "rate": failed / tested if tested else None},
+            "final_human_items": mean_ci([s["human_items"][-1] for s in per_seed]),
+            "final_refinements": mean_ci([s["refinements"][-1] for s in per_seed]),
+            "final_rmse_certain": mean_ci([s["rmse_certain"][-1] for s in per_seed]),
+            "final_certain_fraction": mean_ci([s["certain_fraction"][-1] for s in per_seed]),
+            "all_certain": int(sum(s["certain_fraction"][-1] >= 1.0 for s in per_seed)),
+            "rmse_certain_rise": float(np.nanmax(curve) - curve[0])}
+
+
 # ---------------------------------------------------------------------------------- outputs
 def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> list[Path]:
     files = [write_csv(_long_rows(runs), out / "runs.csv"),
              write_csv(_summary_rows(summary), out / "curves.csv")]
     files.append(save(_curves_figure(summary, config), out / "curves.png"))
+    files.append(save(_certainty_figure(summary), out / "false_certainty.png"))
+    if config["name"] != "active-request":
+        rmse_key = ("final_rmse_certain" if config["name"] == "grid-exploration"
+                    else "final_rmse")
+        files.append(save(tradeoff_figure(
+            tradeoff_points(summary["strategies"], rmse_key),
+            f"{config['name']}: the end of every strategy, mean and 95% CI over "
+            f"{len(summary['seeds'])} seeds (acceptance: {SHEET_ACCEPTANCE.describe()})",
+            "final path RMSE over the certain goals [cm]" if rmse_key == "final_rmse_certain"
+            else "final path RMSE [cm]"), out / "tradeoff.png"))
     if "sensitivity" in summary:
         files.append(save(_sensitivity_figure(summary), out / "sensitivity.png"))
     snap_run = next((r for r in runs if "snapshots" in r), None)
@@ -388,6 +461,24 @@ def _curves_figure(summary, config):
     axes[0].legend(fontsize=8)
     figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {n} seeds")
     figure.tight_layout()
+    return figure
+
+
+def _certainty_figure(summary):
+    """False certainty and human items per iteration, every strategy."""
+    figure, axes = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
+    for k, (name, entry) in enumerate(summary["strategies"].items()):
+        color = STRATEGY_COLORS.get(name, f"C{k % 10}")
+        _band(axes[0], entry["false_certainty"], color, name)
+        _band(axes[1], entry["human_items"], color, name)
+    axes[0].set_title(f"false certainty: certain goals (unc < {summary['unc_max']}) failing "
+                      "the acceptance test", fontsize=9)
+    axes[1].set_title("human items (demonstrations + refinements)", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("iteration")
+    axes[0].legend(fontsize=7)
+    figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {len(summary['seeds'])} "
+                    "seeds", fontsize=10)
     return figure
 
 

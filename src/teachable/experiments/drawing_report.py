@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..teaching import SHEET_ACCEPTANCE
+from .tradeoff import dominating, tradeoff_points
+
 #: Thesis Table 4.2 (one run each).
 THESIS_TABLE_4_2 = {"max-uncertainty": [2.8054, 0.0392, 0.0002],
                     "random": [1.2735, 0.6858, 0.0003, 0.0002, 0.0008, 0.0009, 0.0009]}
@@ -102,6 +105,7 @@ def report_active_request(summary: dict, config: dict) -> str:
               "instead of 1e-4. The thesis shows a single run per strategy; we report "
               "the distribution over seeds, which shows how much the iteration count depends on "
               "where the 3 initial demonstrations and the 10 goals fall.", ""]
+    lines += certainty_section(summary, config, None)
     return "\n".join(lines)
 
 
@@ -135,6 +139,7 @@ def report_self_exploration(summary: dict, config: dict) -> str:
               "falls less than the goal error (thesis §4.2.2 notes the same for convoluted "
               "self-explored paths). Self-exploration also needs more iterations in all, since "
               "an execution only certifies goals near where it ended.", ""]
+    lines += certainty_section(summary, config, "final_rmse")
     return "\n".join(lines)
 
 
@@ -195,4 +200,50 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
                   "the thesis' observation of convoluted self-explored paths (§4.2.2, §5), "
                   "measured; a data-mean prior slows it, refinement by a human or a cost on "
                   "path shape (thesis §5) would be needed to remove it.", ""]
+    lines += certainty_section(summary, config, "final_rmse_certain")
     return "\n".join(lines)
+
+
+def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list[str]:
+    """Issue 13: the false certainty of every strategy at the end (and, with ``rmse_key``, the
+    trade-off against human effort and which strategies dominate)."""
+    s = summary["strategies"]
+    lines = ["### False certainty (beyond the thesis)", "",
+             f"A certain goal (unc < {summary['unc_max']}: the gate would run it at full speed) "
+             f"is *falsely certain* when its commanded path fails the sheet's fixed acceptance "
+             f"test: {SHEET_ACCEPTANCE.describe()}, no obstacle hit. Human items = "
+             "demonstrations + refinements (initial ones included).", "",
+             "| strategy | false certainty, iteration 1 | final false certainty | pooled "
+             "(failed/certain) | human items | certain at the end | all certain | final RMSE, "
+             "certain goals [cm] | largest rise of that RMSE's mean over iteration 1 [cm] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, e in s.items():
+        first = {k: e["false_certainty"][k][0] for k in ("mean", "low", "high")}
+        pooled = e["final_pooled"]
+        lines.append(f"| {name} | {fmt(first)} | {fmt(e['final_false_certainty'])} | "
+                     f"{pooled['failed']}/{pooled['tested']} | "
+                     f"{fmt(e['final_human_items'], 2)} | "
+                     f"{fmt(e['final_certain_fraction'])} | {e['all_certain']}/"
+                     f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
+                     f"{e['rmse_certain_rise']:+.2f} |")
+    if rmse_key is not None:
+        points = tradeoff_points(s, rmse_key)
+        front = dominating(points)
+        lines += ["", "**Trade-off** (`tradeoff.png`: human items against final false "
+                  "certainty and RMSE). Not beaten on all three means by any other strategy: "
+                  + ", ".join(f"*{n}*" for n in front) + "."]
+        ar = s.get("active-request")
+        if ar is not None:
+            bound = ar["final_human_items"]["mean"] / 3
+            extra = (ar["final_human_items"]["mean"] - config["n_initial"]) / 3
+            kept = [n for n, e in s.items() if n != "active-request"
+                    and e["all_certain"] == len(summary["seeds"])
+                    and e["rmse_certain_rise"] <= 0]
+            lines += ["", f"Active request alone needed {fmt(ar['final_human_items'], 2)} "
+                      f"human items to make every goal certain; a third of that is {bound:.2f} "
+                      f"(a third of its requests beyond the {config['n_initial']} initial "
+                      f"demonstrations: {extra:.2f}). Strategies that made every goal certain "
+                      "in every seed while the mean RMSE over the certain goals never rose "
+                      "above iteration 1: " + (", ".join(kept) if kept else "none") + "."]
+    lines.append("")
+    return lines

@@ -11,7 +11,10 @@
   (:data:`EXPLORATION_RULES`) are :class:`CandidateChooser` s with one method,
   ``choose(session, available) -> int | None``;
 * :class:`SessionObserver` — the one way to watch a session (metrics, executions, items);
-* :func:`execute_prediction` — the gate, the only code that sends a prediction to a world.
+* :func:`execute_prediction` — the gate, the only code that sends a prediction to a world;
+* learn rules (:data:`LEARN_RULES`, ``noise_scale(session, gated) -> float | None``) and
+  :class:`RefineWorst` — self-exploration that keeps quality; :data:`ARM_ACCEPTANCE` /
+  :data:`SHEET_ACCEPTANCE` — the user's fixed acceptance tests that count false certainties.
 """
 
 from .choosers import CandidateChooser, SessionView
@@ -20,9 +23,23 @@ from .exploration import (
     ExplorationRule,
     LargestCertainGain,
     MostUncertainBelowTrigger,
+    RefineWorst,
     choose_exploration,
     make_exploration_rule,
     self_explore,
+)
+from .acceptance import ARM_ACCEPTANCE, SHEET_ACCEPTANCE, AcceptanceTest, false_certainty
+from .learn_rules import (
+    LEARN_RULES,
+    AllOf,
+    EvidenceNoise,
+    ExploredNoise,
+    LearnAlways,
+    LearnClean,
+    LearnRule,
+    ShapeFilter,
+    make_learn_rule,
+    shape_cost,
 )
 from .observers import Evaluate, SessionObserver
 from .protocols import Execution, Teacher, World
@@ -58,6 +75,9 @@ __all__ = [
     "REQUEST_STRATEGIES", "make_request_strategy",
     "is_certain", "active_request",
     "ExplorationRule", "MostUncertainBelowTrigger", "LargestCertainGain", "EXPLORATION_RULES",
-    "make_exploration_rule", "choose_exploration", "self_explore",
+    "make_exploration_rule", "choose_exploration", "self_explore", "RefineWorst",
+    "LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise", "ShapeFilter",
+    "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
+    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
     "RefinementStep", "refine",
 ]

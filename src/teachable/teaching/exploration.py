@@ -13,8 +13,11 @@ Two seams go beyond the thesis (its §5, "Improving Self-Exploration"):
   or :class:`LargestCertainGain`, which picks the one whose execution would make the most
   still-uncertain candidates certain — known before the execution from the closed-form
   hypothetical variance (assuming it ends at the candidate);
-* a ``learn`` filter that decides from an execution's report whether the robot may learn from it
-  (e.g. not from one that touched an obstacle).
+* a ``learn`` rule (:mod:`~teachable.teaching.learn_rules`) that decides from an execution's
+  report whether, and with how much observation noise, the robot learns from it;
+* :class:`RefineWorst`: the robot asks the human to refine (Alg. 4) the self-explored sample
+  whose path shape it judges worst (:func:`~teachable.teaching.learn_rules.shape_cost`),
+  instead of learning convoluted paths silently (thesis §5).
 """
 
 from __future__ import annotations
@@ -24,15 +27,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._validation import check_int, check_positive
 from .choosers import CandidateChooser, SessionView
+from .learn_rules import LearnRule, shape_cost
 from .protocols import Execution, Teacher
-from .records import IterationRecord
+from .records import IterationRecord, SessionItem
 
 if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession
 
 __all__ = ["choose_exploration", "self_explore", "ExplorationRule", "MostUncertainBelowTrigger",
-           "LargestCertainGain", "EXPLORATION_RULES", "make_exploration_rule"]
+           "LargestCertainGain", "EXPLORATION_RULES", "make_exploration_rule", "RefineWorst"]
 
 
 def choose_exploration(uncertainties: np.ndarray, available: np.ndarray,
@@ -96,8 +101,62 @@ def make_exploration_rule(name: str) -> ExplorationRule:
     return EXPLORATION_RULES[name]()
 
 
+class RefineWorst:
+    """Beyond the thesis (§5, refinement to correct convoluted paths): after an exploration,
+    the robot asks the human to refine the self-explored sample it judges worst.
+
+    :meth:`choose` returns the session's exploration item with the largest
+    :func:`~teachable.teaching.learn_rules.shape_cost` above ``max_cost`` that was not refined
+    yet, while fewer than ``budget`` refinements were asked; :meth:`refine` asks the teacher
+    for one correction of it (Alg. 4), which replaces it as a human item.
+
+    Parameters
+    ----------
+    max_cost : float
+        Samples with a shape cost at most this are left as they are.
+    budget : int
+        Most corrections asked in one session (human effort).
+    """
+
+    name = "refine-worst"
+
+    def __init__(self, max_cost: float, budget: int) -> None:
+        self.max_cost = check_positive(max_cost, "max_cost")
+        self.budget = check_int(budget, "budget", 0)
+        self.asked = 0
+        self._judged: list[np.ndarray] = []      # contexts shown to the teacher
+
+    def choose(self, session: TeachingSession) -> SessionItem | None:
+        """The exploration item to refine next, or None."""
+        if self.asked >= self.budget:
+            return None
+        worst, worst_cost = None, self.max_cost
+        for item in session.items:
+            if item.source != "exploration" or any(
+                    np.allclose(item.context, c) for c in self._judged):
+                continue
+            cost = shape_cost(session, item.context, item.trajectory)
+            if cost > worst_cost:
+                worst, worst_cost = item, cost
+        return worst
+
+    def refine(self, session: TeachingSession, teacher: Teacher,
+               item: SessionItem) -> SessionItem | None:
+        """One correction of ``item`` by ``teacher`` (None: the teacher accepted it as is)."""
+        self._judged.append(np.asarray(item.context))
+        corrected = teacher.correct(item.context, item.trajectory)
+        if corrected is None:
+            return None
+        self.asked += 1
+        return session.correct(item.context, np.asarray(corrected))
+
+    def __repr__(self) -> str:
+        return f"RefineWorst(max_cost={self.max_cost!r}, budget={self.budget!r})"
+
+
 def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: int = 50,
-                 learn: Callable[[Execution], bool] | None = None) -> list[IterationRecord]:
+                 learn: LearnRule | Callable[[Execution], bool] | None = None,
+                 refine: RefineWorst | None = None) -> list[IterationRecord]:
     """Self-exploration of the session's candidates (thesis Alg. 3), with human requests as
     fallback.
 
@@ -113,9 +172,13 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
     teacher : Teacher
         Asked for a demonstration only when no candidate is below the trigger.
     max_iterations : int
-    learn : callable, optional
-        ``learn(execution) -> bool``: whether to add the execution as training data (default:
-        always). The candidate counts as visited either way.
+    learn : LearnRule or callable, optional
+        Whether (and with which noise) to add an execution as training data
+        (:meth:`TeachingSession.explore`; default: always, as a human item). The candidate
+        counts as visited either way.
+    refine : RefineWorst, optional
+        When given, a step first asks it for a self-explored sample to refine; only when
+        there is none does the step explore or request.
 
     Returns
     -------
@@ -123,6 +186,10 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
         The states recorded by this call.
     """
     def step(s: TeachingSession) -> None:
+        worst = refine.choose(s) if refine is not None else None
+        if worst is not None:
+            refine.refine(s, teacher, worst)
+            return
         j = s.next_exploration()
         if j is None:
             s.request_demonstration(teacher)

@@ -27,13 +27,16 @@ class Recorder(Protocol):
         ...
 
     def add(self, context: np.ndarray, trajectory: np.ndarray, source: str, times=None,
-            candidates: CandidateSet | None = None) -> int:
-        """Add a new item; ``candidates`` holding ``context`` lets the skill reuse its solve."""
+            candidates: CandidateSet | None = None, noise_scale: float = 1.0) -> int:
+        """Add a new item; ``candidates`` holding ``context`` lets the skill reuse its solve;
+        ``noise_scale`` multiplies the item's sigma_s^2 (self-explored items may count for
+        less)."""
         ...
 
     def replace(self, index: int, trajectory: np.ndarray, context: np.ndarray,
-                times=None) -> int:
-        """Replace the skill's demonstration ``index`` (a correction, Alg. 4)."""
+                times=None, noise_scale: float | None = None) -> int:
+        """Replace the skill's demonstration ``index`` (a correction, Alg. 4); ``noise_scale``
+        sets the item's multiplier of sigma_s^2 (None: keep it)."""
         ...
 
     def undo(self) -> None:
@@ -57,14 +60,17 @@ class SkillRecorder:
     def skill(self) -> Skill:
         return self._skill
 
-    def add(self, context, trajectory, source, times=None, candidates=None) -> int:
-        index = self._skill.add_demonstration(context, trajectory, times, candidates=candidates)
+    def add(self, context, trajectory, source, times=None, candidates=None,
+            noise_scale=1.0) -> int:
+        index = self._skill.add_demonstration(context, trajectory, times, candidates=candidates,
+                                              noise_scale=noise_scale)
         self._undo.append((index, None))
         return index
 
-    def replace(self, index, trajectory, context, times=None) -> int:
+    def replace(self, index, trajectory, context, times=None, noise_scale=None) -> int:
         previous = self._skill.demonstrations[index]
-        self._skill.replace_demonstration(index, trajectory, context=context, times=times)
+        self._skill.replace_demonstration(index, trajectory, context=context, times=times,
+                                          noise_scale=noise_scale)
         self._undo.append((index, previous))
         return index
 
@@ -76,7 +82,8 @@ class SkillRecorder:
             self._skill.remove_demonstration(index)
         else:   # the replaced demonstration back, from its on-phase samples
             self._skill.replace_demonstration(index, previous.trajectory,
-                                              context=previous.context)
+                                              context=previous.context,
+                                              noise_scale=previous.noise_scale)
 
 
 class StoreRecorder:
@@ -96,12 +103,16 @@ class StoreRecorder:
     def skill(self) -> Skill:
         return self.store.skill
 
-    def add(self, context, trajectory, source, times=None, candidates=None) -> int:
+    def add(self, context, trajectory, source, times=None, candidates=None,
+            noise_scale=1.0) -> int:
+        _store_noise(noise_scale)
         item_id = self.store.record_demonstration(context, trajectory, times, source=source)
         self._undo.append(item_id)
         return item_id
 
-    def replace(self, index, trajectory, context, times=None) -> int:
+    def replace(self, index, trajectory, context, times=None, noise_scale=None) -> int:
+        if noise_scale is not None:
+            _store_noise(noise_scale)
         replaces = self.store.item_ids[index]
         item_id = self.store.record_refinement(replaces, trajectory, context=context,
                                                times=times)
@@ -116,3 +127,9 @@ class StoreRecorder:
                              f"undone is {self.store.undoable} (recorded elsewhere)")
         self.store.undo()
         self._undo.pop()
+
+
+def _store_noise(noise_scale: float) -> None:
+    if noise_scale != 1.0:
+        raise ValueError(f"Expected noise_scale 1 for a store (it records no per-item noise), "
+                         f"got {noise_scale!r}")

@@ -38,6 +38,7 @@ from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from .choosers import CandidateChooser
 from .exploration import ExplorationRule, make_exploration_rule
+from .learn_rules import LearnRule
 from .observers import SessionObserver
 from .protocols import Execution, Teacher, World
 from .recorders import Recorder, SkillRecorder
@@ -335,7 +336,16 @@ class TeachingSession:
 
     def explore(self, candidate: int, learn=None) -> tuple[GatedExecution, SessionItem | None]:
         """Alg. 3: execute candidate ``candidate`` through the gate (it must be certain) and
-        learn (reached context, executed trajectory), unless ``learn(execution)`` says no.
+        learn (reached context, executed trajectory), unless ``learn`` says no.
+
+        Parameters
+        ----------
+        candidate : int
+        learn : LearnRule or callable, optional
+            A :class:`~teachable.teaching.learn_rules.LearnRule` (its ``noise_scale(session,
+            gated)`` gives the item's multiplier of sigma_s^2, or None: not learned), or
+            ``learn(execution) -> bool`` (True: learned as a human demonstration would be).
+            Default: always learned, as in the thesis.
 
         Returns
         -------
@@ -348,10 +358,15 @@ class TeachingSession:
         self._visited[j] = True
         self._mark("explore", j)
         execution: Execution = gated.execution
-        if learn is not None and not learn(execution):
+        if isinstance(learn, LearnRule):
+            noise_scale = learn.noise_scale(self, gated)
+        else:
+            noise_scale = 1.0 if learn is None or learn(execution) else None
+        if noise_scale is None:
             return gated, None
         self._check_inside(execution.trajectory, "the executed path")
-        item_id = self._recorder.add(execution.reached, execution.trajectory, "exploration")
+        item_id = self._recorder.add(execution.reached, execution.trajectory, "exploration",
+                                     noise_scale=noise_scale)
         self.explorations += 1
         return gated, self._added(SessionItem("exploration", execution.reached,
                                               execution.trajectory, item_id, candidate=j))
@@ -359,14 +374,17 @@ class TeachingSession:
     # ------------------------------------------------------------------ Alg. 4: refinement
     def correct(self, context, trajectory, times=None) -> SessionItem:
         """Alg. 4: a corrected trajectory for ``context`` replaces that context's
-        demonstration, or is added when the context has none."""
+        demonstration, or is added when the context has none; a human's correction counts as
+        a human item (``noise_scale`` 1, also when it replaces a self-explored sample)."""
         context = check_context(context, self._skill.n_context_dims)
         self._check_inside(trajectory, "the correction")
         index = self._skill.find_demonstration(context)
         if index is None:
             item_id = self._recorder.add(context, trajectory, "refinement", times)
         else:
-            item_id = self._recorder.replace(index, trajectory, context, times)
+            scale = None if self._skill.demonstrations[index].noise_scale == 1.0 else 1.0
+            item_id = self._recorder.replace(index, trajectory, context, times,
+                                             noise_scale=scale)
         self.refinements += 1
         candidate = None if self._set is None else self._set.index_of(context)
         self._mark("refine", candidate)

@@ -29,3 +29,23 @@ quick:
   seeds: 2
   max_iterations: 10
   sensitivity: {length_scale: [], noise: [], clean: false, rules: []}
+  evaluate: {every: 5}
+# Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
+# certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
+# iteration 1, every `every` iterations and at the end, executing each certain cell in a second
+# arm and judging it by teaching/acceptance.py's ARM_ACCEPTANCE (fixed, from the issue).
+evaluate: {cells_per_side: 4, every: 30}
+compare_active_request: true
+# Variants of Alg. 3 (the thesis' rule kept): learn rules (teaching/learn_rules.py) and the
+# robot asking to refine its worst samples (teaching/exploration.py, RefineWorst). Tolerances
+# are the acceptance test's end tolerance (2 cm); 10 x sigma_s^2 for explored items; a shape
+# 20 % longer or jerkier than the human neighbours (the target's 1.2); a refinement budget of 2
+# (a third of the items active request alone needs beyond the 3 initial ones, about 7).
+variants:
+  clean: {learn: {clean: {reach_tolerance: 0.02}}}
+  explored-noise: {learn: {explored-noise: {scale: 10}}}
+  evidence: {learn: {evidence: {tolerance: 0.02}}}
+  shape: {learn: {shape: {max_cost: 1.2}}}
+  refine-worst: {refine: {max_cost: 1.2, budget: 2}}
+  all: {learn: [{clean: {reach_tolerance: 0.02}}, {evidence: {tolerance: 0.02}}],
+        refine: {max_cost: 1.2, budget: 2}}

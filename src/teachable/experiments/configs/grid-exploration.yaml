@@ -20,6 +20,21 @@ teacher: {imperfection: 0.01}
 world: {tracking_noise: 0.02, lag: 0.1}
 workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
 snapshot_seed: 0
+# Issue 13: the false certainty of every strategy (teaching/acceptance.py, SHEET_ACCEPTANCE, on
+# the commanded paths of the certain goals) and variants of Alg. 3 with the thesis' rule kept
+# (teaching/learn_rules.py, RefineWorst in teaching/exploration.py). Tolerances: the acceptance
+# test's end tolerance (0.5 cm); 10 x sigma_s^2 for explored items; a shape 20 % longer or
+# jerkier than the human neighbours; a refinement budget of 2 (about a third of the 8 requests
+# active request alone needs on the 18 x 18 grid beyond the 3 initial demonstrations).
+variants:
+  clean: {learn: {clean: {reach_tolerance: 0.5}}}
+  explored-noise: {learn: {explored-noise: {scale: 10}}}
+  evidence: {learn: {evidence: {tolerance: 0.5}}}
+  shape: {learn: {shape: {max_cost: 1.2}}}
+  refine-worst: {refine: {max_cost: 1.2, budget: 2}}
+  all: {learn: [{clean: {reach_tolerance: 0.5}}, {evidence: {tolerance: 0.5}}],
+        refine: {max_cost: 1.2, budget: 2}}
+compare_active_request: true
 quick:
   seeds: 4
   max_iterations: 10

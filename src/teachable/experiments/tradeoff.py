@@ -1,0 +1,62 @@
+"""The trade-off of issue 13, one figure per grid experiment: human effort (demonstrations +
+refinements, x) against the final false-certainty rate and the final path RMSE (y), one point per
+strategy (active request alone, the thesis' Alg. 3, each variant), with 95 % CIs over seeds; and
+the reading of which strategy dominates."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..plotting import plt
+
+__all__ = ["tradeoff_points", "tradeoff_figure", "dominating"]
+
+
+def tradeoff_points(strategies: dict, rmse_key: str) -> dict[str, dict]:
+    """Per strategy: ``{"humans", "false_certainty", "rmse"}`` (each a mean/low/high dict)
+    from a summary's strategy entries (keys ``final_human_items``, ``final_false_certainty``
+    and ``rmse_key``)."""
+    return {name: {"humans": e["final_human_items"], "false_certainty": e["final_false_certainty"],
+                   "rmse": e[rmse_key]}
+            for name, e in strategies.items() if "final_false_certainty" in e}
+
+
+def dominating(points: dict[str, dict]) -> list[str]:
+    """The strategies no other strategy beats on all three means (fewer or as many human items,
+    lower or equal false certainty and RMSE, strictly better in one): the Pareto front."""
+    def value(p, key):
+        v = p[key]["mean"]
+        return np.inf if v is None or not np.isfinite(v) else v
+
+    keys = ("humans", "false_certainty", "rmse")
+    front = []
+    for name, p in points.items():
+        beaten = any(all(value(q, k) <= value(p, k) for k in keys)
+                     and any(value(q, k) < value(p, k) for k in keys)
+                     for other, q in points.items() if other != name)
+        if not beaten:
+            front.append(name)
+    return front
+
+
+def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
+    """Two panels: false certainty and RMSE against human items, with CIs as error bars."""
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
+    for k, (name, p) in enumerate(points.items()):
+        color = f"C{k % 10}"
+        for ax, key in zip(axes, ("false_certainty", "rmse"), strict=True):
+            x, y = p["humans"], p[key]
+            if y["mean"] is None or not np.isfinite(y["mean"]):
+                continue
+            ax.errorbar([x["mean"]], [y["mean"]],
+                        xerr=[[x["mean"] - x["low"]], [x["high"] - x["mean"]]],
+                        yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
+                        fmt="o", color=color, capsize=3, label=name)
+    axes[0].set_ylabel("final false-certainty rate (certain, failing the acceptance test)")
+    axes[1].set_ylabel(rmse_label)
+    for ax in axes:
+        ax.set_xlabel("human items (demonstrations + refinements)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    figure.suptitle(title, fontsize=10)
+    return figure
