@@ -102,7 +102,7 @@ class _SkillStates(SessionObserver):
 
 
 def _refine_each(session: TeachingSession, teacher: KinestheticTeacher, states: _SkillStates,
-                 config: dict) -> tuple[list[dict], dict, list, list]:
+                 config: dict, judge=None) -> tuple[list[dict], dict, list, list]:
     """Execute and refine (Alg. 4) the goals ``config["execute"]`` in turn.
 
     Returns the execution rows, per context the first and last state index of its refinement,
@@ -116,6 +116,8 @@ def _refine_each(session: TeachingSession, teacher: KinestheticTeacher, states: 
         before, recorded = len(states.states) - 1, len(teacher.recordings)
         steps = refine(session, teacher, goals[c], max_refinements=config["max_refinements"])
         bounds[c] = (before, len(states.states) - 1)
+        if judge is not None:
+            judge(f"after context {c + 1}")
         for k, step in enumerate(steps):
             row = execution_row(step.execution, goals[c], step.uncertainty, unc_max)
             judged = teacher.judge(goals[c], step.execution.trajectory)
@@ -154,7 +156,7 @@ def _moves(states: list[dict], bounds: dict, keep_paths: bool) -> dict:
 
 def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool = False,
                         space: str = "cartesian", keep_paths: bool = False,
-                        images: bool = False) -> dict:
+                        images: bool = False, certainty: bool = False) -> dict:
     """Thesis §4.2.1: demonstrate goals ``initial``, then execute and refine the goals ``execute``
     one after the other; the state of the skill is recorded after every item.
 
@@ -169,7 +171,8 @@ def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool 
     if space == "joint":
         settings, unc_max = joint_settings(config, settings)
     started = time.perf_counter()
-    with make_world(config, scene, seed, space) as world:
+    with make_world(config, scene, seed, space) as world, \
+            _evaluation_world(config, scene, seed, certainty) as judge_world:
         teacher = make_teacher(config, world, seed)
         reference = np.array([teacher.ideal_path(g, settings["n_steps"]) for g in goals])
         skill = make_skill(settings)
@@ -181,14 +184,25 @@ def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool 
         states.record(skill, None)
         session = TeachingSession(skill, goals, unc_max=unc_max, world=world,
                                   slow_speed=config["slow_speed"], observers=[states])
-        executions, bounds, last_steps, corrections = _refine_each(session, teacher, states,
-                                                                   config)
+        certainty_points: list[dict] = []
+
+        def judge(when: str) -> None:      # issue 13: false certainty over the six goals
+            certainty_points.append({"after": when, **judge_certain(
+                skill, judge_world, goals, reference, unc_max),
+                "human_items": len(config["initial"]) + session.refinements})
+
+        if certainty:
+            judge("initial demonstrations")
+        executions, bounds, last_steps, corrections = _refine_each(
+            session, teacher, states, config, judge if certainty else None)
         final = _final_executions(session, config["execute"])
         out = {"states": states.states, "executions": executions, "final": final,
                "moves": _moves(states.states, bounds, keep_paths),
                "teacher_contacts": sum(r.info["pole_contact"] for r in teacher.recordings),
                "refit_seconds": states.refit_seconds, "seconds": time.perf_counter() - started,
                "unc_max": unc_max, "goals": goals}
+        if certainty:
+            out["certainty"] = certainty_points
         first_c3, last_c3 = last_steps[0].execution, last_steps[-1].execution
         if keep_paths:
             out["paths"] = {"demonstrations": [r.info["ee_path"]
@@ -243,7 +257,8 @@ def run_refinement(config: dict, seed: int) -> dict:
     demonstrations' random streams, and the sensitivity sweep."""
     snap = seed == config["snapshot_seed"]
     out: dict = {"seed": seed, "modes": {}, "sensitivity": {}}
-    fixed = refinement_protocol(config, seed, config["skill"], keep_paths=snap, images=snap)
+    fixed = refinement_protocol(config, seed, config["skill"], keep_paths=snap, images=snap,
+                                certainty=True)
     out["images"] = fixed.pop("images", None)
     out["modes"]["fixed"] = fixed
     if config.get("refit", True):

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..worlds.arm import N_JOINTS
+from .arm_certainty import certainty_figures
 from .arm_setup import CONTEXT_COLORS, make_scene
 from .common import write_csv
 
@@ -234,7 +235,7 @@ def _uncertainty_figure(summary, config):
 
 
 def _outputs_exploration(summary, runs, config, out):
-    files = []
+    files = certainty_figures(summary, config, out)
     rows = [{"seed": r["seed"], "iteration": i + 1,
              **{k: r["series"][k][i] for k in r["series"]}}
             for r in runs for i in range(len(r["series"]["certain_fraction"]))]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arm_certainty import certainty_report, refinement_certainty_report
 from .drawing_report import fmt
 
 #: Thesis §4.2.1 / Fig. 4.6: refinements given per context (one run on Darias).
@@ -164,6 +165,7 @@ def report_refinement(summary: dict, config: dict) -> str:
               "(PyBullet TinyRenderer), `predictions_3d.png` (Fig. 4.7), `refinement_c3.png` "
               "(Fig. 4.8), `uncertainty.png` (Fig. 4.9), `rmse_per_context.png` (Fig. 4.10); "
               "`states.csv`, `executions.csv`, `sensitivity.csv`.", ""]
+    lines += refinement_certainty_report(summary)
     return "\n".join(lines)
 
 
@@ -314,6 +316,7 @@ def report_exploration(summary: dict, config: dict) -> str:
               "Figures: `curves.png`, `certainty_maps.png` (Fig. 4.13), `grid_rmse.png` "
               "(Fig. 4.12), `predictions_3d.png`, `camera_explored.png`; `runs.csv`, "
               "`executions.csv`, `grid_cells.csv`.", ""]
+    lines += certainty_report(summary, config)
     return "\n".join(lines)
 
 

@@ -92,6 +92,15 @@ def _summarize_refinement(runs, config):
         summary["modes"][mode] = entry
     for key in runs[0]["sensitivity"]:
         summary["sensitivity"][key] = _digest_stats([r["sensitivity"][key] for r in runs])
+    points = [r["modes"]["fixed"].get("certainty") for r in runs]
+    if all(points):
+        summary["false_certainty"] = {
+            p["after"]: {"rate": mean_ci([q[i]["rate"] for q in points
+                                          if q[i]["rate"] is not None]),
+                         **{k: int(sum(q[i][k] for q in points))
+                            for k in ("tested", "failed", "end", "path", "length", "unsafe")},
+                         "human_items": mean_ci([q[i]["human_items"] for q in points])}
+            for i, p in enumerate(points[0])}
     summary["teacher_contacts"] = mean_ci([r["modes"]["fixed"]["teacher_contacts"]
                                            for r in runs])
     goals = np.asarray(runs[0]["modes"]["fixed"]["goals"])

@@ -28,12 +28,12 @@ from ..teaching import (
 )
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
-from .tradeoff import tradeoff_figure, tradeoff_points
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
     report_active_request,
     report_grid_exploration,
     report_self_exploration,
 )
+from .tradeoff import tradeoff_figure, tradeoff_points
 
 STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
                    "self-exploration": "C1", "active-request": "C3",

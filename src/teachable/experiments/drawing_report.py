@@ -230,7 +230,8 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)
         lines += ["", "**Trade-off** (`tradeoff.png`: human items against final false "
-                  "certainty and RMSE). Not beaten on all three means by any other strategy: "
+                  "certainty and RMSE). Not beaten on all four means (human items, false "
+                  "certainty, RMSE, certain fraction at the end) by any other strategy: "
                   + ", ".join(f"*{n}*" for n in front) + "."]
         ar = s.get("active-request")
         if ar is not None:

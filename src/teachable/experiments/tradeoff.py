@@ -17,18 +17,21 @@ def tradeoff_points(strategies: dict, rmse_key: str) -> dict[str, dict]:
     from a summary's strategy entries (keys ``final_human_items``, ``final_false_certainty``
     and ``rmse_key``)."""
     return {name: {"humans": e["final_human_items"], "false_certainty": e["final_false_certainty"],
-                   "rmse": e[rmse_key]}
+                   "rmse": e[rmse_key], "certain": e["final_certain_fraction"]}
             for name, e in strategies.items() if "final_false_certainty" in e}
 
 
 def dominating(points: dict[str, dict]) -> list[str]:
-    """The strategies no other strategy beats on all three means (fewer or as many human items,
-    lower or equal false certainty and RMSE, strictly better in one): the Pareto front."""
+    """The strategies no other strategy beats on all four means (fewer or as many human items,
+    lower or equal false certainty and RMSE, as large or a larger certain fraction at the end,
+    strictly better in one): the Pareto front. A strategy that certifies less is not beaten
+    by one that certifies more only because its few certain goals are right."""
     def value(p, key):
         v = p[key]["mean"]
-        return np.inf if v is None or not np.isfinite(v) else v
+        v = np.inf if v is None or not np.isfinite(v) else v
+        return -v if key == "certain" else v
 
-    keys = ("humans", "false_certainty", "rmse")
+    keys = ("humans", "false_certainty", "rmse", "certain")
     front = []
     for name, p in points.items():
         beaten = any(all(value(q, k) <= value(p, k) for k in keys)
@@ -51,7 +54,8 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
             ax.errorbar([x["mean"]], [y["mean"]],
                         xerr=[[x["mean"] - x["low"]], [x["high"] - x["mean"]]],
                         yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
-                        fmt="o", color=color, capsize=3, label=name)
+                        fmt="o", color=color, capsize=3,
+                        label=f"{name} (certain at the end {p['certain']['mean']:.0%})")
     axes[0].set_ylabel("final false-certainty rate (certain, failing the acceptance test)")
     axes[1].set_ylabel(rmse_label)
     for ax in axes:

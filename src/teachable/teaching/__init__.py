@@ -17,6 +17,7 @@
   :data:`SHEET_ACCEPTANCE` — the user's fixed acceptance tests that count false certainties.
 """
 
+from .acceptance import ARM_ACCEPTANCE, SHEET_ACCEPTANCE, AcceptanceTest, false_certainty
 from .choosers import CandidateChooser, SessionView
 from .exploration import (
     EXPLORATION_RULES,
@@ -28,7 +29,6 @@ from .exploration import (
     make_exploration_rule,
     self_explore,
 )
-from .acceptance import ARM_ACCEPTANCE, SHEET_ACCEPTANCE, AcceptanceTest, false_certainty
 from .learn_rules import (
     LEARN_RULES,
     AllOf,

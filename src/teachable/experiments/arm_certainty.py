@@ -1,0 +1,143 @@
+"""Issue 13 on the arm: the report section and the figures of false certainty and the
+trade-off of ``arm-exploration`` (numbers from ``summary["strategies"]``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..plotting import plt, save
+from ..teaching import ARM_ACCEPTANCE
+from .drawing_report import fmt
+from .tradeoff import dominating, tradeoff_figure, tradeoff_points
+
+__all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report"]
+
+
+def refinement_certainty_report(summary: dict) -> list[str]:
+    """``arm-refinement``'s false certainty over its six goals after each refined context."""
+    fc = summary.get("false_certainty")
+    if not fc:
+        return []
+    lines = ["### False certainty (beyond the thesis)", "",
+             "Of the six goals, those certain (unc < unc_max) executed on a second arm and "
+             f"judged by the fixed acceptance test ({ARM_ACCEPTANCE.describe()}, no contact, "
+             "no joint-limit violation); fixed hyperparameters. Human items = the 3 "
+             "demonstrations + the corrections so far.", "",
+             "| after | false certainty | failed/certain (end, path, length, unsafe) | "
+             "human items |", "|---|---|---|---|"]
+    for when, e in fc.items():
+        lines.append(f"| {when} | {fmt(e['rate'], 2)} | {e['failed']}/{e['tested']} "
+                     f"({e['end']}, {e['path']}, {e['length']}, {e['unsafe']}) | "
+                     f"{fmt(e['human_items'], 1)} |")
+    return [*lines, ""]
+
+
+def _cm(stat: dict) -> dict:
+    return {k: (None if v is None else v * 100) for k, v in stat.items() if k != "n"}
+
+
+def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
+    """Per strategy, which of the issue's arm targets it met at the end: mean false certainty
+    <= 5 %, grid path RMSE <= 3 cm, length ratio of certain cells <= 1.2, no learned execution
+    with a contact or limit violation, every cell certain in every seed, human items at most a
+    third of active request alone's (counted in all, and beyond the initial demonstrations)."""
+    ar = strategies.get("active-request")
+    out = {}
+    for name, e in strategies.items():
+        if name == "active-request":
+            continue
+        humans = e["final_human_items"]["mean"]
+        checks = {"false_certainty": e["final_false_certainty"]["mean"] is not None
+                  and e["final_false_certainty"]["mean"] <= 0.05,
+                  "rmse": e["final_rmse"]["mean"] <= 0.03,
+                  "length": e["final_length_ratio_certain"]["mean"] is not None
+                  and e["final_length_ratio_certain"]["mean"] <= 1.2,
+                  "learned_unsafe": e["learned_unsafe"] == 0,
+                  "all_certain": e["all_certain"] == e["runs"]}
+        if ar is not None:
+            total = ar["final_human_items"]["mean"]
+            checks["third_of_items"] = humans <= total / 3
+            checks["third_of_extra_items"] = humans - n_initial <= (total - n_initial) / 3
+        out[name] = checks
+    return out
+
+
+def certainty_report(summary: dict, config: dict) -> list[str]:
+    """The Markdown section: every strategy's false certainty, effort and quality, the
+    trade-off's front and the targets."""
+    s = summary.get("strategies") or {}
+    if not s:
+        return []
+    lines = ["### False certainty and self-exploration that keeps quality (beyond the thesis)",
+             "",
+             f"A certain cell (unc < {config['unc_max']}: the gate runs it at full speed) is "
+             "*falsely certain* when its execution fails the fixed acceptance test: "
+             f"{ARM_ACCEPTANCE.describe().replace(' m ', ' ')} (tolerances in m: end 0.02, "
+             "path 0.03), no contact, no joint-limit violation. Measured on an evenly spaced "
+             f"{config.get('evaluate', {}).get('cells_per_side', 4)} x "
+             f"{config.get('evaluate', {}).get('cells_per_side', 4)} sub-grid of the cells, "
+             "executed on a second arm (the teaching's random streams untouched) at iteration "
+             f"1, every {config.get('evaluate', {}).get('every', 30)} iterations and at the end. "
+             "Human items = demonstrations + refinements, the 3 initial ones included. "
+             "RMSE over the whole grid (predicted paths against the teacher's).", "",
+             "| strategy | false certainty at the evaluated iterations | final (pooled "
+             "failed/certain; end, path, length, unsafe) | human items | grid path RMSE [cm] "
+             "| length ratio, certain cells | certain at the end | all certain | learned "
+             "unsafe |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, e in s.items():
+        curve = e["false_certainty"]
+        points = ", ".join(f"{it}: {m:.2f}" if m is not None and np.isfinite(m) else f"{it}: –"
+                           for it, m in zip(curve["iteration"], curve["mean"], strict=True))
+        p = e["final_pooled"]
+        lines.append(f"| {name} | {points} | {fmt(e['final_false_certainty'], 2)} "
+                     f"({p['failed']}/{p['tested']}; {p['end']}, {p['path']}, {p['length']}, "
+                     f"{p['unsafe']}) | {fmt(e['final_human_items'], 1)} | "
+                     f"{fmt(_cm(e['final_rmse']), 1)} | "
+                     f"{fmt(e['final_length_ratio_certain'], 2)} | "
+                     f"{fmt(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
+                     f"| {e['learned_unsafe']} |")
+    front = dominating(tradeoff_points(s, "final_rmse"))
+    met = targets(s, config["n_initial"])
+    full = [n for n, c in met.items() if all(c.values())]
+    lines += ["", "**Trade-off** (`tradeoff.png`). Not beaten on all four means (human items, "
+              "false certainty, RMSE, certain fraction) by another strategy: "
+              + ", ".join(f"*{n}*" for n in front) + ".", "",
+              "**Targets** (final false certainty <= 5 %, grid RMSE <= 3 cm, length ratio "
+              "<= 1.2, 0 learned unsafe executions, every cell certain, at most a third of "
+              "active request alone's human items): "
+              + ("met by " + ", ".join(full) if full else "met by no strategy") + ". Per "
+              "strategy, the checks passed: "
+              + "; ".join(f"{n}: {', '.join(k for k, v in c.items() if v) or 'none'}"
+                          for n, c in met.items()) + ".", ""]
+    return lines
+
+
+def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
+    """``false_certainty.png`` (per evaluated iteration) and ``tradeoff.png``."""
+    s = summary.get("strategies") or {}
+    if not s:
+        return []
+    figure, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    for k, (name, e) in enumerate(s.items()):
+        c = e["false_certainty"]
+        mean = np.array([np.nan if v is None else v for v in c["mean"]], float)
+        low = np.array([np.nan if v is None else v for v in c["low"]], float)
+        high = np.array([np.nan if v is None else v for v in c["high"]], float)
+        ax.plot(c["iteration"], mean, marker="o", color=f"C{k % 10}", label=name)
+        ax.fill_between(c["iteration"], low, high, color=f"C{k % 10}", alpha=0.15, lw=0)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("false-certainty rate")
+    ax.set_title(f"arm-exploration: certain cells failing the acceptance test (mean, 95% CI, "
+                 f"{len(summary['seeds'])} seeds)", fontsize=9)
+    ax.legend(fontsize=7)
+    files = [save(figure, out / "false_certainty.png")]
+    points = tradeoff_points(s, "final_rmse")
+    for p in points.values():
+        p["rmse"] = _cm(p["rmse"])
+    files.append(save(tradeoff_figure(
+        points, f"arm-exploration, {config['grid_size']} x {config['grid_size']} grid: the end "
+        f"of every strategy, mean and 95% CI over {len(summary['seeds'])} seeds",
+        "final grid path RMSE [cm]"), out / "tradeoff.png"))
+    return files
