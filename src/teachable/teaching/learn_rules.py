@@ -20,6 +20,8 @@ The rules (all small, each one mechanism):
 * :class:`EvidenceNoise` — uncertainty that reacts to evidence: an execution that ended a
   distance d from where it was sent is learned with noise ``(1 + (d / tolerance)^2)`` sigma_s^2,
   so a region where the robot missed stays uncertain (and a human is asked there);
+* :class:`OwnVariance` — an explored item is the model's own guess: its noise is
+  sigma_s^2 plus the posterior variance the model gave the prediction it executed;
 * :class:`ShapeFilter` — a cost on path shape relative to the neighbouring human data (thesis
   §5): not learned when :func:`shape_cost` exceeds ``max_cost``;
 * :class:`AllOf` — several rules at once (not learned if any says so; the scales multiply).
@@ -40,6 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession
 
 __all__ = ["LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise",
+           "OwnVariance",
            "ShapeFilter", "AllOf", "shape_cost", "human_items", "LEARN_RULES",
            "make_learn_rule"]
 
@@ -145,6 +148,17 @@ class EvidenceNoise(LearnRule):
 
     def noise_scale(self, session, gated) -> float:
         return 1.0 + (reach_error(gated) / self.tolerance) ** 2
+
+
+class OwnVariance(LearnRule):
+    """An explored item is the robot's own guess: learned with noise ``sigma_s^2 + s^2(c)``,
+    the posterior weight variance the model itself gave the prediction it executed (a label
+    known only up to the model's own error), i.e. ``noise_scale = 1 + s^2(c) / sigma_s^2``."""
+
+    name = "own-variance"
+
+    def noise_scale(self, session, gated) -> float:
+        return 1.0 + float(gated.prediction.weight_variance) / float(session.skill.noise_)
 
 
 def human_items(session: TeachingSession) -> list[int]:
@@ -261,7 +275,7 @@ def _check_scale(value) -> float:
 
 LEARN_RULES: dict[str, type[LearnRule]] = {
     cls.name: cls for cls in (LearnAlways, LearnClean, ExploredNoise, EvidenceNoise,
-                              ShapeFilter)}
+                              OwnVariance, ShapeFilter)}
 
 
 def make_learn_rule(spec) -> LearnRule:
