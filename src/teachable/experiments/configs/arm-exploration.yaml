@@ -36,7 +36,8 @@ quick:
 # arm and judging it by teaching/acceptance.py's ARM_ACCEPTANCE (fixed, from the issue).
 evaluate: {cells_per_side: 4, every: 30}
 compare_active_request: true
-# Variants of Alg. 3 (the thesis' rule kept): learn rules (teaching/learn_rules.py) and the
+# Variants of Alg. 3 (the thesis' rule kept): learn rules (teaching/learn_rules.py;
+# own-variance: an explored item's noise is sigma_s^2 plus the model's own s^2 at it) and the
 # robot asking to refine its worst samples (teaching/exploration.py, RefineWorst). Tolerances
 # are the acceptance test's end tolerance (2 cm); 10 x sigma_s^2 for explored items; a shape
 # 20 % longer or jerkier than the human neighbours (the target's 1.2); a refinement budget of 2
@@ -46,6 +47,7 @@ variants:
   explored-noise: {learn: {explored-noise: {scale: 10}}}
   evidence: {learn: {evidence: {tolerance: 0.02}}}
   shape: {learn: {shape: {max_cost: 1.2}}}
+  own-variance: {learn: own-variance}
   refine-worst: {refine: {max_cost: 1.2, budget: 2}}
   all: {learn: [{clean: {reach_tolerance: 0.02}}, {evidence: {tolerance: 0.02}}],
         refine: {max_cost: 1.2, budget: 2}}

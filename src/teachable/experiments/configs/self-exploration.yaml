@@ -15,7 +15,8 @@ workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
 snapshot_seed: 0
 # Issue 13: the false certainty of every strategy (teaching/acceptance.py, SHEET_ACCEPTANCE, on
 # the commanded paths of the certain goals) and variants of Alg. 3 with the thesis' rule kept
-# (teaching/learn_rules.py, RefineWorst in teaching/exploration.py). Tolerances: the acceptance
+# (teaching/learn_rules.py; own-variance: an explored item's noise is sigma_s^2 plus the model's
+# own s^2 at it; RefineWorst in teaching/exploration.py). Tolerances: the acceptance
 # test's end tolerance (0.5 cm); 10 x sigma_s^2 for explored items; a shape 20 % longer or
 # jerkier than the human neighbours; a refinement budget of 2 (about a third of the 8 requests
 # active request alone needs on the 18 x 18 grid beyond the 3 initial demonstrations).
@@ -24,6 +25,7 @@ variants:
   explored-noise: {learn: {explored-noise: {scale: 10}}}
   evidence: {learn: {evidence: {tolerance: 0.5}}}
   shape: {learn: {shape: {max_cost: 1.2}}}
+  own-variance: {learn: own-variance}
   refine-worst: {refine: {max_cost: 1.2, budget: 2}}
   all: {learn: [{clean: {reach_tolerance: 0.5}}, {evidence: {tolerance: 0.5}}],
         refine: {max_cost: 1.2, budget: 2}}
