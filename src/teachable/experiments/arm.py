@@ -316,8 +316,9 @@ class _CertaintyWatch(SessionObserver):
     ``every`` iterations; the loop's driver adds the final state."""
 
     def __init__(self, world: ArmWorld, cells: np.ndarray, reference: np.ndarray,
-                 every: int) -> None:
+                 every: int, first: dict | None = None) -> None:
         self.world, self.cells, self.reference, self.every = world, cells, reference, every
+        self.first = first          # iteration 1 is shared by every strategy of a seed
         self.points: list[dict] = []
 
     def judge(self, session, iteration: int) -> None:
@@ -329,7 +330,9 @@ class _CertaintyWatch(SessionObserver):
                             "human_items": session.human_demonstrations + session.refinements})
 
     def on_state(self, session, record) -> None:
-        if record.iteration == 1 or record.iteration % self.every == 0:
+        if record.iteration == 1 and self.first is not None:
+            self.points.append(dict(self.first))
+        elif record.iteration == 1 or record.iteration % self.every == 0:
             self.judge(session, record.iteration)
 
 
@@ -410,12 +413,13 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     max_iterations: int | None = None, snapshot: bool | None = None,
                     clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
                     learn=None, refine_worst: dict | None = None, request: bool = False,
-                    certainty: bool = False) -> dict:
+                    certainty: bool = False, first_certainty: dict | None = None) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
     spec; ``request``: active request alone instead of Alg. 3; ``certainty``: measure the
-    false certainty on the config's evaluation cells in a second world, issue 13)."""
+    false certainty on the config's evaluation cells in a second world, issue 13;
+    ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy)."""
     settings = settings or config["skill"]
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -439,7 +443,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
         if certainty:
             cells = evaluation_cells(config["grid_size"], evaluate.get("cells_per_side", 4))
             observers.append(_CertaintyWatch(judge_world, cells, reference,
-                                             evaluate.get("every", 30)))
+                                             evaluate.get("every", 30), first_certainty))
         session = TeachingSession(skill, grid, unc_max=config["unc_max"], world=world,
                                   rule=rule, stopping=config["stopping"],
                                   random_state=seed_rng(seed, 2), observers=observers)
@@ -498,13 +502,15 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     its false certainty."""
     out = run_exploration(config, seed, certainty=True)
     out["strategies"] = {}
+    first = out["certainty"][0]
     if config.get("compare_active_request"):
         out["strategies"]["active-request"] = _strategy_digest(run_exploration(
-            config, seed, snapshot=False, request=True, certainty=True))
+            config, seed, snapshot=False, request=True, certainty=True,
+            first_certainty=first))
     for name, spec in (config.get("variants") or {}).items():
         out["strategies"][f"self-exploration, {name}"] = _strategy_digest(run_exploration(
             config, seed, snapshot=False, certainty=True, learn=spec.get("learn"),
-            refine_worst=spec.get("refine")))
+            refine_worst=spec.get("refine"), first_certainty=first))
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
     thesis_rule = "max-uncertainty-below-trigger"

@@ -101,8 +101,9 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]
-    lines += ["", "**Trade-off** (`tradeoff.png`). Not beaten on all four means (human items, "
-              "false certainty, RMSE, certain fraction) by another strategy: "
+    lines += ["", "**Trade-off** (`tradeoff.png`). Among the strategies that made the grid certain "
+              "(mean certain fraction >= 0.99), not beaten on human items, false certainty and "
+              "RMSE together by another: "
               + ", ".join(f"*{n}*" for n in front) + ".", "",
               "**Targets** (final false certainty <= 5 %, grid RMSE <= 3 cm, length ratio "
               "<= 1.2, 0 learned unsafe executions, every cell certain, at most a third of "
@@ -125,8 +126,9 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
         mean = np.array([np.nan if v is None else v for v in c["mean"]], float)
         low = np.array([np.nan if v is None else v for v in c["low"]], float)
         high = np.array([np.nan if v is None else v for v in c["high"]], float)
-        ax.plot(c["iteration"], mean, marker="o", color=f"C{k % 10}", label=name)
-        ax.fill_between(c["iteration"], low, high, color=f"C{k % 10}", alpha=0.15, lw=0)
+        color = plt.get_cmap("tab20")(k % 20)
+        ax.plot(c["iteration"], mean, marker="o", color=color, label=name)
+        ax.fill_between(c["iteration"], low, high, color=color, alpha=0.15, lw=0)
     ax.set_xlabel("iteration")
     ax.set_ylabel("false-certainty rate")
     ax.set_title(f"arm-exploration: certain cells failing the acceptance test (mean, 95% CI, "

@@ -468,7 +468,7 @@ def _certainty_figure(summary):
     """False certainty and human items per iteration, every strategy."""
     figure, axes = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
     for k, (name, entry) in enumerate(summary["strategies"].items()):
-        color = STRATEGY_COLORS.get(name, f"C{k % 10}")
+        color = plt.get_cmap("tab20")(k % 20)       # one colour per strategy (up to 20)
         _band(axes[0], entry["false_certainty"], color, name)
         _band(axes[1], entry["human_items"], color, name)
     axes[0].set_title(f"false certainty: certain goals (unc < {summary['unc_max']}) failing "

@@ -230,8 +230,9 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)
         lines += ["", "**Trade-off** (`tradeoff.png`: human items against final false "
-                  "certainty and RMSE). Not beaten on all four means (human items, false "
-                  "certainty, RMSE, certain fraction at the end) by any other strategy: "
+                  "certainty and RMSE). Among the strategies that made the grid certain (mean "
+                  "certain fraction >= 0.99), not beaten on human items, false certainty and "
+                  "RMSE together by another: "
                   + ", ".join(f"*{n}*" for n in front) + "."]
         ar = s.get("active-request")
         if ar is not None:
@@ -246,5 +247,12 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
                       f"demonstrations: {extra:.2f}). Strategies that made every goal certain "
                       "in every seed while the mean RMSE over the certain goals never rose "
                       "above iteration 1: " + (", ".join(kept) if kept else "none") + "."]
+            flat = [n for n, e in s.items() if n != "active-request"
+                    and e["rmse_certain_rise"] <= 0 and e["final_human_items"]["mean"] <= bound]
+            lines += ["", "Strategies whose mean RMSE over the certain goals never rose above "
+                      f"iteration 1 with at most {bound:.2f} human items, whatever they "
+                      "certified: " + (", ".join(
+                          f"{n} (certain at the end {s[n]['final_certain_fraction']['mean']:.0%})"
+                          for n in flat) if flat else "none") + "."]
     lines.append("")
     return lines

@@ -21,22 +21,23 @@ def tradeoff_points(strategies: dict, rmse_key: str) -> dict[str, dict]:
             for name, e in strategies.items() if "final_false_certainty" in e}
 
 
-def dominating(points: dict[str, dict]) -> list[str]:
-    """The strategies no other strategy beats on all four means (fewer or as many human items,
-    lower or equal false certainty and RMSE, as large or a larger certain fraction at the end,
-    strictly better in one): the Pareto front. A strategy that certifies less is not beaten
-    by one that certifies more only because its few certain goals are right."""
+def dominating(points: dict[str, dict], min_certain: float = 0.99) -> list[str]:
+    """Among the strategies that made the grid certain (mean final certain fraction at least
+    ``min_certain``), those no other such strategy beats on all three means (as many or fewer
+    human items, as low or lower false certainty and RMSE, strictly better in one): the Pareto
+    front of the trade-off. A strategy that certified less is left out: its few certain goals
+    being right does not make the grid usable."""
     def value(p, key):
         v = p[key]["mean"]
-        v = np.inf if v is None or not np.isfinite(v) else v
-        return -v if key == "certain" else v
+        return np.inf if v is None or not np.isfinite(v) else v
 
-    keys = ("humans", "false_certainty", "rmse", "certain")
+    keys = ("humans", "false_certainty", "rmse")
+    eligible = {n: p for n, p in points.items() if value(p, "certain") >= min_certain}
     front = []
-    for name, p in points.items():
+    for name, p in eligible.items():
         beaten = any(all(value(q, k) <= value(p, k) for k in keys)
                      and any(value(q, k) < value(p, k) for k in keys)
-                     for other, q in points.items() if other != name)
+                     for other, q in eligible.items() if other != name)
         if not beaten:
             front.append(name)
     return front
@@ -46,7 +47,8 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
     """Two panels: false certainty and RMSE against human items, with CIs as error bars."""
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
     for k, (name, p) in enumerate(points.items()):
-        color = f"C{k % 10}"
+        color = plt.get_cmap("tab20")(k % 20)
+        marker = "os^Dv"[k % 5]
         for ax, key in zip(axes, ("false_certainty", "rmse"), strict=True):
             x, y = p["humans"], p[key]
             if y["mean"] is None or not np.isfinite(y["mean"]):
@@ -54,10 +56,11 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
             ax.errorbar([x["mean"]], [y["mean"]],
                         xerr=[[x["mean"] - x["low"]], [x["high"] - x["mean"]]],
                         yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
-                        fmt="o", color=color, capsize=3,
+                        fmt=marker, color=color, capsize=3,
                         label=f"{name} (certain at the end {p['certain']['mean']:.0%})")
     axes[0].set_ylabel("final false-certainty rate (certain, failing the acceptance test)")
-    axes[1].set_ylabel(rmse_label)
+    axes[1].set_ylabel(rmse_label + " (log)")
+    axes[1].set_yscale("log")
     for ax in axes:
         ax.set_xlabel("human items (demonstrations + refinements)")
         ax.grid(alpha=0.3)

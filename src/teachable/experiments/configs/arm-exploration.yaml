@@ -41,7 +41,8 @@ compare_active_request: true
 # robot asking to refine its worst samples (teaching/exploration.py, RefineWorst). Tolerances
 # are the acceptance test's end tolerance (2 cm); 10 x sigma_s^2 for explored items; a shape
 # 20 % longer or jerkier than the human neighbours (the target's 1.2); a refinement budget of 2
-# (a third of the items active request alone needs beyond the 3 initial ones, about 7).
+# (a third of the items active request alone needs beyond the 3 initial ones, about 7). The
+# combination of rules runs in the 2-D experiments only (cost).
 variants:
   clean: {learn: {clean: {reach_tolerance: 0.02}}}
   explored-noise: {learn: {explored-noise: {scale: 10}}}
@@ -49,5 +50,3 @@ variants:
   shape: {learn: {shape: {max_cost: 1.2}}}
   own-variance: {learn: own-variance}
   refine-worst: {refine: {max_cost: 1.2, budget: 2}}
-  all: {learn: [{clean: {reach_tolerance: 0.02}}, {evidence: {tolerance: 0.02}}],
-        refine: {max_cost: 1.2, budget: 2}}
