@@ -227,3 +227,38 @@ def test_refine_worst_in_the_loop_counts_human_items():
     actions = [r.action for r in records]
     assert actions.count("refine") == session.refinements <= 2
     assert session.refinements >= 1
+
+
+# ---------------------------------------------------------------------------- experiments
+def test_grid_variants_leave_the_thesis_runs_as_they_were():
+    """Adding active request and the variants to grid-exploration changes none of the
+    thesis' numbers (each strategy draws its own streams), and every strategy reports its
+    false certainty and human items."""
+    from teachable.experiments import drawing
+    from teachable.experiments.common import load_config
+
+    small = {"grid_size": 5, "max_iterations": 6, "compare_rules": [],
+             "compare_prior_means": []}
+    plain = load_config("grid-exploration", {**small, "variants": {},
+                                             "compare_active_request": False})
+    full = load_config("grid-exploration", small)
+    a, b = drawing.run_grid_exploration(plain, 3), drawing.run_grid_exploration(full, 3)
+    # (assert_equal: nan == nan, e.g. an RMSE over no certain goal)
+    np.testing.assert_equal(a["strategies"]["self-exploration"],
+                            b["strategies"]["self-exploration"])
+    assert set(b["strategies"]) == {"self-exploration", "active-request",
+                                    *(f"self-exploration, {n}" for n in full["variants"])}
+    summary = drawing.summarize([b], full)
+    for name, entry in summary["strategies"].items():
+        rate = entry["final_false_certainty"]["mean"]
+        assert rate is None or np.isnan(rate) or 0 <= rate <= 1, name
+        assert entry["final_human_items"]["mean"] >= full["n_initial"]
+        assert entry["final_pooled"]["failed"] <= entry["final_pooled"]["tested"]
+
+
+def test_evaluation_cells_are_an_even_sub_grid_with_corners():
+    from teachable.experiments.arm import evaluation_cells
+
+    cells = evaluation_cells(10, 4)
+    assert len(cells) == 16 and {0, 9, 90, 99} <= set(cells.tolist())
+    assert sorted({c % 10 for c in cells}) == [0, 3, 6, 9]
