@@ -125,19 +125,25 @@ class RefineWorst:
         self.budget = check_int(budget, "budget", 0)
         self.asked = 0
         self._judged: list[np.ndarray] = []      # contexts shown to the teacher
+        self._costs: dict[int, float] = {}      # item id -> cost, while the humans are the same
+        self._humans = -1
 
     def choose(self, session: TeachingSession) -> SessionItem | None:
         """The exploration item to refine next, or None."""
         if self.asked >= self.budget:
             return None
+        humans = session.human_demonstrations + session.refinements
+        if humans != self._humans:          # the neighbours changed: every cost may have
+            self._costs, self._humans = {}, humans
         worst, worst_cost = None, self.max_cost
         for item in session.items:
             if item.source != "exploration" or any(
                     np.allclose(item.context, c) for c in self._judged):
                 continue
-            cost = shape_cost(session, item.context, item.trajectory)
-            if cost > worst_cost:
-                worst, worst_cost = item, cost
+            if item.id not in self._costs:
+                self._costs[item.id] = shape_cost(session, item.context, item.trajectory)
+            if self._costs[item.id] > worst_cost:
+                worst, worst_cost = item, self._costs[item.id]
         return worst
 
     def refine(self, session: TeachingSession, teacher: Teacher,

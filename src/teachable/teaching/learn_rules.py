@@ -163,18 +163,18 @@ class OwnVariance(LearnRule):
 
 def human_items(session: TeachingSession) -> list[int]:
     """Indices of the skill's items that carry a human's path: every item but the session's
-    self-explored samples that no human corrected (those have ``noise_scale`` != 1 or are
-    exploration items of the session)."""
+    self-explored samples that no human corrected since."""
     skill = session.skill
-    explored = [item.context for item in session.items if item.source == "exploration"]
-    corrected = [item.context for item in session.items if item.source == "refinement"]
-    out = []
-    for i, d in enumerate(skill.demonstrations):
-        own = any(np.allclose(d.context, c) for c in explored)
-        fixed = any(np.allclose(d.context, c) for c in corrected)
-        if not own or fixed:
-            out.append(i)
-    return out
+    if not skill.demonstrations:
+        return []
+    contexts = skill.contexts
+    own = np.zeros(len(contexts), bool)
+    for source, flag in (("exploration", True), ("refinement", False)):
+        marks = [item.context for item in session.items if item.source == source]
+        if marks:       # items at (to round-off) the same context as a mark
+            near = np.all(np.isclose(contexts[:, None, :], np.array(marks)[None]), axis=2)
+            own = own | near.any(axis=1) if flag else own & ~near.any(axis=1)
+    return np.flatnonzero(~own).tolist()
 
 
 def _detour(path: np.ndarray) -> float:
