@@ -74,8 +74,8 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
              "",
              f"A certain cell (unc < {config['unc_max']}: the gate runs it at full speed) is "
              "*falsely certain* when its execution fails the fixed acceptance test: "
-             f"{ARM_ACCEPTANCE.describe().replace(' m ', ' ')} (tolerances in m: end 0.02, "
-             "path 0.03), no contact, no joint-limit violation. Measured on an evenly spaced "
+             f"{ARM_ACCEPTANCE.describe()}, no contact, no joint-limit violation. Measured "
+             "on an evenly spaced "
              f"{config.get('evaluate', {}).get('cells_per_side', 4)} x "
              f"{config.get('evaluate', {}).get('cells_per_side', 4)} sub-grid of the cells, "
              "executed on a second arm (the teaching's random streams untouched) at iteration "
