@@ -480,8 +480,11 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
 
 
 def _learned_unsafe(session: TeachingSession, rows: list[dict]) -> int:
-    """Explorations learned although the world reported a contact or a limit violation."""
-    learned = {item.candidate for item in session.items if item.source == "exploration"}
+    """Explorations learned although the world reported a contact or a limit violation (and
+    not replaced by a human's correction since)."""
+    corrected = [item.context for item in session.items if item.source == "refinement"]
+    learned = {item.candidate for item in session.items if item.source == "exploration"
+               and not any(np.allclose(item.context, c) for c in corrected)}
     return sum(1 for r in rows if r["cell"] in learned
                and (r["pole_contact"] or r["table_contact"] or r["joint_limit_violations"]))
 

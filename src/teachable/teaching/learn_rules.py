@@ -43,7 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise",
            "OwnVariance",
-           "ShapeFilter", "AllOf", "shape_cost", "human_items", "LEARN_RULES",
+           "ShapeFilter", "AllOf", "shape_cost", "human_items", "reach_error", "LEARN_RULES",
            "make_learn_rule"]
 
 
