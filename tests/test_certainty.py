@@ -11,6 +11,7 @@ from teachable.teaching import (
     SHEET_ACCEPTANCE,
     AllOf,
     EvidenceNoise,
+    ExplorationRule,
     ExploredNoise,
     LearnAlways,
     LearnClean,
@@ -262,3 +263,37 @@ def test_evaluation_cells_are_an_even_sub_grid_with_corners():
     cells = evaluation_cells(10, 4)
     assert len(cells) == 16 and {0, 9, 90, 99} <= set(cells.tolist())
     assert sorted({c % 10 for c in cells}) == [0, 3, 6, 9]
+
+
+class RightmostCertain(ExplorationRule):
+    """A test rule: the certain available candidate farthest to the right."""
+
+    name = "rightmost-certain"
+
+    def choose(self, session, available):
+        ok = available & (session.uncertainties < session.unc_max)
+        if not ok.any():
+            return None
+        return int(np.argmax(np.where(ok, session.candidates[:, 0], -np.inf)))
+
+
+def test_self_explore_skips_a_certain_prediction_the_gate_refuses():
+    """A certain candidate whose predicted path leaves the world's workspace is refused by the
+    gate: nothing is executed or learned, the candidate counts as visited, the loop goes on."""
+    skill, teacher, _ = taught(0)
+    narrow = DrawingWorkspace(sheet_low=(-1.0, -1.0), sheet_high=(6.5, 11.0),
+                              sheet_margin=0.0)                   # x <= 6.5 only
+    world = DrawingWorld(narrow, random_state=1)
+    # two certain goals whose predicted paths reach beyond x = 6.5 (to 7.0 and 7.3), two
+    # inside, one far away that stays uncertain (so the loop neither stops nor asks for a
+    # demonstration within 5 states)
+    goals = np.array([[9.0, 5.0], [9.0, 6.0], [5.0, 6.0], [4.0, 7.0], [60.0, 60.0]])
+    session = TeachingSession(skill, goals, unc_max=0.6, world=world,
+                              rule=RightmostCertain())
+    assert (session.uncertainties[:4] < 0.6).all() and session.uncertainties[4] >= 0.6
+    records = self_explore(session, teacher, max_iterations=5)
+    assert [r.chosen for r in records[:4]] == [0, 1, 2, 3]
+    assert session.refused_explorations == 2
+    assert world.executions == session.explorations == 2
+    assert session.visited.tolist() == [True, True, True, True, False]
+    assert all(item.context[0] <= 6.5 for item in session.items)

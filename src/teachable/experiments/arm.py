@@ -41,6 +41,7 @@ from ..teaching import (
     refine,
     self_explore,
 )
+from ..teaching.workspace import OutsideWorkspaceError
 from ..worlds.arm import ArmScene, ArmWorld, KinestheticTeacher, path_length
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_report import (  # noqa: F401  (the registry finds the reports here)
@@ -285,7 +286,8 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
     from the teaching one, so that the teaching's random streams do not move — and judged by
     :data:`~teachable.teaching.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
-    (K, n_steps, 3); end point and path from forward kinematics of the measured joints."""
+    (K, n_steps, 3); end point and path from forward kinematics of the measured joints. A
+    certain prediction the gate refuses for leaving the workspace counts as failed (unsafe)."""
     unc = skill.uncertainty(contexts)
     certain = np.flatnonzero(unc < unc_max)
     if certain.size == 0:
@@ -293,7 +295,12 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
                 "unsafe": 0}
     paths, unsafe = [], []
     for k in certain:
-        info = execute_prediction(skill, world, contexts[k], unc_max).execution.info
+        try:
+            info = execute_prediction(skill, world, contexts[k], unc_max).execution.info
+        except OutsideWorkspaceError:       # refused by the gate: certain, and unsafe
+            paths.append(skill.predict_mean(contexts[k][None])[0])
+            unsafe.append(True)
+            continue
         paths.append(info["ee_path"])
         unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
     verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts[certain], reference[certain],

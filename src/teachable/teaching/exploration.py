@@ -32,6 +32,7 @@ from .choosers import CandidateChooser, SessionView
 from .learn_rules import LearnRule, shape_cost
 from .protocols import Execution, Teacher
 from .records import IterationRecord, SessionItem
+from .workspace import OutsideWorkspaceError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession
@@ -169,7 +170,9 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
     Each iteration records the state and stops when the session is certain (or no candidate is
     left, or ``max_iterations`` states were recorded); otherwise it explores the candidate the
     session's rule picks, or, when none is below the trigger, asks ``teacher`` to demonstrate
-    the candidate the session's request strategy picks.
+    the candidate the session's request strategy picks. A candidate whose certain prediction
+    the gate refuses for leaving the world's workspace is skipped (visited, nothing executed
+    or learned; :attr:`TeachingSession.refused_explorations` counts them).
 
     Parameters
     ----------
@@ -199,7 +202,10 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
         j = s.next_exploration()
         if j is None:
             s.request_demonstration(teacher)
-        else:
+            return
+        try:
             s.explore(j, learn=learn)
+        except OutsideWorkspaceError:
+            pass    # the gate refused a certain prediction leaving the workspace: skip it
 
     return session.iterate(step, max_iterations)

@@ -45,7 +45,7 @@ from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
 from .safety import GatedExecution, execute_prediction
-from .workspace import bounds_of
+from .workspace import OutsideWorkspaceError, bounds_of
 
 __all__ = ["TeachingSession"]
 
@@ -120,6 +120,8 @@ class TeachingSession:
                                                     "human_demonstrations", 0))
         self.explorations = 0
         self.refinements = 0
+        #: Explorations the gate refused because the prediction left the workspace.
+        self.refused_explorations = 0
 
     def _set_candidates(self, candidates, visited) -> None:
         if candidates is None:
@@ -352,9 +354,24 @@ class TeachingSession:
         gated : GatedExecution
         item : SessionItem or None
             The exploration item (None when ``learn`` rejected the execution).
+
+        Raises
+        ------
+        OutsideWorkspaceError
+            When the gate refuses the prediction for leaving the world's workspace (nothing is
+            executed; the candidate counts as visited, ``refused_explorations`` as one more).
         """
         j = self._candidate_index(candidate)
-        gated = self.execute_prediction(self._candidates[j], require_certain=True, candidate=j)
+        try:
+            gated = self.execute_prediction(self._candidates[j], require_certain=True,
+                                            candidate=j)
+        except OutsideWorkspaceError:
+            # refused by the gate (nothing executed): the candidate is done with, as in Alg. 3
+            # after an execution, and the caller decides what follows
+            self._visited[j] = True
+            self._mark("explore", j)
+            self.refused_explorations += 1
+            raise
         self._visited[j] = True
         self._mark("explore", j)
         execution: Execution = gated.execution
