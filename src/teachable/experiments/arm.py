@@ -387,7 +387,8 @@ class _GridWatch(SessionObserver):
                 "goal_error": float(np.mean(goal_error)),
                 "goal_error_certain": _mean_over(goal_error, certain),
                 "length_ratio_certain": _mean_over(length_ratio, certain),
-                "refinements": session.refinements}
+                "refinements": session.refinements,
+                "refused": session.refused_explorations}
 
     def on_execution(self, session, gated) -> None:
         # before the sample is learned: the uncertainty the gate saw
@@ -558,7 +559,7 @@ def _strategy_digest(result: dict) -> dict:
     return {"series": {k: s[k] for k in ("certain_fraction", "rmse", "rmse_certain",
                                          "length_ratio_certain", "goal_error_certain",
                                          "human_demonstrations", "refinements",
-                                         "explorations")},
+                                         "explorations", "refused")},
             "certainty": result["certainty"], "learned_unsafe": result["learned_unsafe"],
             "speed": result["speed"]}
 

@@ -81,11 +81,12 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
              "executed on a second arm (the teaching's random streams untouched) at iteration "
              f"1, every {config.get('evaluate', {}).get('every', 30)} iterations and at the end. "
              "Human items = demonstrations + refinements, the 3 initial ones included. "
-             "RMSE over the whole grid (predicted paths against the teacher's).", "",
+             "RMSE over the whole grid (predicted paths against the teacher's). Refused: "
+             "explorations the gate refused for leaving the workspace (skipped).", "",
              "| strategy | false certainty at the evaluated iterations | final (pooled "
              "failed/certain; end, path, length, unsafe) | human items | grid path RMSE [cm] "
              "| length ratio, certain cells | certain at the end | all certain | learned "
-             "unsafe |", "|---|---|---|---|---|---|---|---|---|"]
+             "unsafe | refused |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
         curve = e["false_certainty"]
         points = ", ".join(f"{it}: {m:.2f}" if m is not None and np.isfinite(m) else f"{it}: –"
@@ -97,7 +98,7 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                      f"{fmt(_cm(e['final_rmse']), 1)} | "
                      f"{fmt(e['final_length_ratio_certain'], 2)} | "
                      f"{fmt(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
-                     f"| {e['learned_unsafe']} |")
+                     f"| {e['learned_unsafe']} | {e.get('refused_explorations', 0)} |")
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]

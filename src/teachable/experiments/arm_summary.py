@@ -240,6 +240,7 @@ def strategy_stats(runs: list[dict], config: dict) -> dict:
             "final_certain_fraction": mean_ci([s["certain_fraction"][-1] for s in series]),
             "all_certain": int(sum(s["certain_fraction"][-1] >= 1.0 for s in series)),
             "learned_unsafe": int(sum(d["learned_unsafe"] for d in digests)),
+            "refused_explorations": int(sum(s["refused"][-1] for s in series)),
             "iterations": mean_ci([len(s["certain_fraction"]) for s in series]),
             "runs": len(digests)}
     return out

@@ -86,6 +86,7 @@ class PathErrors(SessionObserver):
         fc = false_certainty(verdicts, certain)
         return {"false_certainty": fc["rate"], "false_certain": fc["failed"],
                 "refinements": session.refinements,
+                "refused": session.refused_explorations,
                 "rmse": float(np.sqrt(np.mean(squared))),
                 "rmse_certain": float(np.sqrt(np.mean(squared[certain]))) if certain.any()
                 else float("nan"),
@@ -129,6 +130,7 @@ def series(records: list[IterationRecord], unc_max: float, stopping: str) -> dic
         "false_certainty": [r.metrics["false_certainty"] for r in records],
         "false_certain": [r.metrics["false_certain"] for r in records],
         "refinements": [r.metrics["refinements"] for r in records],
+        "refused": [r.metrics["refused"] for r in records],
         "human_items": [r.human_demonstrations + r.metrics["refinements"] for r in records],
         "explorations": [r.explorations for r in records],
         "actions": [r.action for r in records],
@@ -337,6 +339,7 @@ def _certainty_finals(per_seed: list[dict]) -> dict:
                              "rate": failed / tested if tested else None},
             "final_human_items": mean_ci([s["human_items"][-1] for s in per_seed]),
             "final_refinements": mean_ci([s["refinements"][-1] for s in per_seed]),
+            "refused_explorations": int(sum(s["refused"][-1] for s in per_seed)),
             "final_rmse_certain": mean_ci([s["rmse_certain"][-1] for s in per_seed]),
             "final_certain_fraction": mean_ci([s["certain_fraction"][-1] for s in per_seed]),
             "all_certain": int(sum(s["certain_fraction"][-1] >= 1.0 for s in per_seed)),

@@ -212,11 +212,13 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
              f"A certain goal (unc < {summary['unc_max']}: the gate would run it at full speed) "
              f"is *falsely certain* when its commanded path fails the sheet's fixed acceptance "
              f"test: {SHEET_ACCEPTANCE.describe()}, no obstacle hit. Human items = "
-             "demonstrations + refinements (initial ones included).", "",
+             "demonstrations + refinements (initial ones included). Refused: explorations the "
+             "gate refused because the predicted path left the sheet (skipped, not learned).",
+             "",
              "| strategy | false certainty, iteration 1 | final false certainty | pooled "
              "(failed/certain) | human items | certain at the end | all certain | final RMSE, "
-             "certain goals [cm] | largest rise of that RMSE's mean over iteration 1 [cm] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "certain goals [cm] | largest rise of that RMSE's mean over iteration 1 [cm] | "
+             "refused |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
         first = {k: e["false_certainty"][k][0] for k in ("mean", "low", "high")}
         pooled = e["final_pooled"]
@@ -225,7 +227,7 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
                      f"{fmt(e['final_human_items'], 2)} | "
                      f"{fmt(e['final_certain_fraction'])} | {e['all_certain']}/"
                      f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
-                     f"{e['rmse_certain_rise']:+.2f} |")
+                     f"{e['rmse_certain_rise']:+.2f} | {e['refused_explorations']} |")
     if rmse_key is not None:
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)
