@@ -98,7 +98,7 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                      f"{fmt(_cm(e['final_rmse']), 1)} | "
                      f"{fmt(e['final_length_ratio_certain'], 2)} | "
                      f"{fmt(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
-                     f"| {e['learned_unsafe']} | {e.get('refused_explorations', 0)} |")
+                     f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]

@@ -171,8 +171,9 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
     left, or ``max_iterations`` states were recorded); otherwise it explores the candidate the
     session's rule picks, or, when none is below the trigger, asks ``teacher`` to demonstrate
     the candidate the session's request strategy picks. A candidate whose certain prediction
-    the gate refuses for leaving the world's workspace is skipped (visited, nothing executed
-    or learned; :attr:`TeachingSession.refused_explorations` counts them).
+    the gate refuses for leaving the world's workspace, or whose executed path left it, is
+    skipped (visited, nothing learned; :attr:`TeachingSession.refused_explorations` counts
+    them).
 
     Parameters
     ----------
@@ -206,6 +207,6 @@ def self_explore(session: TeachingSession, teacher: Teacher, *, max_iterations: 
         try:
             s.explore(j, learn=learn)
         except OutsideWorkspaceError:
-            pass    # the gate refused a certain prediction leaving the workspace: skip it
+            pass    # a certain prediction (or its execution) left the workspace: skip it
 
     return session.iterate(step, max_iterations)

@@ -120,7 +120,8 @@ class TeachingSession:
                                                     "human_demonstrations", 0))
         self.explorations = 0
         self.refinements = 0
-        #: Explorations the gate refused because the prediction left the workspace.
+        #: Explorations refused for leaving the workspace: by the gate (the prediction, nothing
+        #: executed) or by the session (the executed path, not learned).
         self.refused_explorations = 0
 
     def _set_candidates(self, candidates, visited) -> None:
@@ -359,7 +360,8 @@ class TeachingSession:
         ------
         OutsideWorkspaceError
             When the gate refuses the prediction for leaving the world's workspace (nothing is
-            executed; the candidate counts as visited, ``refused_explorations`` as one more).
+            executed), or the executed path left it (nothing is learned); the candidate counts
+            as visited, ``refused_explorations`` as one more.
         """
         j = self._candidate_index(candidate)
         try:
@@ -381,7 +383,11 @@ class TeachingSession:
             noise_scale = 1.0 if learn is None or learn(execution) else None
         if noise_scale is None:
             return gated, None
-        self._check_inside(execution.trajectory, "the executed path")
+        try:
+            self._check_inside(execution.trajectory, "the executed path")
+        except OutsideWorkspaceError:
+            self.refused_explorations += 1
+            raise
         item_id = self._recorder.add(execution.reached, execution.trajectory, "exploration",
                                      noise_scale=noise_scale)
         self.explorations += 1
