@@ -358,7 +358,7 @@ def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> l
         files.append(save(tradeoff_figure(
             tradeoff_points(summary["strategies"], rmse_key),
             f"{config['name']}: the end of every strategy, mean and 95% CI over "
-            f"{len(summary['seeds'])} seeds (acceptance: {SHEET_ACCEPTANCE.describe()})",
+            f"{len(summary['seeds'])} seeds",
             "final path RMSE over the certain goals [cm]" if rmse_key == "final_rmse_certain"
             else "final path RMSE [cm]"), out / "tradeoff.png"))
     if "sensitivity" in summary:

@@ -58,7 +58,7 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
                         yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
                         fmt=marker, color=color, capsize=3,
                         label=f"{name} (certain at the end {p['certain']['mean']:.0%})")
-    axes[0].set_ylabel("final false-certainty rate (certain, failing the acceptance test)")
+    axes[0].set_ylabel("final false-certainty rate\n(certain, failing the acceptance test)")
     axes[1].set_ylabel(rmse_label + " (log)")
     axes[1].set_yscale("log")
     for ax in axes:
