@@ -36,9 +36,12 @@ def make_scene(config: dict, seed: int) -> ArmScene:
 
 def make_world(config: dict, scene: ArmScene, seed: int, space: str = "cartesian") -> ArmWorld:
     w = config.get("world", {})
-    return ArmWorld(scene, space, duration=w.get("duration", 2.5),
-                    observation_noise=w.get("observation_noise", 0.0),
-                    random_state=seed_rng(seed, 3))
+    world = ArmWorld(scene, space, duration=w.get("duration", 2.5),
+                     observation_noise=w.get("observation_noise", 0.0),
+                     random_state=seed_rng(seed, 3))
+    # the thesis' robot had no workspace limit: its reproduction keeps none unless asked
+    world.workspace_limit = bool(w.get("workspace_limit", False))
+    return world
 
 
 def make_teacher(config: dict, world: ArmWorld, seed: int) -> KinestheticTeacher:

@@ -48,7 +48,9 @@ def workspace(config: dict) -> DrawingWorkspace:
     return DrawingWorkspace(start=tuple(w.get("start", (5.0, 0.0))),
                             goal_low=tuple(w.get("goal_low", (1.0, 4.0))),
                             goal_high=tuple(w.get("goal_high", (9.0, 9.0))),
-                            obstacle=tuple(obstacle) if obstacle else None)
+                            obstacle=tuple(obstacle) if obstacle else None,
+                            # the thesis' sheet had no limit: its reproduction keeps none
+                            sheet_margin=1.0 if w.get("workspace_limit", False) else None)
 
 
 class PathErrors(SessionObserver):

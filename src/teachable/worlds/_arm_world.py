@@ -121,6 +121,9 @@ class ArmWorld:
             raise ValueError(f"Expected space 'cartesian' or 'joint', got {space!r}")
         self.scene = scene or ArmScene()
         self.space: Space = space
+        #: Whether the gate keeps Cartesian paths inside :data:`ARM_BOUNDS` (True by default;
+        #: the thesis' reproduction runs without, as the thesis' robot did).
+        self.workspace_limit = True
         self.duration = check_positive(duration, "duration")
         self.time_step = check_positive(time_step, "time_step")
         self.settle_time = check_nonnegative(settle_time, "settle_time")
@@ -328,7 +331,9 @@ class ArmWorld:
     def bounds(self) -> Bounds | None:
         """The workspace the gate keeps every Cartesian path in: :data:`ARM_BOUNDS` (metres,
         the iiwa's reach above the table, whose top is z = 0). None for joint paths (their
-        limits are reported by every execution)."""
+        limits are reported by every execution) or without :attr:`workspace_limit`."""
+        if not self.workspace_limit:
+            return None
         return ARM_BOUNDS if self.space == "cartesian" else None
 
     def execute(self, trajectory, speed: float = 1.0, *, source: str = "robot") -> Execution:

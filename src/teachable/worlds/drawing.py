@@ -59,7 +59,8 @@ class DrawingWorkspace:
         Clearance the teacher keeps from the obstacle.
     sheet_low, sheet_high : tuple of float
         Corners of the sheet; paths may go at most ``sheet_margin`` beyond them
-        (:attr:`bounds`, the world's safety limit).
+        (:attr:`bounds`, the world's safety limit; ``sheet_margin=None``: no limit, as in the
+        thesis).
     """
 
     start: tuple[float, float] = (5.0, 0.0)
@@ -69,11 +70,13 @@ class DrawingWorkspace:
     margin: float = 0.3
     sheet_low: tuple[float, float] = (0.0, 0.0)
     sheet_high: tuple[float, float] = (10.0, 10.0)
-    sheet_margin: float = 1.0
+    sheet_margin: float | None = 1.0
 
     @property
-    def bounds(self) -> Bounds:
-        """Where a path may go: the sheet and ``sheet_margin`` around it."""
+    def bounds(self) -> Bounds | None:
+        """Where a path may go: the sheet and ``sheet_margin`` around it (None: anywhere)."""
+        if self.sheet_margin is None:
+            return None
         return Bounds(tuple(np.subtract(self.sheet_low, self.sheet_margin)),
                       tuple(np.add(self.sheet_high, self.sheet_margin)))
 
@@ -204,7 +207,7 @@ class DrawingWorld:
         self.executions = 0
 
     @property
-    def bounds(self) -> Bounds:
+    def bounds(self) -> Bounds | None:
         """The workspace the gate keeps every executed prediction in (the sheet + margin)."""
         return self.workspace.bounds
 
