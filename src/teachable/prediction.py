@@ -58,7 +58,9 @@ class Prediction:
         demonstrations' own variability (``sigma_s^2 B``), plus the observation noise. Use it
         for coverage, likelihoods and to judge a recorded movement.
     uncertainty : float
-        ``unc(c) = 1/T sum_t sqrt(sum_d variance_t,d)`` of thesis §3.1.1.
+        ``unc(c) = 1/T sum_t sqrt(sum_d variance_t,d)`` of thesis §3.1.1, of the prediction
+        before any via-point (:meth:`condition` leaves it; :attr:`band_uncertainty` is the
+        conditioned band's).
     weight_mean : ndarray, shape (n_basis, n_dims)
         Posterior mean of the weights.
     weight_variance : float

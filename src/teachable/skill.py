@@ -54,7 +54,7 @@ DEFAULT_PSEUDO_COUNT = 2.0
 
 
 class Skill(DemonstrationsMixin):
-    """Learn trajectories as a function of a context, and know how uncertain it is.
+    """Learn trajectories as a function of a context, and know how uncertain they are.
 
     Parameters
     ----------
