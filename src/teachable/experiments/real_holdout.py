@@ -128,7 +128,7 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
 def _calibration_figure(summary: dict):
     levels = np.array(summary["levels"])
     figure, ax = plt.subplots(figsize=(5.5, 4.6))
-    ax.plot([0.45, 1.0], [0.45, 1.0], color="0.6", lw=1, ls="--", label="calibrated")
+    ax.plot([0.45, 1.0], [0.45, 1.0], color="0.6", lw=1, ls="--", label="ideal (coverage = level)")
     for i, name in enumerate(summary["methods"]):
         style = "-" if name in TEACHABLE else ":"
         ax.plot(levels, summary["overall"][name]["coverage"], style, marker="o", ms=3,
