@@ -17,7 +17,6 @@ import numpy as np
 
 from .gp.coregionalization import (
     WeightCovariancePrior,
-    diagonal_base,
     posterior_weight_covariance,
 )
 from .gp.regressor import SharedKernelGP
@@ -92,8 +91,7 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
     if weight_covariance == "isotropic" or m == 0:
         B = np.eye(n_basis * n_dims)
     else:
-        Y_centred = gp.Y_ - gp.mean_vector()[None, :]
-        prior = WeightCovariancePrior(diagonal_base(Y_centred), pseudo_count)
+        prior = WeightCovariancePrior.from_outputs(gp.centred_outputs(), pseudo_count)
         B = posterior_weight_covariance(gp.residual_scatter(), m, prior)
     scale = np.tile(data_scale, n_basis)
     scaled = spread_factor(m, weight_covariance) * B * scale[:, None] * scale[None, :]

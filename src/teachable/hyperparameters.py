@@ -29,7 +29,7 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.gaussian_process.kernels import Kernel
 
-from .gp.coregionalization import WeightCovariancePrior, diagonal_base
+from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PSEUDO_COUNT_BOUNDS
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
@@ -234,11 +234,11 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
     gp = skill.gp
     learned = skill.weight_covariance == "learned"
     X = gp.X_ if gp.input_scale_ is None else gp.X_ / gp.input_scale_
-    Y_centred = gp.Y_ - gp.mean_vector()[None, :]
+    Y_centred = gp.centred_outputs()
     variance = 1.0 if learned else float(np.mean(Y_centred ** 2))
     plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise,
                     skill.pseudo_count_ if learned else None)
-    prior = (WeightCovariancePrior(diagonal_base(Y_centred), skill.pseudo_count_)
+    prior = (WeightCovariancePrior.from_outputs(Y_centred, skill.pseudo_count_)
              if learned else None)
     gp.set_hyperparameters(kernel=plan.kernel)
     result = gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,

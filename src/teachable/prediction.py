@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import check_array
+from ._validation import check_array, check_unit_interval
 from .basis import gaussian_basis
 
 __all__ = ["Prediction"]
@@ -193,7 +193,7 @@ class Prediction:
             or non-finite variance, bad ``dims``, or an exact via-point that contradicts an
             earlier one.
         """
-        phase = _check_phase(phase)
+        phase = check_unit_interval(phase, "phase")
         D = self.n_dims
         dims = _check_dims(dims, D)
         position = check_array(position, "position", 1, f"({len(dims)},)")
@@ -228,15 +228,6 @@ class Prediction:
                        predictive_variance=predictive,
                        weight_mean=weight_mean, predictive_weight_covariance=covariance,
                        via_points=via_points)
-
-
-def _check_phase(phase) -> float:
-    if isinstance(phase, bool) or not isinstance(phase, (int, float, np.integer, np.floating)):
-        raise ValueError(f"Expected phase to be a number in [0, 1], got {phase!r}")
-    phase = float(phase)
-    if not (0.0 <= phase <= 1.0):
-        raise ValueError(f"Expected phase in [0, 1], got {phase}")
-    return phase
 
 
 def _check_dims(dims, n_dims: int) -> list[int]:

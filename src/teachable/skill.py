@@ -36,7 +36,7 @@ from .bands import Bands, compute_bands
 from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.candidates import CandidateSet
-from .gp.coregionalization import WeightCovariancePrior, diagonal_base
+from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
 from .hyperparameters import fit_skill
 from .normalization import Standardization
@@ -491,8 +491,8 @@ class Skill(DemonstrationsMixin):
         matrix-t likelihood with ``weight_covariance="learned"``)."""
         prior = None
         if self.weight_covariance == "learned" and self.gp.n_samples:
-            Y_centred = self.gp.Y_ - self.gp.mean_vector()[None, :]
-            prior = WeightCovariancePrior(diagonal_base(Y_centred), self._pseudo_count)
+            prior = WeightCovariancePrior.from_outputs(self.gp.centred_outputs(),
+                                                       self._pseudo_count)
         return self.gp.log_marginal_likelihood(weight_prior=prior)
 
     # ------------------------------------------------------------------ persistence

@@ -50,6 +50,11 @@ class WeightCovariancePrior:
     base: np.ndarray
     pseudo_count: float
 
+    @classmethod
+    def from_outputs(cls, Y_centred: np.ndarray, pseudo_count: float) -> WeightCovariancePrior:
+        """The prior whose mean is the data's diagonal (:func:`diagonal_base`)."""
+        return cls(diagonal_base(Y_centred), pseudo_count)
+
 
 def diagonal_base(Y_centred: np.ndarray, floor: float = 1e-6) -> np.ndarray:
     """The prior mean's diagonal from the data: each weight's mean square about the prior mean.

@@ -95,7 +95,7 @@ class LikelihoodMixin:
         if fit_pseudo_count:
             weight_prior = WeightCovariancePrior(weight_prior.base, float(np.exp(theta[-1])))
         X = self.X_ if self._input_scale is None else self.X_ / self._input_scale
-        Y = self.Y_ - self.mean_vector()[None, :]
+        Y = self.centred_outputs()
         m, P = Y.shape
         if eval_gradient:
             K, K_gradient = kernel(X, eval_gradient=True)

@@ -214,6 +214,10 @@ class SharedKernelGP(LikelihoodMixin):
     def _diagonal(self, x: np.ndarray, noise_scale: float = 1.0) -> np.ndarray:
         return self.kernel_diag(x) + self._noise * noise_scale
 
+    def centred_outputs(self) -> np.ndarray:
+        """``Y_c``: the training outputs minus the prior mean, shape (m, P)."""
+        return self.Y_ - self.mean_vector()[None, :]
+
     def mean_vector(self) -> np.ndarray | None:
         """The prior mean m of the outputs, shape (P,), or None while unknown."""
         if self.Y_ is None:
