@@ -240,7 +240,8 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
                     skill.pseudo_count_ if learned else None)
     prior = (WeightCovariancePrior.from_outputs(Y_centred, skill.pseudo_count_)
              if learned else None)
-    gp.set_hyperparameters(kernel=plan.kernel)
+    if plan.kernel is not gp.kernel_:   # data-relative bounds: the GP must fit with them
+        gp.set_hyperparameters(kernel=plan.kernel)
     result = gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,
                                     random_state=random_state, bounds=plan.bounds,
                                     starts=plan.starts, weight_prior=prior,
