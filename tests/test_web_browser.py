@@ -134,16 +134,22 @@ def mean_path(page) -> np.ndarray:
     return np.column_stack([xy[:, 0], 10 - xy[:, 1]])
 
 
-# ---------------------------------------------------------------------------- the test
-def test_teach_in_a_real_browser(server, browser, tmp_path):
-    url, store_path = server
-    context = browser.new_context(viewport={"width": 1280, "height": 1000}, has_touch=True)
+def open_page(browser, url: str, width: int, height: int):
+    """A touch-capable page at ``url``, ready; its JavaScript errors collected in a list."""
+    context = browser.new_context(viewport={"width": width, "height": height}, has_touch=True)
     page = context.new_page()
     errors = []
     page.on("pageerror", lambda error: errors.append(str(error)))
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.goto(url + "/")
     page.wait_for_selector("body[data-ready='1']")
+    return context, page, errors
+
+
+# ---------------------------------------------------------------------------- the test
+def test_teach_in_a_real_browser(server, browser, tmp_path):
+    url, store_path = server
+    context, page, errors = open_page(browser, url, 1280, 1000)
     assert page.locator("#goals .goal").count() == 10
 
     # -- draw a demonstration to goal 0 with the mouse -----------------------------------
@@ -314,13 +320,7 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     goals = {g["index"]: g["context"] for g in state["goals"]}
     record(url, goals[0])
     record(url, goals[httpx.get(f"{url}/api/state").json()["next_request"]])
-    context = browser.new_context(viewport={"width": 1280, "height": 800}, has_touch=True)
-    page = context.new_page()
-    errors = []
-    page.on("pageerror", lambda error: errors.append(str(error)))
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.goto(url + "/")
-    page.wait_for_selector("body[data-ready='1']")
+    context, page, errors = open_page(browser, url, 1280, 800)
 
     # -- a stroke that does not begin at the black square: said so, nothing recorded -------
     for start, away in (([8.0, 1.0], "3.2"), ([6.3, 0.0], "1.3")):
