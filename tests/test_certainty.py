@@ -18,6 +18,7 @@ from teachable.teaching import (
     RefineWorst,
     ShapeFilter,
     TeachingSession,
+    acceptance_threshold,
     false_certainty,
     make_learn_rule,
     self_explore,
@@ -297,3 +298,80 @@ def test_self_explore_skips_a_certain_prediction_the_gate_refuses():
     assert world.executions == session.explorations == 2
     assert session.visited.tolist() == [True, True, True, True, False]
     assert all(item.context[0] <= 6.5 for item in session.items)
+
+
+# ---------------------------------------------------------------------------- the calibrated gate
+def _draws_passing(skill, context, test, n=3000, seed=1):
+    """Fraction of paths drawn from the model's mean-path band at ``context`` (teacher = mean +
+    epistemic error) for which the predicted mean passes ``test``."""
+    p = skill.predict(context)
+    rng = np.random.default_rng(seed)
+    values, vectors = np.linalg.eigh(p.weight_covariance)
+    root = vectors * np.sqrt(np.clip(values, 0, None))
+    w = p.weight_mean.ravel()[None] + rng.standard_normal((n, root.shape[0])) @ root.T
+    teacher = np.einsum("tn,knd->ktd", p.basis, w.reshape(n, *p.weight_mean.shape))
+    verdicts = test.judge(np.repeat(p.mean[None], n, 0), teacher[:, -1], teacher)
+    return float(np.mean(verdicts.accepted))
+
+
+@pytest.mark.parametrize("context_phase", [None, 1.0])
+def test_acceptance_threshold_means_the_model_gives_the_test_95_percent(context_phase):
+    """Below the calibrated threshold the model's own band passes the test with >= 95 %
+    (checked by independent draws), above it with less; with the path ending at its goal
+    (context_phase) the end criterion no longer binds and the threshold is looser."""
+    skill = Skill(5, 50, 1e-4, kernel=ConstantKernel(1.0, "fixed") * RBF(4.0, "fixed"),
+                  noise=2.5e-3, promp_noise=1e-4, prior_mean="mean",
+                  context_phase=context_phase)
+    rng = np.random.default_rng(0)
+    workspace = DrawingWorkspace()
+    teacher = DrawingTeacher(workspace, imperfection=0.01, random_state=rng)
+    for goal in workspace.random_goals(3, rng):
+        skill.add_demonstration(goal, teacher.demonstrate(goal))
+    threshold = acceptance_threshold(skill, SHEET_ACCEPTANCE)
+    grid = workspace.grid(12)
+    unc = skill.uncertainty(grid)
+    inside = grid[np.argmin(np.where(unc < threshold, threshold - unc, np.inf))]
+    outside = grid[np.argmin(np.where(unc > threshold, unc - threshold, np.inf))]
+    assert _draws_passing(skill, inside, SHEET_ACCEPTANCE) >= 0.94
+    assert _draws_passing(skill, outside, SHEET_ACCEPTANCE) < 0.95 + 0.01
+    far = np.array([30.0, 30.0])                        # far from every demonstration
+    assert skill.uncertainty(far[None])[0] > threshold
+    assert _draws_passing(skill, far, SHEET_ACCEPTANCE) < 0.9
+    looser = acceptance_threshold(skill, SHEET_ACCEPTANCE, confidence=0.5)
+    tighter = acceptance_threshold(skill, SHEET_ACCEPTANCE, margin=0.2)
+    assert tighter < threshold < looser
+    assert acceptance_threshold(skill, SHEET_ACCEPTANCE) == threshold      # deterministic
+
+
+def test_acceptance_threshold_is_looser_when_paths_end_at_their_goals():
+    a, _, _ = taught()
+    b = Skill(5, 50, 1e-4, kernel=ConstantKernel(1.0, "fixed") * RBF(4.0, "fixed"),
+              noise=2.5e-3, promp_noise=1e-4, prior_mean="mean", context_phase=1.0)
+    for d in a.demonstrations:
+        b.add_demonstration(d.context, d.trajectory)
+    assert acceptance_threshold(b, SHEET_ACCEPTANCE) > 2 * acceptance_threshold(
+        a, SHEET_ACCEPTANCE)
+
+
+def test_acceptance_threshold_refuses_bad_arguments():
+    skill, _, _ = taught()
+    for kwargs, match in (({"confidence": 1.0}, "confidence"), ({"confidence": 0}, "confidence"),
+                          ({"margin": -0.1}, "margin"), ({"margin": 0.5}, "margin"),
+                          ({"margin": float("nan")}, "margin")):
+        with pytest.raises(ValueError, match=match):
+            acceptance_threshold(skill, SHEET_ACCEPTANCE, **kwargs)
+    with pytest.raises(ValueError, match="fitted"):
+        acceptance_threshold(make_skill(), SHEET_ACCEPTANCE)
+
+
+def test_variant_threshold_takes_acceptance_a_number_or_nothing():
+    from teachable.experiments.common import variant_threshold
+
+    skill, _, _ = taught()
+    assert variant_threshold({}, skill, SHEET_ACCEPTANCE) is None
+    assert variant_threshold({"gate": 0.3}, skill, SHEET_ACCEPTANCE) == 0.3
+    assert variant_threshold({"gate": "acceptance"}, skill, SHEET_ACCEPTANCE) == \
+        acceptance_threshold(skill, SHEET_ACCEPTANCE)
+    for bad in ("sure", -1, True):
+        with pytest.raises(ValueError, match="gate"):
+            variant_threshold({"gate": bad}, skill, SHEET_ACCEPTANCE)

@@ -400,3 +400,23 @@ def test_the_fit_plan_is_relative_to_the_data_only_for_default_bounds(rng):
     chosen = plan_fit(ConstantKernel(1.0, (1e-3, 1e3)) * RBF(1.0, (1e-3, 1e3)), 1e-4, contexts,
                       50.0, True, None)
     assert chosen.bounds is None and chosen.log_prior is None and chosen.starts == []
+
+
+@pytest.mark.parametrize("settings", [{}, {"weight_covariance": "isotropic", "noise": 1e-2},
+                                      {"normalize": True}])
+def test_predict_mean_and_candidate_means_pass_through_their_contexts(rng, settings):
+    """With context_phase, the batch means (Skill.predict_mean, the session's candidate means)
+    equal predict(c).mean for every context: one via-point gain serves every context."""
+    from teachable.teaching import TeachingSession
+
+    skill, _ = learned_skill(rng, context_phase=1.0, **settings)
+    goals = rng.uniform(-1.5, 1.5, (7, 2))
+    batch = skill.predict_mean(goals)
+    single = np.array([skill.predict(g).mean for g in goals])
+    np.testing.assert_allclose(batch, single, atol=1e-9)
+    np.testing.assert_allclose(batch[:, -1], goals, atol=1e-9)
+    session = TeachingSession(skill, goals, unc_max=1.0)
+    np.testing.assert_allclose(session.predicted_means(), single, atol=1e-8)
+    plain = Skill(**{k: getattr(skill, k) for k in ("n_basis", "n_steps")})
+    assert plain.through_contexts(goals, np.ones((7, 6, 2))).tolist() == \
+        np.ones((7, 6, 2)).tolist()                       # no context_phase: unchanged

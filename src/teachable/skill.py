@@ -33,7 +33,7 @@ from ._validation import (
     check_unit_interval,
 )
 from .bands import Bands, compute_bands
-from .basis import default_width
+from .basis import default_width, gaussian_basis
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.candidates import CandidateSet
 from .gp.coregionalization import WeightCovariancePrior
@@ -41,7 +41,7 @@ from .gp.regressor import PriorMean, SharedKernelGP
 from .hyperparameters import fit_skill
 from .normalization import Standardization
 from .persistence import load_skill, save_skill, skill_config, skill_from_config
-from .prediction import Prediction
+from .prediction import Prediction, _gaussian_update
 from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
@@ -317,6 +317,13 @@ class Skill(DemonstrationsMixin):
             covariances and :meth:`Prediction.condition`.
         """
         context = check_context(context, self.n_context_dims)
+        prediction = self._unconditioned_prediction(context)
+        if self.context_phase is not None and self._demonstrations:
+            prediction = prediction.condition(self.context_phase, context,
+                                              dims=list(range(context.shape[0])))
+        return prediction
+
+    def _unconditioned_prediction(self, context: np.ndarray) -> Prediction:
         D = self._output_dims()
         mean, variance = self.gp.predict(context[None, :], n_outputs=self.n_basis * D)
         s2 = float(variance[0])
@@ -346,21 +353,60 @@ class Skill(DemonstrationsMixin):
             weight_mean=weight_mean, weight_variance=s2, basis=self.encoder.basis,
             predictive_weight_covariance=covariance, epistemic_ratio=ratio,
             observation_noise=observation, basis_width=self._basis_width())
-        if self.context_phase is not None and self._demonstrations:
-            prediction = prediction.condition(self.context_phase, context,
-                                              dims=list(range(context.shape[0])))
         return prediction
 
     def predict_mean(self, contexts) -> np.ndarray:
-        """Mean trajectories for many contexts, shape (K, n_steps, n_dims) (before any
-        ``context_phase`` conditioning)."""
+        """Mean trajectories for many contexts, shape (K, n_steps, n_dims), each equal to
+        ``predict(c).mean`` (with ``context_phase``, through its context)."""
         contexts = check_contexts(contexts, self.n_context_dims)
         D = self._output_dims()
         mean, _ = self.gp.predict(contexts, n_outputs=self.n_basis * D)
-        weights = mean.reshape(len(contexts), self.n_basis, D)
+        return self.mean_paths(contexts, mean)
+
+    def mean_paths(self, contexts, gp_means: np.ndarray) -> np.ndarray:
+        """Mean trajectories, shape (K, n_steps, n_dims), from the GP's posterior means of the
+        weights (K, n_basis * n_dims) as the GP holds them (standardized with ``normalize``),
+        e.g. a :class:`~teachable.gp.candidates.CandidateSet`'s: to data units, through the
+        contexts (``context_phase``), decoded."""
+        weights = np.asarray(gp_means, dtype=float).reshape(len(contexts), self.n_basis,
+                                                           self._output_dims())
         if self._standardization is not None:
             weights = self._standardization.to_data(weights)
+        weights = self.through_contexts(contexts, weights)
         return np.einsum("tn,knd->ktd", self.encoder.basis, weights)
+
+    def through_contexts(self, contexts, weights: np.ndarray) -> np.ndarray:
+        """Mean weights moved to pass through their contexts at ``context_phase`` (the exact
+        via-point of :meth:`Prediction.condition`; unchanged without ``context_phase``).
+
+        The weight covariance of every context is ``s^2(c) B`` with one ``B``, so the via-point's
+        gain ``B H^T (H B H^T)^-1`` is the same for every context: K contexts cost one gain and
+        O(K P d).
+
+        Parameters
+        ----------
+        contexts : array-like, shape (K, n_context_dims)
+        weights : ndarray, shape (K, n_basis, n_dims)
+            Posterior mean weights, in data units.
+
+        Returns
+        -------
+        ndarray, shape (K, n_basis, n_dims)
+        """
+        if self.context_phase is None or not self._demonstrations:
+            return weights
+        contexts = check_contexts(contexts, self.n_context_dims)
+        K, n_basis, D = weights.shape
+        d = contexts.shape[1]
+        reference = self._unconditioned_prediction(self._demonstrations[0].context)
+        phi = gaussian_basis(np.array([self.context_phase]), n_basis,
+                             reference.basis_width)[0]
+        H = np.kron(phi[None, :], np.eye(D))[:d]                              # (d, P)
+        gain, _ = _gaussian_update(reference.predictive_weight_covariance, H, np.zeros(d),
+                                   np.zeros(d), self.context_phase)
+        flat = weights.reshape(K, n_basis * D)
+        flat = flat + (contexts - flat @ H.T) @ gain.T
+        return flat.reshape(K, n_basis, D)
 
     def weight_variance(self, contexts) -> np.ndarray:
         """``s^2(c)`` of each context, shape (K,) (no means, no T x T matrices)."""

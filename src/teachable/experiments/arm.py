@@ -62,7 +62,7 @@ from .arm_setup import (
     speed_counts,
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
-from .common import make_skill, seed_rng
+from .common import make_skill, seed_rng, variant_threshold
 
 #: Offset of the evaluation arm's seed: its observation noise never meets the teaching's.
 EVALUATION_STREAM = 1_000_003
@@ -421,13 +421,16 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     max_iterations: int | None = None, snapshot: bool | None = None,
                     clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
                     learn=None, refine_worst: dict | None = None, request: bool = False,
-                    certainty: bool = False, first_certainty: dict | None = None) -> dict:
+                    certainty: bool = False, first_certainty: dict | None = None,
+                    gate=None) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
     spec; ``request``: active request alone instead of Alg. 3; ``certainty``: measure the
     false certainty on the config's evaluation cells in a second world, issue 13;
-    ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy)."""
+    ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy of the
+    config's skill and gate; ``gate``: ``"acceptance"`` for unc_max calibrated to the arm's
+    acceptance test on the initial skill, a number, or None for the config's)."""
     settings = settings or config["skill"]
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -444,16 +447,16 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
         skill = make_skill(settings)
         for g in initial:
             skill.add_demonstration(g, teacher.demonstrate(g))
+        unc_max = variant_threshold({"gate": gate}, skill, ARM_ACCEPTANCE) or config["unc_max"]
         # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
         # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
-        watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, config["unc_max"], snap)
+        watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, unc_max, snap)
         observers: list[SessionObserver] = [watch]
         if certainty:
             cells = evaluation_cells(config["grid_size"], evaluate.get("cells_per_side", 4))
             observers.append(_CertaintyWatch(judge_world, cells, reference,
                                              evaluate.get("every", 30), first_certainty))
-        session = TeachingSession(skill, grid, unc_max=config["unc_max"], world=world,
-                                  rule=rule, stopping=config["stopping"],
+        session = TeachingSession(skill, grid, unc_max=unc_max, world=world, rule=rule, stopping=config["stopping"],
                                   random_state=seed_rng(seed, 2), observers=observers)
         n_iterations = max_iterations or config["max_iterations"]
         if request:
@@ -477,7 +480,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                   mean_uncertainty=[float(np.mean(r.uncertainties)) for r in records])
     out = {"seed": seed, "series": series, "executions": watch.rows,
            "speed": speed_counts(watch.rows), "cells": watch.cells, "initial": initial,
-           "seconds": time.perf_counter() - started, **_growth(series)}
+           "seconds": time.perf_counter() - started, "unc_max": unc_max, **_growth(series)}
     if certainty:
         out["certainty"] = observers[-1].points
         out["learned_unsafe"] = _learned_unsafe(session, watch.rows)
@@ -519,9 +522,14 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             config, seed, snapshot=False, request=True, certainty=True,
             first_certainty=first))
     for name, spec in (config.get("variants") or {}).items():
-        out["strategies"][f"self-exploration, {name}"] = _strategy_digest(run_exploration(
-            config, seed, snapshot=False, certainty=True, learn=spec.get("learn"),
-            refine_worst=spec.get("refine"), first_certainty=first))
+        own_model = "skill" in spec or "gate" in spec     # its own iteration 1
+        request = spec.get("request", False)
+        digest = _strategy_digest(run_exploration(
+            config, seed, {**config["skill"], **spec.get("skill", {})}, snapshot=False,
+            certainty=True, learn=spec.get("learn"), refine_worst=spec.get("refine"),
+            request=request, first_certainty=None if own_model else first,
+            gate=spec.get("gate")))
+        out["strategies"][name if request else f"self-exploration, {name}"] = digest
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
     thesis_rule = "max-uncertainty-below-trigger"
@@ -561,7 +569,7 @@ def _strategy_digest(result: dict) -> dict:
                                          "human_demonstrations", "refinements",
                                          "explorations", "refused")},
             "certainty": result["certainty"], "learned_unsafe": result["learned_unsafe"],
-            "speed": result["speed"]}
+            "speed": result["speed"], "unc_max": result["unc_max"]}
 
 
 # ------------------------------------------------------------------------------ joint space

@@ -243,4 +243,7 @@ def strategy_stats(runs: list[dict], config: dict) -> dict:
             "refused_explorations": int(sum(s["refused"][-1] for s in series)),
             "iterations": mean_ci([len(s["certain_fraction"]) for s in series]),
             "runs": len(digests)}
+        gates = [d.get("unc_max", config["unc_max"]) for d in digests]
+        if any(g != config["unc_max"] for g in gates):    # a variant with its own gate
+            out[name]["unc_max"] = mean_ci(gates)
     return out

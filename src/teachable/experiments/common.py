@@ -30,6 +30,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from tqdm.auto import tqdm
 
 from ..skill import Skill
+from ..teaching.acceptance import acceptance_threshold
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
            "curve_stats", "write_json", "write_csv"]
@@ -59,14 +60,17 @@ def deep_update(base: dict, update: dict) -> dict:
 
 
 def make_skill(settings: dict) -> Skill:
-    """A skill from a config's ``skill:`` block (fixed hyperparameters unless told otherwise)."""
+    """A skill from a config's ``skill:`` block (fixed hyperparameters unless told otherwise;
+    ``context_phase``, ``weight_covariance`` and ``normalize`` pass through when given)."""
     bounds = "fixed" if not settings.get("fit_hyperparameters", False) else (1e-3, 1e3)
     kernel = (ConstantKernel(settings.get("signal_variance", 1.0), bounds)
               * RBF(settings.get("length_scale", 1.0), bounds))
     return Skill(n_basis=settings["n_basis"], n_steps=settings["n_steps"],
                  ridge=settings["ridge"], kernel=kernel, noise=settings.get("noise", 1e-6),
                  promp_noise=settings.get("promp_noise", 1e-4),
-                 prior_mean=settings.get("prior_mean", "zero"))
+                 prior_mean=settings.get("prior_mean", "zero"),
+                 **{k: settings[k] for k in ("context_phase", "weight_covariance", "normalize")
+                    if k in settings})
 
 
 def seed_rng(seed: int, stream: int) -> np.random.Generator:
@@ -195,3 +199,20 @@ class Timer:
 
     def __exit__(self, *exc):
         self.seconds = time.perf_counter() - self.start
+
+
+def variant_threshold(spec: dict, skill: Skill, test) -> float | None:
+    """The gate's threshold of an issue-13 variant: ``gate: acceptance`` calibrates it to the
+    world's acceptance ``test`` on ``skill`` as it is
+    (:func:`~teachable.teaching.acceptance_threshold`, 95 %), a number is taken as it is, no
+    ``gate`` keeps the config's (None)."""
+    gate = spec.get("gate")
+    if gate is None:
+        return None
+    if gate == "acceptance":
+        return acceptance_threshold(skill, test)
+    if isinstance(gate, (int, float)) and not isinstance(gate, bool) and gate > 0:
+        return float(gate)
+    raise ValueError(f"Expected a variant's gate to be 'acceptance' or a positive number, got "
+                     f"{gate!r}")
+

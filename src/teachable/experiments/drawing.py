@@ -27,7 +27,7 @@ from ..teaching import (
     self_explore,
 )
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
-from .common import curve_stats, make_skill, mean_ci, seed_rng, write_csv
+from .common import curve_stats, make_skill, mean_ci, seed_rng, variant_threshold, write_csv
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
     report_active_request,
     report_grid_exploration,
@@ -169,14 +169,16 @@ def _world(config, ws, seed):
 def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: np.ndarray, *,
          world: DrawingWorld | None = None, strategy: str = "max-uncertainty",
          rule: str = "max-uncertainty-below-trigger", pictures=None, learn=None,
-         refine: dict | None = None):
+         refine: dict | None = None, unc_max: float | None = None):
     """One teaching session over ``goals``: active request (no world) or self-exploration
     (with a learn rule spec and a :class:`~teachable.teaching.RefineWorst` spec, issue 13);
-    returns its per-iteration series and the pictures taken at every state (or None)."""
+    returns its per-iteration series and the pictures taken at every state (or None).
+    ``unc_max``: the gate's threshold (default: the config's)."""
+    unc_max = config["unc_max"] if unc_max is None else unc_max
     observers = [PathErrors(teacher, goals, config["skill"]["n_steps"])]
     if pictures is not None:
         observers.insert(0, _Pictures(pictures))
-    session = TeachingSession(skill, goals, unc_max=config["unc_max"], world=world,
+    session = TeachingSession(skill, goals, unc_max=unc_max, world=world,
                               strategy=strategy, rule=rule, stopping=config["stopping"],
                               random_state=seed_rng(seed, 2), observers=observers)
     if world is None:
@@ -186,7 +188,7 @@ def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: 
                                learn=None if learn is None else make_learn_rule(learn),
                                refine=None if refine is None else RefineWorst(**refine))
     shots = observers[0].shots if pictures is not None else None
-    return series(records, config["unc_max"], config["stopping"]), shots
+    return series(records, unc_max, config["stopping"]), shots
 
 
 def _snapshots(goals: np.ndarray, unc_max: float, enabled: bool):
@@ -241,13 +243,23 @@ def run_self_exploration(config: dict, seed: int) -> dict:
 def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.ndarray,
                   goals: np.ndarray, out: dict) -> None:
     """The config's ``variants`` (issue 13: self-exploration that keeps quality), each a
-    ``{learn: <learn rule spec>, refine: {max_cost, budget}}`` on the thesis' rule and prior."""
+    ``{learn: <learn rule spec>, refine: {max_cost, budget}}`` on the thesis' rule and prior;
+    optionally with ``skill:`` settings over the config's, ``gate: acceptance`` (unc_max
+    calibrated to the sheet's acceptance test, :func:`~teachable.teaching.acceptance_threshold`,
+    on the initial skill) and ``request: true`` (active request alone instead of Alg. 3)."""
     for name, spec in (config.get("variants") or {}).items():
         teacher = _teacher(config, ws, seed)
-        skill = initial_skill(config, teacher, initial)
-        out["strategies"][f"self-exploration, {name}"], _ = _run(
-            config, seed, teacher, skill, goals, world=_world(config, ws, seed),
-            learn=spec.get("learn"), refine=spec.get("refine"))
+        skill = initial_skill(config, teacher, initial,
+                              {**config["skill"], **spec.get("skill", {})})
+        unc_max = variant_threshold(spec, skill, SHEET_ACCEPTANCE)
+        request = spec.get("request", False)
+        label = name if request else f"self-exploration, {name}"
+        out["strategies"][label], _ = _run(
+            config, seed, teacher, skill, goals,
+            world=None if request else _world(config, ws, seed),
+            learn=spec.get("learn"), refine=spec.get("refine"), unc_max=unc_max)
+        if unc_max is not None:
+            out["strategies"][label]["unc_max"] = unc_max
 
 
 # --------------------------------------------------------------------------- grid exploration
@@ -311,6 +323,8 @@ def summarize(runs: list[dict], config: dict) -> dict:
         entry["final_human_demonstrations"] = mean_ci(
             [s["human_demonstrations"][-1] for s in per_seed])
         entry.update(_certainty_finals(per_seed))
+        if "unc_max" in per_seed[0]:        # a variant with its own (calibrated) gate
+            entry["unc_max"] = mean_ci([s["unc_max"] for s in per_seed])
         summary["strategies"][name] = entry
     if runs[0].get("sensitivity"):
         sensitivity = {}

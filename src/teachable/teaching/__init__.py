@@ -17,7 +17,13 @@
   :data:`SHEET_ACCEPTANCE` — the user's fixed acceptance tests that count false certainties.
 """
 
-from .acceptance import ARM_ACCEPTANCE, SHEET_ACCEPTANCE, AcceptanceTest, false_certainty
+from .acceptance import (
+    ARM_ACCEPTANCE,
+    SHEET_ACCEPTANCE,
+    AcceptanceTest,
+    acceptance_threshold,
+    false_certainty,
+)
 from .choosers import CandidateChooser, SessionView
 from .exploration import (
     EXPLORATION_RULES,
@@ -78,6 +84,6 @@ __all__ = [
     "make_exploration_rule", "choose_exploration", "self_explore", "RefineWorst",
     "LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise", "ShapeFilter",
     "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
-    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
+    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty", "acceptance_threshold",
     "RefinementStep", "refine",
 ]

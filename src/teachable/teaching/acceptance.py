@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["AcceptanceTest", "Verdicts", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE",
-           "false_certainty"]
+           "false_certainty", "acceptance_threshold"]
 
 
 @dataclass(frozen=True)
@@ -163,3 +163,78 @@ def false_certainty(verdicts: Verdicts, certain) -> dict:
     counts = verdicts.counts(certain)
     rate = counts["failed"] / counts["tested"] if counts["tested"] else float("nan")
     return {"rate": rate, **counts}
+
+
+def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.95,
+                         margin: float = 0.0, context=None, n_samples: int = 4000,
+                         random_state: int = 0) -> float:
+    """The gate's threshold calibrated to the user's test: the ``unc_max`` below which the
+    model's own band gives the predicted mean path at least ``confidence`` probability of
+    passing ``test``'s end-point and path-RMSE criteria (beyond the thesis; issue 13).
+
+    Under the model the teacher's path to ``c`` is the predicted mean plus an error
+    ``e ~ N(0, s^2(c) Phi B Phi^T)`` (the epistemic band of :attr:`Prediction.variance`
+    without sigma_ProMP^2, which is the demonstrations' per-step noise, not the teacher's path).
+    The covariance is ``s^2(c)`` times one matrix for every context, so the probability of
+    passing falls with ``s(c)`` alone: for a draw ``z`` of ``e / s``, the path passes iff
+    ``s <= s*(z) = min(tol_end / |z_T|, tol_rmse / rmse(z))``. The threshold's ``s`` is the
+    ``1 - confidence`` quantile of ``s*`` (``n_samples`` fixed draws), mapped to the thesis'
+    measure ``unc = 1/T sum_t sqrt(sum_d variance_t,d)`` at that ``s``; since unc rises with
+    ``s^2(c)``, ``unc < threshold`` is exactly ``P_model(pass) >= confidence``.
+
+    What the band does not model is left to the user's other criteria (length, contacts) and
+    to ``margin``: an execution error of the world (the controller's tracking, in the test's
+    unit) taken off both tolerances.
+
+    Parameters
+    ----------
+    skill : Skill
+        Fitted (at least one item). With a learned weight covariance ``B`` the threshold
+        holds for the skill as it is now; recompute it when ``B`` has changed.
+    test : AcceptanceTest
+        In the skill's trajectory units.
+    confidence : float
+        In (0, 1).
+    margin : float
+        >= 0 and below both tolerances.
+    context : array-like, shape (n_context_dims,), optional
+        Where ``B`` is read (any context gives the same; default: the first item's).
+    n_samples : int
+    random_state : int
+        Seed of the fixed draws (the threshold is a deterministic function of the skill).
+
+    Returns
+    -------
+    float
+        ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
+    """
+    confidence = float(confidence)
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"Expected confidence in (0, 1), got {confidence!r}")
+    margin = float(margin)
+    tol_end, tol_rmse = test.end_tolerance - margin, test.path_rmse_tolerance - margin
+    if not (np.isfinite(margin) and margin >= 0.0 and tol_end > 0.0 and tol_rmse > 0.0):
+        raise ValueError(f"Expected margin >= 0 and below both tolerances ({test.end_tolerance}, "
+                         f"{test.path_rmse_tolerance}), got {margin!r}")
+    if not skill.demonstrations:
+        raise ValueError("acceptance_threshold needs a fitted skill (at least one item)")
+    if context is None:
+        context = skill.demonstrations[0].context
+    p = skill.predict(np.asarray(context, dtype=float))
+    if p.weight_variance <= 0.0:
+        raise ValueError(f"Expected a positive posterior variance at context {context!r}, got "
+                         f"{p.weight_variance!r}")
+    unit = p.weight_covariance / p.weight_variance          # B: the covariance per unit s^2
+    n_basis, D = p.weight_mean.shape
+    T = p.n_steps
+    blocks = unit.reshape(n_basis, D, n_basis, D)
+    path_unit = np.einsum("tn,ndme,sm->tdse", p.basis, blocks, p.basis).reshape(T * D, T * D)
+    values, vectors = np.linalg.eigh(path_unit)             # PSD, often singular: no Cholesky
+    root = vectors * np.sqrt(np.clip(values, 0.0, None))
+    z = np.random.default_rng(random_state).standard_normal((int(n_samples), T * D))
+    draws = (z @ root.T).reshape(-1, T, D)
+    end = np.linalg.norm(draws[:, -1], axis=1)
+    rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
+    s_star = np.minimum(tol_end / np.maximum(end, 1e-300), tol_rmse / np.maximum(rmse, 1e-300))
+    s_max = float(np.quantile(s_star, 1.0 - confidence))
+    return float(skill.uncertainty_from_weight_variance(s_max**2)[0])

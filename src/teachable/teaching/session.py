@@ -233,11 +233,9 @@ class TeachingSession:
     def predicted_means(self) -> np.ndarray:
         """Mean trajectories of every candidate from the candidate set, shape
         (K, n_steps, n_dims) (equal to ``skill.predict_mean(candidates)`` to round-off)."""
-        skill, K = self._skill, len(self.candidates)
+        skill = self._skill
         n_dims = skill.n_dims or 1
-        weights = self.candidate_set.mean(skill.n_basis * n_dims).reshape(
-            K, skill.n_basis, n_dims)
-        return np.einsum("tn,knd->ktd", skill.encoder.basis, weights)
+        return skill.mean_paths(self.candidates, self.candidate_set.mean(skill.n_basis * n_dims))
 
     # ------------------------------------------------------------------ Alg. 2: request
     def next_request(self, strategy: RequestStrategy | str | None = None) -> int | None:
