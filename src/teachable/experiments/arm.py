@@ -456,8 +456,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
             cells = evaluation_cells(config["grid_size"], evaluate.get("cells_per_side", 4))
             observers.append(_CertaintyWatch(judge_world, cells, reference,
                                              evaluate.get("every", 30), first_certainty))
-        session = TeachingSession(skill, grid, unc_max=unc_max, world=world, rule=rule, stopping=config["stopping"],
-                                  random_state=seed_rng(seed, 2), observers=observers)
+        session = TeachingSession(skill, grid, unc_max=unc_max, world=world, rule=rule,
+                                  stopping=config["stopping"], random_state=seed_rng(seed, 2),
+                                  observers=observers)
         n_iterations = max_iterations or config["max_iterations"]
         if request:
             records = active_request(session, teacher, max_iterations=n_iterations)

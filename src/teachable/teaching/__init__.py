@@ -84,6 +84,7 @@ __all__ = [
     "make_exploration_rule", "choose_exploration", "self_explore", "RefineWorst",
     "LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise", "ShapeFilter",
     "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
-    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty", "acceptance_threshold",
+    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
+    "acceptance_threshold",
     "RefinementStep", "refine",
 ]
