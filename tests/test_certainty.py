@@ -248,8 +248,12 @@ def test_grid_variants_leave_the_thesis_runs_as_they_were():
     # (assert_equal: nan == nan, e.g. an RMSE over no certain goal)
     np.testing.assert_equal(a["strategies"]["self-exploration"],
                             b["strategies"]["self-exploration"])
-    assert set(b["strategies"]) == {"self-exploration", "active-request",
-                                    *(f"self-exploration, {n}" for n in full["variants"])}
+    assert set(b["strategies"]) == {"self-exploration", "active-request", *(
+        n if spec.get("request") else f"self-exploration, {n}"
+        for n, spec in full["variants"].items())}
+    through = b["strategies"]["self-exploration, through-goal"]
+    assert through["unc_max"] > full["unc_max"]     # the calibrated gate is looser on the sheet
+    assert b["strategies"]["active-request, through-goal"]["explorations"][-1] == 0
     summary = drawing.summarize([b], full)
     for name, entry in summary["strategies"].items():
         rate = entry["final_false_certainty"]["mean"]

@@ -38,11 +38,17 @@ def _cm(stat: dict) -> dict:
     return {k: (None if v is None else v * 100) for k, v in stat.items() if k != "n"}
 
 
+#: Active request alone on the through-goal skill with the calibrated gate (its effort is what
+#: the other through-goal strategies are compared with).
+SAME_GATE_REQUEST = "active-request, through-goal"
+
+
 def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
     """Per strategy, which of the issue's arm targets it met at the end: mean false certainty
     <= 5 %, grid path RMSE <= 3 cm, length ratio of certain cells <= 1.2, no learned execution
     with a contact or limit violation, every cell certain in every seed, human items at most a
-    third of active request alone's (counted in all, and beyond the initial demonstrations)."""
+    third of active request alone's (counted in all, and beyond the initial demonstrations;
+    for the through-goal strategies also a third of :data:`SAME_GATE_REQUEST`'s)."""
     ar = strategies.get("active-request")
     out = {}
     for name, e in strategies.items():
@@ -60,6 +66,10 @@ def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
             total = ar["final_human_items"]["mean"]
             checks["third_of_items"] = humans <= total / 3
             checks["third_of_extra_items"] = humans - n_initial <= (total - n_initial) / 3
+        same = strategies.get(SAME_GATE_REQUEST)
+        if same is not None and "through-goal" in name and name != SAME_GATE_REQUEST:
+            # the same skill and gate: what active request needs to certify that grid
+            checks["third_of_items_same_gate"] = humans <= same["final_human_items"]["mean"] / 3
         out[name] = checks
     return out
 
@@ -82,17 +92,24 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
              f"1, every {config.get('evaluate', {}).get('every', 30)} iterations and at the end. "
              "Human items = demonstrations + refinements, the 3 initial ones included. "
              "RMSE over the whole grid (predicted paths against the teacher's). Refused: "
-             "explorations the gate refused for leaving the workspace (skipped).", "",
-             "| strategy | false certainty at the evaluated iterations | final (pooled "
-             "failed/certain; end, path, length, unsafe) | human items | grid path RMSE [cm] "
-             "| length ratio, certain cells | certain at the end | all certain | learned "
-             "unsafe | refused |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "explorations the gate refused for leaving the workspace (skipped). Strategies "
+             "named *through-goal* use a skill whose paths end at their goals "
+             "(`context_phase` 1) and the gate calibrated to this test "
+             "(`acceptance_threshold`: the unc_max below which the model's own band gives a "
+             "path at least 95 % of passing its end and path criteria); the gate column gives "
+             "each strategy's unc_max.", "",
+             "| strategy | gate (unc_max) | false certainty at the evaluated iterations | final "
+             "(pooled failed/certain; end, path, length, unsafe) | human items | grid path "
+             "RMSE [cm] | length ratio, certain cells | certain at the end | all certain | "
+             "learned unsafe | refused |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
+        gate = e["unc_max"]["mean"] if "unc_max" in e else config["unc_max"]
         curve = e["false_certainty"]
         points = ", ".join(f"{it}: {m:.2f}" if m is not None and np.isfinite(m) else f"{it}: –"
                            for it, m in zip(curve["iteration"], curve["mean"], strict=True))
         p = e["final_pooled"]
-        lines.append(f"| {name} | {points} | {fmt(e['final_false_certainty'], 2)} "
+        lines.append(f"| {name} | {gate:.3g} | {points} | "
+                     f"{fmt(e['final_false_certainty'], 2)} "
                      f"({p['failed']}/{p['tested']}; {p['end']}, {p['path']}, {p['length']}, "
                      f"{p['unsafe']}) | {fmt(e['final_human_items'], 1)} | "
                      f"{fmt(_cm(e['final_rmse']), 1)} | "

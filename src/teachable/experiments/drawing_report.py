@@ -215,14 +215,21 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
              "demonstrations + refinements (initial ones included). Refused: explorations the "
              "gate refused because the predicted path left the sheet (skipped, not learned).",
              "",
-             "| strategy | false certainty, iteration 1 | final false certainty | pooled "
-             "(failed/certain) | human items | certain at the end | all certain | final RMSE, "
-             "certain goals [cm] | largest rise of that RMSE's mean over iteration 1 [cm] | "
-             "refused |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "Strategies named *through-goal* use a skill whose paths end at their goals "
+             "(`context_phase` 1) and, unless they say *thesis gate*, the gate calibrated to "
+             "this test (`acceptance_threshold`: the unc_max below which the model's own band "
+             "gives a path at least 95 % of passing its end and path criteria); the gate "
+             "column gives each strategy's unc_max.", "",
+             "| strategy | gate (unc_max) | false certainty, iteration 1 | final false "
+             "certainty | pooled (failed/certain) | human items | certain at the end | all "
+             "certain | final RMSE, certain goals [cm] | largest rise of that RMSE's mean over "
+             "iteration 1 [cm] | refused |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
         first = {k: e["false_certainty"][k][0] for k in ("mean", "low", "high")}
         pooled = e["final_pooled"]
-        lines.append(f"| {name} | {fmt(first)} | {fmt(e['final_false_certainty'])} | "
+        gate = e["unc_max"]["mean"] if "unc_max" in e else summary["unc_max"]
+        lines.append(f"| {name} | {gate:.3g} | {fmt(first)} | "
+                     f"{fmt(e['final_false_certainty'])} | "
                      f"{pooled['failed']}/{pooled['tested']} | "
                      f"{fmt(e['final_human_items'], 2)} | "
                      f"{fmt(e['final_certain_fraction'])} | {e['all_certain']}/"

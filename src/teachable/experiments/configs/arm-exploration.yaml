@@ -50,3 +50,11 @@ variants:
   shape: {learn: {shape: {max_cost: 1.2}}}
   own-variance: {learn: own-variance}
   refine-worst: {refine: {max_cost: 1.2, budget: 2}}
+  # The gate calibrated to the test (teaching/acceptance.py, acceptance_threshold: unc_max
+  # such that the model's own band gives the path >= 95 % of passing ARM_ACCEPTANCE's end and
+  # path criteria) on a skill whose paths end at their goals (context_phase 1), for active
+  # request alone, Alg. 3, and Alg. 3 learning only clean executions of a human-like shape.
+  through-goal: {skill: {context_phase: 1.0}, gate: acceptance}
+  through-goal, clean, shape: {skill: {context_phase: 1.0}, gate: acceptance,
+                               learn: [{clean: {reach_tolerance: 0.02}}, {shape: {max_cost: 1.2}}]}
+  active-request, through-goal: {skill: {context_phase: 1.0}, gate: acceptance, request: true}

@@ -36,6 +36,14 @@ variants:
   refine-worst: {refine: {max_cost: 1.2, budget: 2}}
   all: {learn: [{clean: {reach_tolerance: 0.5}}, {evidence: {tolerance: 0.5}}],
         refine: {max_cost: 1.2, budget: 2}}
+  # The gate calibrated to the test (teaching/acceptance.py, acceptance_threshold: unc_max
+  # such that the model's own band gives the path >= 95 % of passing SHEET_ACCEPTANCE) on a
+  # skill whose paths end at their goals (context_phase 1: the goal is the context), for
+  # active request alone and for Alg. 3; and the same skill under the thesis' gate.
+  through-goal: {skill: {context_phase: 1.0}, gate: acceptance}
+  active-request, through-goal: {skill: {context_phase: 1.0}, gate: acceptance, request: true}
+  through-goal, thesis gate: {skill: {context_phase: 1.0}}
+  active-request, through-goal, thesis gate: {skill: {context_phase: 1.0}, request: true}
 compare_active_request: true
 quick:
   seeds: 4
