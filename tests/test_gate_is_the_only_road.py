@@ -18,7 +18,7 @@ GATE = "teachable.teaching.safety"
 #: (module prefix, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {
     ("teachable.worlds", "KinestheticTeacher._record"),
-    ("teachable.experiments.arm", "_ideal_teacher_runs"),
+    ("teachable.experiments.arm_joint_space", "_ideal_teacher_runs"),
 }
 
 
