@@ -1,6 +1,7 @@
 """The 2-D drawing experiments of thesis §4.1: active request (Tab. 4.1/4.2, Fig. 4.1/4.2),
 self-exploration of given goals (Tab. 4.3/4.4, Fig. 4.3) and of an 18 x 18 grid (Tab. 4.5,
-Fig. 4.4).
+Fig. 4.4): their protocols, per-state metrics and statistics over seeds. The CSV files and
+figures are written by :mod:`.drawing_figures`, the reports by :mod:`.drawing_report`.
 
 RMSE (the thesis leaves it undefined): the root of the mean, over evaluation goals and time
 steps, of the squared Euclidean distance between the predicted mean path and the teacher's
@@ -9,11 +10,8 @@ ideal (noise-free) path to that goal. Iteration 1 is the state after the initial
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from ..plotting import plt, save
 from ..skill import Skill
 from ..teaching import (
     SHEET_ACCEPTANCE,
@@ -27,18 +25,13 @@ from ..teaching import (
     self_explore,
 )
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
-from .common import curve_stats, make_skill, mean_ci, seed_rng, variant_threshold, write_csv
+from .common import curve_stats, make_skill, mean_ci, seed_rng, variant_threshold
+from .drawing_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
     report_active_request,
     report_grid_exploration,
     report_self_exploration,
 )
-from .tradeoff import tradeoff_figure, tradeoff_points
-
-STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
-                   "self-exploration": "C1", "active-request": "C3",
-                   "self-exploration, zero prior": "C4",
-                   "self-exploration, certain-area rule": "C2"}
 
 
 # ---------------------------------------------------------------------------------------- setup
@@ -360,222 +353,3 @@ def _certainty_finals(per_seed: list[dict]) -> dict:
             "final_certain_fraction": mean_ci([s["certain_fraction"][-1] for s in per_seed]),
             "all_certain": int(sum(s["certain_fraction"][-1] >= 1.0 for s in per_seed)),
             "rmse_certain_rise": float(np.nanmax(curve) - curve[0])}
-
-
-# ---------------------------------------------------------------------------------- outputs
-def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> list[Path]:
-    files = [write_csv(_long_rows(runs), out / "runs.csv"),
-             write_csv(_summary_rows(summary), out / "curves.csv")]
-    files.append(save(_curves_figure(summary, config), out / "curves.png"))
-    files.append(save(_certainty_figure(summary), out / "false_certainty.png"))
-    if config["name"] != "active-request":
-        rmse_key = ("final_rmse_certain" if config["name"] == "grid-exploration"
-                    else "final_rmse")
-        files.append(save(tradeoff_figure(
-            tradeoff_points(summary["strategies"], rmse_key),
-            f"{config['name']}: the end of every strategy, mean and 95% CI over "
-            f"{len(summary['seeds'])} seeds",
-            "final path RMSE over the certain goals [cm]" if rmse_key == "final_rmse_certain"
-            else "final path RMSE [cm]"), out / "tradeoff.png"))
-    if "sensitivity" in summary:
-        files.append(save(_sensitivity_figure(summary), out / "sensitivity.png"))
-    snap_run = next((r for r in runs if "snapshots" in r), None)
-    if snap_run is not None:
-        for name, shots in snap_run["snapshots"].items():
-            files.append(save(_snapshot_figure(shots, name, config, snap_run["seed"]),
-                              out / f"paths_{name}.png"))
-    map_run = next((r for r in runs if "maps" in r), None)
-    if map_run is not None:
-        files.append(save(_maps_figure(map_run, config), out / "certainty_maps.png"))
-        files.append(save(_grid_paths_figure(map_run, config), out / "grid_paths.png"))
-    return files
-
-
-def _grid_paths_figure(run, config, every: int = 3):
-    """Predicted paths to every ``every``-th grid goal at the end of one seed's exploration
-    (all of them would hide each other), over the training data and all the grid's goals."""
-    paths, grid = run["final_paths"], np.asarray(run["grid"])
-    figure, ax = plt.subplots(figsize=(6, 6.4), layout="constrained")
-    for demo in paths["demonstrations"]:
-        ax.plot(demo[:, 0], demo[:, 1], color="0.75", lw=0.8)
-    drawn = range(0, len(grid), every)
-    for k in drawn:
-        certain = paths["uncertainty"][k] < config["unc_max"]
-        mean = np.asarray(paths["means"][k])
-        ax.plot(mean[:, 0], mean[:, 1], color="C0" if certain else "C3", lw=0.8)
-    ax.plot(grid[:, 0], grid[:, 1], "k.", ms=2)
-    handles = [plt.Line2D([], [], color="C0", lw=1.5, label="predicted, certain (unc < "
-                          f"unc_max = {config['unc_max']})"),
-               plt.Line2D([], [], color="C3", lw=1.5, label="predicted, uncertain"),
-               plt.Line2D([], [], color="0.75", lw=1.5,
-                          label="training data (demonstrated and self-explored)"),
-               plt.Line2D([], [], color="k", marker=".", ls="", label="grid goals (all)")]
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2,
-              fontsize=7, frameon=False)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [cm]")
-    ax.set_ylabel("y [cm]")
-    prior = "data mean" if config["skill"]["prior_mean"] == "mean" else "zero"
-    nth = {1: "", 2: "second ", 3: "third "}.get(every, f"{every}th ")
-    ax.set_title(f"grid exploration, seed {run['seed']}, final model (prior mean: {prior}):\n"
-                 f"predicted paths to every {nth}grid goal ({len(drawn)} of {len(grid)} goals "
-                 "drawn)", fontsize=9)
-    return figure
-
-
-def _long_rows(runs):
-    rows = []
-    for run in runs:
-        for name, s in run["strategies"].items():
-            for i, rmse in enumerate(s["rmse"]):
-                rows.append({"seed": run["seed"], "strategy": name, "iteration": i + 1,
-                             "rmse": rmse, "rmse_certain": s["rmse_certain"][i],
-                             "goal_error": s["goal_error"][i],
-                             "n_uncertain": s["n_uncertain"][i],
-                             "certain_fraction": s["certain_fraction"][i],
-                             "mean_uncertainty": s["mean_uncertainty"][i],
-                             "human_demonstrations": s["human_demonstrations"][i],
-                             "explorations": s["explorations"][i], "action": s["actions"][i]})
-    return rows
-
-
-def _summary_rows(summary):
-    rows = []
-    for name, entry in summary["strategies"].items():
-        for i, it in enumerate(entry["rmse"]["iteration"]):
-            row = {"strategy": name, "iteration": it}
-            for key in ("rmse", "goal_error", "n_uncertain", "certain_fraction",
-                        "human_demonstrations"):
-                for stat in ("mean", "low", "high"):
-                    row[f"{key}_{stat}"] = entry[key][stat][i]
-            rows.append(row)
-    return rows
-
-
-def _band(ax, curve, color, label):
-    x = np.asarray(curve["iteration"])
-    ax.plot(x, curve["mean"], color=color, marker="o", ms=3, label=label)
-    ax.fill_between(x, curve["low"], curve["high"], color=color, alpha=0.2, lw=0)
-
-
-def _curves_figure(summary, config):
-    grid = config["name"] == "grid-exploration"
-    keys = (["certain_fraction", "rmse_certain", "goal_error", "human_demonstrations"] if grid
-            else ["rmse", "goal_error", "n_uncertain", "human_demonstrations"])
-    titles = {"rmse": "path RMSE vs the teacher [cm]",
-              "rmse_certain": "path RMSE over certain goals [cm]",
-              "goal_error": "end point to goal [cm]",
-              "n_uncertain": f"goals with unc >= {summary['unc_max']}",
-              "certain_fraction": f"certain area (unc < {summary['unc_max']})",
-              "human_demonstrations": "human demonstrations used"}
-    figure, axes = plt.subplots(1, 4, figsize=(17, 3.8))
-    n = len(summary["seeds"])
-    for ax, key in zip(axes, keys, strict=True):
-        for name, entry in summary["strategies"].items():
-            _band(ax, entry[key], STRATEGY_COLORS.get(name, "k"), name)
-        ax.set_title(titles[key])
-        ax.set_xlabel("iteration")
-        if key in ("rmse", "rmse_certain", "goal_error"):
-            ax.set_yscale("log")
-    axes[0].legend(fontsize=8)
-    figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {n} seeds")
-    figure.tight_layout()
-    return figure
-
-
-def _certainty_figure(summary):
-    """False certainty and human items per iteration, every strategy."""
-    figure, axes = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
-    for k, (name, entry) in enumerate(summary["strategies"].items()):
-        color = plt.get_cmap("tab20")(k % 20)       # one colour per strategy (up to 20)
-        _band(axes[0], entry["false_certainty"], color, name)
-        _band(axes[1], entry["human_items"], color, name)
-    axes[0].set_title(f"false certainty: certain goals (unc < {summary['unc_max']}) failing "
-                      "the acceptance test", fontsize=9)
-    axes[1].set_title("human items (demonstrations + refinements)", fontsize=9)
-    for ax in axes:
-        ax.set_xlabel("iteration")
-    axes[0].legend(fontsize=7)
-    figure.suptitle(f"{summary['experiment']}: mean and 95% CI over {len(summary['seeds'])} "
-                    "seeds", fontsize=10)
-    return figure
-
-
-def _sensitivity_figure(summary):
-    figure, ax = plt.subplots(figsize=(5, 3.5))
-    scales = sorted(summary["sensitivity"], key=float)
-    names = list(summary["sensitivity"][scales[0]])
-    for name in names:
-        means = [summary["sensitivity"][s][name]["iterations_to_certain"]["mean"]
-                 for s in scales]
-        lows = [summary["sensitivity"][s][name]["iterations_to_certain"]["low"] for s in scales]
-        highs = [summary["sensitivity"][s][name]["iterations_to_certain"]["high"]
-                 for s in scales]
-        x = [float(s) for s in scales]
-        ax.errorbar(x, means, yerr=[np.subtract(means, lows), np.subtract(highs, means)],
-                    marker="o", capsize=3, color=STRATEGY_COLORS.get(name, "k"), label=name)
-    ax.set_xlabel("kernel length scale l [cm]")
-    ax.set_ylabel("iterations until every goal certain")
-    ax.set_title("How the thesis' threshold 0.2 moves with l")
-    ax.legend(fontsize=8)
-    figure.tight_layout()
-    return figure
-
-
-def _draw_panel(ax, shot, workspace_start, title):
-    for demo in shot["demonstrations"]:
-        ax.plot(demo[:, 0], demo[:, 1], color="0.7", lw=2)
-    order = np.argsort(-np.asarray(shot["uncertainty"]))   # 1 = most uncertain (thesis)
-    rank = np.empty(len(order), int)
-    rank[order] = np.arange(1, len(order) + 1)
-    for mean, unc, goal, r in zip(shot["means"], shot["uncertainty"], shot["goals"], rank,
-                                  strict=True):
-        color = "C3" if unc >= shot["unc_max"] else "C0"
-        ax.plot(mean[:, 0], mean[:, 1], color=color, lw=1)
-        ax.plot(*goal, "o", color=color, ms=4)
-        ax.annotate(str(r), goal, textcoords="offset points", xytext=(3, 3), fontsize=7)
-    ax.plot(*workspace_start, "ks", ms=4)
-    ax.set_title(title, fontsize=9)
-    ax.set_aspect("equal")
-    ax.set_xlim(-1, 11)
-    ax.set_ylim(-1, 11)
-
-
-def _snapshot_figure(shots, name, config, seed):
-    n = min(len(shots), 8)
-    figure, axes = plt.subplots(1, n, figsize=(2.6 * n, 3), squeeze=False)
-    start = config.get("workspace", {}).get("start", (5.0, 0.0))
-    for i, (ax, shot) in enumerate(zip(axes[0], shots[:n], strict=True)):
-        n_unc = int(np.sum(np.asarray(shot["uncertainty"]) >= shot["unc_max"]))
-        _draw_panel(ax, shot, start, f"iteration {i + 1}: {n_unc} uncertain")
-    figure.suptitle(f"{name} (seed {seed}): red = unc >= {config['unc_max']}, blue = certain, "
-                    "grey = data; numbers rank uncertainty (1 = highest)", fontsize=9)
-    figure.tight_layout()
-    return figure
-
-
-def _maps_figure(run, config):
-    maps, grid = run["maps"], np.asarray(run["grid"])
-    n_side = config["grid_size"]
-    picks = list(range(min(len(maps), 6)))
-    if len(maps) > 6:
-        picks[-1] = len(maps) - 1
-    figure, axes = plt.subplots(1, len(picks), figsize=(2.6 * len(picks), 2.4), squeeze=False,
-                                layout="constrained")
-    low, high = grid.min(0), grid.max(0)
-    for ax, i in zip(axes[0], picks, strict=True):
-        unc = np.asarray(maps[i]["uncertainty"]).reshape(n_side, n_side)
-        image = ax.imshow(unc, origin="lower", extent=[low[0], high[0], low[1], high[1]],
-                          vmin=0, vmax=max(0.3, config["unc_max"] * 3), cmap="viridis")
-        ax.contour(np.linspace(low[0], high[0], n_side), np.linspace(low[1], high[1], n_side),
-                   unc, levels=[config["unc_max"]], colors="w", linewidths=1)
-        contexts = np.asarray(maps[i]["contexts"])
-        ax.plot(contexts[:, 0], contexts[:, 1], "r.", ms=4)
-        ax.set_title(f"iteration {i + 1}: {np.mean(unc < config['unc_max']):.0%} certain",
-                     fontsize=9)
-    figure.colorbar(image, ax=axes[0].tolist(), shrink=0.9, pad=0.01, aspect=15, label="unc")
-    figure.suptitle(f"grid exploration (seed {run['seed']}): white = unc_max "
-                    f"{config['unc_max']}, red = training contexts", fontsize=9)
-    return figure
-
-
