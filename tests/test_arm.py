@@ -275,6 +275,17 @@ def test_quick_arm_exploration(tmp_path):
     folder = tmp_path / "arm-exploration"
     assert {"certainty_maps.png", "grid_rmse.png", "curves.png",
             "camera_explored.png"} <= set(_pngs(folder))
+    # issue 13: paths through their goals under the gate calibrated to the acceptance test
+    strategies = s["strategies"]
+    through = strategies["self-exploration, through-goal"]
+    assert through["unc_max"]["mean"] < s["unc_max"]             # stricter than the thesis'
+    assert strategies["active-request, through-goal"]["unc_max"] == through["unc_max"]
+    assert "unc_max" not in strategies["self-exploration"]
+    first = {name: strategies[name]["false_certainty"]["mean"][0]
+             for name in ("self-exploration", "self-exploration, through-goal")}
+    assert first["self-exploration, through-goal"] < first["self-exploration"]
+    assert through["final_pooled"]["end"] == 0         # every path ends at its goal
+    assert "| gate (unc_max) |" in result["report"]
 
 
 def test_quick_arm_joint_space(tmp_path):
