@@ -53,7 +53,7 @@ from .arm_setup import (
     speed_counts,
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
-from .common import make_skill, seed_rng, variant_threshold
+from .common import Refit, make_skill, seed_rng, variant_threshold
 
 #: Offset of the evaluation arm's seed: its observation noise never meets the teaching's.
 EVALUATION_STREAM = 1_000_003
@@ -202,7 +202,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
                     learn=None, refine_worst: dict | None = None, request: bool = False,
                     certainty: bool = False, first_certainty: dict | None = None,
-                    gate=None) -> dict:
+                    gate=None, refit: bool = False) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
@@ -210,8 +210,13 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     false certainty on the config's evaluation cells in a second world, issue 13;
     ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy of the
     config's skill and gate; ``gate``: ``"acceptance"`` for unc_max calibrated to the arm's
-    acceptance test on the initial skill, a number, or None for the config's)."""
+    acceptance test on the initial skill, a number, or None for the config's; ``refit``:
+    hyperparameters fitted after the initial demonstrations and after every item,
+    :class:`~teachable.experiments.common.Refit`)."""
     settings = settings or config["skill"]
+    refitter = Refit() if refit else None
+    if refit:
+        settings = {**settings, "fit_hyperparameters": True}
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
     grid = scene.grid(config["grid_size"])
@@ -227,11 +232,13 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
         skill = make_skill(settings)
         for g in initial:
             skill.add_demonstration(g, teacher.demonstrate(g))
+        if refitter is not None:
+            refitter.fit(skill)
         unc_max = variant_threshold({"gate": gate}, skill, ARM_ACCEPTANCE) or config["unc_max"]
         # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
         # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
         watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, unc_max, snap)
-        observers: list[SessionObserver] = [watch]
+        observers: list[SessionObserver] = [watch] if refitter is None else [refitter, watch]
         if certainty:
             cells = evaluation_cells(config["grid_size"], evaluate.get("cells_per_side", 4))
             observers.append(_CertaintyWatch(judge_world, cells, reference,
@@ -265,6 +272,8 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     if certainty:
         out["certainty"] = observers[-1].points
         out["learned_unsafe"] = _learned_unsafe(session, watch.rows)
+    if refitter is not None:
+        out["refit"] = refitter.digest(skill)
     if snap:
         out.update(maps=watch.maps, grid=grid, image=image,
                    final_means=skill.predict_mean(grid), reference=reference)
@@ -303,13 +312,13 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             config, seed, snapshot=False, request=True, certainty=True,
             first_certainty=first))
     for name, spec in (config.get("variants") or {}).items():
-        own_model = "skill" in spec or "gate" in spec     # its own iteration 1
+        own_model = any(k in spec for k in ("skill", "gate", "refit"))   # its own iteration 1
         request = spec.get("request", False)
         digest = _strategy_digest(run_exploration(
             config, seed, {**config["skill"], **spec.get("skill", {})}, snapshot=False,
             certainty=True, learn=spec.get("learn"), refine_worst=spec.get("refine"),
             request=request, first_certainty=None if own_model else first,
-            gate=spec.get("gate")))
+            gate=spec.get("gate"), refit=spec.get("refit", False)))
         out["strategies"][name if request else f"self-exploration, {name}"] = digest
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}
@@ -350,4 +359,5 @@ def _strategy_digest(result: dict) -> dict:
                                          "human_demonstrations", "refinements",
                                          "explorations", "refused")},
             "certainty": result["certainty"], "learned_unsafe": result["learned_unsafe"],
-            "speed": result["speed"], "unc_max": result["unc_max"]}
+            "speed": result["speed"], "unc_max": result["unc_max"],
+            **({"refit": result["refit"]} if "refit" in result else {})}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm_setup import FINE_GRID
-from .common import curve_stats, mean_ci
+from .common import curve_stats, mean_ci, refit_stats
 
 __all__ = ["summarize", "strategy_stats", "certainty_curve"]
 
@@ -243,7 +243,10 @@ def strategy_stats(runs: list[dict], config: dict) -> dict:
             "refused_explorations": int(sum(s["refused"][-1] for s in series)),
             "iterations": mean_ci([len(s["certain_fraction"]) for s in series]),
             "runs": len(digests)}
+        if all("refit" in d for d in digests):      # hyperparameters fitted after every item
+            out[name]["refit"] = refit_stats([d["refit"] for d in digests])
         gates = [d.get("unc_max", config["unc_max"]) for d in digests]
         if any(g != config["unc_max"] for g in gates):    # a variant with its own gate
             out[name]["unc_max"] = mean_ci(gates)
     return out
+

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
@@ -29,8 +31,10 @@ from scipy import stats
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from tqdm.auto import tqdm
 
+from ..hyperparameters import HyperparameterBoundWarning
 from ..skill import Skill
 from ..teaching.acceptance import acceptance_threshold
+from ..teaching.observers import SessionObserver
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
            "curve_stats", "write_json", "write_csv"]
@@ -215,4 +219,51 @@ def variant_threshold(spec: dict, skill: Skill, test) -> float | None:
         return float(gate)
     raise ValueError(f"Expected a variant's gate to be 'acceptance' or a positive number, got "
                      f"{gate!r}")
+
+
+class Refit(SessionObserver):
+    """Re-fit the skill's hyperparameters by marginal likelihood after every item (kernel and
+    sigma_s^2; sigma_ProMP^2 stays), as a user who fits as data come in would. Every fit that
+    ends with a hyperparameter at a bound is counted (:attr:`at_bound`, from the warnings), not
+    hidden. The calibrated gate needs no update: it depends on ``B`` and sigma_ProMP^2 only
+    (:func:`~teachable.teaching.acceptance_threshold`), which this fit leaves as they are."""
+
+    def __init__(self) -> None:
+        self.fits = 0
+        self.at_bound: dict[str, int] = {}
+
+    def fit(self, skill: Skill) -> None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", HyperparameterBoundWarning)
+            skill.fit_hyperparameters(fit_noise=True, fit_promp_noise=False)
+        self.fits += 1
+        for w in caught:
+            if issubclass(w.category, HyperparameterBoundWarning):
+                found = re.search(r"the fitted (\S+) = .* at its (lower|upper) bound",
+                                  str(w.message))
+                key = f"{found[1]} ({found[2]})" if found else str(w.message)
+                self.at_bound[key] = self.at_bound.get(key, 0) + 1
+
+    def on_item(self, session, item) -> None:
+        self.fit(session.skill)
+
+    def digest(self, skill: Skill) -> dict:
+        """The fits' count, bound hits and the final kernel (for ``summary.json``)."""
+        kernel = skill.kernel_
+        return {"fits": self.fits, "at_bound": dict(self.at_bound),
+                "signal_variance": float(kernel.k1.constant_value),
+                "length_scale": float(np.mean(kernel.k2.length_scale)),
+                "noise": float(skill.noise_)}
+
+
+def refit_stats(digests: list[dict]) -> dict:
+    """The final fitted hyperparameters over seeds (:meth:`Refit.digest`), and how often a fit
+    ended at a bound (per hyperparameter and side, summed over seeds)."""
+    at_bound: dict[str, int] = {}
+    for d in digests:
+        for key, count in d["at_bound"].items():
+            at_bound[key] = at_bound.get(key, 0) + count
+    return {"fits": int(sum(d["fits"] for d in digests)), "at_bound": at_bound,
+            **{key: mean_ci([d[key] for d in digests])
+               for key in ("signal_variance", "length_scale", "noise")}}
 

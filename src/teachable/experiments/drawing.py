@@ -25,7 +25,15 @@ from ..teaching import (
     self_explore,
 )
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
-from .common import curve_stats, make_skill, mean_ci, seed_rng, variant_threshold
+from .common import (
+    Refit,
+    curve_stats,
+    make_skill,
+    mean_ci,
+    refit_stats,
+    seed_rng,
+    variant_threshold,
+)
 from .drawing_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .drawing_report import (  # noqa: F401  (the registry finds the reports here)
     report_active_request,
@@ -162,15 +170,19 @@ def _world(config, ws, seed):
 def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: np.ndarray, *,
          world: DrawingWorld | None = None, strategy: str = "max-uncertainty",
          rule: str = "max-uncertainty-below-trigger", pictures=None, learn=None,
-         refine: dict | None = None, unc_max: float | None = None):
+         refine: dict | None = None, unc_max: float | None = None,
+         refitter: Refit | None = None):
     """One teaching session over ``goals``: active request (no world) or self-exploration
     (with a learn rule spec and a :class:`~teachable.teaching.RefineWorst` spec, issue 13);
     returns its per-iteration series and the pictures taken at every state (or None).
-    ``unc_max``: the gate's threshold (default: the config's)."""
+    ``unc_max``: the gate's threshold (default: the config's); ``refitter``: fits the
+    hyperparameters after every item."""
     unc_max = config["unc_max"] if unc_max is None else unc_max
     observers = [PathErrors(teacher, goals, config["skill"]["n_steps"])]
     if pictures is not None:
         observers.insert(0, _Pictures(pictures))
+    if refitter is not None:
+        observers.insert(0, refitter)
     session = TeachingSession(skill, goals, unc_max=unc_max, world=world,
                               strategy=strategy, rule=rule, stopping=config["stopping"],
                               random_state=seed_rng(seed, 2), observers=observers)
@@ -242,17 +254,25 @@ def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.nda
     on the initial skill) and ``request: true`` (active request alone instead of Alg. 3)."""
     for name, spec in (config.get("variants") or {}).items():
         teacher = _teacher(config, ws, seed)
-        skill = initial_skill(config, teacher, initial,
-                              {**config["skill"], **spec.get("skill", {})})
+        refitter = Refit() if spec.get("refit") else None
+        settings = {**config["skill"], **spec.get("skill", {})}
+        if refitter is not None:
+            settings["fit_hyperparameters"] = True
+        skill = initial_skill(config, teacher, initial, settings)
+        if refitter is not None:
+            refitter.fit(skill)
         unc_max = variant_threshold(spec, skill, SHEET_ACCEPTANCE)
         request = spec.get("request", False)
         label = name if request else f"self-exploration, {name}"
         out["strategies"][label], _ = _run(
             config, seed, teacher, skill, goals,
             world=None if request else _world(config, ws, seed),
-            learn=spec.get("learn"), refine=spec.get("refine"), unc_max=unc_max)
+            learn=spec.get("learn"), refine=spec.get("refine"), unc_max=unc_max,
+            refitter=refitter)
         if unc_max is not None:
             out["strategies"][label]["unc_max"] = unc_max
+        if refitter is not None:
+            out["strategies"][label]["refit"] = refitter.digest(skill)
 
 
 # --------------------------------------------------------------------------- grid exploration
@@ -318,6 +338,8 @@ def summarize(runs: list[dict], config: dict) -> dict:
         entry.update(_certainty_finals(per_seed))
         if "unc_max" in per_seed[0]:        # a variant with its own (calibrated) gate
             entry["unc_max"] = mean_ci([s["unc_max"] for s in per_seed])
+        if "refit" in per_seed[0]:          # hyperparameters fitted after every item
+            entry["refit"] = refit_stats([s["refit"] for s in per_seed])
         summary["strategies"][name] = entry
     if runs[0].get("sensitivity"):
         sensitivity = {}

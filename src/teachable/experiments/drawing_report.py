@@ -23,6 +23,22 @@ def fmt(stat: dict | None, digits: int = 3) -> str:
     return f"{stat['mean']:.{digits}f} [{stat['low']:.{digits}f}, {stat['high']:.{digits}f}]"
 
 
+def refit_lines(strategies: dict, unit: str) -> list[str]:
+    """One line per strategy that fitted its hyperparameters after every item: the final
+    hyperparameters (mean [95 % CI] over seeds) and the fits that ended at a bound."""
+    lines = []
+    for name, e in strategies.items():
+        r = e.get("refit")
+        if r is None:
+            continue
+        bounds = ", ".join(f"{k}: {v}" for k, v in r["at_bound"].items()) or "none"
+        lines.append(f"- *{name}*: {r['fits']} fits; at the end sigma_k^2 "
+                     f"{fmt(r['signal_variance'], 4)}, length scale {fmt(r['length_scale'], 3)} "
+                     f"{unit}, sigma_s^2 {r['noise']['mean']:.3g}; fits that ended with a "
+                     f"hyperparameter at a bound: {bounds}.")
+    return ["", "Hyperparameters fitted after every item:", "", *lines] if lines else []
+
+
 def _at(curve: dict, i: int, digits: int = 3) -> str:
     return fmt({k: curve[k][i] for k in ("mean", "low", "high")}, digits)
 
@@ -235,6 +251,7 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
                      f"{fmt(e['final_certain_fraction'])} | {e['all_certain']}/"
                      f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
                      f"{e['rmse_certain_rise']:+.2f} | {e['refused_explorations']} |")
+    lines += refit_lines(s, SHEET_ACCEPTANCE.unit)
     if rmse_key is not None:
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)

@@ -58,3 +58,7 @@ variants:
   through-goal, clean, shape: {skill: {context_phase: 1.0}, gate: acceptance,
                                learn: [{clean: {reach_tolerance: 0.02}}, {shape: {max_cost: 1.2}}]}
   active-request, through-goal: {skill: {context_phase: 1.0}, gate: acceptance, request: true}
+  # ... and with the hyperparameters fitted by marginal likelihood after every item
+  # (experiments/common.py, Refit; the calibrated gate depends on B and sigma_ProMP only).
+  active-request, through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance,
+                                        request: true, refit: true}

@@ -44,6 +44,11 @@ variants:
   active-request, through-goal: {skill: {context_phase: 1.0}, gate: acceptance, request: true}
   through-goal, thesis gate: {skill: {context_phase: 1.0}}
   active-request, through-goal, thesis gate: {skill: {context_phase: 1.0}, request: true}
+  # ... and with the hyperparameters fitted by marginal likelihood after every item
+  # (experiments/common.py, Refit; the calibrated gate depends on B and sigma_ProMP only).
+  active-request, through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance,
+                                        request: true, refit: true}
+  through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance, refit: true}
 compare_active_request: true
 quick:
   seeds: 4
