@@ -379,3 +379,24 @@ def test_variant_threshold_takes_acceptance_a_number_or_nothing():
     for bad in ("sure", -1, True):
         with pytest.raises(ValueError, match="gate"):
             variant_threshold({"gate": bad}, skill, SHEET_ACCEPTANCE)
+
+
+def test_refit_counts_fits_that_end_at_a_bound_instead_of_hiding_them():
+    from teachable.experiments.common import Refit, refit_stats
+
+    taught_skill, _, _ = taught()
+    skill = Skill(5, 50, 1e-4, kernel=ConstantKernel(1.0, (0.5, 2.0)) * RBF(4.0, (3.9, 4.1)),
+                  noise=2.5e-3, promp_noise=1e-4, prior_mean="mean")       # l nearly pinned
+    for d in taught_skill.demonstrations:
+        skill.add_demonstration(d.context, d.trajectory)
+    refit = Refit()
+    refit.fit(skill)
+    refit.fit(skill)
+    digest = refit.digest(skill)
+    assert digest["fits"] == 2
+    assert any("length_scale" in key for key in digest["at_bound"]), digest["at_bound"]
+    assert digest["length_scale"] == pytest.approx(3.9) or digest["length_scale"] == \
+        pytest.approx(4.1)
+    stats = refit_stats([digest, digest])
+    assert stats["fits"] == 4
+    assert sum(stats["at_bound"].values()) == 2 * sum(digest["at_bound"].values())
