@@ -180,7 +180,9 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     ``s <= s*(z) = min(tol_end / |z_T|, tol_rmse / rmse(z))``. The threshold's ``s`` is the
     ``1 - confidence`` quantile of ``s*`` (``n_samples`` fixed draws), mapped to the thesis'
     measure ``unc = 1/T sum_t sqrt(sum_d variance_t,d)`` at that ``s``; since unc rises with
-    ``s^2(c)``, ``unc < threshold`` is exactly ``P_model(pass) >= confidence``.
+    ``s^2(c)``, ``unc < threshold`` is ``P_model(pass) >= confidence`` for every context at
+    once, up to the Monte Carlo error of the quantile (about +-0.3 % in probability for 4000
+    draws at 95 %).
 
     What the band does not model is left to the user's other criteria (length, contacts) and
     to ``margin``: an execution error of the world (the controller's tracking, in the test's
