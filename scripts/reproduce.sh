@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fresh machine -> the main job: set up, then reproduce the thesis' experiments: 50 seeds for the
-# 2-D experiments, 10 (6) for the arm's; 3.5-5 minutes on 2 cores after the install.
-# Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, ~30 s) or --jobs 1.
+# 2-D experiments, 10 (6) for the arm's; about 20 minutes on 2 cores after the install.
+# Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, one to two minutes) or
+# --jobs 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh sim,baselines
