@@ -4,6 +4,7 @@ summaries; each experiment's own report (linked) holds the tables and the reason
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -98,7 +99,8 @@ def _grid_exploration(s: dict) -> Finding:
                    "(the path RMSE of the certain goals ends at "
                    f"{zero['rmse_certain']['mean'][-1]:.1f} cm, against "
                    f"{e['rmse_certain']['mean'][-1]:.1f} cm with the data-mean prior we use): "
-                   "the thesis' \"convoluted trajectories\", measured.")
+                   "the thesis' \"convoluted trajectories\", measured."
+                   + _false_certainty(s, "certain goals"))
     return Finding(
         "Grid exploration (§4.1.3, Fig. 4.4)",
         f"From {config['n_initial']} demonstrations, self-exploration made the certain part of "
@@ -107,6 +109,29 @@ def _grid_exploration(s: dict) -> Finding:
         differs,
         [("certainty_maps.png", "the certain area growing, one seed"),
          ("grid_paths.png", "that seed's final predicted paths")])
+
+
+def _false_certainty(s: dict, what: str) -> str:
+    """Issue 13 in one sentence: the thesis' gate against the gate calibrated to the user's
+    test, at iteration 1 and at the end of Alg. 3 ('' when the run has no such strategies)."""
+    st = s.get("strategies") or {}
+    thesis, calibrated = st.get("self-exploration"), st.get("self-exploration, through-goal")
+    if thesis is None or calibrated is None or "final_false_certainty" not in thesis:
+        return ""
+
+    def pct(value) -> str:
+        if value is None or not math.isfinite(value):
+            return "–"
+        return f"{value:.1%}" if value < 0.1 else f"{value:.0%}"
+
+    first = {k: e["false_certainty"]["mean"][0] for k, e in (("thesis", thesis),
+                                                           ("calibrated", calibrated))}
+    return (f" Of the {what} the gate runs at full speed, {pct(first['thesis'])} already fail "
+            f"the user's acceptance test after the initial demonstrations and "
+            f"{pct(thesis['final_false_certainty']['mean'])} at the end of self-exploration; "
+            f"with paths through their goals and the gate calibrated to that test, "
+            f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
+            "(docs/experiments.md, issue 13).")
 
 
 def _arm_refinement(s: dict) -> Finding:
@@ -143,7 +168,7 @@ def _arm_exploration(s: dict) -> Finding:
         "initial ones.",
         "Self-explored paths grow convoluted, as the thesis saw on Darias: at the end the "
         f"predicted paths of certain cells are {ratio:.2f} times as long as the teacher's"
-        f"{longer}.",
+        f"{longer}." + _false_certainty(s, "certain cells"),
         [("certainty_maps.png", "the certain area, iteration by iteration"),
          ("grid_rmse.png", "the error per cell at the end")])
 
