@@ -201,8 +201,10 @@ def test_a_format_1_store_opens_replays_the_same_skill_and_is_chained(tmp_path):
         for context, mean, variance in zip(expected["contexts"], expected["means"],
                                            expected["variances"], strict=True):
             prediction = store.skill.predict(context)
-            np.testing.assert_array_equal(prediction.mean, mean)
-            np.testing.assert_array_equal(prediction.variance, variance)
+            # the same skill, replayed; to round-off, as the expected file came from another
+            # build of numpy/scipy (bitwise equality held on that one, not across builds)
+            np.testing.assert_allclose(prediction.mean, mean, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(prediction.variance, variance, rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal([g.context for g in store.goals()], expected["goals"])
         store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5], 30))
     with sqlite3.connect(path) as connection:
