@@ -251,7 +251,8 @@ def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.nda
     ``{learn: <learn rule spec>, refine: {max_cost, budget}}`` on the thesis' rule and prior;
     optionally with ``skill:`` settings over the config's, ``gate: acceptance`` (unc_max
     calibrated to the sheet's acceptance test, :func:`~teachable.teaching.acceptance_threshold`,
-    on the initial skill) and ``request: true`` (active request alone instead of Alg. 3)."""
+    on the initial skill), ``request: true`` (active request alone instead of Alg. 3) and
+    ``refit: true`` (hyperparameters fitted after every item, :class:`~.common.Refit`)."""
     for name, spec in (config.get("variants") or {}).items():
         teacher = _teacher(config, ws, seed)
         refitter = Refit() if spec.get("refit") else None
