@@ -312,6 +312,8 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             config, seed, snapshot=False, request=True, certainty=True,
             first_certainty=first))
     for name, spec in (config.get("variants") or {}).items():
+        if spec is None:                # switched off (the quick form leaves some out)
+            continue
         own_model = any(k in spec for k in ("skill", "gate", "refit"))   # its own iteration 1
         request = spec.get("request", False)
         digest = _strategy_digest(run_exploration(

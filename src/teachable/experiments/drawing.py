@@ -254,6 +254,8 @@ def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.nda
     on the initial skill), ``request: true`` (active request alone instead of Alg. 3) and
     ``refit: true`` (hyperparameters fitted after every item, :class:`~.common.Refit`)."""
     for name, spec in (config.get("variants") or {}).items():
+        if spec is None:                # switched off (the quick form may leave some out)
+            continue
         teacher = _teacher(config, ws, seed)
         refitter = Refit() if spec.get("refit") else None
         settings = {**config["skill"], **spec.get("skill", {})}

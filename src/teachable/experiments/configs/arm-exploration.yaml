@@ -30,6 +30,10 @@ quick:
   max_iterations: 10
   sensitivity: {length_scale: [], noise: [], clean: false, rules: []}
   evaluate: {every: 5}
+  # the learn rules are unit-tested (tests/test_certainty.py); the quick form keeps two of them
+  # and the calibrated gate (the test suite runs it twice)
+  variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
+             "through-goal, clean, shape": null, "active-request, through-goal, refit": null}
 # Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
