@@ -8,7 +8,9 @@ import pytest
 
 pytest.importorskip("pybullet")
 
-from teachable.experiments import EXPERIMENTS, run_experiment  # noqa: E402
+from conftest import quick_result  # noqa: E402
+
+from teachable.experiments import EXPERIMENTS  # noqa: E402
 from teachable.experiments.common import make_skill  # noqa: E402
 from teachable.teaching import TeachingSession, refine  # noqa: E402
 from teachable.worlds.arm import (  # noqa: E402
@@ -238,8 +240,9 @@ def _pngs(folder):
     return sorted(p.name for p in folder.glob("*.png"))
 
 
-def test_quick_arm_refinement(tmp_path):
-    result = run_experiment("arm-refinement", quick=True, out=tmp_path, jobs=1, progress=False)
+def test_quick_arm_refinement(quick_reproduction):
+    result = quick_result(quick_reproduction, "arm-refinement")
+    tmp_path = quick_reproduction
     summary = result["summary"]
     fixed = summary["modes"]["fixed"]
     d = fixed["digest"]
@@ -264,8 +267,9 @@ def test_quick_arm_refinement(tmp_path):
     assert "full speed" in result["report"] and "thesis" in result["report"]
 
 
-def test_quick_arm_exploration(tmp_path):
-    result = run_experiment("arm-exploration", quick=True, out=tmp_path, jobs=1, progress=False)
+def test_quick_arm_exploration(quick_reproduction):
+    result = quick_result(quick_reproduction, "arm-exploration")
+    tmp_path = quick_reproduction
     s = result["summary"]
     assert s["area_never_fell"] == len(s["seeds"])
     assert s["final_area"]["mean"] > s["initial_area"]["mean"] + 0.2
@@ -288,8 +292,9 @@ def test_quick_arm_exploration(tmp_path):
     assert "| gate (unc_max) |" in result["report"]
 
 
-def test_quick_arm_joint_space(tmp_path):
-    result = run_experiment("arm-joint-space", quick=True, out=tmp_path, jobs=1, progress=False)
+def test_quick_arm_joint_space(quick_reproduction):
+    result = quick_result(quick_reproduction, "arm-joint-space")
+    tmp_path = quick_reproduction
     s = result["summary"]
     n = s["spaces"]["cartesian"]["executions"]
     assert n == s["spaces"]["joint"]["executions"] > 0

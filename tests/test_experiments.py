@@ -4,16 +4,18 @@ import json
 
 import numpy as np
 import pytest
+from conftest import quick_result
 
 from teachable.cli import main
 from teachable.experiments import run_experiment
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("results")
-    return out, {name: run_experiment(name, quick=True, out=out, jobs=1, progress=False)
-                 for name in ("sine", "active-request", "self-exploration", "grid-exploration")}
+def quick(quick_reproduction):
+    """The 2-D experiments of the suite's one quick reproduction."""
+    return quick_reproduction, {
+        name: quick_result(quick_reproduction, name)
+        for name in ("sine", "active-request", "self-exploration", "grid-exploration")}
 
 
 def test_outputs_are_written(quick):

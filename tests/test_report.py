@@ -52,10 +52,8 @@ def test_reproduce_opens_with_the_overview(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_reproduce_quick_with_the_arm(tmp_path):
-    import pybullet  # noqa: F401  (teachable[sim] is part of the test install: fail, not skip)
-
-    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+def test_reproduce_quick_with_the_arm(quick_reproduction):
+    tmp_path = quick_reproduction          # the suite's one `reproduce --quick` (every experiment)
     names = experiment_names()
     report, opening = check_report(tmp_path, names)
     # The gate's line adds up every arm execution of the summaries.
