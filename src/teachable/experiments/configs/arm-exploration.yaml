@@ -31,7 +31,7 @@ quick:
   sensitivity: {length_scale: [], noise: [], clean: false, rules: []}
   evaluate: {every: 5}
   # the learn rules are unit-tested (tests/test_certainty.py); the quick form keeps two of them
-  # and the calibrated gate (the test suite runs it twice)
+  # and the calibrated gate (the quick form is what the test suite runs)
   variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
              "through-goal, clean, shape": null, "active-request, through-goal, refit": null}
 # Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
