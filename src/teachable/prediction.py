@@ -202,8 +202,7 @@ class Prediction:
                              f"{position.shape}")
         noise = _check_variance(variance, len(dims))
         n_basis = self.weight_mean.shape[0]
-        phi = gaussian_basis(np.array([phase]), n_basis, self.basis_width)[0]    # (N,)
-        H = np.kron(phi[None, :], np.eye(D))[dims]                                # (d, P)
+        H = self._via_point_rows(phase, dims)
         Sigma = self.predictive_weight_covariance
         mu = self.weight_mean.ravel()
         innovation = position - H @ mu
@@ -211,6 +210,24 @@ class Prediction:
         weight_mean = (mu + gain @ innovation).reshape(n_basis, D)
         return self._with_weights(weight_mean, covariance,
                                   self.via_points + ((phase, tuple(dims), position, noise),))
+
+    def exact_via_point_gain(self, phase: float, dims) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` (d, P) and the gain ``Sigma_p H^T (H Sigma_p H^T)^+`` (P, d) of an exact
+        via-point of dimensions ``dims`` at ``phase``: :meth:`condition` moves the weights by
+        ``gain (position - H w)``. ``Sigma_p`` is ``(s^2 + sigma_s^2) B``, so the gain depends
+        on ``B`` alone and serves every context of a skill (:meth:`Skill.through_contexts`)."""
+        phase = check_unit_interval(phase, "phase")
+        dims = _check_dims(dims, self.n_dims)
+        H = self._via_point_rows(phase, dims)
+        zeros = np.zeros(len(dims))
+        gain, _ = _gaussian_update(self.predictive_weight_covariance, H, zeros, zeros, phase)
+        return H, gain
+
+    def _via_point_rows(self, phase: float, dims: list[int]) -> np.ndarray:
+        """The rows (d, P) of the flattened weights that give the smooth path's ``dims`` at
+        ``phase``."""
+        phi = gaussian_basis(np.array([phase]), self.weight_mean.shape[0], self.basis_width)[0]
+        return np.kron(phi[None, :], np.eye(self.n_dims))[dims]
 
     @property
     def band_uncertainty(self) -> float:

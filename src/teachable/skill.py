@@ -33,7 +33,7 @@ from ._validation import (
     check_unit_interval,
 )
 from .bands import Bands, compute_bands
-from .basis import default_width, gaussian_basis
+from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.candidates import CandidateSet
 from .gp.coregionalization import WeightCovariancePrior
@@ -41,7 +41,7 @@ from .gp.regressor import PriorMean, SharedKernelGP
 from .hyperparameters import fit_skill
 from .normalization import Standardization
 from .persistence import load_skill, save_skill, skill_config, skill_from_config
-from .prediction import Prediction, _gaussian_update
+from .prediction import Prediction
 from .promp import ProMPEncoder, mean_step_std
 
 __all__ = ["Skill", "Prediction", "Demonstration"]
@@ -397,13 +397,8 @@ class Skill(DemonstrationsMixin):
             return weights
         contexts = check_contexts(contexts, self.n_context_dims)
         K, n_basis, D = weights.shape
-        d = contexts.shape[1]
         reference = self._unconditioned_prediction(self._demonstrations[0].context)
-        phi = gaussian_basis(np.array([self.context_phase]), n_basis,
-                             reference.basis_width)[0]
-        H = np.kron(phi[None, :], np.eye(D))[:d]                              # (d, P)
-        gain, _ = _gaussian_update(reference.predictive_weight_covariance, H, np.zeros(d),
-                                   np.zeros(d), self.context_phase)
+        H, gain = reference.exact_via_point_gain(self.context_phase, range(contexts.shape[1]))
         flat = weights.reshape(K, n_basis * D)
         flat = flat + (contexts - flat @ H.T) @ gain.T
         return flat.reshape(K, n_basis, D)
