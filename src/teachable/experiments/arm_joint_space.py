@@ -19,7 +19,6 @@ from .arm_report import report_joint_space  # noqa: F401  (the registry finds it
 from .arm_setup import (
     execution_row,
     joint_settings,
-    kernel_parameters,
     make_scene,
     make_teacher,
     make_world,
@@ -27,7 +26,7 @@ from .arm_setup import (
     speed_counts,
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
-from .common import make_skill, seed_rng
+from .common import kernel_parameters, make_skill, seed_rng
 
 
 def _ideal_teacher_runs(world: ArmWorld, teacher: KinestheticTeacher,

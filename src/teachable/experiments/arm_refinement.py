@@ -24,7 +24,6 @@ from .arm_setup import (
     ee_paths,
     execution_row,
     joint_settings,
-    kernel_parameters,
     make_scene,
     make_teacher,
     make_world,
@@ -32,7 +31,7 @@ from .arm_setup import (
     speed_counts,
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
-from .common import make_skill
+from .common import kernel_parameters, make_skill
 
 
 class _SkillStates(SessionObserver):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..skill import Skill
 from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
 from .common import seed_rng
 
@@ -71,12 +70,6 @@ def ee_paths(world: ArmWorld, means: np.ndarray) -> np.ndarray:
 def path_rmse(paths: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Per-path RMSE (K,) of EE paths (K, T, 3) against reference paths (K, T, 3)."""
     return np.sqrt(np.mean(np.sum((paths - reference) ** 2, axis=-1), axis=-1))
-
-
-def kernel_parameters(skill: Skill) -> dict:
-    kernel = skill.kernel_
-    return {"signal_variance": float(kernel.k1.constant_value),
-            "length_scale": float(np.mean(kernel.k2.length_scale)), "noise": float(skill.noise_)}
 
 
 def execution_row(execution, context: np.ndarray, uncertainty: float, unc_max: float) -> dict:

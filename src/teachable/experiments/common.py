@@ -77,6 +77,14 @@ def make_skill(settings: dict) -> Skill:
                     if k in settings})
 
 
+def kernel_parameters(skill: Skill) -> dict:
+    """The fitted kernel of a config's skill (``ConstantKernel * RBF``): signal variance, mean
+    length scale, and sigma_s^2."""
+    kernel = skill.kernel_
+    return {"signal_variance": float(kernel.k1.constant_value),
+            "length_scale": float(np.mean(kernel.k2.length_scale)), "noise": float(skill.noise_)}
+
+
 def seed_rng(seed: int, stream: int) -> np.random.Generator:
     """The generator of one random stream of one seed (independent of job scheduling)."""
     return np.random.default_rng([int(seed), int(stream)])
@@ -249,11 +257,7 @@ class Refit(SessionObserver):
 
     def digest(self, skill: Skill) -> dict:
         """The fits' count, bound hits and the final kernel (for ``summary.json``)."""
-        kernel = skill.kernel_
-        return {"fits": self.fits, "at_bound": dict(self.at_bound),
-                "signal_variance": float(kernel.k1.constant_value),
-                "length_scale": float(np.mean(kernel.k2.length_scale)),
-                "noise": float(skill.noise_)}
+        return {"fits": self.fits, "at_bound": dict(self.at_bound), **kernel_parameters(skill)}
 
 
 def refit_stats(digests: list[dict]) -> dict:
