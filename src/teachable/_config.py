@@ -36,6 +36,8 @@ MAX_N_DIMS = 1_000
 MAX_CONFIG_BYTES = 1 << 20
 #: Largest array read from a skill file (2**27 float64 values: 1 GiB).
 MAX_ARRAY_ELEMENTS = 1 << 27
+#: Most reasons a stored fit may give for not being trusted (one per hyperparameter).
+MAX_UNTRUSTED = 1_000
 #: Largest basis matrix (n_steps x n_basis) a file may ask for.
 _MAX_BASIS_ELEMENTS = 1 << 24
 
@@ -75,7 +77,7 @@ def _check_kernel(value, name: str):
 
 def _check_fitted(value) -> dict:
     """The fitted hyperparameters of :meth:`Skill.get_config` (``"fitted"``): their types."""
-    keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_")
+    keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_", "untrusted_")
     if not isinstance(value, dict) or "kernel_" not in value or "noise_" not in value:
         raise ValueError(f"Expected fitted to be a dict with kernel_ and noise_ (of {keys}), "
                          f"got {_show(value)}")
@@ -94,6 +96,13 @@ def _check_fitted(value) -> dict:
             _real(number, "fitted.promp_noise_")
     if value.get("pseudo_count_") is not None:
         _real(value["pseudo_count_"], "fitted.pseudo_count_", 1e-300)
+    if "untrusted_" in value:
+        reasons = value["untrusted_"]
+        if (not isinstance(reasons, list) or len(reasons) > MAX_UNTRUSTED
+                or not all(isinstance(r, str) and len(r) <= 200 for r in reasons)):
+            raise ValueError(f"Expected fitted.untrusted_ to be a list of at most "
+                             f"{MAX_UNTRUSTED} strings of at most 200 characters, got "
+                             f"{_show(reasons)}")
     return value
 
 

@@ -33,7 +33,7 @@ from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PSEUDO_COUNT_BOUNDS
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
-           "warn_at_bounds", "SkillFit", "fit_skill"]
+           "warn_at_bounds", "untrusted_at_bounds", "SkillFit", "fit_skill"]
 
 #: scikit-learn's default bounds of every kernel hyperparameter.
 SKLEARN_DEFAULT_BOUNDS = (1e-5, 1e5)
@@ -208,6 +208,30 @@ def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[s
     return messages
 
 
+def untrusted_at_bounds(at_bounds: list[tuple[str, str, float]]) -> tuple[str, ...]:
+    """The bound hits after which the safety gate must not trust the fit's band (beyond the
+    thesis): a length scale at either bound (the contexts explain nothing, or are ignored), and
+    an amplitude, sigma_s^2 or kappa at its lower bound (the band shrinks: the demonstrations are
+    taken as exact, or ``B`` as the singular covariance of fewer demonstrations than weights).
+    An amplitude, sigma_s^2 or kappa at its upper bound only widens the band and is not listed.
+
+    Parameters
+    ----------
+    at_bounds : list of (name, side, value)
+        As :meth:`~teachable.gp.likelihood.HyperparameterFit.at_bounds` gives them.
+
+    Returns
+    -------
+    tuple of str
+        One reason per untrusted hit, e.g. ``"noise = 1e-08 at its lower bound"``.
+    """
+    reasons = []
+    for name, side, value in at_bounds:
+        if "length_scale" in name or side == "lower":
+            reasons.append(f"{name} = {value:.3g} at its {side} bound")
+    return tuple(reasons)
+
+
 @dataclass(frozen=True)
 class SkillFit:
     """What :func:`fit_skill` fitted besides the GP's kernel and noise.
@@ -220,11 +244,14 @@ class SkillFit:
         sigma_ProMP,d^2 in the model's units (None if not fitted).
     warnings : list of str
         The messages of the :class:`HyperparameterBoundWarning` issued.
+    untrusted : tuple of str
+        Why the gate must not trust this fit (:func:`untrusted_at_bounds`; empty: it may).
     """
 
     pseudo_count: float | None
     promp_noise: np.ndarray | None
     warnings: list
+    untrusted: tuple = ()
 
 
 def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
@@ -255,6 +282,7 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
             np.array([d.trajectory for d in demonstrations]),
             np.array([d.weights for d in demonstrations]), skill.encoder.basis,
             skill.ridge) / scale ** 2, 1e-12)
-    messages = warn_at_bounds(result.at_bounds(), "Skill.fit_hyperparameters")
+    at_bounds = result.at_bounds()
+    messages = warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
     return SkillFit(float(np.exp(result.theta[-1])) if learned else None, promp_noise,
-                    messages)
+                    messages, untrusted_at_bounds(at_bounds))

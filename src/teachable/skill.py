@@ -147,6 +147,7 @@ class Skill(DemonstrationsMixin):
         self._demonstrations: list[Demonstration] = []
         self._cache: tuple | None = None                 # (key, Bands)
         self._fitted = False
+        self._untrusted: tuple[str, ...] = ()            # why the gate must not trust the fit
 
     # ------------------------------------------------------------------ properties
     @property
@@ -199,14 +200,25 @@ class Skill(DemonstrationsMixin):
         return self._fitted
 
     @property
+    def untrusted_fit_(self) -> tuple[str, ...]:
+        """Why the safety gate must not trust the last :meth:`fit_hyperparameters` (beyond the
+        thesis): one reason per hyperparameter that ended at a bound that shrinks the band or
+        unties it from the context (:func:`~teachable.hyperparameters.untrusted_at_bounds`).
+        Empty (the gate may trust the band) when never fitted or fitted inside the bounds; it
+        holds until the next fit, whatever is added meanwhile."""
+        return self._untrusted
+
+    @property
     def fitted_promp_noise_(self) -> np.ndarray | None:
         """The fitted sigma_ProMP,d^2 (model units), or None if it was never fitted."""
         return None if self._promp_noise is None else self._promp_noise.copy()
 
     def set_fitted(self, kernel: Kernel, noise: float, promp_noise: np.ndarray | None = None,
-                   pseudo_count: float | None = None) -> None:
-        """Use fitted hyperparameters (as a stored config restores them); refactors."""
+                   pseudo_count: float | None = None, untrusted=()) -> None:
+        """Use fitted hyperparameters (as a stored config restores them, ``untrusted``: the
+        fit's :attr:`untrusted_fit_`); refactors."""
         self._gp_call(self.gp.set_hyperparameters, kernel, noise)
+        self._untrusted = tuple(str(reason) for reason in untrusted)
         if promp_noise is not None:
             self._promp_noise = np.array(promp_noise, dtype=float)
         if pseudo_count is not None:
@@ -505,7 +517,9 @@ class Skill(DemonstrationsMixin):
         prior's pseudo-count (:attr:`pseudo_count_`); with ``fit_promp_noise`` sigma_ProMP^2 per
         dimension from the ridge residuals (:attr:`promp_noise_`). Kernels with scikit-learn's
         default bounds get bounds and a start relative to the data. Every hyperparameter that
-        ends at a bound raises a :class:`~teachable.hyperparameters.HyperparameterBoundWarning`.
+        ends at a bound raises a :class:`~teachable.hyperparameters.HyperparameterBoundWarning`;
+        one that makes the band untrustworthy is also named in :attr:`untrusted_fit_`, and the
+        safety gate runs nothing at full speed until a fit ends inside its bounds.
 
         Parameters
         ----------
@@ -524,6 +538,7 @@ class Skill(DemonstrationsMixin):
             self._pseudo_count = fitted.pseudo_count
         if fitted.promp_noise is not None:
             self._promp_noise = fitted.promp_noise
+        self._untrusted = fitted.untrusted
         self._fitted = True
         return self
 

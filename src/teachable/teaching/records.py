@@ -34,6 +34,9 @@ class IterationRecord:
     metrics : dict
         Evaluation results (e.g. ``{"rmse": ...}``) from the session's observers
         (:meth:`SessionObserver.on_state`).
+    trusted : bool
+        Whether the gate trusted the skill's fit at this state (``not
+        Skill.untrusted_fit_``): if not, no candidate was certain, whatever its ``unc``.
     """
 
     iteration: int
@@ -43,10 +46,16 @@ class IterationRecord:
     action: str = "stop"
     chosen: int | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
+    trusted: bool = True
+
+    def certain(self, unc_max: float) -> np.ndarray:
+        """The candidates the gate would have run at full speed, shape (K,) of bool:
+        ``unc < unc_max``, and none if the fit was not ``trusted``."""
+        return (self.uncertainties < unc_max) & self.trusted
 
     def n_uncertain(self, unc_max: float) -> int:
-        """Candidates whose uncertainty is not below ``unc_max``."""
-        return int(np.count_nonzero(~(self.uncertainties < unc_max)))
+        """Candidates the gate would not have run at full speed (:meth:`certain`)."""
+        return int(np.count_nonzero(~self.certain(unc_max)))
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,11 @@ context it is about to execute, computes ``unc`` from that very prediction immed
   uncertain one at ``slow_speed``; a caller may ask for slow (e.g. an execution being
   refined), never for fast.
 
+A skill whose last hyperparameter fit ended at a bound that shrinks its band or unties it from
+the context (:attr:`Skill.untrusted_fit_`, beyond the thesis) is certain nowhere: the gate treats
+every prediction as uncertain until a fit ends inside its bounds, since such a band no longer
+says what the data say (a collapsed amplitude makes every path "certain").
+
 No other module of the package calls ``World.execute`` on a prediction (a test walks the
 source), so no stale score and no caller's own comparison can send an uncertain trajectory at
 full speed.
@@ -45,7 +50,7 @@ class GatedExecution:
         The prediction whose mean was executed (its ``uncertainty`` decided the speed).
     execution : Execution
     certain : bool
-        ``prediction.uncertainty < unc_max``.
+        ``prediction.uncertainty < unc_max`` (and the skill's fit trusted).
     candidate : int or None
         The session's candidate index of the context, when it was one.
     """
@@ -92,7 +97,8 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     Raises
     ------
     UncertainExecutionError
-        With ``require_certain``, if ``unc(context) >= unc_max`` (nothing is executed).
+        With ``require_certain``, if ``unc(context) >= unc_max`` or the skill's fit is not
+        trusted (:attr:`Skill.untrusted_fit_`; nothing is executed).
     OutsideWorkspaceError
         If the predicted path leaves the world's ``bounds``, whatever its uncertainty (nothing
         is executed).
@@ -103,8 +109,15 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     bounds = bounds_of(world)
     if bounds is not None:                  # the workspace is a limit, certain or not
         bounds.check(prediction.mean, "the predicted path")
-    certain = bool(prediction.uncertainty < unc_max)   # Alg. 1 line 2: unc(c) < unc_max
+    untrusted = skill.untrusted_fit_
+    # Alg. 1 line 2, unc(c) < unc_max; and (beyond the thesis) never on a collapsed fit's band
+    certain = bool(prediction.uncertainty < unc_max) and not untrusted
     if require_certain and not certain:
+        if untrusted:
+            raise UncertainExecutionError(
+                f"refusing to execute: the last hyperparameter fit is not trusted "
+                f"({'; '.join(untrusted)}), so no band is certain; fit again with more "
+                f"demonstrations, or fix those hyperparameters")
         raise UncertainExecutionError(
             f"refusing to execute: unc = {prediction.uncertainty:.4g} is not below "
             f"unc_max = {unc_max:.4g}; request a demonstration first")

@@ -209,7 +209,10 @@ class TeachingSession:
         self._observers.append(observer)
 
     def is_certain(self, uncertainties: np.ndarray | None = None) -> bool:
-        """Whether the candidates count as mastered (``stopping`` rule, thesis §3.2.2)."""
+        """Whether the candidates count as mastered (``stopping`` rule, thesis §3.2.2; never
+        while the skill's fit is not trusted, :attr:`Skill.untrusted_fit_`)."""
+        if self._skill.untrusted_fit_:      # the gate runs nothing on such a band
+            return False
         unc = self.uncertainties if uncertainties is None else uncertainties
         return is_certain(unc, self._unc_max, self.stopping)
 
@@ -222,7 +225,8 @@ class TeachingSession:
         next step marks it with what followed it."""
         uncertainties = self.uncertainties
         record = IterationRecord(len(self._records) + 1, uncertainties,
-                                 self.human_demonstrations, self.explorations)
+                                 self.human_demonstrations, self.explorations,
+                                 trusted=not self._skill.untrusted_fit_)
         for observer in self._observers:
             metrics = observer.on_state(self, record)
             if metrics:
@@ -327,11 +331,11 @@ class TeachingSession:
     # ------------------------------------------------------------------ Alg. 3: exploration
     def next_exploration(self, rule: ExplorationRule | str | None = None) -> int | None:
         """Alg. 3: the available candidate to execute on its own (None: none is below the
-        trigger, or none is left)."""
+        trigger, none is left, or the skill's fit is not trusted)."""
         chooser = self.rule if rule is None else _chooser(
             rule, make_exploration_rule, ExplorationRule, "rule")
         available = self.available
-        if not available.any():
+        if not available.any() or self._skill.untrusted_fit_:   # nothing is certain then
             return None
         return chooser.choose(self, available)
 

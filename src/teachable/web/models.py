@@ -162,6 +162,9 @@ class StateOut(BaseModel):
     requests: dict[str, int | None]
     next_request: int | None
     all_certain: bool
+    #: Why the gate trusts no band of the store's model (its last fit ended at a bound; empty:
+    #: trusted), see ``Skill.untrusted_fit_``.
+    untrusted_fit: list[str] = []
     mean_uncertainty: float
     items: list[ItemOut]
     n_events: int

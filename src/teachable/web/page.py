@@ -151,8 +151,9 @@ class TeachingPage:
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
             requests = {name: self._request(name, skill, ~has_data, n_events)
                         for name in REQUEST_STRATEGIES}
+            trusted = not skill.untrusted_fit_      # the gate's rule: nothing certain else
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
-                      "certain": bool(u < self.unc_max), "has_data": bool(has),
+                      "certain": bool(u < self.unc_max) and trusted, "has_data": bool(has),
                       "item_id": int(item) if has else None}
                      for i, (goal, u, has, item) in enumerate(
                          zip(self.goals, uncertainties, has_data, item_of_goal, strict=True))]
@@ -170,8 +171,9 @@ class TeachingPage:
                 "strategies": list(REQUEST_STRATEGIES),
                 "requests": requests,
                 "next_request": requests[strategy],
-                "all_certain": bool(len(self.goals) == 0
-                                    or is_certain(uncertainties, self.unc_max, "all")),
+                "all_certain": bool(len(self.goals) == 0 or (
+                    trusted and is_certain(uncertainties, self.unc_max, "all"))),
+                "untrusted_fit": list(skill.untrusted_fit_),
                 "mean_uncertainty": float(uncertainties.mean()) if len(self.goals) else 0.0,
                 "items": items,
                 "n_events": n_events,
@@ -199,13 +201,17 @@ class TeachingPage:
             skill = self.skill
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
-            certain = prediction.uncertainty < self.unc_max
+            below = prediction.uncertainty < self.unc_max
+            certain = below and not skill.untrusted_fit_
             item, _ = self._nearest_item(skill, context[None])
-            relation = "<" if certain else ">="
+            relation = "<" if below else ">="
             message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
                        f"{self.unc_max:g}: "
                        + ("execute the predicted path" if certain
                           else "ask for a demonstration first"))
+            if below and not certain:
+                message += (" (the model's last fit is not trusted: "
+                            + "; ".join(skill.untrusted_fit_) + ")")
             return {"context": context.tolist(), "mean": prediction.mean.tolist(),
                     "std": prediction.std.tolist(), "uncertainty": prediction.uncertainty,
                     "unc_max": self.unc_max, "verdict": "execute" if certain else "ask",

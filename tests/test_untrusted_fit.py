@@ -1,0 +1,133 @@
+"""A fit that collapsed is never trusted by the gate (beyond the thesis; issue 13).
+
+A hyperparameter fit that ends at a bound which shrinks the band (an amplitude, sigma_s^2 or
+kappa at its lower bound) or unties it from the context (a length scale at a bound) gives bands
+that no longer say what the data say: with an amplitude collapsed, every path looks certain.
+The skill names such a fit in ``untrusted_fit_`` and the gate, the session and the page run
+nothing at full speed until a fit ends inside its bounds.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from teachable import HyperparameterBoundWarning, Skill
+from teachable.hyperparameters import untrusted_at_bounds
+from teachable.teaching import (
+    TeachingSession,
+    UncertainExecutionError,
+    execute_prediction,
+    self_explore,
+)
+from teachable.worlds import DrawingTeacher, DrawingWorld
+
+UNC_MAX = 0.1
+
+
+class CountingWorld(DrawingWorld):
+    """The real drawing world, counting its executions."""
+
+    calls = 0
+
+    def execute(self, trajectory, speed=1.0):
+        self.calls += 1
+        return super().execute(trajectory, speed)
+
+
+def collapsed_skill(seed: int = 0) -> Skill:
+    """Twelve drawings whose goals have nothing to do with their contexts: the fit's amplitude
+    runs to its lower bound and the band shrinks to the same small value everywhere."""
+    rng = np.random.default_rng(seed)
+    teacher = DrawingTeacher(random_state=seed)
+    skill = Skill(n_basis=5, n_steps=50, normalize=True)
+    for c in rng.uniform(2, 8, (12, 2)):
+        skill.add_demonstration(c, teacher.demonstrate(rng.uniform(2, 8, 2)))
+    with pytest.warns(HyperparameterBoundWarning, match="k1__constant_value"):
+        skill.fit_hyperparameters()
+    return skill
+
+
+def test_a_collapsed_fit_is_named_and_its_band_would_pass_the_threshold():
+    skill = collapsed_skill()
+    assert len(skill.untrusted_fit_) == 1
+    assert skill.untrusted_fit_[0].startswith("k1__constant_value = ")
+    assert "lower bound" in skill.untrusted_fit_[0]
+    # what the guard is for: far from every context the collapsed band is still "certain"
+    assert np.all(skill.uncertainty(np.array([[5.0, 5.0], [0.5, 9.5]])) < UNC_MAX)
+
+
+def test_the_gate_refuses_a_collapsed_fit_and_runs_it_slowly_when_supervised():
+    skill = collapsed_skill()
+    world = CountingWorld()
+    with pytest.raises(UncertainExecutionError, match=r"not trusted \(k1__constant_value = "):
+        execute_prediction(skill, world, [5.0, 5.0], UNC_MAX, require_certain=True)
+    assert world.calls == 0                         # nothing was executed
+    gated = execute_prediction(skill, world, [5.0, 5.0], UNC_MAX, slow_speed=0.25)
+    assert not gated.certain and gated.uncertainty < UNC_MAX
+    assert gated.execution.speed == 0.25
+
+
+def test_a_session_on_a_collapsed_fit_is_certain_nowhere_and_asks_the_human():
+    skill = collapsed_skill()
+    goals = np.array([[3.0, 3.0], [5.0, 5.0], [7.0, 7.0]])
+    session = TeachingSession(skill, goals, unc_max=UNC_MAX, world=DrawingWorld(random_state=0),
+                              stopping="all")
+    assert np.all(session.uncertainties < UNC_MAX)
+    assert not session.is_certain() and session.next_exploration() is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        records = self_explore(session, DrawingTeacher(random_state=1), max_iterations=2)
+    # Alg. 3 with nothing certain requests demonstrations instead of executing its own guesses
+    assert session.explorations == 0 and session.human_demonstrations == 13
+    assert [r.action for r in records][:1] == ["request"]
+
+
+def test_a_fit_inside_its_bounds_is_trusted_and_a_new_fit_clears_the_mark():
+    rng = np.random.default_rng(1)
+    teacher = DrawingTeacher(random_state=1)
+    skill = collapsed_skill()
+    assert skill.untrusted_fit_
+    for c in rng.uniform(2, 8, (3, 2)):           # adding data does not clear it: the fit holds
+        skill.add_demonstration(c, teacher.demonstrate(c))
+    assert skill.untrusted_fit_
+    fresh = Skill(n_basis=5, n_steps=50, normalize=True)
+    for c in rng.uniform(2, 8, (12, 2)):           # contexts that explain the paths
+        fresh.add_demonstration(c, teacher.demonstrate(c))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", HyperparameterBoundWarning)
+        fresh.fit_hyperparameters()
+    assert fresh.untrusted_fit_ == ()
+    assert Skill().untrusted_fit_ == ()            # never fitted: the user's hyperparameters
+
+
+def test_the_mark_survives_saving_and_a_bad_stored_mark_is_a_clear_error(tmp_path):
+    skill = collapsed_skill()
+    path = tmp_path / "collapsed.npz"
+    skill.save(path)
+    assert Skill.load(path).untrusted_fit_ == skill.untrusted_fit_
+    config = skill.get_config()
+    assert Skill.from_config(config).untrusted_fit_ == skill.untrusted_fit_
+    config["fitted"]["untrusted_"] = [3]
+    with pytest.raises(ValueError, match="fitted.untrusted_"):
+        Skill.from_config(config)
+    config["fitted"]["untrusted_"] = "k1"
+    with pytest.raises(ValueError, match="fitted.untrusted_"):
+        Skill.from_config(config)
+
+
+@pytest.mark.parametrize("hit, untrusted", [
+    (("k1__constant_value", "lower", 1e-3), True),
+    (("k1__constant_value", "upper", 1e3), False),
+    (("k2__length_scale", "lower", 1e-2), True),
+    (("k2__length_scale[1]", "upper", 1e2), True),
+    (("noise", "lower", 1e-8), True),
+    (("noise", "upper", 10.0), False),
+    (("pseudo_count", "lower", 1e-2), True),
+    (("pseudo_count", "upper", 1e4), False),
+])
+def test_which_bounds_shrink_or_untie_the_band(hit, untrusted):
+    reasons = untrusted_at_bounds([hit])
+    assert bool(reasons) is untrusted
+    if untrusted:
+        assert reasons[0].startswith(f"{hit[0]} = ") and hit[1] in reasons[0]
