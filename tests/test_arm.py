@@ -290,6 +290,14 @@ def test_quick_arm_exploration(quick_reproduction):
     assert first["self-exploration, through-goal"] < first["self-exploration"]
     assert through["final_pooled"]["end"] == 0         # every path ends at its goal
     assert "| gate (unc_max) |" in result["report"]
+    # the floor: the teacher's own demonstrations at the evaluation cells, judged by the test
+    floor = s["teacher_floor"]
+    assert floor["pooled"]["tested"] == 16 * len(s["seeds"])
+    assert 0 < floor["pooled"]["path"] <= floor["pooled"]["failed"] < floor["pooled"]["tested"]
+    assert 0.01 < floor["path_rmse"] < 0.06          # metres: about the 3 cm tolerance
+    assert "The teacher's own demonstrations" in result["report"]
+    fitted = strategies["active-request, through-goal, fitted kernel"]
+    assert fitted["refit"]["noise"]["mean"] == s["config"]["skill"]["noise"]   # kept
 
 
 def test_quick_arm_joint_space(quick_reproduction):

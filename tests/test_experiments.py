@@ -57,6 +57,25 @@ def test_grid_certain_area_grows(quick):
     assert np.all(np.diff(area) >= -1e-12) and area[-1] > area[0] + 0.2
 
 
+def test_grid_reports_the_teachers_own_demonstrations_against_the_test(quick):
+    result = quick[1]["grid-exploration"]
+    summary = result["summary"]
+    floor = summary["teacher_floor"]
+    assert floor["pooled"]["tested"] == summary["config"]["grid_size"] ** 2 * len(summary["seeds"])
+    assert 0 < floor["path_rmse"] < 1.0        # imperfect, and well inside the 1 cm tolerance
+    assert "The teacher's own demonstrations" in result["report"]
+
+
+def test_an_ideal_teacher_passes_its_own_test():
+    from teachable.experiments.common import load_config
+    from teachable.experiments.drawing import judge_teacher, workspace
+
+    config = load_config("grid-exploration", {"teacher": {"imperfection": 0.0}})
+    ws = workspace(config)
+    floor = judge_teacher(config, ws, ws.grid(5), seed=0)
+    assert floor["tested"] == 25 and floor["failed"] == 0 and floor["path_rmse"] < 1e-2
+
+
 def test_results_do_not_depend_on_jobs(tmp_path):
     a = run_experiment("active-request", quick=True, seeds=3, out=tmp_path / "a", jobs=1,
                        progress=False)["summary"]

@@ -131,3 +131,48 @@ def test_which_bounds_shrink_or_untie_the_band(hit, untrusted):
     assert bool(reasons) is untrusted
     if untrusted:
         assert reasons[0].startswith(f"{hit[0]} = ") and hit[1] in reasons[0]
+
+
+def test_the_page_certifies_nothing_on_a_stored_collapsed_fit(tmp_path):
+    """A store keeps the fit's mark with its settings: the page says why no goal is certain."""
+    from teachable.store import SkillStore
+    from teachable.web.page import TeachingPage
+
+    skill = collapsed_skill()
+    with SkillStore.create(tmp_path / "collapsed.db", skill.get_config()) as store:
+        for d in skill.demonstrations:
+            store.record_demonstration(d.context, d.trajectory)
+        assert store.skill.untrusted_fit_ == skill.untrusted_fit_
+        page = TeachingPage(store, [[3.0, 6.0], [7.0, 6.0]], unc_max=UNC_MAX)
+        state = page.state()
+        assert all(g["uncertainty"] < UNC_MAX for g in state["goals"])
+        assert not any(g["certain"] for g in state["goals"]) and not state["all_certain"]
+        assert state["untrusted_fit"] == list(skill.untrusted_fit_)
+        answer = page.predict(5.0, 6.0)
+        assert answer["uncertainty"] < UNC_MAX and answer["verdict"] == "ask"
+        assert "not trusted" in answer["message"] and "k1__constant_value" in answer["message"]
+
+
+@pytest.mark.parametrize("spec, fit_noise", [(True, True), ("kernel", False)])
+def test_a_variants_refit_fits_the_kernel_with_or_without_the_noise(spec, fit_noise):
+    from teachable.experiments.common import Refit
+
+    refit = Refit.from_spec(spec)
+    assert refit.fit_noise is fit_noise
+    rng = np.random.default_rng(2)
+    teacher = DrawingTeacher(random_state=2)
+    skill = Skill(n_basis=5, n_steps=50, noise=2.5e-3)
+    for c in rng.uniform(2, 8, (6, 2)):
+        skill.add_demonstration(c, teacher.demonstrate(c))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        refit.fit(skill)
+    assert (skill.noise_ != 2.5e-3) is fit_noise and refit.fits == 1
+
+
+def test_a_variants_refit_spec_is_checked():
+    from teachable.experiments.common import Refit
+
+    assert Refit.from_spec(None) is None and Refit.from_spec(False) is None
+    with pytest.raises(ValueError, match="refit to be true, false or 'kernel', got 'noise'"):
+        Refit.from_spec("noise")

@@ -27,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..promp import resample
 from ..skill import Skill
 from ..teaching import (
     ARM_ACCEPTANCE,
@@ -88,6 +89,25 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     out = false_certainty(verdicts, np.ones(len(certain), bool))
     out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
     out["length_ratio"] = float(np.mean(verdicts.length_ratio))
+    return out
+
+
+def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, reference: np.ndarray,
+                  seed: int, n_steps: int) -> dict:
+    """The floor of the test: the teacher's own demonstrations at ``contexts`` (a teacher with
+    its own random stream, recorded on the evaluation arm ``world``) judged by
+    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is (its measured EE
+    path on ``n_steps`` equally spaced phases): how often one human demonstration is itself
+    what the test calls wrong."""
+    teacher = make_teacher(config, world, seed + EVALUATION_STREAM)
+    paths, unsafe = [], []
+    for g in contexts:
+        info = teacher.record_demonstration(g).info
+        paths.append(resample(info["ee_path"], n_steps))
+        unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
+    verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts, reference, unsafe)
+    out = false_certainty(verdicts, np.ones(len(contexts), bool))
+    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
     return out
 
 
@@ -204,7 +224,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
                     learn=None, refine_worst: dict | None = None, request: bool = False,
                     certainty: bool = False, first_certainty: dict | None = None,
-                    gate=None, refit: bool = False) -> dict:
+                    gate=None, refit: bool | str = False) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
@@ -216,8 +236,8 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     hyperparameters fitted after the initial demonstrations and after every item,
     :class:`~teachable.experiments.common.Refit`)."""
     settings = settings or config["skill"]
-    refitter = Refit() if refit else None
-    if refit:
+    refitter = Refit.from_spec(refit)
+    if refitter is not None:
         settings = {**settings, "fit_hyperparameters": True}
     snap = seed == config["snapshot_seed"] if snapshot is None else snapshot
     scene = make_scene(config, seed)
@@ -307,6 +327,16 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     strategies of issue 13 (active request alone, the variants of self-exploration), each with
     its false certainty."""
     out = run_exploration(config, seed, certainty=True)
+    scene = make_scene(config, seed)
+    grid = scene.grid(config["grid_size"])
+    cells = evaluation_cells(config["grid_size"], config.get("evaluate", {}).get(
+        "cells_per_side", 4))
+    n_steps = config["skill"]["n_steps"]
+    with make_world(config, scene, seed + EVALUATION_STREAM) as world:
+        reference = np.array([make_teacher(config, world, seed).ideal_path(g, n_steps)
+                              for g in grid[cells]])
+        out["teacher_floor"] = judge_teacher(config, world, grid[cells], reference, seed,
+                                             n_steps)
     out["strategies"] = {}
     first = out["certainty"][0]
     if config.get("compare_active_request"):

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..plotting import plt, save
 from ..teaching import ARM_ACCEPTANCE
-from .drawing_report import fmt, refit_lines
+from .drawing_report import floor_lines, fmt, refit_lines
 from .tradeoff import dominating, tradeoff_figure, tradeoff_points
 
 __all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report"]
@@ -117,6 +117,7 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                      f"{fmt(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
                      f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
     lines += refit_lines(s, ARM_ACCEPTANCE.unit)
+    lines += floor_lines(summary.get("teacher_floor"), ARM_ACCEPTANCE.unit)
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]

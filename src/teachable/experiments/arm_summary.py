@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm_setup import FINE_GRID
-from .common import curve_stats, mean_ci, refit_stats
+from .common import curve_stats, floor_stats, mean_ci, refit_stats
 
 __all__ = ["summarize", "strategy_stats", "certainty_curve"]
 
@@ -148,6 +148,8 @@ def _summarize_exploration(runs, config):
                                       for row in r["executions"]])
     summary["seconds"] = mean_ci([r["seconds"] for r in runs])
     summary["strategies"] = strategy_stats(runs, config)
+    if all("teacher_floor" in r for r in runs):
+        summary["teacher_floor"] = floor_stats([r["teacher_floor"] for r in runs])
     summary["sensitivity"] = {}
     for key in runs[0].get("sensitivity", {}):
         values = [r["sensitivity"][key] for r in runs]

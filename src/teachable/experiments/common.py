@@ -230,20 +230,35 @@ def variant_threshold(spec: dict, skill: Skill, test) -> float | None:
 
 
 class Refit(SessionObserver):
-    """Re-fit the skill's hyperparameters by marginal likelihood after every item (kernel and
-    sigma_s^2; sigma_ProMP^2 stays), as a user who fits as data come in would. Every fit that
-    ends with a hyperparameter at a bound is counted (:attr:`at_bound`, from the warnings), not
-    hidden. The calibrated gate needs no update: it depends on ``B`` and sigma_ProMP^2 only
-    (:func:`~teachable.teaching.acceptance_threshold`), which this fit leaves as they are."""
+    """Re-fit the skill's hyperparameters by marginal likelihood after every item (the kernel,
+    and with ``fit_noise`` sigma_s^2; sigma_ProMP^2 stays), as a user who fits as data come in
+    would. Every fit that ends with a hyperparameter at a bound is counted (:attr:`at_bound`,
+    from the warnings), not hidden; the gate trusts no band of a fit that collapsed
+    (:attr:`Skill.untrusted_fit_`). The calibrated gate needs no update: it depends on ``B``
+    and sigma_ProMP^2 only (:func:`~teachable.teaching.acceptance_threshold`), which this fit
+    leaves as they are."""
 
-    def __init__(self) -> None:
+    def __init__(self, fit_noise: bool = True) -> None:
+        self.fit_noise = bool(fit_noise)
         self.fits = 0
         self.at_bound: dict[str, int] = {}
+
+    @classmethod
+    def from_spec(cls, spec) -> Refit | None:
+        """A variant's ``refit:``: ``true`` (kernel and sigma_s^2), ``kernel`` (the kernel
+        only: sigma_s^2 stays the config's, the demonstrations' stated imperfection), or
+        ``false``/absent (None: fixed hyperparameters)."""
+        if spec is None or spec is False:
+            return None
+        if spec is True or spec == "kernel":
+            return cls(fit_noise=spec is True)
+        raise ValueError(f"Expected a variant's refit to be true, false or 'kernel', got "
+                         f"{spec!r}")
 
     def fit(self, skill: Skill) -> None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", HyperparameterBoundWarning)
-            skill.fit_hyperparameters(fit_noise=True, fit_promp_noise=False)
+            skill.fit_hyperparameters(fit_noise=self.fit_noise, fit_promp_noise=False)
         self.fits += 1
         for w in caught:
             if issubclass(w.category, HyperparameterBoundWarning):
@@ -271,3 +286,12 @@ def refit_stats(digests: list[dict]) -> dict:
             **{key: mean_ci([d[key] for d in digests])
                for key in ("signal_variance", "length_scale", "noise")}}
 
+
+def floor_stats(floors: list[dict]) -> dict:
+    """The teacher's own demonstrations judged by the acceptance test, over seeds (each a
+    ``false_certainty`` dict with ``path_rmse``): the failure rate (mean, 95 % CI), the pooled
+    counts per criterion and the pooled path RMSE."""
+    pooled = {k: int(sum(f[k] for f in floors))
+              for k in ("tested", "failed", "end", "path", "length", "unsafe")}
+    return {"rate": mean_ci([f["rate"] for f in floors]), "pooled": pooled,
+            "path_rmse": float(np.sqrt(np.mean([f["path_rmse"] ** 2 for f in floors])))}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..promp import resample
 from ..skill import Skill
 from ..teaching import (
     SHEET_ACCEPTANCE,
@@ -28,6 +29,7 @@ from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import (
     Refit,
     curve_stats,
+    floor_stats,
     make_skill,
     mean_ci,
     refit_stats,
@@ -161,6 +163,27 @@ def _teacher(config, ws, seed):
                           random_state=seed_rng(seed, 1))
 
 
+#: The random stream of the teacher whose own demonstrations are judged (:func:`judge_teacher`).
+FLOOR_STREAM = 5
+
+
+def judge_teacher(config: dict, ws: DrawingWorkspace, goals: np.ndarray, seed: int) -> dict:
+    """The floor of the sheet's test: the teacher's own demonstrations of ``goals`` (a teacher
+    with its own random stream), on the skill's phase grid, judged by
+    :data:`~teachable.teaching.SHEET_ACCEPTANCE` against its noise-free paths, as the
+    certain predictions are."""
+    n_steps = config["skill"]["n_steps"]
+    teacher = DrawingTeacher(ws, imperfection=config["teacher"]["imperfection"],
+                             random_state=seed_rng(seed, FLOOR_STREAM))
+    paths = np.array([resample(teacher.demonstrate(g), n_steps) for g in goals])
+    reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
+    verdicts = SHEET_ACCEPTANCE.judge(paths, goals, reference,
+                                      [ws.hits_obstacle(p) for p in paths])
+    out = false_certainty(verdicts, np.ones(len(goals), bool))
+    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
+    return out
+
+
 def _world(config, ws, seed):
     w = config.get("world", {})
     return DrawingWorld(ws, tracking_noise=w.get("tracking_noise", 0.02), lag=w.get("lag", 0.1),
@@ -252,12 +275,13 @@ def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.nda
     optionally with ``skill:`` settings over the config's, ``gate: acceptance`` (unc_max
     calibrated to the sheet's acceptance test, :func:`~teachable.teaching.acceptance_threshold`,
     on the initial skill), ``request: true`` (active request alone instead of Alg. 3) and
-    ``refit: true`` (hyperparameters fitted after every item, :class:`~.common.Refit`)."""
+    ``refit: true`` or ``kernel`` (hyperparameters fitted after every item, with or without
+    sigma_s^2, :meth:`~.common.Refit.from_spec`)."""
     for name, spec in (config.get("variants") or {}).items():
         if spec is None:                # switched off (the quick form may leave some out)
             continue
         teacher = _teacher(config, ws, seed)
-        refitter = Refit() if spec.get("refit") else None
+        refitter = Refit.from_spec(spec.get("refit"))
         settings = {**config["skill"], **spec.get("skill", {})}
         if refitter is not None:
             settings["fit_hyperparameters"] = True
@@ -309,6 +333,7 @@ def run_grid_exploration(config: dict, seed: int) -> dict:
         skill = initial_skill(config, teacher, initial)
         out["strategies"]["active-request"], _ = _run(config, seed, teacher, skill, grid)
     _run_variants(config, seed, ws, initial, grid, out)
+    out["teacher_floor"] = judge_teacher(config, ws, grid, seed)
     return out
 
 
@@ -357,6 +382,8 @@ def summarize(runs: list[dict], config: dict) -> dict:
                     "initial_uncertain": mean_ci([s["n_uncertain"][0] for s in per_seed]),
                     "final_rmse": mean_ci([s["rmse"][-1] for s in per_seed])}
         summary["sensitivity"] = sensitivity
+    if all("teacher_floor" in r for r in runs):
+        summary["teacher_floor"] = floor_stats([r["teacher_floor"] for r in runs])
     return summary
 
 

@@ -39,6 +39,23 @@ def refit_lines(strategies: dict, unit: str) -> list[str]:
     return ["", "Hyperparameters fitted after every item:", "", *lines] if lines else []
 
 
+def floor_lines(floor: dict | None, unit: str) -> list[str]:
+    """The teacher's own demonstrations judged by the same test (the floor a model that copies
+    one demonstration inherits), or nothing when not measured."""
+    if not floor:
+        return []
+    p = floor["pooled"]
+    reading = ("every false certainty above is the model's own" if p["failed"] == 0 else
+               "a prediction that copies one nearby demonstration inherits this rate, and "
+               "only a model that averages several demonstrations can be certain and right "
+               "more often")
+    return ["", f"**The teacher's own demonstrations** at the same goals (a teacher with its own "
+            f"random stream) fail the test at a rate of {fmt(floor['rate'], 2)} ({p['failed']}/"
+            f"{p['tested']} pooled; end {p['end']}, path {p['path']}, length {p['length']}, "
+            f"unsafe {p['unsafe']}; path RMSE {floor['path_rmse']:.3g} {unit} against the "
+            f"teacher's own noise-free path): {reading}."]
+
+
 def _at(curve: dict, i: int, digits: int = 3) -> str:
     return fmt({k: curve[k][i] for k in ("mean", "low", "high")}, digits)
 
@@ -252,6 +269,7 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
                      f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
                      f"{e['rmse_certain_rise']:+.2f} | {e['refused_explorations']} |")
     lines += refit_lines(s, SHEET_ACCEPTANCE.unit)
+    lines += floor_lines(summary.get("teacher_floor"), SHEET_ACCEPTANCE.unit)
     if rmse_key is not None:
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)

@@ -33,7 +33,8 @@ quick:
   # the learn rules are unit-tested (tests/test_certainty.py); the quick form keeps two of them
   # and the calibrated gate (the quick form is what the test suite runs)
   variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
-             "through-goal, clean, shape": null, "active-request, through-goal, refit": null}
+             "through-goal, clean, shape": null, "active-request, through-goal, refit": null,
+             "through-goal, fitted kernel": null}
 # Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
@@ -66,3 +67,10 @@ variants:
   # (experiments/common.py, Refit; the calibrated gate depends on B and sigma_ProMP only).
   active-request, through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance,
                                         request: true, refit: true}
+  # ... and with the kernel alone fitted after every item (sigma_k^2, l), sigma_s^2 kept at
+  # the config's 1e-4 m^2 (what the user states of the demonstrations' imperfection: with a
+  # few demonstrations the marginal likelihood drives sigma_s^2 towards 0 and interpolates
+  # the human's errors), for active request alone and Alg. 3.
+  active-request, through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance,
+                                                request: true, refit: kernel}
+  through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance, refit: kernel}

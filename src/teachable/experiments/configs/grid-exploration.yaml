@@ -49,6 +49,11 @@ variants:
   active-request, through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance,
                                         request: true, refit: true}
   through-goal, refit: {skill: {context_phase: 1.0}, gate: acceptance, refit: true}
+  # ... and with the kernel alone fitted (sigma_s^2 kept at the config's: the demonstrations'
+  # stated imperfection)
+  active-request, through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance,
+                                                request: true, refit: kernel}
+  through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance, refit: kernel}
 compare_active_request: true
 quick:
   seeds: 4
