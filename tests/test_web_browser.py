@@ -7,6 +7,7 @@ TEACHABLE_UPDATE_SCREENSHOT=1 is set).
 CI installs chromium (``scripts/test.sh``); without it this test fails, it does not skip.
 """
 
+import contextlib
 import json
 import os
 import shutil
@@ -40,14 +41,14 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def server(tmp_path):
-    """``teachable serve`` in a subprocess, on a free port, over a new store."""
+@contextlib.contextmanager
+def serving(store, create: bool):
+    """``teachable serve`` in a subprocess on a free port over ``store`` (a new one with
+    ``create``); yields its URL once it answers."""
     port = free_port()
-    store = tmp_path / "browser.db"
     process = subprocess.Popen(
-        [sys.executable, "-m", "teachable", "serve", "--store", str(store), "--create", "--port",
-         str(port)],
+        [sys.executable, "-m", "teachable", "serve", "--store", str(store),
+         *(["--create"] if create else []), "--port", str(port)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     url = f"http://127.0.0.1:{port}"
@@ -65,7 +66,7 @@ def server(tmp_path):
             if time.monotonic() > deadline:
                 pytest.fail("teachable serve did not answer within 30 s")
             time.sleep(0.1)
-        yield url, store
+        yield url
     finally:
         process.terminate()
         try:
@@ -73,6 +74,14 @@ def server(tmp_path):
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+@pytest.fixture
+def server(tmp_path):
+    """``teachable serve`` over a new store."""
+    store = tmp_path / "browser.db"
+    with serving(store, create=True) as url:
+        yield url, store
 
 
 @pytest.fixture
@@ -415,3 +424,25 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     assert page.text_content("#explore-message") == ""
     assert errors == [], errors
     context.close()
+
+
+def test_the_page_says_why_nothing_is_certain_on_a_collapsed_fit(tmp_path, browser):
+    """A store whose model's fit collapsed (Skill.untrusted_fit_): every goal's unc is below
+    the trigger, yet the page marks none certain and says why."""
+    from test_untrusted_fit import collapsed_skill
+
+
+    skill = collapsed_skill()
+    path = tmp_path / "collapsed.db"
+    with SkillStore.create(path, skill.get_config()) as store:
+        for d in skill.demonstrations:
+            store.record_demonstration(d.context, d.trajectory)
+    with serving(path, create=False) as url:
+        state = httpx.get(f"{url}/api/state").json()
+        assert state["untrusted_fit"] and not state["all_certain"]
+        assert not any(g["certain"] for g in state["goals"])
+        context, page, errors = open_page(browser, url, 1280, 800)
+        text = page.text_content("#request-text")
+        assert "last fit is not trusted (k1__constant_value = " in text, text
+        assert errors == []
+        context.close()

@@ -462,6 +462,10 @@
     } else {
       text.textContent = "Every uncertain goal already has data: no request.";
     }
+    if (state.untrusted_fit && state.untrusted_fit.length) {
+      text.textContent += ` The model's last fit is not trusted (${state.untrusted_fit.join("; ")}):`
+        + " no goal is certain until a fit ends inside its bounds.";
+    }
   }
 
   // The log lists the self-explored items that are in the skill now (an undone one leaves it),
