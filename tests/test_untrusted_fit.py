@@ -73,7 +73,7 @@ def test_a_session_on_a_collapsed_fit_is_certain_nowhere_and_asks_the_human():
     goals = np.array([[3.0, 3.0], [5.0, 5.0], [7.0, 7.0]])
     session = TeachingSession(skill, goals, unc_max=UNC_MAX, world=DrawingWorld(random_state=0),
                               stopping="all")
-    assert np.all(session.uncertainties < UNC_MAX)
+    assert np.all(session.uncertainties < UNC_MAX) and not session.certain.any()
     assert not session.is_certain() and session.next_exploration() is None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", HyperparameterBoundWarning)

@@ -66,7 +66,9 @@ class SafeExecutor:
         Raises
         ------
         UncertainExecutionError
-            If ``max_requests`` demonstrations did not make the skill certain at ``context``.
+            If ``max_requests`` demonstrations did not make the skill certain at ``context``, or
+            the skill's last fit is not trusted (:attr:`Skill.untrusted_fit_`: the gate runs
+            nothing then; more demonstrations alone do not change that, a new fit does).
         """
         session = self.session
         skill = session.skill

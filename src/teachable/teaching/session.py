@@ -170,6 +170,13 @@ class TeachingSession:
         return self._unc_max
 
     @property
+    def certain(self) -> np.ndarray:
+        """The candidates the gate would run at full speed now, shape (K,) of bool:
+        ``unc < unc_max``, and none while the skill's fit is not trusted
+        (:attr:`Skill.untrusted_fit_`)."""
+        return (self.uncertainties < self._unc_max) & (not self._skill.untrusted_fit_)
+
+    @property
     def slow_speed(self) -> float:
         return self._slow_speed
 

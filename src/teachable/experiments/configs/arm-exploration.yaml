@@ -34,7 +34,10 @@ quick:
   # and the calibrated gate (the quick form is what the test suite runs)
   variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
              "through-goal, clean, shape": null, "active-request, through-goal, refit": null,
-             "through-goal, fitted kernel": null}
+             "through-goal, fitted kernel": null,
+             "active-request, through-goal, fitted kernel, sigma_s^2 2.5e-4": null,
+             "active-request, through-goal, fitted kernel, sigma_s^2 5e-4": null,
+             "through-goal, fitted kernel, sigma_s^2 5e-4": null}
 # Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
@@ -74,3 +77,14 @@ variants:
   active-request, through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance,
                                                 request: true, refit: kernel}
   through-goal, fitted kernel: {skill: {context_phase: 1.0}, gate: acceptance, refit: kernel}
+  # ... with sigma_s^2 stated closer to the teacher's own imperfection: its demonstrations
+  # lie 2.9 cm RMSE from its ideal paths (teacher_floor), about 2.8e-4 m^2 per coordinate, and
+  # a fit of the kernel and sigma_s^2 to one demonstration at each of the 100 cells (a probe,
+  # seeds 0-1) gave 2.1e-4 and 2.5e-4. The gate does not move (it depends on B and
+  # sigma_ProMP^2 only).
+  active-request, through-goal, fitted kernel, sigma_s^2 2.5e-4:
+    {skill: {context_phase: 1.0, noise: 2.5e-4}, gate: acceptance, request: true, refit: kernel}
+  active-request, through-goal, fitted kernel, sigma_s^2 5e-4:
+    {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, request: true, refit: kernel}
+  through-goal, fitted kernel, sigma_s^2 5e-4:
+    {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, refit: kernel}
