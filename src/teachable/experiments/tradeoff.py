@@ -45,7 +45,9 @@ def dominating(points: dict[str, dict], min_certain: float = 0.99) -> list[str]:
 
 def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
     """Two panels: false certainty and RMSE against human items, with CIs as error bars."""
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
+    # the legend goes below both panels: with 15-19 strategies it would hide the points
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.6 + 0.14 * len(points)),
+                                layout="constrained")
     for k, (name, p) in enumerate(points.items()):
         color = plt.get_cmap("tab20")(k % 20)
         marker = "os^Dv"[k % 5]
@@ -64,6 +66,7 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
     for ax in axes:
         ax.set_xlabel("human items (demonstrations + refinements)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7)
     figure.suptitle(title, fontsize=10)
     return figure
