@@ -131,7 +131,15 @@ def _false_certainty(s: dict, what: str) -> str:
             f"{pct(thesis['final_false_certainty']['mean'])} at the end of self-exploration; "
             f"with paths through their goals and the gate calibrated to that test, "
             f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
-            "(docs/experiments.md, issue 13).")
+            "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct))
+
+
+def _floor(floor: dict | None, pct) -> str:
+    """The teacher's own demonstrations judged by the same test, in one sentence."""
+    if not floor:
+        return ""
+    return (f" The teacher's own demonstrations fail that test {pct(floor['rate']['mean'])} of "
+            f"the time ({floor['pooled']['failed']} of {floor['pooled']['tested']}).")
 
 
 def _arm_refinement(s: dict) -> Finding:
