@@ -233,8 +233,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy of the
     config's skill and gate; ``gate``: ``"acceptance"`` for unc_max calibrated to the arm's
     acceptance test on the initial skill, a number, or None for the config's; ``refit``:
-    hyperparameters fitted after the initial demonstrations and after every item,
-    :class:`~teachable.experiments.common.Refit`)."""
+    ``True`` or ``"kernel"`` for hyperparameters fitted after the initial demonstrations and
+    after every item, with or without sigma_s^2,
+    :meth:`~teachable.experiments.common.Refit.from_spec`)."""
     settings = settings or config["skill"]
     refitter = Refit.from_spec(refit)
     if refitter is not None:
