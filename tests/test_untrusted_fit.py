@@ -176,3 +176,24 @@ def test_a_variants_refit_spec_is_checked():
     assert Refit.from_spec(None) is None and Refit.from_spec(False) is None
     with pytest.raises(ValueError, match="refit to be true, false or 'kernel', got 'noise'"):
         Refit.from_spec("noise")
+
+
+def test_store_fit_says_when_the_gate_will_not_trust_the_fit(tmp_path, capsys):
+    """`teachable store-fit` on drawings whose goals are unrelated to their contexts: the fitted
+    store keeps the mark, and the command says what it means for the gate."""
+    from teachable.cli import main
+    from teachable.store import SkillStore
+
+    rng = np.random.default_rng(0)
+    teacher = DrawingTeacher(random_state=0)
+    path, out = tmp_path / "unrelated.db", tmp_path / "fitted.db"
+    with SkillStore.create(path, Skill(n_basis=5, n_steps=50, normalize=True)) as store:
+        for c in rng.uniform(2, 8, (12, 2)):
+            store.record_demonstration(c, teacher.demonstrate(rng.uniform(2, 8, 2)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        assert main(["store-fit", "--store", str(path), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "the safety gate will not trust this fit (k1__constant_value = " in err, err
+    with SkillStore.open(out) as fitted:
+        assert fitted.skill.untrusted_fit_ and fitted.skill.untrusted_fit_[0] in err

@@ -149,16 +149,21 @@ def _fit_new_store(config: dict, items: list, args) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
-    _print_warnings(caught, args.command)
+    _print_warnings(caught, args.command, skill)
     print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
           f"{skill.noise_:.3g}")
     return skill.get_config()
 
 
-def _print_warnings(caught, command: str) -> None:
+def _print_warnings(caught, command: str, skill: Skill) -> None:
     for warning in caught:
         if issubclass(warning.category, HyperparameterBoundWarning):
             print(f"teachable {command}: warning: {warning.message}", file=sys.stderr)
+    if skill.untrusted_fit_:
+        print(f"teachable {command}: warning: the safety gate will not trust this fit "
+              f"({'; '.join(skill.untrusted_fit_)}): nothing runs at full speed and no goal is "
+              f"certain until a fit ends inside its bounds (fit again with more "
+              f"demonstrations, or fix those hyperparameters)", file=sys.stderr)
 
 
 @_store_errors
@@ -311,7 +316,7 @@ def run_fit(args) -> int:
           + (" (kept)" if args.keep_noise else ""))
     print(f"wrote {args.out}: {n_events} events replayed with the fitted settings "
           f"({args.store} is unchanged)")
-    _print_warnings(caught, args.command)
+    _print_warnings(caught, args.command, skill)
     return 0
 
 
