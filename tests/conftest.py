@@ -18,6 +18,18 @@ def smooth_trajectory(context, n_samples=60, n_dims=None):
     return shape[:, None] * goal[None, :] + bow
 
 
+def stop_process(process, timeout: float = 10) -> None:
+    """Stop a ``teachable serve`` subprocess: SIGTERM, then SIGKILL after ``timeout`` s."""
+    import subprocess
+
+    process.terminate()
+    try:
+        process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
 @pytest.fixture(scope="session")
 def quick_reproduction(tmp_path_factory):
     """``teachable reproduce --quick`` once for the whole suite (every experiment, the arm's

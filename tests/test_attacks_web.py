@@ -23,6 +23,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
+from conftest import stop_process
 
 from teachable.store import SkillStore
 from teachable.web.app import create_app
@@ -91,12 +92,7 @@ def serve(store: Path, *arguments: str, host: str = "127.0.0.1"):
                 time.sleep(0.1)
         yield served
     finally:
-        process.terminate()
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        stop_process(process)
 
 
 def _wait_for_url(process: subprocess.Popen, output: list[str]) -> str:
