@@ -1,8 +1,8 @@
 """A fit that collapsed is never trusted by the gate (beyond the thesis; issue 13).
 
-A hyperparameter fit that ends at a bound which shrinks the band (an amplitude, sigma_s^2 or
-kappa at its lower bound) or unties it from the context (a length scale at a bound) gives bands
-that no longer say what the data say: with an amplitude collapsed, every path looks certain.
+A hyperparameter fit that ends at a bound which shrinks the band everywhere (the amplitude at
+its lower bound) or unties it from the context (a length scale at a bound) gives bands that no
+longer say what the data say: with an amplitude collapsed, every path looks certain.
 The skill names such a fit in ``untrusted_fit_`` and the gate, the session and the page run
 nothing at full speed until a fit ends inside its bounds.
 """
@@ -121,9 +121,9 @@ def test_the_mark_survives_saving_and_a_bad_stored_mark_is_a_clear_error(tmp_pat
     (("k1__constant_value", "upper", 1e3), False),
     (("k2__length_scale", "lower", 1e-2), True),
     (("k2__length_scale[1]", "upper", 1e2), True),
-    (("noise", "lower", 1e-8), True),
+    (("noise", "lower", 1e-8), False),
     (("noise", "upper", 10.0), False),
-    (("pseudo_count", "lower", 1e-2), True),
+    (("pseudo_count", "lower", 1e-2), False),
     (("pseudo_count", "upper", 1e4), False),
 ])
 def test_which_bounds_shrink_or_untie_the_band(hit, untrusted):

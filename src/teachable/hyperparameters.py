@@ -210,10 +210,14 @@ def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[s
 
 def untrusted_at_bounds(at_bounds: list[tuple[str, str, float]]) -> tuple[str, ...]:
     """The bound hits after which the safety gate must not trust the fit's band (beyond the
-    thesis): a length scale at either bound (the contexts explain nothing, or are ignored), and
-    an amplitude, sigma_s^2 or kappa at its lower bound (the band shrinks: the demonstrations are
-    taken as exact, or ``B`` as the singular covariance of fewer demonstrations than weights).
-    An amplitude, sigma_s^2 or kappa at its upper bound only widens the band and is not listed.
+    thesis): a length scale at either bound (the contexts explain nothing, or are ignored) and
+    the kernel's amplitude at its lower bound (the band shrinks towards nothing everywhere).
+
+    Not listed: an amplitude, sigma_s^2 or kappa at its upper bound (they only widen the band),
+    and sigma_s^2 or kappa at its lower bound, which precise demonstrations and demonstrations
+    that vary in a few directions reach as a matter of course (2 of the 9 vendored real tasks
+    do, and their leave-one-out coverage is as good as the others'); they make the band tight
+    at the demonstrations, not everywhere.
 
     Parameters
     ----------
@@ -227,7 +231,7 @@ def untrusted_at_bounds(at_bounds: list[tuple[str, str, float]]) -> tuple[str, .
     """
     reasons = []
     for name, side, value in at_bounds:
-        if "length_scale" in name or side == "lower":
+        if "length_scale" in name or (side == "lower" and "constant_value" in name):
             reasons.append(f"{name} = {value:.3g} at its {side} bound")
     return tuple(reasons)
 

@@ -201,8 +201,9 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
     @property
     def untrusted_fit_(self) -> tuple[str, ...]:
         """Why the safety gate must not trust the last :meth:`fit_hyperparameters` (beyond the
-        thesis): one reason per hyperparameter that ended at a bound that shrinks the band or
-        unties it from the context (:func:`~teachable.hyperparameters.untrusted_at_bounds`).
+        thesis): one reason per hyperparameter that ended at a bound that shrinks the band
+        everywhere or unties it from the context (the amplitude at its lower bound, a length
+        scale at either; :func:`~teachable.hyperparameters.untrusted_at_bounds`).
         Empty (the gate may trust the band) when never fitted or fitted inside the bounds; it
         holds until the next fit, whatever is added meanwhile."""
         return self._untrusted
