@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fresh machine -> the main job: set up, then reproduce the thesis' experiments: 50 seeds for the
-# 2-D experiments, 10 (6) for the arm's; about 20 minutes on 2 cores after the install.
+# 2-D experiments, 10 (6) for the arm's; about 25 minutes on 2 cores after the install.
 # Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, one to two minutes) or
 # --jobs 1.
 set -euo pipefail
