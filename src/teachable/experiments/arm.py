@@ -37,6 +37,7 @@ from ..teaching import (
     active_request,
     execute_prediction,
     false_certainty,
+    gate_certain,
     make_learn_rule,
     self_explore,
 )
@@ -70,7 +71,7 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     (K, n_steps, 3); end point and path from forward kinematics of the measured joints. A
     certain prediction the gate refuses for leaving the workspace counts as failed (unsafe)."""
     unc = skill.uncertainty(contexts)
-    certain = np.flatnonzero((unc < unc_max) & (not skill.untrusted_fit_))   # as the gate
+    certain = np.flatnonzero(gate_certain(skill, unc, unc_max))
     if certain.size == 0:
         return {"rate": None, "tested": 0, "failed": 0, "end": 0, "path": 0, "length": 0,
                 "unsafe": 0}
@@ -170,8 +171,7 @@ class _GridWatch(SessionObserver):
         s, grid, unc_max = session.skill, self.grid, self.unc_max
         means = s.predict_mean(grid)
         unc = s.uncertainty(grid)
-        trusted = not s.untrusted_fit_          # the gate certifies nothing on a collapsed fit
-        certain = (unc < unc_max) & trusted
+        certain = gate_certain(s, unc, unc_max)
         rmse = path_rmse(means, self.reference)
         goal_error = np.linalg.norm(means[:, -1] - grid, axis=1)
         length_ratio = np.array([path_length(m) for m in means]) / self.reference_length
@@ -182,8 +182,8 @@ class _GridWatch(SessionObserver):
         self.cells["last"] = cells
         squared = _mean_over(rmse**2, certain)
         return {"certain_fraction": float(np.mean(certain)),
-                "certain_area_fine": float(np.mean((s.uncertainty(self.fine) < unc_max)
-                                                   & trusted)),
+                "certain_area_fine": float(np.mean(gate_certain(s, s.uncertainty(self.fine),
+                                                                unc_max))),
                 "rmse": float(np.sqrt(np.mean(rmse**2))),
                 "rmse_certain": None if squared is None else float(np.sqrt(squared)),
                 "goal_error": float(np.mean(goal_error)),

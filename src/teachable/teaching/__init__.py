@@ -68,6 +68,7 @@ from .safety import (
     UncertainExecutionError,
     execute_if_certain,
     execute_prediction,
+    gate_certain,
 )
 from .session import TeachingSession
 
@@ -76,7 +77,7 @@ __all__ = [
     "SessionObserver", "Evaluate", "Recorder", "SkillRecorder", "StoreRecorder",
     "Teacher", "World", "Execution", "IterationRecord", "SessionItem",
     "GatedExecution", "UncertainExecutionError", "execute_prediction", "execute_if_certain",
-    "SafeExecutor", "SafeExecutionResult",
+    "gate_certain", "SafeExecutor", "SafeExecutionResult",
     "RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
     "REQUEST_STRATEGIES", "make_request_strategy",
     "is_certain", "active_request",

@@ -32,7 +32,7 @@ from ..skill import Prediction, Skill
 from .protocols import Execution, World
 from .workspace import bounds_of
 
-__all__ = ["GatedExecution", "UncertainExecutionError", "execute_prediction",
+__all__ = ["GatedExecution", "UncertainExecutionError", "gate_certain", "execute_prediction",
            "execute_if_certain"]
 
 
@@ -69,6 +69,23 @@ class GatedExecution:
     def uncertainty(self) -> float:
         """``unc(c)`` of the executed prediction."""
         return self.prediction.uncertainty
+
+
+def gate_certain(skill: Skill, uncertainties, unc_max: float) -> np.ndarray:
+    """What the gate runs at full speed, shape (K,) of bool: ``unc < unc_max`` (Alg. 1 line 2)
+    and, beyond the thesis, nothing while the skill's fit is not trusted
+    (:attr:`Skill.untrusted_fit_`). The rule of :func:`execute_prediction`, for callers that
+    show or count certainty without executing (the session, the page, the experiments).
+
+    Parameters
+    ----------
+    skill : Skill
+    uncertainties : array-like, shape (K,)
+        ``unc`` of K predictions of ``skill``.
+    unc_max : float
+    """
+    return (np.atleast_1d(np.asarray(uncertainties, dtype=float)) < unc_max) & (
+        not skill.untrusted_fit_)
 
 
 def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
@@ -109,10 +126,9 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     bounds = bounds_of(world)
     if bounds is not None:                  # the workspace is a limit, certain or not
         bounds.check(prediction.mean, "the predicted path")
-    untrusted = skill.untrusted_fit_
-    # Alg. 1 line 2, unc(c) < unc_max; and (beyond the thesis) never on a collapsed fit's band
-    certain = bool(prediction.uncertainty < unc_max) and not untrusted
+    certain = bool(gate_certain(skill, prediction.uncertainty, unc_max)[0])
     if require_certain and not certain:
+        untrusted = skill.untrusted_fit_
         if untrusted:
             raise UncertainExecutionError(
                 f"refusing to execute: the last hyperparameter fit is not trusted "

@@ -44,7 +44,7 @@ from .protocols import Execution, Teacher, World
 from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
-from .safety import GatedExecution, execute_prediction
+from .safety import GatedExecution, execute_prediction, gate_certain
 from .workspace import OutsideWorkspaceError, bounds_of
 
 __all__ = ["TeachingSession"]
@@ -174,7 +174,7 @@ class TeachingSession:
         """The candidates the gate would run at full speed now, shape (K,) of bool:
         ``unc < unc_max``, and none while the skill's fit is not trusted
         (:attr:`Skill.untrusted_fit_`)."""
-        return (self.uncertainties < self._unc_max) & (not self._skill.untrusted_fit_)
+        return gate_certain(self._skill, self.uncertainties, self._unc_max)
 
     @property
     def slow_speed(self) -> float:

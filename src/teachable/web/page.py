@@ -23,7 +23,8 @@ from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from ..store import SkillStore
 from ..teaching.recorders import StoreRecorder
-from ..teaching.requests import REQUEST_STRATEGIES, is_certain
+from ..teaching.requests import REQUEST_STRATEGIES
+from ..teaching.safety import gate_certain
 from ..teaching.session import TeachingSession
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
 from .errors import Busy, Conflict
@@ -151,12 +152,13 @@ class TeachingPage:
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
             requests = {name: self._request(name, skill, ~has_data, n_events)
                         for name in REQUEST_STRATEGIES}
-            trusted = not skill.untrusted_fit_      # the gate's rule: nothing certain else
+            certain = gate_certain(skill, uncertainties, self.unc_max)     # the gate's rule
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
-                      "certain": bool(u < self.unc_max) and trusted, "has_data": bool(has),
+                      "certain": bool(sure), "has_data": bool(has),
                       "item_id": int(item) if has else None}
-                     for i, (goal, u, has, item) in enumerate(
-                         zip(self.goals, uncertainties, has_data, item_of_goal, strict=True))]
+                     for i, (goal, u, sure, has, item) in enumerate(
+                         zip(self.goals, uncertainties, certain, has_data, item_of_goal,
+                             strict=True))]
             items = [{"id": item.id, "source": item.source, "created": item.created,
                       "context": item.context.tolist(), "replaces": item.replaces,
                       "n_samples": int(item.trajectory.shape[0]),
@@ -171,8 +173,7 @@ class TeachingPage:
                 "strategies": list(REQUEST_STRATEGIES),
                 "requests": requests,
                 "next_request": requests[strategy],
-                "all_certain": bool(len(self.goals) == 0 or (
-                    trusted and is_certain(uncertainties, self.unc_max, "all"))),
+                "all_certain": bool(len(self.goals) == 0 or certain.all()),
                 "untrusted_fit": list(skill.untrusted_fit_),
                 "mean_uncertainty": float(uncertainties.mean()) if len(self.goals) else 0.0,
                 "items": items,
@@ -202,7 +203,7 @@ class TeachingPage:
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
             below = prediction.uncertainty < self.unc_max
-            certain = below and not skill.untrusted_fit_
+            certain = bool(gate_certain(skill, prediction.uncertainty, self.unc_max)[0])
             item, _ = self._nearest_item(skill, context[None])
             relation = "<" if below else ">="
             message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
