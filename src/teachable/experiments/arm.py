@@ -36,7 +36,6 @@ from ..teaching import (
     TeachingSession,
     active_request,
     execute_prediction,
-    false_certainty,
     gate_certain,
     make_learn_rule,
     self_explore,
@@ -55,7 +54,7 @@ from .arm_setup import (
     speed_counts,
 )
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
-from .common import Refit, make_skill, seed_rng, variant_threshold
+from .common import Refit, judged, make_skill, seed_rng, variant_threshold
 
 #: Offset of the evaluation arm's seed: its observation noise never meets the teaching's.
 EVALUATION_STREAM = 1_000_003
@@ -87,29 +86,24 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
         unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
     verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts[certain], reference[certain],
                                     unsafe)
-    out = false_certainty(verdicts, np.ones(len(certain), bool))
-    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
-    out["length_ratio"] = float(np.mean(verdicts.length_ratio))
-    return out
+    return {**judged(verdicts), "length_ratio": float(np.mean(verdicts.length_ratio))}
 
 
-def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, reference: np.ndarray,
-                  seed: int, n_steps: int) -> dict:
+def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int,
+                  n_steps: int) -> dict:
     """The floor of the test: the teacher's own demonstrations at ``contexts`` (a teacher with
     its own random stream, recorded on the evaluation arm ``world``) judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is (its measured EE
-    path on ``n_steps`` equally spaced phases): how often one human demonstration is itself
-    what the test calls wrong."""
+    :data:`~teachable.teaching.ARM_ACCEPTANCE` against its own ideal paths, as a certain
+    prediction is (its measured EE path on ``n_steps`` equally spaced phases): how often one
+    human demonstration is itself what the test calls wrong."""
     teacher = make_teacher(config, world, seed + EVALUATION_STREAM)
     paths, unsafe = [], []
     for g in contexts:
         info = teacher.record_demonstration(g).info
         paths.append(resample(info["ee_path"], n_steps))
         unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
-    verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts, reference, unsafe)
-    out = false_certainty(verdicts, np.ones(len(contexts), bool))
-    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
-    return out
+    reference = np.array([teacher.ideal_path(g, n_steps) for g in contexts])
+    return judged(ARM_ACCEPTANCE.judge(np.array(paths), contexts, reference, unsafe))
 
 
 def evaluation_cells(grid_size: int, per_side: int) -> np.ndarray:
@@ -329,15 +323,11 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     its false certainty."""
     out = run_exploration(config, seed, certainty=True)
     scene = make_scene(config, seed)
-    grid = scene.grid(config["grid_size"])
     cells = evaluation_cells(config["grid_size"], config.get("evaluate", {}).get(
         "cells_per_side", 4))
-    n_steps = config["skill"]["n_steps"]
     with make_world(config, scene, seed + EVALUATION_STREAM) as world:
-        reference = np.array([make_teacher(config, world, seed).ideal_path(g, n_steps)
-                              for g in grid[cells]])
-        out["teacher_floor"] = judge_teacher(config, world, grid[cells], reference, seed,
-                                             n_steps)
+        out["teacher_floor"] = judge_teacher(config, world, scene.grid(config["grid_size"])[cells],
+                                             seed, config["skill"]["n_steps"])
     out["strategies"] = {}
     first = out["certainty"][0]
     if config.get("compare_active_request"):

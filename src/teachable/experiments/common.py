@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from ..hyperparameters import HyperparameterBoundWarning
 from ..skill import Skill
-from ..teaching.acceptance import acceptance_threshold
+from ..teaching.acceptance import Verdicts, acceptance_threshold, false_certainty
 from ..teaching.observers import SessionObserver
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
@@ -285,6 +285,14 @@ def refit_stats(digests: list[dict]) -> dict:
     return {"fits": int(sum(d["fits"] for d in digests)), "at_bound": at_bound,
             **{key: mean_ci([d[key] for d in digests])
                for key in ("signal_variance", "length_scale", "noise")}}
+
+
+def judged(verdicts: Verdicts) -> dict:
+    """Every judged path counted (:func:`~teachable.teaching.false_certainty` over all of
+    them: rate and failures per criterion) and their pooled ``path_rmse``."""
+    out = false_certainty(verdicts, np.ones(len(verdicts.path_rmse), bool))
+    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
+    return out
 
 
 def floor_stats(floors: list[dict]) -> dict:

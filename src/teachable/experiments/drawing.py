@@ -30,6 +30,7 @@ from .common import (
     Refit,
     curve_stats,
     floor_stats,
+    judged,
     make_skill,
     mean_ci,
     refit_stats,
@@ -177,11 +178,8 @@ def judge_teacher(config: dict, ws: DrawingWorkspace, goals: np.ndarray, seed: i
                              random_state=seed_rng(seed, FLOOR_STREAM))
     paths = np.array([resample(teacher.demonstrate(g), n_steps) for g in goals])
     reference = np.array([teacher.ideal_path(g, n_steps) for g in goals])
-    verdicts = SHEET_ACCEPTANCE.judge(paths, goals, reference,
-                                      [ws.hits_obstacle(p) for p in paths])
-    out = false_certainty(verdicts, np.ones(len(goals), bool))
-    out["path_rmse"] = float(np.sqrt(np.mean(verdicts.path_rmse ** 2)))
-    return out
+    return judged(SHEET_ACCEPTANCE.judge(paths, goals, reference,
+                                         [ws.hits_obstacle(p) for p in paths]))
 
 
 def _world(config, ws, seed):
