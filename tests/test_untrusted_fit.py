@@ -35,14 +35,20 @@ class CountingWorld(DrawingWorld):
         return super().execute(trajectory, speed)
 
 
-def collapsed_skill(seed: int = 0) -> Skill:
-    """Twelve drawings whose goals have nothing to do with their contexts: the fit's amplitude
-    runs to its lower bound and the band shrinks to the same small value everywhere."""
+def unrelated_drawings(seed: int = 0):
+    """Twelve (context, drawing) pairs whose drawings' goals have nothing to do with their
+    contexts."""
     rng = np.random.default_rng(seed)
     teacher = DrawingTeacher(random_state=seed)
+    return [(c, teacher.demonstrate(rng.uniform(2, 8, 2))) for c in rng.uniform(2, 8, (12, 2))]
+
+
+def collapsed_skill(seed: int = 0) -> Skill:
+    """A skill fitted to :func:`unrelated_drawings`: the fit's amplitude runs to its lower
+    bound and the band shrinks to the same small value everywhere."""
     skill = Skill(n_basis=5, n_steps=50, normalize=True)
-    for c in rng.uniform(2, 8, (12, 2)):
-        skill.add_demonstration(c, teacher.demonstrate(rng.uniform(2, 8, 2)))
+    for c, drawing in unrelated_drawings(seed):
+        skill.add_demonstration(c, drawing)
     with pytest.warns(HyperparameterBoundWarning, match="k1__constant_value"):
         skill.fit_hyperparameters()
     return skill
@@ -184,12 +190,10 @@ def test_store_fit_says_when_the_gate_will_not_trust_the_fit(tmp_path, capsys):
     from teachable.cli import main
     from teachable.store import SkillStore
 
-    rng = np.random.default_rng(0)
-    teacher = DrawingTeacher(random_state=0)
     path, out = tmp_path / "unrelated.db", tmp_path / "fitted.db"
     with SkillStore.create(path, Skill(n_basis=5, n_steps=50, normalize=True)) as store:
-        for c in rng.uniform(2, 8, (12, 2)):
-            store.record_demonstration(c, teacher.demonstrate(rng.uniform(2, 8, 2)))
+        for c, drawing in unrelated_drawings():
+            store.record_demonstration(c, drawing)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", HyperparameterBoundWarning)
         assert main(["store-fit", "--store", str(path), "--out", str(out)]) == 0
