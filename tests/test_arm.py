@@ -296,6 +296,13 @@ def test_quick_arm_exploration(quick_reproduction):
     assert 0 < floor["pooled"]["path"] <= floor["pooled"]["failed"] < floor["pooled"]["tested"]
     assert 0.01 < floor["path_rmse"] < 0.06          # metres: about the 3 cm tolerance
     assert "The teacher's own demonstrations" in result["report"]
+    # ... and the average of k of them at the cell itself: averaging shrinks the path error
+    averaged = s["averaged_floor"]
+    assert set(averaged) == {"1", "3"}
+    assert all(f["pooled"]["tested"] == 16 * len(s["seeds"]) for f in averaged.values())
+    assert averaged["3"]["path_rmse"] < 0.8 * averaged["1"]["path_rmse"]
+    assert averaged["3"]["pooled"]["end"] == 0       # the average of paths to g ends at g
+    assert "The floor of a model that averages" in result["report"]
     fitted = strategies["active-request, through-goal, fitted kernel"]
     assert fitted["refit"]["noise"]["mean"] == s["config"]["skill"]["noise"]   # kept
 

@@ -400,3 +400,23 @@ def test_refit_counts_fits_that_end_at_a_bound_instead_of_hiding_them():
     stats = refit_stats([digest, digest])
     assert stats["fits"] == 4
     assert sum(stats["at_bound"].values()) == 2 * sum(digest["at_bound"].values())
+
+
+def test_the_averaged_floor_at_a_budget_of_human_items():
+    from teachable.experiments.arm_certainty import averaged_floor_lines, floor_at
+
+    def floor(rate):
+        return {"rate": {"mean": rate, "low": rate - 0.01, "high": rate + 0.01, "n": 10},
+                "pooled": {"tested": 160, "failed": round(160 * rate), "end": 0,
+                           "path": round(160 * rate), "length": 0, "unsafe": 0},
+                "path_rmse": 0.02}
+
+    averaged = {"1": floor(0.3), "3": floor(0.06), "4": floor(0.04)}
+    assert floor_at(averaged, 3.5)[0] == 3            # the largest measured k within budget
+    assert floor_at(averaged, 4.0)[0] == 4
+    assert floor_at(averaged, 0.5) is None and floor_at(None, 3) is None
+    above = " ".join(averaged_floor_lines(averaged, 3.5))
+    assert "allows at most k = 3" in above and "above the target's 5 %" in above
+    within = " ".join(averaged_floor_lines(averaged, 4.2))
+    assert "k = 4" in within and "within the target's 5 %" in within
+    assert averaged_floor_lines(None, 3.5) == []

@@ -58,6 +58,9 @@ from .common import Refit, judged, make_skill, seed_rng, variant_threshold
 
 #: Offset of the evaluation arm's seed: its observation noise never meets the teaching's.
 EVALUATION_STREAM = 1_000_003
+#: Offset of the seed of the arm and teacher whose averaged demonstrations are judged
+#: (:func:`judge_averaged_teacher`): they meet neither the teaching nor the other floor.
+AVERAGED_STREAM = 2_000_003
 
 
 # ------------------------------------------------------------------------------ false certainty
@@ -104,6 +107,37 @@ def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int
         unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
     reference = np.array([teacher.ideal_path(g, n_steps) for g in contexts])
     return judged(ARM_ACCEPTANCE.judge(np.array(paths), contexts, reference, unsafe))
+
+
+def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int,
+                           n_steps: int, counts) -> dict[str, dict]:
+    """The floor of a model that averages: for each k in ``counts``, the plain average of k of
+    the teacher's demonstrations of each context (recorded on ``world`` by a teacher with its
+    own random stream), executed on ``world`` and judged by
+    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is.
+
+    The project's models are linear smoothers of the human demonstrations: the ProMP's ridge
+    regression and the GP's mean are linear in them, and an explored item is the model's own
+    mean executed. Their prediction at a context is a weighted average of the human paths
+    (weights summing to one), whose share of the teacher's imperfection is smallest when k
+    demonstrations of that very context have equal weights. So no strategy with k human items
+    can be expected to fail the test less often than this, at any context: the bar a target on
+    human effort and false certainty must clear to be reachable. Returns ``{str(k): judged}``.
+    """
+    counts = sorted({int(k) for k in counts})
+    teacher = make_teacher(config, world, seed + AVERAGED_STREAM)
+    paths = {k: [] for k in counts}
+    unsafe = {k: [] for k in counts}
+    for g in contexts:
+        shown = [resample(teacher.record_demonstration(g).info["ee_path"], n_steps)
+                 for _ in range(counts[-1])]
+        for k in counts:
+            info = world.execute(np.mean(shown[:k], axis=0)).info
+            paths[k].append(resample(info["ee_path"], n_steps))
+            unsafe[k].append(bool(info["collision"] or info["joint_limit_violations"]))
+    reference = np.array([teacher.ideal_path(g, n_steps) for g in contexts])
+    return {str(k): judged(ARM_ACCEPTANCE.judge(np.array(paths[k]), contexts, reference,
+                                                unsafe[k])) for k in counts}
 
 
 def evaluation_cells(grid_size: int, per_side: int) -> np.ndarray:
@@ -328,6 +362,12 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
     with make_world(config, scene, seed + EVALUATION_STREAM) as world:
         out["teacher_floor"] = judge_teacher(config, world, scene.grid(config["grid_size"])[cells],
                                              seed, config["skill"]["n_steps"])
+    counts = config.get("evaluate", {}).get("averaged_floor")
+    if counts:
+        with make_world(config, scene, seed + AVERAGED_STREAM) as world:
+            out["averaged_floor"] = judge_averaged_teacher(
+                config, world, scene.grid(config["grid_size"])[cells], seed,
+                config["skill"]["n_steps"], counts)
     out["strategies"] = {}
     first = out["certainty"][0]
     if config.get("compare_active_request"):

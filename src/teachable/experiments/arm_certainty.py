@@ -12,7 +12,8 @@ from ..teaching import ARM_ACCEPTANCE
 from .drawing_report import floor_lines, fmt, refit_lines
 from .tradeoff import dominating, tradeoff_figure, tradeoff_points
 
-__all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report"]
+__all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report",
+           "averaged_floor_lines", "floor_at"]
 
 
 def refinement_certainty_report(summary: dict) -> list[str]:
@@ -74,6 +75,44 @@ def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
     return out
 
 
+def floor_at(averaged: dict | None, humans: float) -> tuple[int, dict] | None:
+    """The averaged floor (``summary["averaged_floor"]``) at the largest measured k that is at
+    most ``humans`` human items, as ``(k, stats)``; None when none is measured."""
+    if not averaged:
+        return None
+    within = [int(k) for k in averaged if int(k) <= humans]
+    return (max(within), averaged[str(max(within))]) if within else None
+
+
+def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[str]:
+    """The floor of a model that averages (:func:`.arm.judge_averaged_teacher`), and what it
+    says of a target that allows ``budget`` human items at 5 % false certainty."""
+    if not averaged:
+        return []
+    rates = ", ".join(f"k = {k}: {fmt(f['rate'], 3)} ({f['pooled']['failed']}/"
+                      f"{f['pooled']['tested']}, path RMSE {100 * f['path_rmse']:.2g} cm)"
+                      for k, f in averaged.items())
+    lines = ["", "**The floor of a model that averages.** At the same cells, the plain average "
+             "of k of the teacher's demonstrations of that very cell (a teacher with its own "
+             "random stream), executed and judged by the same test, fails at a rate of: "
+             + rates + ". The models here are linear in the human demonstrations (the ProMP's "
+             "regression and the GP's mean; an explored item is the model's own mean, "
+             "executed), so a prediction's share of the teacher's imperfection is smallest "
+             "when k demonstrations of that very cell weigh the same: no strategy with k human "
+             "items can be expected below this rate at any cell."]
+    at = floor_at(averaged, budget) if budget is not None else None
+    if at is not None:
+        k, f = at
+        lines.append(f"The target's budget, a third of active request alone's human items "
+                     f"({budget:.1f}), allows at most k = {k} at a cell: the floor there is "
+                     f"{fmt(f['rate'], 3)}, "
+                     + ("above the target's 5 % even for a model that had all of them at every "
+                        "cell." if f["rate"]["mean"] > 0.05 else
+                        "within the target's 5 % only for a model that had all of them at "
+                        "every cell."))
+    return lines
+
+
 def certainty_report(summary: dict, config: dict) -> list[str]:
     """The Markdown section: every strategy's false certainty, effort and quality, the
     trade-off's front and the targets."""
@@ -118,6 +157,9 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                      f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
     lines += refit_lines(s, ARM_ACCEPTANCE.unit)
     lines += floor_lines(summary.get("teacher_floor"), ARM_ACCEPTANCE.unit)
+    ar = s.get("active-request")
+    lines += averaged_floor_lines(summary.get("averaged_floor"),
+                                  None if ar is None else ar["final_human_items"]["mean"] / 3)
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]
@@ -158,8 +200,11 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
     points = tradeoff_points(s, "final_rmse")
     for p in points.values():
         p["rmse"] = _cm(p["rmse"])
+    floor = summary.get("averaged_floor")
     files.append(save(tradeoff_figure(
         points, f"arm-exploration, {config['grid_size']} x {config['grid_size']} grid: the end "
         f"of every strategy, mean and 95% CI over {len(summary['seeds'])} seeds",
-        "final grid path RMSE [cm]"), out / "tradeoff.png"))
+        "final grid path RMSE [cm]",
+        floor={int(k): f["rate"] for k, f in floor.items()} if floor else None),
+        out / "tradeoff.png"))
     return files

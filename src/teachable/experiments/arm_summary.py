@@ -150,6 +150,9 @@ def _summarize_exploration(runs, config):
     summary["strategies"] = strategy_stats(runs, config)
     if all("teacher_floor" in r for r in runs):
         summary["teacher_floor"] = floor_stats([r["teacher_floor"] for r in runs])
+    if all("averaged_floor" in r for r in runs):
+        summary["averaged_floor"] = {k: floor_stats([r["averaged_floor"][k] for r in runs])
+                                     for k in runs[0]["averaged_floor"]}
     summary["sensitivity"] = {}
     for key in runs[0].get("sensitivity", {}):
         values = [r["sensitivity"][key] for r in runs]

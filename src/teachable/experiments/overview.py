@@ -131,7 +131,8 @@ def _false_certainty(s: dict, what: str) -> str:
             f"{pct(thesis['final_false_certainty']['mean'])} at the end of self-exploration; "
             f"with paths through their goals and the gate calibrated to that test, "
             f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
-            "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct))
+            "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct)
+            + _averaged_floor(s.get("averaged_floor"), pct))
 
 
 def _floor(floor: dict | None, pct) -> str:
@@ -140,6 +141,15 @@ def _floor(floor: dict | None, pct) -> str:
         return ""
     return (f" The teacher's own demonstrations fail that test {pct(floor['rate']['mean'])} of "
             f"the time ({floor['pooled']['failed']} of {floor['pooled']['tested']}).")
+
+
+def _averaged_floor(averaged: dict | None, pct) -> str:
+    """The floor of a model that averages, in one sentence (the largest k measured)."""
+    if not averaged:
+        return ""
+    rates = ", ".join(f"{pct(f['rate']['mean'])} for k = {k}" for k, f in averaged.items())
+    return (" The average of k of them at the goal itself fails it " + rates + ": no strategy "
+            "with k human items is expected below that.")
 
 
 def _arm_refinement(s: dict) -> Finding:

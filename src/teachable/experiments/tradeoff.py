@@ -43,8 +43,11 @@ def dominating(points: dict[str, dict], min_certain: float = 0.99) -> list[str]:
     return front
 
 
-def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
-    """Two panels: false certainty and RMSE against human items, with CIs as error bars."""
+def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
+                    floor: dict[int, dict] | None = None):
+    """Two panels: false certainty and RMSE against human items, with CIs as error bars;
+    ``floor`` (k -> mean/low/high rate), when given, is drawn on the first panel as the false
+    certainty of the average of k of the teacher's demonstrations at the goal itself."""
     # the legend goes below both panels: with 15-19 strategies it would hide the points
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.6 + 0.14 * len(points)),
                                 layout="constrained")
@@ -60,7 +63,17 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str):
                         yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
                         fmt=marker, color=color, capsize=3,
                         label=f"{name} (certain at the end {p['certain']['mean']:.0%})")
+    if floor:
+        k = sorted(floor)
+        band = {key: [np.nan if floor[i][key] is None else floor[i][key] for i in k]
+                for key in ("mean", "low", "high")}
+        axes[0].fill_between(k, np.clip(band["low"], 0, 1), np.clip(band["high"], 0, 1),
+                             color="0.5", alpha=0.2, lw=0)
+        axes[0].plot(k, band["mean"], "k--", lw=1,
+                     label="floor: the average of k of the teacher's demonstrations at the goal "
+                           "itself (k = human items)")
     axes[0].set_ylabel("final false-certainty rate\n(certain, failing the acceptance test)")
+    axes[0].set_ylim(-0.02, 1.02)     # a rate: a t-interval over few seeds may leave [0, 1]
     axes[1].set_ylabel(rmse_label + " (log)")
     axes[1].set_yscale("log")
     for ax in axes:

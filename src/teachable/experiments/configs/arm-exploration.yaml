@@ -29,7 +29,7 @@ quick:
   seeds: 2
   max_iterations: 10
   sensitivity: {length_scale: [], noise: [], clean: false, rules: []}
-  evaluate: {every: 5}
+  evaluate: {every: 5, averaged_floor: [1, 3]}
   # the learn rules are unit-tested (tests/test_certainty.py); the quick form keeps two of them
   # and the calibrated gate (the quick form is what the test suite runs)
   variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
@@ -42,7 +42,10 @@ quick:
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
 # arm and judging it by teaching/acceptance.py's ARM_ACCEPTANCE (fixed, from the issue).
-evaluate: {cells_per_side: 4, every: 30}
+# averaged_floor: at the same cells, the average of k of the teacher's demonstrations of that
+# cell, executed and judged the same way, for these k (experiments/arm.py,
+# judge_averaged_teacher): the floor no strategy with k human items is expected to beat.
+evaluate: {cells_per_side: 4, every: 30, averaged_floor: [1, 2, 3, 4, 6, 8]}
 compare_active_request: true
 # Variants of Alg. 3 (the thesis' rule kept): learn rules (teaching/learn_rules.py;
 # own-variance: an explored item's noise is sigma_s^2 plus the model's own s^2 at it) and the
