@@ -411,12 +411,16 @@ def test_the_averaged_floor_at_a_budget_of_human_items():
                            "path": round(160 * rate), "length": 0, "unsafe": 0},
                 "path_rmse": 0.02}
 
-    averaged = {"1": floor(0.3), "3": floor(0.06), "4": floor(0.04)}
-    assert floor_at(averaged, 3.5)[0] == 3            # the largest measured k within budget
-    assert floor_at(averaged, 4.0)[0] == 4
-    assert floor_at(averaged, 0.5) is None and floor_at(None, 3) is None
-    above = " ".join(averaged_floor_lines(averaged, 3.5))
-    assert "allows at most k = 3" in above and "above the target's 5 %" in above
-    within = " ".join(averaged_floor_lines(averaged, 4.2))
-    assert "k = 4" in within and "within the target's 5 %" in within
+    averaged = {"1": floor(0.3), "3": floor(0.07), "4": floor(0.04)}
+    assert set(floor_at(averaged, 3.5)) == {3, 4}      # the measured k either side
+    assert set(floor_at(averaged, 3.0)) == {3}
+    assert set(floor_at(averaged, 9.0)) == {4} and set(floor_at(averaged, 0.5)) == {1}
+    assert floor_at(None, 3) == {}
+    between = " ".join(averaged_floor_lines(averaged, 3.5))
+    assert "0.070 [0.060, 0.080] at k = 3 and 0.040" in between
+    assert "so 5.5% for seeds with 3 or 4 items" in between and "above the target" in between
+    within = " ".join(averaged_floor_lines(averaged, 3.8))
+    assert "so 4.6% for seeds with 3 or 4 items" in within and "within the target" in within
+    one = " ".join(averaged_floor_lines(averaged, 3.0))
+    assert "so 7.0% for seeds with 3 items" in one
     assert averaged_floor_lines(None, 3.5) == []

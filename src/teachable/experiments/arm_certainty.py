@@ -75,22 +75,27 @@ def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
     return out
 
 
-def floor_at(averaged: dict | None, humans: float) -> tuple[int, dict] | None:
-    """The averaged floor (``summary["averaged_floor"]``) at the largest measured k that is at
-    most ``humans`` human items, as ``(k, stats)``; None when none is measured."""
+def floor_at(averaged: dict | None, humans: float) -> dict[int, dict]:
+    """The averaged floor (``summary["averaged_floor"]``) at the measured k nearest to
+    ``humans`` human items from below and from above (one k when ``humans`` is measured
+    itself or lies beyond the measured ones), as ``{k: stats}``."""
     if not averaged:
-        return None
-    within = [int(k) for k in averaged if int(k) <= humans]
-    return (max(within), averaged[str(max(within))]) if within else None
+        return {}
+    measured = sorted(int(k) for k in averaged)
+    below = [k for k in measured if k <= humans]
+    above = [k for k in measured if k >= humans]
+    picks = sorted({*(below[-1:]), *(above[:1])})
+    return {k: averaged[str(k)] for k in picks}
 
 
 def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[str]:
-    """The floor of a model that averages (:func:`.arm.judge_averaged_teacher`), and what it
-    says of a target that allows ``budget`` human items at 5 % false certainty."""
+    """The floor of a model that averages (:func:`.arm.judge_averaged_teacher`), and where a
+    target that allows ``budget`` human items (a mean over seeds) at 5 % false certainty
+    stands against it."""
     if not averaged:
         return []
     rates = ", ".join(f"k = {k}: {fmt(f['rate'], 3)} ({f['pooled']['failed']}/"
-                      f"{f['pooled']['tested']}, path RMSE {100 * f['path_rmse']:.2g} cm)"
+                      f"{f['pooled']['tested']}, path RMSE {100 * f['path_rmse']:.1f} cm)"
                       for k, f in averaged.items())
     lines = ["", "**The floor of a model that averages.** At the same cells, the plain average "
              "of k of the teacher's demonstrations of that very cell (a teacher with its own "
@@ -100,16 +105,21 @@ def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[st
              "executed), so a prediction's share of the teacher's imperfection is smallest "
              "when k demonstrations of that very cell weigh the same: no strategy with k human "
              "items can be expected below this rate at any cell."]
-    at = floor_at(averaged, budget) if budget is not None else None
-    if at is not None:
-        k, f = at
-        lines.append(f"The target's budget, a third of active request alone's human items "
-                     f"({budget:.1f}), allows at most k = {k} at a cell: the floor there is "
-                     f"{fmt(f['rate'], 3)}, "
-                     + ("above the target's 5 % even for a model that had all of them at every "
-                        "cell." if f["rate"]["mean"] > 0.05 else
-                        "within the target's 5 % only for a model that had all of them at "
-                        "every cell."))
+    near = floor_at(averaged, budget) if budget is not None else {}
+    if near:
+        at = " and ".join(f"{fmt(f['rate'], 3)} at k = {k}" for k, f in near.items())
+        ks = sorted(near)
+        rate = near[ks[0]]["rate"]["mean"]
+        if len(ks) == 2:   # seeds with k1 or k2 items, in the proportion that makes the budget
+            share = (budget - ks[0]) / (ks[1] - ks[0])
+            rate += share * (near[ks[1]]["rate"]["mean"] - rate)
+        lines.append(f"The target's budget, a third of active request alone's human items, is "
+                     f"{budget:.2f} on average; the floor is {at}, so {rate:.1%} for seeds with "
+                     f"{' or '.join(map(str, ks))} items that make that mean: "
+                     + ("within" if rate <= 0.05 else "above")
+                     + " the target's 5 % only for a model that had every one of its "
+                     "demonstrations at every cell. The strategies above spread theirs over "
+                     "the grid and interpolate between them.")
     return lines
 
 
@@ -205,6 +215,8 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
         points, f"arm-exploration, {config['grid_size']} x {config['grid_size']} grid: the end "
         f"of every strategy, mean and 95% CI over {len(summary['seeds'])} seeds",
         "final grid path RMSE [cm]",
-        floor={int(k): f["rate"] for k, f in floor.items()} if floor else None),
+        floor={int(k): f["rate"] for k, f in floor.items()} if floor else None,
+        target=None if "active-request" not in s else
+        (s["active-request"]["final_human_items"]["mean"] / 3, 0.05)),
         out / "tradeoff.png"))
     return files

@@ -44,10 +44,12 @@ def dominating(points: dict[str, dict], min_certain: float = 0.99) -> list[str]:
 
 
 def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
-                    floor: dict[int, dict] | None = None):
+                    floor: dict[int, dict] | None = None,
+                    target: tuple[float, float] | None = None):
     """Two panels: false certainty and RMSE against human items, with CIs as error bars;
     ``floor`` (k -> mean/low/high rate), when given, is drawn on the first panel as the false
-    certainty of the average of k of the teacher's demonstrations at the goal itself."""
+    certainty of the average of k of the teacher's demonstrations at the goal itself, and
+    ``target`` (most human items, largest false certainty) as a hatched box."""
     # the legend goes below both panels: with 15-19 strategies it would hide the points
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.6 + 0.14 * len(points)),
                                 layout="constrained")
@@ -73,6 +75,11 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
                      label="floor: the average of k of the teacher's demonstrations at the goal "
                            "itself (k = human items)")
     axes[0].set_ylabel("final false-certainty rate\n(certain, failing the acceptance test)")
+    if target:
+        axes[0].add_patch(plt.Rectangle((0, 0), target[0], target[1], fill=False, hatch="///",
+                                        edgecolor="tab:red", lw=0.8,
+                                        label=f"target: false certainty <= {target[1]:.0%} with "
+                                              f"<= {target[0]:.1f} human items"))
     axes[0].set_ylim(-0.02, 1.02)     # a rate: a t-interval over few seeds may leave [0, 1]
     axes[1].set_ylabel(rmse_label + " (log)")
     axes[1].set_yscale("log")
