@@ -3,8 +3,9 @@
 The test reads the source (ast) of the whole package and of examples/: every call
 ``<something>.execute(...)`` must sit in :mod:`teachable.teaching.safety`, be SQL (a string
 statement, or in a module that talks to sqlite3), or be one of the named places where a teacher
-moves the arm along its *own* path (a kinesthetic recording, the noise-free reference), which is
-not a prediction.
+moves the arm along its *own* path (a kinesthetic recording, the noise-free reference, the
+average of its own demonstrations that the arm's floor is measured on), which is not a
+prediction.
 """
 
 import ast
@@ -19,6 +20,7 @@ GATE = "teachable.teaching.safety"
 TEACHERS_OWN_PATHS = {
     ("teachable.worlds", "KinestheticTeacher._record"),
     ("teachable.experiments.arm_joint_space", "_ideal_teacher_runs"),
+    ("teachable.experiments.arm", "judge_averaged_teacher"),
 }
 
 

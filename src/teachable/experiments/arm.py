@@ -113,8 +113,10 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
                            n_steps: int, counts) -> dict[str, dict]:
     """The floor of a model that averages: for each k in ``counts``, the plain average of k of
     the teacher's demonstrations of each context (recorded on ``world`` by a teacher with its
-    own random stream), executed on ``world`` and judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is.
+    own random stream), executed on ``world`` at full speed and judged by
+    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is. The average is the
+    teacher's own path, not a model's prediction, so it does not pass the gate (like the
+    teacher's recordings and its noise-free reference).
 
     The project's models are linear smoothers of the human demonstrations: the ProMP's ridge
     regression and the GP's mean are linear in them, and an explored item is the model's own
