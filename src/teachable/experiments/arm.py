@@ -121,8 +121,9 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
     The project's models are linear smoothers of the human demonstrations: the ProMP's ridge
     regression and the GP's mean are linear in them, and an explored item is the model's own
     mean executed. Their prediction at a context is a weighted average of the human paths
-    (weights summing to one), whose share of the teacher's imperfection is smallest when k
-    demonstrations of that very context have equal weights. So no strategy with k human items
+    (weights summing to one with the data-mean prior; the zero prior shrinks it as well),
+    whose share of the teacher's independent imperfections is smallest when k demonstrations
+    of that very context have equal weights. So no strategy with k human items
     can be expected to fail the test less often than this, at any context: the bar a target on
     human effort and false certainty must clear to be reachable. Returns ``{str(k): judged}``.
     """

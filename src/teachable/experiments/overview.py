@@ -144,7 +144,7 @@ def _floor(floor: dict | None, pct) -> str:
 
 
 def _averaged_floor(averaged: dict | None, pct) -> str:
-    """The floor of a model that averages, in one sentence (the largest k measured)."""
+    """The floor of a model that averages, in one sentence (every k measured)."""
     if not averaged:
         return ""
     rates = ", ".join(f"{pct(f['rate']['mean'])} for k = {k}" for k, f in averaged.items())
