@@ -19,6 +19,7 @@ from teachable.teaching import (
     ShapeFilter,
     TeachingSession,
     acceptance_threshold,
+    averaging_threshold,
     false_certainty,
     make_learn_rule,
     self_explore,
@@ -379,6 +380,45 @@ def test_variant_threshold_takes_acceptance_a_number_or_nothing():
     for bad in ("sure", -1, True):
         with pytest.raises(ValueError, match="gate"):
             variant_threshold({"gate": bad}, skill, SHEET_ACCEPTANCE)
+
+
+def test_averaging_threshold_asks_for_k_demonstrations_worth():
+    """Below averaging_threshold(skill, k) a context's s^2 is at most sigma_s^2 / k: k
+    demonstrations of that very context make it certain, k - 1 do not."""
+    workspace = DrawingWorkspace()
+    teacher = DrawingTeacher(workspace, imperfection=0.01, random_state=0)
+    goal = workspace.random_goals(1, np.random.default_rng(0))[0]
+    for k in (1, 2, 4):
+        skill = make_skill()
+        for _ in range(k):
+            skill.add_demonstration(goal, teacher.demonstrate(goal))
+        unc = skill.uncertainty(goal[None])[0]
+        assert unc < averaging_threshold(skill, k)
+        assert unc > averaging_threshold(skill, k + 1)
+    # the same rule on every context: unc < threshold iff s^2 < sigma_s^2 / k
+    skill, _, workspace = taught()
+    grid = workspace.grid(10)
+    for k in (0.5, 1, 3):
+        below = skill.uncertainty(grid) < averaging_threshold(skill, k)
+        assert np.array_equal(below, skill.weight_variance(grid) < skill.noise_ / k)
+    assert averaging_threshold(skill, 4) < averaging_threshold(skill, 2)
+    for bad in (0, -1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="n_averaged"):
+            averaging_threshold(skill, bad)
+    with pytest.raises(ValueError, match="fitted"):
+        averaging_threshold(make_skill(), 2)
+
+
+def test_variant_threshold_takes_the_stricter_of_acceptance_and_averaging():
+    from teachable.experiments.common import variant_threshold
+
+    skill, _, _ = taught()
+    both = variant_threshold({"gate": "acceptance", "averaged": 2}, skill, SHEET_ACCEPTANCE)
+    assert both == min(acceptance_threshold(skill, SHEET_ACCEPTANCE),
+                       averaging_threshold(skill, 2))
+    for spec in ({"averaged": 2}, {"gate": 0.3, "averaged": 2}):
+        with pytest.raises(ValueError, match="averaged"):
+            variant_threshold(spec, skill, SHEET_ACCEPTANCE)
 
 
 def test_refit_counts_fits_that_end_at_a_bound_instead_of_hiding_them():

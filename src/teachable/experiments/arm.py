@@ -255,7 +255,8 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
                     clean: bool = False, rule: str = "max-uncertainty-below-trigger", *,
                     learn=None, refine_worst: dict | None = None, request: bool = False,
                     certainty: bool = False, first_certainty: dict | None = None,
-                    gate=None, refit: bool | str = False) -> dict:
+                    gate=None, averaged: float | None = None,
+                    refit: bool | str = False) -> dict:
     """One seed of ``arm-exploration``: Alg. 3 on an n x n grid of table goals (``clean``:
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
@@ -263,7 +264,9 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     false certainty on the config's evaluation cells in a second world, issue 13;
     ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy of the
     config's skill and gate; ``gate``: ``"acceptance"`` for unc_max calibrated to the arm's
-    acceptance test on the initial skill, a number, or None for the config's; ``refit``:
+    acceptance test on the initial skill, a number, or None for the config's; ``averaged``:
+    with ``"acceptance"``, also ask for that many demonstrations' worth of averaging
+    (:func:`~teachable.teaching.averaging_threshold`, the smaller threshold); ``refit``:
     ``True`` or ``"kernel"`` for hyperparameters fitted after the initial demonstrations and
     after every item, with or without sigma_s^2,
     :meth:`~teachable.experiments.common.Refit.from_spec`)."""
@@ -288,7 +291,8 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
             skill.add_demonstration(g, teacher.demonstrate(g))
         if refitter is not None:
             refitter.fit(skill)
-        unc_max = variant_threshold({"gate": gate}, skill, ARM_ACCEPTANCE) or config["unc_max"]
+        unc_max = (variant_threshold({"gate": gate, "averaged": averaged}, skill, ARM_ACCEPTANCE)
+                   or config["unc_max"])
         # the certain *area*: the fraction of the grid region (sampled on a fine 40 x 40 grid)
         # where unc < unc_max; the 10 x 10 cells only change in steps of 1 %
         watch = _GridWatch(grid, scene.grid(FINE_GRID), reference, unc_max, snap)
@@ -386,7 +390,8 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
             config, seed, {**config["skill"], **spec.get("skill", {})}, snapshot=False,
             certainty=True, learn=spec.get("learn"), refine_worst=spec.get("refine"),
             request=request, first_certainty=None if own_model else first,
-            gate=spec.get("gate"), refit=spec.get("refit", False)))
+            gate=spec.get("gate"), averaged=spec.get("averaged"),
+            refit=spec.get("refit", False)))
         out["strategies"][name if request else f"self-exploration, {name}"] = digest
     sweep = config.get("sensitivity", {})
     out["sensitivity"] = {}

@@ -33,7 +33,12 @@ from tqdm.auto import tqdm
 
 from ..hyperparameters import HyperparameterBoundWarning
 from ..skill import Skill
-from ..teaching.acceptance import Verdicts, acceptance_threshold, false_certainty
+from ..teaching.acceptance import (
+    Verdicts,
+    acceptance_threshold,
+    averaging_threshold,
+    false_certainty,
+)
 from ..teaching.observers import SessionObserver
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
@@ -217,12 +222,20 @@ def variant_threshold(spec: dict, skill: Skill, test) -> float | None:
     """The gate's threshold of an issue-13 variant: ``gate: acceptance`` calibrates it to the
     world's acceptance ``test`` on ``skill`` as it is
     (:func:`~teachable.teaching.acceptance_threshold`, 95 %), a number is taken as it is, no
-    ``gate`` keeps the config's (None)."""
-    gate = spec.get("gate")
+    ``gate`` keeps the config's (None). ``averaged: k`` (with ``gate: acceptance``) also asks
+    for k demonstrations' worth of averaging
+    (:func:`~teachable.teaching.averaging_threshold`): the smaller threshold of the two."""
+    gate, averaged = spec.get("gate"), spec.get("averaged")
+    if averaged is not None and gate != "acceptance":
+        raise ValueError(f"Expected a variant with 'averaged' to have gate: acceptance, got "
+                         f"gate {gate!r}")
     if gate is None:
         return None
     if gate == "acceptance":
-        return acceptance_threshold(skill, test)
+        threshold = acceptance_threshold(skill, test)
+        if averaged is not None:
+            threshold = min(threshold, averaging_threshold(skill, averaged))
+        return threshold
     if isinstance(gate, (int, float)) and not isinstance(gate, bool) and gate > 0:
         return float(gate)
     raise ValueError(f"Expected a variant's gate to be 'acceptance' or a positive number, got "

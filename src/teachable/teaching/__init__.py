@@ -22,6 +22,7 @@ from .acceptance import (
     SHEET_ACCEPTANCE,
     AcceptanceTest,
     acceptance_threshold,
+    averaging_threshold,
     false_certainty,
 )
 from .choosers import CandidateChooser, SessionView
@@ -87,5 +88,6 @@ __all__ = [
     "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
     "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
     "acceptance_threshold",
+    "averaging_threshold",
     "RefinementStep", "refine",
 ]

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["AcceptanceTest", "Verdicts", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE",
-           "false_certainty", "acceptance_threshold"]
+           "false_certainty", "acceptance_threshold", "averaging_threshold"]
 
 
 @dataclass(frozen=True)
@@ -240,3 +240,39 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     s_star = np.minimum(tol_end / np.maximum(end, 1e-300), tol_rmse / np.maximum(rmse, 1e-300))
     s_max = float(np.quantile(s_star, 1.0 - confidence))
     return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
+
+
+def averaging_threshold(skill, n_averaged: float) -> float:
+    """The gate's threshold at which the model must have averaged ``n_averaged``
+    demonstrations' worth (beyond the thesis; issue 13): the ``unc_max`` below which the
+    posterior variance of a context's weights, s^2(c), is at most sigma_s^2 / n_averaged.
+
+    k demonstrations of one context leave s^2 = (1 / sigma_k^2 + k / sigma_s^2)^-1 < sigma_s^2 / k
+    there, and demonstrations nearby count in proportion to the kernel, so below this threshold a
+    prediction carries at most the share of the human's imperfection that the plain average of
+    ``n_averaged`` demonstrations carries. Which share the user's test tolerates is the user's to
+    measure: demonstrate one goal several times, and take the smallest k whose averages pass the
+    test as often as the gate should be right (``arm-exploration``'s ``averaged_floor`` does this
+    for the simulated teacher). :func:`acceptance_threshold` asks what the model's band says;
+    this asks how much of the human's variability the prediction has averaged away, which the
+    band's isotropic shape understates. Use the smaller of the two.
+
+    Parameters
+    ----------
+    skill : Skill
+        Fitted (at least one item); its sigma_s^2 (:attr:`Skill.noise_`) is the human's stated
+        imperfection.
+    n_averaged : float
+        > 0.
+
+    Returns
+    -------
+    float
+        ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
+    """
+    n_averaged = float(n_averaged)
+    if not (np.isfinite(n_averaged) and n_averaged > 0.0):
+        raise ValueError(f"Expected n_averaged > 0, got {n_averaged!r}")
+    if not skill.demonstrations:
+        raise ValueError("averaging_threshold needs a fitted skill (at least one item)")
+    return float(skill.uncertainty_from_weight_variance(skill.noise_ / n_averaged)[0])

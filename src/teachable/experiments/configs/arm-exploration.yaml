@@ -37,7 +37,9 @@ quick:
              "through-goal, fitted kernel": null,
              "active-request, through-goal, fitted kernel, sigma_s^2 2.5e-4": null,
              "active-request, through-goal, fitted kernel, sigma_s^2 5e-4": null,
-             "through-goal, fitted kernel, sigma_s^2 5e-4": null}
+             "through-goal, fitted kernel, sigma_s^2 5e-4": null,
+             "active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 2": null,
+             "active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 4": null}
 # Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
@@ -91,3 +93,14 @@ variants:
     {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, request: true, refit: kernel}
   through-goal, fitted kernel, sigma_s^2 5e-4:
     {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, refit: kernel}
+  # ... and the gate that also asks for k demonstrations' worth of averaging
+  # (teaching/acceptance.py, averaging_threshold: certain only where s^2(c) <= sigma_s^2 / k):
+  # k = 4, the smallest k whose plain averages of the teacher's demonstrations fail the test
+  # at most 5 % of the time (averaged_floor: 1.9 %; k = 3: 6.9 %), and k = 2 for the trade-off.
+  # Not for Alg. 3: an explored item would count as a demonstration averaged, which it is not.
+  active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 2:
+    {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, averaged: 2, request: true,
+     refit: kernel}
+  active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 4:
+    {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, averaged: 4, request: true,
+     refit: kernel}
