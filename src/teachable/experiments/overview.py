@@ -132,7 +132,7 @@ def _false_certainty(s: dict, what: str) -> str:
             f"with paths through their goals and the gate calibrated to that test, "
             f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
             "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct)
-            + _averaged_floor(s.get("averaged_floor"), pct))
+            + _averaged_floor(s.get("averaged_floor"), pct) + _averaging_gate(st, pct))
 
 
 def _floor(floor: dict | None, pct) -> str:
@@ -150,6 +150,18 @@ def _averaged_floor(averaged: dict | None, pct) -> str:
     rates = ", ".join(f"{pct(f['rate']['mean'])} for k = {k}" for k, f in averaged.items())
     return (" The average of k of them at the goal itself fails it " + rates + ": no strategy "
             "with k human items is expected below that.")
+
+
+def _averaging_gate(strategies: dict, pct) -> str:
+    """The strategies under the averaging gate (``..., averaged k``), in one sentence."""
+    found = [(name.rsplit("averaged ", 1)[1], e) for name, e in strategies.items()
+             if ", averaged " in name and "final_false_certainty" in e]
+    if not found:
+        return ""
+    parts = [f"{pct(e['final_false_certainty']['mean'])} with "
+             f"{e['final_human_items']['mean']:.1f} human items for k = {k}" for k, e in found]
+    return (" With a gate that also asks for k demonstrations' worth of averaging, active "
+            "request ends at " + "; ".join(parts) + ".")
 
 
 def _arm_refinement(s: dict) -> Finding:
