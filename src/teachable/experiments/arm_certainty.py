@@ -192,7 +192,8 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
     s = summary.get("strategies") or {}
     if not s:
         return []
-    figure, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    # the legend goes below the axes: with 19 strategies it would hide the curves
+    figure, ax = plt.subplots(figsize=(9, 4.5 + 0.14 * len(s)), layout="constrained")
     for k, (name, e) in enumerate(s.items()):
         c = e["false_certainty"]
         mean = np.array([np.nan if v is None else v for v in c["mean"]], float)
@@ -200,12 +201,16 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
         high = np.array([np.nan if v is None else v for v in c["high"]], float)
         color = plt.get_cmap("tab20")(k % 20)
         ax.plot(c["iteration"], mean, marker="o", color=color, label=name)
-        ax.fill_between(c["iteration"], low, high, color=color, alpha=0.15, lw=0)
+        ax.fill_between(c["iteration"], np.clip(low, 0, 1), np.clip(high, 0, 1), color=color,
+                        alpha=0.08, lw=0)
     ax.set_xlabel("iteration")
     ax.set_ylabel("false-certainty rate")
     ax.set_title(f"arm-exploration: certain cells failing the acceptance test (mean, 95% CI, "
                  f"{len(summary['seeds'])} seeds)", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_ylim(-0.02, 1.02)          # a rate: a t-interval over few seeds may leave [0, 1]
+    ax.grid(alpha=0.3)
+    figure.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2,
+                  fontsize=7)
     files = [save(figure, out / "false_certainty.png")]
     points = tradeoff_points(s, "final_rmse")
     for p in points.values():
