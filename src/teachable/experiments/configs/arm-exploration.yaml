@@ -97,7 +97,9 @@ variants:
   # (teaching/acceptance.py, averaging_threshold: certain only where s^2(c) <= sigma_s^2 / k):
   # k = 4, the smallest k whose plain averages of the teacher's demonstrations fail the test
   # at most 5 % of the time (averaged_floor: 1.9 %; k = 3: 6.9 %), and k = 2 for the trade-off.
-  # Not for Alg. 3: an explored item would count as a demonstration averaged, which it is not.
+  # Not for Alg. 3: an explored item would count as a demonstration averaged, which it is not
+  # (a probe, seeds 0-9, k = 4: 11.9 % false certainty at 9.4 human items, beaten by the
+  # sigma_s^2 5e-4 active request; explored items at 10 sigma_s^2: 61 % certain in 60 iterations).
   active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 2:
     {skill: {context_phase: 1.0, noise: 5.0e-4}, gate: acceptance, averaged: 2, request: true,
      refit: kernel}
