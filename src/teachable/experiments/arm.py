@@ -64,6 +64,13 @@ AVERAGED_STREAM = 2_000_003
 
 
 # ------------------------------------------------------------------------------ false certainty
+def unsafe_execution(info: dict) -> bool:
+    """Whether an execution's safety report (``Execution.info``) has a contact (pole or table)
+    or a joint-limit violation: what the acceptance test calls unsafe and what
+    :func:`clean_execution` does not learn from."""
+    return bool(info["collision"] or info["joint_limit_violations"])
+
+
 def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference: np.ndarray,
                   unc_max: float) -> dict:
     """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
@@ -86,7 +93,7 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
             unsafe.append(True)
             continue
         paths.append(info["ee_path"])
-        unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
+        unsafe.append(unsafe_execution(info))
     verdicts = ARM_ACCEPTANCE.judge(np.array(paths), contexts[certain], reference[certain],
                                     unsafe)
     return {**judged(verdicts), "length_ratio": float(np.mean(verdicts.length_ratio))}
@@ -104,7 +111,7 @@ def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int
     for g in contexts:
         info = teacher.record_demonstration(g).info
         paths.append(resample(info["ee_path"], n_steps))
-        unsafe.append(bool(info["collision"] or info["joint_limit_violations"]))
+        unsafe.append(unsafe_execution(info))
     reference = np.array([teacher.ideal_path(g, n_steps) for g in contexts])
     return judged(ARM_ACCEPTANCE.judge(np.array(paths), contexts, reference, unsafe))
 
@@ -137,7 +144,7 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
         for k in counts:
             info = world.execute(np.mean(shown[:k], axis=0)).info
             paths[k].append(resample(info["ee_path"], n_steps))
-            unsafe[k].append(bool(info["collision"] or info["joint_limit_violations"]))
+            unsafe[k].append(unsafe_execution(info))
     reference = np.array([teacher.ideal_path(g, n_steps) for g in contexts])
     return {str(k): judged(ARM_ACCEPTANCE.judge(np.array(paths[k]), contexts, reference,
                                                 unsafe[k])) for k in counts}
@@ -180,8 +187,7 @@ def clean_execution(execution) -> bool:
     """Learn only from executions that touched neither the pole nor the table and asked for no
     joint beyond its limits (beyond the thesis: the safety report decides what the robot may
     learn from itself); used as ``self_explore(..., learn=clean_execution)``."""
-    info = execution.info
-    return not (info["collision"] or info["joint_limit_violations"])
+    return not unsafe_execution(execution.info)
 
 
 class _GridWatch(SessionObserver):

@@ -13,7 +13,7 @@ from .drawing_report import floor_lines, fmt, refit_lines
 from .tradeoff import dominating, tradeoff_figure, tradeoff_points
 
 __all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report",
-           "averaged_floor_lines", "floor_at"]
+           "averaged_floor_lines", "floor_at", "target_budget"]
 
 
 def refinement_certainty_report(summary: dict) -> list[str]:
@@ -44,13 +44,20 @@ def _cm(stat: dict) -> dict:
 SAME_GATE_REQUEST = "active-request, through-goal"
 
 
+def target_budget(strategies: dict) -> float | None:
+    """The target's budget of human items: a third of active request alone's (mean over
+    seeds), or None when active request alone was not run."""
+    ar = strategies.get("active-request")
+    return None if ar is None else ar["final_human_items"]["mean"] / 3
+
+
 def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
     """Per strategy, which of the issue's arm targets it met at the end: mean false certainty
     <= 5 %, grid path RMSE <= 3 cm, length ratio of certain cells <= 1.2, no learned execution
     with a contact or limit violation, every cell certain in every seed, human items at most a
     third of active request alone's (counted in all, and beyond the initial demonstrations;
     for the through-goal strategies also a third of :data:`SAME_GATE_REQUEST`'s)."""
-    ar = strategies.get("active-request")
+    ar, budget = strategies.get("active-request"), target_budget(strategies)
     out = {}
     for name, e in strategies.items():
         if name == "active-request":
@@ -65,7 +72,7 @@ def targets(strategies: dict, n_initial: int) -> dict[str, dict]:
                   "all_certain": e["all_certain"] == e["runs"]}
         if ar is not None:
             total = ar["final_human_items"]["mean"]
-            checks["third_of_items"] = humans <= total / 3
+            checks["third_of_items"] = humans <= budget
             checks["third_of_extra_items"] = humans - n_initial <= (total - n_initial) / 3
         same = strategies.get(SAME_GATE_REQUEST)
         if same is not None and "through-goal" in name and name != SAME_GATE_REQUEST:
@@ -167,9 +174,7 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                      f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
     lines += refit_lines(s, ARM_ACCEPTANCE.unit)
     lines += floor_lines(summary.get("teacher_floor"), ARM_ACCEPTANCE.unit)
-    ar = s.get("active-request")
-    lines += averaged_floor_lines(summary.get("averaged_floor"),
-                                  None if ar is None else ar["final_human_items"]["mean"] / 3)
+    lines += averaged_floor_lines(summary.get("averaged_floor"), target_budget(s))
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]
@@ -215,13 +220,12 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
     points = tradeoff_points(s, "final_rmse")
     for p in points.values():
         p["rmse"] = _cm(p["rmse"])
-    floor = summary.get("averaged_floor")
+    floor, budget = summary.get("averaged_floor"), target_budget(s)
     files.append(save(tradeoff_figure(
         points, f"arm-exploration, {config['grid_size']} x {config['grid_size']} grid: the end "
         f"of every strategy, mean and 95% CI over {len(summary['seeds'])} seeds",
         "final grid path RMSE [cm]",
         floor={int(k): f["rate"] for k, f in floor.items()} if floor else None,
-        target=None if "active-request" not in s else
-        (s["active-request"]["final_human_items"]["mean"] / 3, 0.05)),
+        target=None if budget is None else (budget, 0.05)),
         out / "tradeoff.png"))
     return files

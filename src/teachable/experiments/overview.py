@@ -132,7 +132,8 @@ def _false_certainty(s: dict, what: str) -> str:
             f"with paths through their goals and the gate calibrated to that test, "
             f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
             "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct)
-            + _averaged_floor(s.get("averaged_floor"), pct) + _averaging_gate(st, pct))
+            + _averaged_floor(s.get("averaged_floor"), pct)
+            + _averaging_gate(st, s["config"].get("variants") or {}, pct))
 
 
 def _floor(floor: dict | None, pct) -> str:
@@ -152,10 +153,12 @@ def _averaged_floor(averaged: dict | None, pct) -> str:
             "with k human items is expected below that.")
 
 
-def _averaging_gate(strategies: dict, pct) -> str:
-    """The strategies under the averaging gate (``..., averaged k``), in one sentence."""
-    found = [(name.rsplit("averaged ", 1)[1], e) for name, e in strategies.items()
-             if ", averaged " in name and "final_false_certainty" in e]
+def _averaging_gate(strategies: dict, variants: dict, pct) -> str:
+    """The active-request strategies under the averaging gate (their variant's ``averaged``),
+    in one sentence."""
+    found = [(f"{spec['averaged']:g}", strategies[name]) for name, spec in variants.items()
+             if spec and spec.get("averaged") is not None and name in strategies
+             and "final_false_certainty" in strategies[name]]
     if not found:
         return ""
     parts = [f"{pct(e['final_false_certainty']['mean'])} with "
