@@ -77,7 +77,7 @@ def _check_kernel(value, name: str):
 
 def _check_fitted(value) -> dict:
     """The fitted hyperparameters of :meth:`Skill.get_config` (``"fitted"``): their types."""
-    keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_", "untrusted_")
+    keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_", "band_scale_", "untrusted_")
     if not isinstance(value, dict) or "kernel_" not in value or "noise_" not in value:
         raise ValueError(f"Expected fitted to be a dict with kernel_ and noise_ (of {keys}), "
                          f"got {_show(value)}")
@@ -94,8 +94,9 @@ def _check_fitted(value) -> dict:
                              f"{MAX_N_DIMS} numbers, got {_show(noise)}")
         for number in noise:
             _real(number, "fitted.promp_noise_")
-    if value.get("pseudo_count_") is not None:
-        _real(value["pseudo_count_"], "fitted.pseudo_count_", 1e-300)
+    for key in ("pseudo_count_", "band_scale_"):
+        if value.get(key) is not None:
+            _real(value[key], f"fitted.{key}", 1e-300)
     if "untrusted_" in value:
         reasons = value["untrusted_"]
         if (not isinstance(reasons, list) or len(reasons) > MAX_UNTRUSTED

@@ -69,7 +69,7 @@ class Bands:
 
 def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_covariance: str,
                   pseudo_count: float, data_scale: np.ndarray,
-                  promp_noise: np.ndarray) -> Bands:
+                  promp_noise: np.ndarray, band_scale: float = 1.0) -> Bands:
     """The :class:`Bands` of a skill.
 
     Parameters
@@ -94,7 +94,7 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
         prior = WeightCovariancePrior.from_outputs(gp.centred_outputs(), pseudo_count)
         B = posterior_weight_covariance(gp.residual_scatter(), m, prior)
     scale = np.tile(data_scale, n_basis)
-    scaled = spread_factor(m, weight_covariance) * B * scale[:, None] * scale[None, :]
+    scaled = (band_scale * spread_factor(m, weight_covariance)) * B * scale[:, None] * scale[None, :]
     quadratic = np.maximum(_step_quadratic(basis, scaled, n_dims), 0.0)
     observation = promp_noise * data_scale ** 2
     totals = quadratic.sum(axis=1)

@@ -27,13 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import clone
-from sklearn.gaussian_process.kernels import Kernel
+from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Product
 
-from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PSEUDO_COUNT_BOUNDS
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
-           "warn_at_bounds", "untrusted_at_bounds", "SkillFit", "fit_skill"]
+           "warn_at_bounds", "warn_untrusted", "untrusted_at_bounds", "SkillFit", "fit_skill"]
 
 #: scikit-learn's default bounds of every kernel hyperparameter.
 SKLEARN_DEFAULT_BOUNDS = (1e-5, 1e5)
@@ -104,7 +103,8 @@ def _relative(kernel: Kernel, spread: np.ndarray, variance: float | None) -> tup
 
 
 def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance: float,
-             fit_noise: bool, pseudo_count: float | None) -> FitPlan:
+             fit_noise: bool, pseudo_count: float | None, *,
+             fixed_amplitude: bool = False) -> FitPlan:
     """Bounds and starts for a fit (see the module docstring).
 
     Parameters
@@ -120,6 +120,8 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     fit_noise : bool
     pseudo_count : float or None
         The weight prior's pseudo-count if it is fitted too.
+    fixed_amplitude : bool
+        Keep the kernel's amplitude at one (as with the pseudo-count).
     """
     if not _has_default_bounds(kernel):
         return FitPlan(kernel, None, [])
@@ -127,7 +129,8 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     top = float(spread.max()) if spread.size and spread.max() > 0 else 1.0
     spread = np.where(spread > 1e-3 * top, spread, top)
     variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
-    relative, values = _relative(kernel, spread, None if pseudo_count is not None else variance)
+    free_amplitude = pseudo_count is None and not fixed_amplitude
+    relative, values = _relative(kernel, spread, variance if free_amplitude else None)
     start = clone(relative).set_params(**values).theta
     bounds = [relative.bounds.reshape(-1, 2)]
     if fit_noise:
@@ -202,7 +205,7 @@ def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[s
             hint = ("the contexts explain (almost) nothing: the skill predicts the context-free "
                     "mean" if side == "lower" else "the prediction (almost) ignores the context")
         message = (f"{what}: the fitted {name} = {value:.3g} is at its {side} bound ({hint}); "
-                   f"widen the bounds, add demonstrations, or fix it")
+                   f"{ADVICE}")
         warnings.warn(message, HyperparameterBoundWarning, stacklevel=3)
         messages.append(message)
     return messages
@@ -260,23 +263,32 @@ class SkillFit:
 
 def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
               fit_promp_noise: bool) -> SkillFit:
-    """Fit a skill's GP (kernel, noise; the matrix-t likelihood and kappa with the learned
-    covariance) with the plan of :func:`plan_fit`, and sigma_ProMP^2 from the residuals."""
+    """Fit a skill's mean (the kernel and sigma_s^2, with the plan of :func:`plan_fit`) and
+    sigma_ProMP^2 from the residuals.
+
+    The kernel and sigma_s^2 maximise the isotropic marginal likelihood of the weights, in
+    which every weight direction counts by how much it varies: the directions that carry the
+    path's dependence on the context are heard however many small ones the context does not
+    explain. Under one learned ``B`` every direction would count the same and a few
+    demonstrations of many weights would vote the context out (``B`` whitens them all);
+    with the learned covariance the amplitude is then set to one (``B`` carries the scale,
+    sigma_s^2 keeps its ratio to the amplitude), and :func:`teachable.band_fit.fit_band` fits
+    the band. With ``fit_noise=False`` the amplitude and sigma_s^2 are kept as they are.
+    """
     gp = skill.gp
     learned = skill.weight_covariance == "learned"
     X = gp.X_ if gp.input_scale_ is None else gp.X_ / gp.input_scale_
-    Y_centred = gp.centred_outputs()
-    variance = 1.0 if learned else float(np.mean(Y_centred ** 2))
-    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise,
-                    skill.pseudo_count_ if learned else None)
-    prior = (WeightCovariancePrior.from_outputs(Y_centred, skill.pseudo_count_)
-             if learned else None)
+    variance = float(np.mean(gp.centred_outputs() ** 2))
+    fixed_amplitude = learned and not fit_noise
+    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise, None,
+                    fixed_amplitude=fixed_amplitude)
     if plan.kernel is not gp.kernel_:   # data-relative bounds: the GP must fit with them
         gp.set_hyperparameters(kernel=plan.kernel)
     result = gp.fit_hyperparameters(fit_noise=fit_noise, n_restarts=n_restarts,
                                     random_state=random_state, bounds=plan.bounds,
-                                    starts=plan.starts, weight_prior=prior,
-                                    fit_pseudo_count=learned, log_prior=plan.log_prior)
+                                    starts=plan.starts, log_prior=plan.log_prior)
+    if learned and not fixed_amplitude:
+        _unit_amplitude(gp)
     promp_noise = None
     if fit_promp_noise:
         demonstrations = skill.demonstrations
@@ -287,6 +299,35 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
             np.array([d.weights for d in demonstrations]), skill.encoder.basis,
             skill.ridge) / scale ** 2, 1e-12)
     at_bounds = result.at_bounds()
-    messages = warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
-    return SkillFit(float(np.exp(result.theta[-1])) if learned else None, promp_noise,
-                    messages, untrusted_at_bounds(at_bounds))
+    messages = [] if learned else warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
+    return SkillFit(None, promp_noise, messages, untrusted_at_bounds(at_bounds))
+
+
+def _unit_amplitude(gp) -> None:
+    """``sigma_k^2 k(c, c') -> k(c, c')`` and ``sigma_s^2 -> sigma_s^2 / sigma_k^2`` for a
+    kernel ``ConstantKernel * k`` (the posterior mean is unchanged; the learned ``B`` carries
+    the scale); other kernels are kept as they are."""
+    kernel = gp.kernel_
+    if not (isinstance(kernel, Product) and isinstance(kernel.k1, ConstantKernel)):
+        return
+    amplitude = float(kernel.k1.constant_value)
+    if not (np.isfinite(amplitude) and amplitude > 0):
+        return
+    unit = clone(kernel).set_params(k1__constant_value=1.0, k1__constant_value_bounds="fixed")
+    gp.set_hyperparameters(kernel=unit, noise=gp.noise_ / amplitude)
+
+
+#: What a user can do about a fit the gate does not trust, through the API and the CLI.
+ADVICE = ("add demonstrations at contexts that differ more, or that the context really "
+          "determines; or fix the kernel: in Python Skill(kernel=ConstantKernel(1.0) * "
+          "RBF(L, 'fixed')) and fit_hyperparameters(), on the command line teachable import "
+          "... --length-scale L (--no-fit keeps every given value), or --model thesis")
+
+
+def warn_untrusted(reasons: tuple[str, ...], what: str) -> None:
+    """One :class:`HyperparameterBoundWarning` naming every reason the gate will not trust a
+    fit, and what the user can do about it (nothing if ``reasons`` is empty)."""
+    if reasons:
+        warnings.warn(f"{what}: the safety gate will certify nothing with this fit "
+                      f"({'; '.join(reasons)}); {ADVICE}", HyperparameterBoundWarning,
+                      stacklevel=3)

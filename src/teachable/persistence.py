@@ -40,7 +40,7 @@ def skill_config(skill) -> dict:
         config["fitted"] = {
             "kernel_": kernel_to_dict(skill.kernel_), "noise_": skill.noise_,
             "promp_noise_": None if noise is None else noise.tolist(),
-            "pseudo_count_": skill.pseudo_count_}
+            "pseudo_count_": skill.pseudo_count_, "band_scale_": skill.band_scale_}
         if skill.untrusted_fit_:
             config["fitted"]["untrusted_"] = list(skill.untrusted_fit_)
     return config
@@ -63,7 +63,8 @@ def skill_from_config(cls, config: dict):
                                  f"{fitted['promp_noise_']!r}")
         skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
                          check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
-                                        "pseudo_count_"), fitted.get("untrusted_", ()))
+                                        "pseudo_count_"), fitted.get("untrusted_", ()),
+                         check_positive(fitted.get("band_scale_", 1.0), "band_scale_"))
     return skill
 
 

@@ -36,7 +36,8 @@ from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
-from .hyperparameters import fit_skill
+from .band_fit import fit_band
+from .hyperparameters import fit_skill, warn_untrusted
 from .many_contexts import ManyContextsMixin
 from .normalization import Standardization
 from .persistence import load_skill, save_skill, skill_config, skill_from_config
@@ -141,6 +142,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
         self.dim_names = check_dim_names(dim_names, self._n_dims)
         self._pseudo_count = self.pseudo_count
+        self._band_scale = 1.0                           # fitted calibration of the band
         self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
         self._standardization: Standardization | None = None
         self._demonstrations: list[Demonstration] = []
@@ -194,6 +196,16 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         return self._pseudo_count
 
     @property
+    def band_scale_(self) -> float:
+        """gamma, the learned band's scale (1 until :meth:`fit_hyperparameters` fits it by
+        leave-one-out, :mod:`teachable.band_fit`; always 1 for the thesis' model)."""
+        return self._band_scale
+
+    def _set_band(self, pseudo_count: float, band_scale: float) -> None:
+        self._pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        self._band_scale = check_positive(band_scale, "band_scale")
+
+    @property
     def fitted_(self) -> bool:
         """Whether :meth:`fit_hyperparameters` (or a fitted config) set the hyperparameters."""
         return self._fitted
@@ -214,7 +226,8 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         return None if self._promp_noise is None else self._promp_noise.copy()
 
     def set_fitted(self, kernel: Kernel, noise: float, promp_noise: np.ndarray | None = None,
-                   pseudo_count: float | None = None, untrusted=()) -> None:
+                   pseudo_count: float | None = None, untrusted=(),
+                   band_scale: float | None = None) -> None:
         """Use fitted hyperparameters (as a stored config restores them, ``untrusted``: the
         fit's :attr:`untrusted_fit_`); refactors."""
         self._gp_call(self.gp.set_hyperparameters, kernel, noise)
@@ -223,6 +236,8 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
             self._promp_noise = np.array(promp_noise, dtype=float)
         if pseudo_count is not None:
             self._pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        if band_scale is not None:
+            self._band_scale = check_positive(band_scale, "band_scale")
         self._fitted = True
 
     @property
@@ -294,11 +309,12 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         """The covariance structure of the current data (cached per change)."""
         key = (self.gp.revision, id(self._standardization), self._pseudo_count,
                None if self._promp_noise is None else self._promp_noise.tobytes(),
-               self._output_dims())
+               self._output_dims(), self._band_scale)
         if self._cache is None or self._cache[0] != key:
             self._cache = (key, compute_bands(
                 self.gp, self.encoder.basis, self._output_dims(), self.weight_covariance,
-                self._pseudo_count, self._data_scale(), self.promp_noise_))
+                self._pseudo_count, self._data_scale(), self.promp_noise_,
+                self._band_scale))
         return self._cache[1]
 
     # ------------------------------------------------------------------ prediction
@@ -427,13 +443,31 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
         fitted = fit_skill(self, fit_noise, check_int(n_restarts, "n_restarts", 0),
                            random_state, fit_promp_noise)
-        if fitted.pseudo_count is not None:
-            self._pseudo_count = fitted.pseudo_count
         if fitted.promp_noise is not None:
             self._promp_noise = fitted.promp_noise
-        self._untrusted = fitted.untrusted
         self._fitted = True
+        untrusted = fitted.untrusted
+        if self.weight_covariance == "learned":        # the thesis' model warned per bound
+            untrusted += self._fit_band()
+            warn_untrusted(untrusted, "Skill.fit_hyperparameters")
+        self._untrusted = untrusted
         return self
+
+    def _fit_band(self) -> tuple[str, ...]:
+        """kappa and gamma by leave-one-out (:func:`~teachable.band_fit.fit_band`); the
+        reasons the gate must not trust the result."""
+        if len(self._demonstrations) < 3:
+            self._set_band(self.pseudo_count, 1.0)
+            return (f"{len(self._demonstrations)} demonstration(s): fewer than 3 leave no "
+                    f"held-out evidence for the band",)
+        band = fit_band(self)
+        if band.kernel is not self.gp.kernel_:
+            self._gp_call(self.gp.set_hyperparameters, band.kernel)
+        self._set_band(band.pseudo_count, band.band_scale)
+        if band.uses_context:
+            return ()
+        return (f"the context does not predict the paths (leave-one-out path error "
+                f"{band.error_ratio:.2f}x the context-free mean's)",)
 
     def log_marginal_likelihood(self) -> float:
         """Log marginal likelihood of the weights under the current hyperparameters (the
