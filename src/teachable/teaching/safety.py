@@ -8,7 +8,8 @@ context it is about to execute, computes ``unc`` from that very prediction immed
 * ``require_certain=True`` (Alg. 1 after its requests, Alg. 3): anything at or above
   ``unc_max`` raises :class:`UncertainExecutionError` and nothing is executed;
 * otherwise (a supervised run, thesis §4.2.1): a certain prediction runs at full speed, an
-  uncertain one at ``slow_speed``; a caller may ask for slow (e.g. an execution being
+  uncertain one at ``slow_speed``, a real reduction (``0 < slow_speed < 1``: a slow speed of
+  1 or more is refused, never clamped); a caller may ask for slow (e.g. an execution being
   refined), never for fast.
 
 A skill whose last hyperparameter fit ended at a bound that shrinks its band or unties it from
@@ -27,13 +28,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_positive
+from .._validation import _scalar, check_positive
 from ..skill import Prediction, Skill
 from .protocols import Execution, World
 from .workspace import bounds_of
 
 __all__ = ["GatedExecution", "UncertainExecutionError", "gate_certain", "execute_prediction",
-           "execute_if_certain"]
+           "execute_if_certain", "check_slow_speed"]
+
+
+def check_slow_speed(value, name: str = "slow_speed") -> float:
+    """``value`` as a float, raising unless it is a real number with ``0 < value < 1``.
+
+    The speed (a fraction of full) of uncertain and slow executions must be a real reduction:
+    1 would run an uncertain prediction at full speed, and a value above 1 faster still.
+    """
+    number = _scalar(value, name)
+    if not 0.0 < number < 1.0:
+        raise ValueError(f"Expected {name} in (0, 1) (a fraction of full speed; 1 or more "
+                         f"would run an uncertain prediction at full speed), got {value!r}")
+    return number
 
 
 class UncertainExecutionError(RuntimeError):
@@ -101,7 +115,7 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     unc_max : float
         The trigger: only ``unc < unc_max`` may run at full speed.
     slow_speed : float
-        Speed (fraction of full, in (0, 1]) of uncertain or ``slow`` executions.
+        Speed (fraction of full, in (0, 1)) of uncertain or ``slow`` executions.
     slow : bool
         Run slowly even when certain (e.g. an execution a teacher is refining).
     require_certain : bool
@@ -119,9 +133,11 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     OutsideWorkspaceError
         If the predicted path leaves the world's ``bounds``, whatever its uncertainty (nothing
         is executed).
+    ValueError
+        If ``slow_speed`` is not in (0, 1) (nothing is executed).
     """
     unc_max = check_positive(unc_max, "unc_max")
-    slow_speed = min(check_positive(slow_speed, "slow_speed"), 1.0)
+    slow_speed = check_slow_speed(slow_speed)
     prediction = skill.predict(context)
     bounds = bounds_of(world)
     if bounds is not None:                  # the workspace is a limit, certain or not

@@ -44,7 +44,7 @@ from .protocols import Execution, Teacher, World
 from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
-from .safety import GatedExecution, execute_prediction, gate_certain
+from .safety import GatedExecution, check_slow_speed, execute_prediction, gate_certain
 from .workspace import OutsideWorkspaceError, bounds_of
 
 __all__ = ["TeachingSession"]
@@ -71,7 +71,7 @@ class TeachingSession:
     stopping : {"all", "mean"}
         When the candidates count as mastered (:func:`~teachable.teaching.is_certain`).
     slow_speed : float
-        Speed (fraction of full) of uncertain and refined executions.
+        Speed (fraction of full, in (0, 1)) of uncertain and refined executions.
     random_state : int or Generator, optional
         The stream of randomised choosers.
     observers : iterable of SessionObserver
@@ -97,7 +97,7 @@ class TeachingSession:
             raise ValueError(f"Expected skill to be a Skill, got {type(skill).__name__}")
         self._skill = skill
         self._unc_max = check_positive(unc_max, "unc_max")
-        self._slow_speed = check_positive(slow_speed, "slow_speed")
+        self._slow_speed = check_slow_speed(slow_speed)
         if stopping not in ("all", "mean"):
             raise ValueError(f"Expected stopping 'mean' or 'all', got {stopping!r}")
         self.stopping: Stopping = stopping
