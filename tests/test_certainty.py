@@ -7,26 +7,27 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
 from teachable.teaching import (
-    ARM_ACCEPTANCE,
-    SHEET_ACCEPTANCE,
-    AllOf,
-    EvidenceNoise,
     ExplorationRule,
-    ExploredNoise,
-    LearnAlways,
-    LearnClean,
     RefineWorst,
-    ShapeFilter,
     TeachingSession,
     acceptance_threshold,
     averaging_threshold,
     false_certainty,
     make_learn_rule,
     self_explore,
+)
+from teachable.teaching.acceptance import ARM_ACCEPTANCE, SHEET_ACCEPTANCE
+from teachable.teaching.gate import GatedExecution
+from teachable.teaching.learn_rules import (
+    AllOf,
+    EvidenceNoise,
+    ExploredNoise,
+    LearnAlways,
+    LearnClean,
+    ShapeFilter,
     shape_cost,
 )
 from teachable.teaching.protocols import Execution
-from teachable.teaching.safety import GatedExecution
 from teachable.worlds import DrawingTeacher, DrawingWorkspace, DrawingWorld
 
 

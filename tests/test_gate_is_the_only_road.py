@@ -1,7 +1,7 @@
 """The safety gate by construction: no module but the gate sends anything to ``World.execute``.
 
 The test reads the source (ast) of the whole package and of examples/: every call
-``<something>.execute(...)`` must sit in :mod:`teachable.teaching.safety`, be SQL (a string
+``<something>.execute(...)`` must sit in :mod:`teachable.teaching.gate`, be SQL (a string
 statement, or in a module that talks to sqlite3), or be one of the named places where a teacher
 moves the arm along its *own* path (a kinesthetic recording, the noise-free reference, the
 average of its own demonstrations that the arm's floor is measured on), which is not a
@@ -15,7 +15,7 @@ import teachable
 
 PACKAGE = Path(teachable.__file__).parent
 EXAMPLES = Path(__file__).parents[1] / "examples"
-GATE = "teachable.teaching.safety"
+GATE = "teachable.teaching.gate"
 #: (module prefix, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {
     ("teachable.worlds", "KinestheticTeacher._record"),
@@ -83,7 +83,7 @@ def test_only_the_gate_calls_world_execute():
     calls = _all_calls()
     outside = [f"{m}:{line} in {q}" for m, q, line in calls if not _allowed(m, q)]
     assert not outside, ("World.execute called outside the safety gate (route it through "
-                         "TeachingSession.execute / teaching.safety): " + "; ".join(outside))
+                         "Gate.execute_prediction): " + "; ".join(outside))
     # the walk really sees the gate's call, so this test cannot pass by finding nothing
     assert any(m == GATE for m, _, _ in calls)
 
@@ -99,3 +99,44 @@ def test_the_walk_flags_a_bypass_and_spares_sql():
     assert execute_calls(sql, "teachable.anything") == []
     assert not _allowed("teachable.experiments.x", "run")
     assert _allowed("teachable.worlds.arm", "KinestheticTeacher._record")
+
+
+# ---------------------------------------------------------------------- "certain" in one place
+#: The module that decides what is certain: the only one that compares against ``unc_max``.
+CERTAINTY = "teachable.teaching.gate"
+
+
+def _named_unc_max(node: ast.AST) -> bool:
+    return ((isinstance(node, ast.Name) and node.id == "unc_max")
+            or (isinstance(node, ast.Attribute) and node.attr == "unc_max"))
+
+
+ORDERING = (ast.Lt, ast.LtE, ast.Gt, ast.GtE)
+
+
+def unc_max_comparisons(source: str, module: str) -> list[tuple[str, int]]:
+    """Every ordering comparison (``<``, ``<=``, ``>``, ``>=``; ``is None`` is no decision) one
+    of whose operands is a name or attribute called ``unc_max``."""
+    return [(module, node.lineno) for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Compare) and any(isinstance(op, ORDERING) for op in node.ops)
+            and any(_named_unc_max(operand) for operand in [node.left, *node.comparators])]
+
+
+def test_only_the_gate_compares_against_unc_max():
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        found += unc_max_comparisons(path.read_text(), _module_name(path))
+    outside = [f"{m}:{line}" for m, line in found if m != CERTAINTY]
+    assert not outside, ("a comparison against unc_max outside the gate (ask the gate: "
+                         "Gate.judge / Gate.certain): " + "; ".join(outside))
+    assert any(m == CERTAINTY for m, _ in found)     # the walk sees the gate's own comparison
+
+
+def test_the_unc_max_walk_flags_names_and_attributes_only():
+    source = ("def f(u, unc_max, self, config):\n"
+              "    a = u < unc_max\n"
+              "    b = self.unc_max >= u\n"
+              "    c = u < config['unc_max']\n"
+              "    d = unc_max > 0 < u\n"
+              "    e = 1 if unc_max is None else unc_max\n")
+    assert unc_max_comparisons(source, "m") == [("m", 2), ("m", 3), ("m", 5)]

@@ -14,9 +14,9 @@ from teachable.teaching import (
     TeachingSession,
     UncertainExecutionError,
     active_request,
-    execute_prediction,
     self_explore,
 )
+from teachable.teaching.gate import execute_prediction
 from teachable.worlds import DrawingTeacher, DrawingWorkspace, DrawingWorld
 
 

@@ -10,7 +10,8 @@ import pytest
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
-from teachable.teaching import TeachingSession, execute_prediction, refine
+from teachable.teaching import Gate, TeachingSession, refine
+from teachable.teaching.gate import execute_prediction
 from teachable.worlds import DrawingTeacher, DrawingWorld
 
 UNC_MAX = 0.05
@@ -53,6 +54,12 @@ def test_the_gate_refuses_a_slow_speed_that_is_no_reduction(slow_speed):
 
 
 @pytest.mark.parametrize("slow_speed", BAD_SLOW_SPEEDS)
+def test_a_gate_cannot_be_made_with_a_slow_speed_that_is_no_reduction(slow_speed):
+    with pytest.raises(ValueError, match="slow_speed"):
+        Gate(UNC_MAX, slow_speed=slow_speed)
+
+
+@pytest.mark.parametrize("slow_speed", BAD_SLOW_SPEEDS)
 def test_a_session_refuses_a_slow_speed_that_is_no_reduction(slow_speed):
     world = SpeedRecordingWorld()
     with pytest.raises(ValueError, match="slow_speed"):
@@ -65,7 +72,7 @@ def test_a_session_refuses_a_slow_speed_that_is_no_reduction(slow_speed):
 def test_an_uncertain_prediction_runs_at_the_slow_speed(slow_speed):
     world = SpeedRecordingWorld()
     skill = one_demonstration_skill()
-    gated = execute_prediction(skill, world, FAR, UNC_MAX, slow_speed=slow_speed)
+    gated = Gate(UNC_MAX, slow_speed=slow_speed).execute_prediction(skill, world, FAR)
     assert not gated.certain
     session = TeachingSession(skill, unc_max=UNC_MAX, world=world, slow_speed=slow_speed)
     session.execute_prediction(FAR)
@@ -78,7 +85,7 @@ def test_a_certain_prediction_runs_at_full_speed_unless_asked_for_slow():
     world = SpeedRecordingWorld()
     skill = one_demonstration_skill()
     session = TeachingSession(skill, unc_max=UNC_MAX, world=world)
-    assert skill.uncertainty(np.array([[5.0, 5.0]]))[0] < UNC_MAX
+    assert session.gate.certain(skill.uncertainty(np.array([[5.0, 5.0]])), skill=skill)[0]
     session.execute_prediction([5.0, 5.0])
     session.execute_prediction([5.0, 5.0], slow=True)
     assert world.speeds == [1.0, 0.25]

@@ -9,21 +9,17 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from teachable import Skill
 from teachable.teaching import (
     Execution,
-    IntegratedVarianceReduction,
-    LargestCertainGain,
-    MaxUncertainty,
-    MostUncertainBelowTrigger,
-    RandomRequest,
+    Gate,
     SafeExecutor,
     SessionObserver,
     TeachingSession,
     UncertainExecutionError,
     active_request,
-    execute_if_certain,
-    is_certain,
     refine,
     self_explore,
 )
+from teachable.teaching.exploration import LargestCertainGain, MostUncertainBelowTrigger
+from teachable.teaching.requests import IntegratedVarianceReduction, MaxUncertainty, RandomRequest
 from teachable.worlds import DrawingTeacher, DrawingWorkspace, DrawingWorld
 
 
@@ -75,12 +71,12 @@ def test_no_trajectory_above_the_threshold_is_ever_executed(seed, unc_max, n_ini
             pass   # refused: allowed, executing would not be
     for j in range(3, 8):   # direct calls to the gate, certain or not
         try:
-            execute_if_certain(skill, world, candidates[j], unc_max)
+            Gate(unc_max).execute_prediction(skill, world, candidates[j], require_certain=True)
         except UncertainExecutionError:
             assert skill.uncertainty(candidates[j:j + 1])[0] >= unc_max
 
 
-def test_execute_if_certain_refuses_without_calling_the_world():
+def test_the_gate_refuses_without_calling_the_world():
     skill = make_skill()
     skill.add_demonstration([5.0, 5.0], DrawingTeacher().demonstrate([5.0, 5.0]))
 
@@ -89,7 +85,8 @@ def test_execute_if_certain_refuses_without_calling_the_world():
             raise AssertionError("must not be called")
 
     with pytest.raises(UncertainExecutionError, match="unc_max"):
-        execute_if_certain(skill, FailWorld(), np.array([50.0, 50.0]), 0.2)
+        Gate(0.2).execute_prediction(skill, FailWorld(), np.array([50.0, 50.0]),
+                                     require_certain=True)
 
 
 def test_safe_executor_requests_a_demonstration_only_when_uncertain():
@@ -212,8 +209,8 @@ def test_active_request_stops_when_certain_and_counts_iterations():
     skill, teacher, goals = taught()
     session = session_of(skill, goals, random_state=0)
     records = active_request(session, teacher, max_iterations=30)
-    assert is_certain(records[-1].uncertainties, 0.2, "all")
-    assert not is_certain(records[-2].uncertainties, 0.2, "all")
+    assert Gate(0.2).judge(records[-1].uncertainties).mastered
+    assert not Gate(0.2).judge(records[-2].uncertainties).mastered
     assert records[-1].action == "stop"
     assert all(r.action == "request" for r in records[:-1])
     assert [r.human_demonstrations for r in records] == list(range(3, 3 + len(records)))

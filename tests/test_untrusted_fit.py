@@ -15,11 +15,12 @@ import pytest
 from teachable import HyperparameterBoundWarning, Skill
 from teachable.hyperparameters import untrusted_at_bounds
 from teachable.teaching import (
+    Gate,
     TeachingSession,
     UncertainExecutionError,
-    execute_prediction,
     self_explore,
 )
+from teachable.teaching.gate import execute_prediction
 from teachable.worlds import DrawingTeacher, DrawingWorld
 
 UNC_MAX = 0.1
@@ -87,6 +88,25 @@ def test_a_session_on_a_collapsed_fit_is_certain_nowhere_and_asks_the_human():
     # Alg. 3 with nothing certain requests demonstrations instead of executing its own guesses
     assert session.explorations == 0 and session.human_demonstrations == 13
     assert [r.action for r in records][:1] == ["request"]
+
+
+def test_every_exported_answer_agrees_with_the_session_on_a_collapsed_fit():
+    skill = collapsed_skill()
+    goals = np.array([[3.0, 3.0], [5.0, 5.0], [7.0, 7.0]])
+    unc = skill.uncertainty(goals)
+    assert np.all(unc < UNC_MAX)                   # each one below the trigger, none certain
+    for stopping in ("all", "mean"):
+        gate = Gate(UNC_MAX, stopping=stopping)
+        session = TeachingSession(skill, goals, gate=gate)
+        verdict = gate.judge(unc, skill=skill)
+        assert verdict.below.all() and not verdict.trusted
+        assert not verdict.certain.any() and not verdict.mastered
+        assert not gate.certain(unc, skill=skill).any() and not gate.trusts(skill)
+        record = session.record_state()
+        assert not record.certain(gate).any() and not record.mastered(gate)
+        assert not session.certain.any() and not session.is_certain()
+    # the same uncertainties on a trusted fit are certain everywhere
+    assert Gate(UNC_MAX).judge(unc).certain.all() and Gate(UNC_MAX).judge(unc).mastered
 
 
 def test_a_fit_inside_its_bounds_is_trusted_and_a_new_fit_clears_the_mark():

@@ -8,7 +8,7 @@ import pytest
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
-from teachable.teaching import TeachingSession
+from teachable.teaching import Gate, TeachingSession
 from teachable.teaching.workspace import Bounds, OutsideWorkspaceError
 from teachable.worlds import DrawingWorld
 
@@ -62,9 +62,44 @@ def test_a_session_refuses_items_outside_the_workspace():
 def test_bounds_check_and_refuse_bad_boxes():
     box = Bounds((0.0, 0.0), (1.0, 2.0))
     assert box.contains([[0.5, 2.0], [1.5, 0.0]]).tolist() == [True, False]
-    box.check(np.ones((4, 3)), "a joint path")                 # another space: not checked
+    with pytest.raises(ValueError, match="a joint path with 2 coordinates per sample"):
+        box.check(np.ones((4, 3)), "a joint path")            # another space: an error
+    with pytest.raises(ValueError, match="2 coordinates"):
+        box.contains(np.ones((4, 7)))
     with pytest.raises(ValueError, match="low < high"):
         Bounds((0.0, 1.0), (1.0, 1.0))
+
+
+class BoxedPoseWorld:
+    """A world for 7-D paths whose bounds are a 3-D box (another space): it records calls."""
+
+    bounds = Bounds((-1.0, -1.0, 0.0), (1.0, 1.0, 1.0))
+
+    def __init__(self):
+        self.calls = 0
+
+    def execute(self, trajectory, speed=1.0):
+        self.calls += 1
+        raise AssertionError("a path the gate could not check was executed")
+
+
+def test_a_box_of_another_dimension_is_an_error_never_a_skip():
+    rng = np.random.default_rng(0)
+    skill = Skill(5, 20, 1e-4, noise=1e-3)
+    for c in ([0.0], [1.0]):          # a 7-D path ending 3 m away: far outside the 3-D box
+        skill.add_demonstration(c, np.linspace(0, 3.0, 20)[:, None] * np.ones(7)
+                                + 1e-3 * rng.standard_normal((20, 7)))
+    world = BoxedPoseWorld()
+    with pytest.raises(ValueError, match="3 coordinates per sample"):
+        Gate(0.5).execute_prediction(skill, world, [0.5])
+    session = TeachingSession(skill, unc_max=0.5, world=world)
+    with pytest.raises(ValueError, match="3 coordinates per sample"):
+        session.execute_prediction([0.5])
+    with pytest.raises(ValueError, match="3 coordinates per sample"):
+        session.demonstrate([0.2], np.zeros((20, 7)))
+    with pytest.raises(ValueError, match="3 coordinates per sample"):
+        Gate(0.5, bounds=world.bounds).judge([0.1], paths=np.zeros((1, 20, 7)))
+    assert world.calls == 0 and skill.n_demonstrations == 2
 
 
 def test_the_page_refuses_a_demonstration_off_the_sheet(tmp_path):

@@ -30,16 +30,15 @@ import numpy as np
 from ..promp import resample
 from ..skill import Skill
 from ..teaching import (
-    ARM_ACCEPTANCE,
+    Gate,
     RefineWorst,
     SessionObserver,
     TeachingSession,
     active_request,
-    execute_prediction,
-    gate_certain,
     make_learn_rule,
     self_explore,
 )
+from ..teaching.acceptance import ARM_ACCEPTANCE
 from ..teaching.workspace import OutsideWorkspaceError
 from ..worlds.arm import ArmScene, ArmWorld, path_length
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
@@ -76,18 +75,20 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
     ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
     from the teaching one, so that the teaching's random streams do not move — and judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
-    (K, n_steps, 3); end point and path from forward kinematics of the measured joints. A
-    certain prediction the gate refuses for leaving the workspace counts as failed (unsafe)."""
+    :data:`~teachable.teaching.acceptance.ARM_ACCEPTANCE` against the teacher's own paths
+    ``reference`` (K, n_steps, 3); end point and path from forward kinematics of the measured
+    joints. A certain prediction the gate refuses for leaving the workspace counts as failed
+    (unsafe)."""
     unc = skill.uncertainty(contexts)
-    certain = np.flatnonzero(gate_certain(skill, unc, unc_max))
+    gate = Gate(unc_max)
+    certain = np.flatnonzero(gate.certain(unc, skill=skill))
     if certain.size == 0:
         return {"rate": None, "tested": 0, "failed": 0, "end": 0, "path": 0, "length": 0,
                 "unsafe": 0}
     paths, unsafe = [], []
     for k in certain:
         try:
-            info = execute_prediction(skill, world, contexts[k], unc_max).execution.info
+            info = gate.execute_prediction(skill, world, contexts[k]).execution.info
         except OutsideWorkspaceError:       # refused by the gate: certain, and unsafe
             paths.append(skill.predict_mean(contexts[k][None])[0])
             unsafe.append(True)
@@ -103,7 +104,7 @@ def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int
                   n_steps: int) -> dict:
     """The floor of the test: the teacher's own demonstrations at ``contexts`` (a teacher with
     its own random stream, recorded on the evaluation arm ``world``) judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` against its own ideal paths, as a certain
+    :data:`~teachable.teaching.acceptance.ARM_ACCEPTANCE` against its own ideal paths, as a certain
     prediction is (its measured EE path on ``n_steps`` equally spaced phases): how often one
     human demonstration is itself what the test calls wrong."""
     teacher = make_teacher(config, world, seed + EVALUATION_STREAM)
@@ -121,8 +122,8 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
     """The floor of a model that averages: for each k in ``counts``, the plain average of k of
     the teacher's demonstrations of each context (recorded on ``world`` by a teacher with its
     own random stream), executed on ``world`` at full speed and judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is. The average is the
-    teacher's own path, not a model's prediction, so it does not pass the gate (like the
+    :data:`~teachable.teaching.acceptance.ARM_ACCEPTANCE` as a certain prediction is. The average
+    is the teacher's own path, not a model's prediction, so it does not pass the gate (like the
     teacher's recordings and its noise-free reference).
 
     The project's models are linear smoothers of the human demonstrations: the ProMP's ridge
@@ -208,7 +209,8 @@ class _GridWatch(SessionObserver):
         s, grid, unc_max = session.skill, self.grid, self.unc_max
         means = s.predict_mean(grid)
         unc = s.uncertainty(grid)
-        certain = gate_certain(s, unc, unc_max)
+        gate = Gate(unc_max)
+        certain = gate.certain(unc, skill=s)
         rmse = path_rmse(means, self.reference)
         goal_error = np.linalg.norm(means[:, -1] - grid, axis=1)
         length_ratio = np.array([path_length(m) for m in means]) / self.reference_length
@@ -219,8 +221,8 @@ class _GridWatch(SessionObserver):
         self.cells["last"] = cells
         squared = _mean_over(rmse**2, certain)
         return {"certain_fraction": float(np.mean(certain)),
-                "certain_area_fine": float(np.mean(gate_certain(s, s.uncertainty(self.fine),
-                                                                unc_max))),
+                "certain_area_fine": float(np.mean(gate.certain(s.uncertainty(self.fine),
+                                                                skill=s))),
                 "rmse": float(np.sqrt(np.mean(rmse**2))),
                 "rmse_certain": None if squared is None else float(np.sqrt(squared)),
                 "goal_error": float(np.mean(goal_error)),

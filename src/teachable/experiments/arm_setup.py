@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..teaching import Gate
 from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
 from .common import seed_rng
 
@@ -74,7 +75,8 @@ def path_rmse(paths: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 def execution_row(execution, context: np.ndarray, uncertainty: float, unc_max: float) -> dict:
     info = execution.info
-    return {"uncertainty": float(uncertainty), "above": bool(uncertainty >= unc_max),
+    below = Gate(unc_max).judge(uncertainty).below[0]
+    return {"uncertainty": float(uncertainty), "above": not bool(below),
             "speed": float(execution.speed), "full_speed": bool(execution.speed >= 1.0),
             "pole_contact": bool(info["pole_contact"]),
             "pole_max_penetration": float(info["pole_max_penetration"]),

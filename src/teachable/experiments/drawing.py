@@ -15,7 +15,7 @@ import numpy as np
 from ..promp import resample
 from ..skill import Skill
 from ..teaching import (
-    SHEET_ACCEPTANCE,
+    Gate,
     IterationRecord,
     RefineWorst,
     SessionObserver,
@@ -25,6 +25,7 @@ from ..teaching import (
     make_learn_rule,
     self_explore,
 )
+from ..teaching.acceptance import SHEET_ACCEPTANCE
 from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
 from .common import (
     Refit,
@@ -86,7 +87,7 @@ class PathErrors(SessionObserver):
                              "was made for")
         means = session.predicted_means()
         squared = np.mean(np.sum((means - self.reference) ** 2, axis=-1), axis=1)   # per goal
-        certain = record.certain(session.unc_max)
+        certain = record.certain(session.gate)
         hits = [self.workspace.hits_obstacle(m) for m in means]
         verdicts = SHEET_ACCEPTANCE.judge(means, self.goals, self.reference, hits)
         fc = false_certainty(verdicts, certain)
@@ -121,16 +122,15 @@ def initial_skill(config: dict, teacher: DrawingTeacher, initial_goals: np.ndarr
 
 def series(records: list[IterationRecord], unc_max: float, stopping: str) -> dict:
     """The per-iteration curves of one run, and the iteration at which it became certain."""
-    last = records[-1]
-    certain = last.trusted and (np.all(last.uncertainties < unc_max) if stopping == "all"
-                                else np.mean(last.uncertainties) < unc_max)
+    gate = Gate(unc_max, stopping=stopping)
+    certain = records[-1].mastered(gate)
     return {
         "rmse": [r.metrics["rmse"] for r in records],
         "goal_error": [r.metrics["goal_error"] for r in records],
         "rmse_certain": [r.metrics["rmse_certain"] for r in records],
-        "n_uncertain": [r.n_uncertain(unc_max) for r in records],
-        "n_certain": [int(np.count_nonzero(r.certain(unc_max))) for r in records],
-        "certain_fraction": [float(np.mean(r.certain(unc_max))) for r in records],
+        "n_uncertain": [r.n_uncertain(gate) for r in records],
+        "n_certain": [int(np.count_nonzero(r.certain(gate))) for r in records],
+        "certain_fraction": [float(np.mean(r.certain(gate))) for r in records],
         "mean_uncertainty": [float(np.mean(r.uncertainties)) for r in records],
         "human_demonstrations": [r.human_demonstrations for r in records],
         "false_certainty": [r.metrics["false_certainty"] for r in records],

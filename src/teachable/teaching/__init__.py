@@ -1,93 +1,71 @@
-"""The four behaviours of thesis chapter 3, as steps of one teaching session.
+"""Teaching a skill: the four behaviours of thesis chapter 3 behind one safety gate.
+
+The session and its gate:
 
 * :class:`TeachingSession` — the one owner of a teaching loop's state; its methods are the
   steps: :meth:`~TeachingSession.next_request` / :meth:`~TeachingSession.demonstrate` (Alg. 2),
   :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` (Alg. 3),
-  :meth:`~TeachingSession.execute_prediction` (Alg. 1, through the safety gate),
-  :meth:`~TeachingSession.correct` (Alg. 4), :meth:`~TeachingSession.undo`;
-* the loops over it: :func:`active_request` (Alg. 2), :func:`self_explore` (Alg. 3),
-  :func:`refine` (Alg. 4), :class:`SafeExecutor` (Alg. 1);
-* the seam: request strategies (:data:`REQUEST_STRATEGIES`) and exploration rules
-  (:data:`EXPLORATION_RULES`) are :class:`CandidateChooser` s with one method,
-  ``choose(session, available) -> int | None``;
-* :class:`SessionObserver` — the one way to watch a session (metrics, executions, items);
-* :func:`execute_prediction` — the gate, the only code that sends a prediction to a world;
-* learn rules (:data:`LEARN_RULES`, ``noise_scale(session, gated) -> float | None``) and
-  :class:`RefineWorst` — self-exploration that keeps quality; :data:`ARM_ACCEPTANCE` /
-  :data:`SHEET_ACCEPTANCE` — the user's fixed acceptance tests that count false certainties.
+  :meth:`~TeachingSession.execute_prediction` (Alg. 1), :meth:`~TeachingSession.correct`
+  (Alg. 4), :meth:`~TeachingSession.undo`;
+* :class:`Gate` — what is certain (the trigger ``unc_max``, trust in the skill's fit, the
+  workspace :class:`Bounds`, the stopping rule) and the only road from a prediction to a world
+  (:meth:`Gate.execute_prediction`, at :attr:`Gate.slow_speed` when uncertain);
+  :meth:`Gate.judge` gives its :class:`Verdict` without executing; :class:`GatedExecution` is
+  what it executed; :class:`UncertainExecutionError` and :class:`OutsideWorkspaceError` are its
+  refusals.
+
+The loops over a session: :func:`active_request` (Alg. 2), :func:`self_explore` (Alg. 3),
+:func:`refine` (Alg. 4, one :class:`RefinementStep` per execution) and :class:`SafeExecutor`
+(Alg. 1, a :class:`SafeExecutionResult` per context).
+
+What plugs in:
+
+* :class:`Teacher`, :class:`World` and :class:`Execution` — the protocols a teacher and a robot
+  (or a simulation) implement;
+* request strategies (:data:`REQUEST_STRATEGIES`, :class:`RequestStrategy`) and exploration
+  rules (:data:`EXPLORATION_RULES`, :class:`ExplorationRule`) are :class:`CandidateChooser` s,
+  ``choose(session, available) -> int | None`` over a :class:`SessionView`;
+* learn rules (:data:`LEARN_RULES`, :func:`make_learn_rule`, :class:`LearnRule`): what the robot
+  learns from its own execution; :class:`RefineWorst`: the robot asks for a correction of its
+  worst self-explored sample;
+* :class:`SessionObserver` (and :class:`Evaluate`) — the one way to watch a session, which
+  records :class:`IterationRecord` s and adds :class:`SessionItem` s, into the skill or a store
+  (:class:`StoreRecorder`).
+
+Calibrating the gate: :class:`AcceptanceTest` (what a human would accept),
+:func:`acceptance_threshold` (``unc_max`` calibrated to a test), :func:`averaging_threshold`
+(``unc_max`` below which a prediction averages k demonstrations) and :func:`false_certainty`.
 """
 
 from .acceptance import (
-    ARM_ACCEPTANCE,
-    SHEET_ACCEPTANCE,
     AcceptanceTest,
     acceptance_threshold,
     averaging_threshold,
     false_certainty,
 )
 from .choosers import CandidateChooser, SessionView
-from .exploration import (
-    EXPLORATION_RULES,
-    ExplorationRule,
-    LargestCertainGain,
-    MostUncertainBelowTrigger,
-    RefineWorst,
-    choose_exploration,
-    make_exploration_rule,
-    self_explore,
-)
-from .learn_rules import (
-    LEARN_RULES,
-    AllOf,
-    EvidenceNoise,
-    ExploredNoise,
-    LearnAlways,
-    LearnClean,
-    LearnRule,
-    ShapeFilter,
-    make_learn_rule,
-    shape_cost,
-)
+from .exploration import EXPLORATION_RULES, ExplorationRule, RefineWorst, self_explore
+from .gate import Gate, GatedExecution, UncertainExecutionError, Verdict
+from .learn_rules import LEARN_RULES, LearnRule, make_learn_rule
 from .observers import Evaluate, SessionObserver
 from .protocols import Execution, Teacher, World
-from .recorders import Recorder, SkillRecorder, StoreRecorder
+from .recorders import StoreRecorder
 from .records import IterationRecord, SessionItem
 from .refinement import RefinementStep, refine
-from .requests import (
-    REQUEST_STRATEGIES,
-    IntegratedVarianceReduction,
-    MaxUncertainty,
-    RandomRequest,
-    RequestStrategy,
-    active_request,
-    is_certain,
-    make_request_strategy,
-)
+from .requests import REQUEST_STRATEGIES, RequestStrategy, active_request
 from .safe_execution import SafeExecutionResult, SafeExecutor
-from .safety import (
-    GatedExecution,
-    UncertainExecutionError,
-    execute_if_certain,
-    execute_prediction,
-    gate_certain,
-)
 from .session import TeachingSession
+from .workspace import Bounds, OutsideWorkspaceError
 
 __all__ = [
-    "TeachingSession", "SessionView", "CandidateChooser",
-    "SessionObserver", "Evaluate", "Recorder", "SkillRecorder", "StoreRecorder",
-    "Teacher", "World", "Execution", "IterationRecord", "SessionItem",
-    "GatedExecution", "UncertainExecutionError", "execute_prediction", "execute_if_certain",
-    "gate_certain", "SafeExecutor", "SafeExecutionResult",
-    "RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
-    "REQUEST_STRATEGIES", "make_request_strategy",
-    "is_certain", "active_request",
-    "ExplorationRule", "MostUncertainBelowTrigger", "LargestCertainGain", "EXPLORATION_RULES",
-    "make_exploration_rule", "choose_exploration", "self_explore", "RefineWorst",
-    "LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise", "ShapeFilter",
-    "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
-    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
-    "acceptance_threshold",
-    "averaging_threshold",
-    "RefinementStep", "refine",
+    "TeachingSession", "Gate", "Verdict", "GatedExecution", "UncertainExecutionError",
+    "Bounds", "OutsideWorkspaceError",
+    "active_request", "self_explore", "refine", "RefinementStep",
+    "SafeExecutor", "SafeExecutionResult",
+    "Teacher", "World", "Execution",
+    "CandidateChooser", "SessionView", "RequestStrategy", "REQUEST_STRATEGIES",
+    "ExplorationRule", "EXPLORATION_RULES",
+    "LearnRule", "LEARN_RULES", "make_learn_rule", "RefineWorst",
+    "SessionObserver", "Evaluate", "IterationRecord", "SessionItem", "StoreRecorder",
+    "AcceptanceTest", "acceptance_threshold", "averaging_threshold", "false_certainty",
 ]

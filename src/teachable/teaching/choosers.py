@@ -13,12 +13,15 @@ new rule needs neither the loops nor the world.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, Protocol
+from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .gate import Gate
 
 __all__ = ["CandidateChooser", "SessionView"]
 
@@ -49,7 +52,17 @@ class SessionView(Protocol):
 
     @property
     def unc_max(self) -> float:
-        """The uncertainty trigger."""
+        """The uncertainty trigger (:attr:`gate`'s)."""
+        ...
+
+    @property
+    def gate(self) -> Gate:
+        """The session's gate: what is certain (ask it, never compare with ``unc_max``)."""
+        ...
+
+    @property
+    def certain(self) -> np.ndarray:
+        """The candidates the gate finds certain now, shape (K,) of bool."""
         ...
 
     @property

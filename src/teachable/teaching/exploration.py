@@ -42,10 +42,11 @@ __all__ = ["choose_exploration", "self_explore", "ExplorationRule", "MostUncerta
 
 
 def choose_exploration(uncertainties: np.ndarray, available: np.ndarray,
-                       unc_max: float) -> int | None:
-    """``maxVarPredictionBelowTrigger`` of Alg. 3: the most uncertain available candidate with
-    ``unc < unc_max``, or None when there is none."""
-    below = available & (uncertainties < unc_max)
+                       certain: np.ndarray) -> int | None:
+    """``maxVarPredictionBelowTrigger`` of Alg. 3: the most uncertain available candidate the
+    gate finds ``certain`` (shape (K,) of bool, :meth:`~teachable.teaching.gate.Gate.certain`),
+    or None when there is none."""
+    below = available & certain
     if not below.any():
         return None
     return int(np.argmax(np.where(below, uncertainties, -np.inf)))
@@ -61,7 +62,7 @@ class MostUncertainBelowTrigger(ExplorationRule):
     name = "max-uncertainty-below-trigger"
 
     def choose(self, session: SessionView, available: np.ndarray) -> int | None:
-        return choose_exploration(session.uncertainties, available, session.unc_max)
+        return choose_exploration(session.uncertainties, available, session.certain)
 
 
 class LargestCertainGain(ExplorationRule):
@@ -76,19 +77,21 @@ class LargestCertainGain(ExplorationRule):
     name = "certain-area"
 
     def choose(self, session: SessionView, available: np.ndarray) -> int | None:
-        uncertainties, unc_max = session.uncertainties, session.unc_max
-        below = np.flatnonzero(available & (uncertainties < unc_max))
+        uncertainties, skill, gate = session.uncertainties, session.skill, session.gate
+        certain = session.certain
+        below = np.flatnonzero(available & certain)
         if below.size == 0:
             return None
-        uncertain = ~(uncertainties < unc_max)
-        score = session.skill.uncertainty_from_weight_variance
+        score = skill.uncertainty_from_weight_variance
         scores = session.candidate_set
-        gains = [int(np.count_nonzero(uncertain & (score(scores.hypothetical_variance(j))
-                                                   < unc_max))) for j in below]
+        gains = [int(np.count_nonzero(~certain & gate.certain(
+            score(scores.hypothetical_variance(j)), skill=skill))) for j in below]
         order = np.lexsort((-uncertainties[below], -np.asarray(gains)))
         return int(below[order[0]])
 
 
+#: The exploration rules by name (``TeachingSession(rule=name)``): the thesis'
+#: ``max-uncertainty-below-trigger`` and ``certain-area``.
 EXPLORATION_RULES: dict[str, type[ExplorationRule]] = {
     MostUncertainBelowTrigger.name: MostUncertainBelowTrigger,
     LargestCertainGain.name: LargestCertainGain}

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from .._validation import check_positive
-from .safety import GatedExecution
+from .gate import GatedExecution
 
 if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession
@@ -273,6 +273,7 @@ def _check_scale(value) -> float:
     return value
 
 
+#: The learn rules by name (:func:`make_learn_rule`); ``always`` is the thesis'.
 LEARN_RULES: dict[str, type[LearnRule]] = {
     cls.name: cls for cls in (LearnAlways, LearnClean, ExploredNoise, EvidenceNoise,
                               OwnVariance, ShapeFilter)}

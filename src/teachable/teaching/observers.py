@@ -18,8 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
+from .gate import GatedExecution
 from .records import IterationRecord, SessionItem
-from .safety import GatedExecution
 
 if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .gate import Gate
+
 __all__ = ["IterationRecord", "SessionItem"]
 
 
@@ -48,14 +50,18 @@ class IterationRecord:
     metrics: dict[str, Any] = field(default_factory=dict)
     trusted: bool = True
 
-    def certain(self, unc_max: float) -> np.ndarray:
-        """The candidates the gate would have run at full speed, shape (K,) of bool:
-        ``unc < unc_max``, and none if the fit was not ``trusted``."""
-        return (self.uncertainties < unc_max) & self.trusted
+    def certain(self, gate: Gate | float) -> np.ndarray:
+        """The candidates ``gate`` (or a gate with that ``unc_max``) would have run at full
+        speed, shape (K,) of bool: none if the fit was not ``trusted``."""
+        return _gate(gate).certain(self.uncertainties, trusted=self.trusted)
 
-    def n_uncertain(self, unc_max: float) -> int:
+    def n_uncertain(self, gate: Gate | float) -> int:
         """Candidates the gate would not have run at full speed (:meth:`certain`)."""
-        return int(np.count_nonzero(~self.certain(unc_max)))
+        return int(np.count_nonzero(~self.certain(gate)))
+
+    def mastered(self, gate: Gate) -> bool:
+        """Whether ``gate``'s stopping rule held at this state."""
+        return gate.judge(self.uncertainties, trusted=self.trusted).mastered
 
 
 @dataclass(frozen=True)
@@ -84,3 +90,7 @@ class SessionItem:
     id: int
     candidate: int | None = None
     replaced: int | None = None
+
+
+def _gate(gate: Gate | float) -> Gate:
+    return gate if isinstance(gate, Gate) else Gate(gate)

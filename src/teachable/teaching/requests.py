@@ -11,15 +11,14 @@ next candidate to request:
   at candidate j every candidate's weight variance becomes
   ``s_i'^2 = s_i^2 - cov(i, j)^2 / (s_j^2 + sigma_s^2)``.
 
-Stopping (§3.2.2): when the *mean* uncertainty over the candidates is below ``unc_max`` (the
-thesis), or when *every* candidate is (Fig. 4.1's reading, ``stopping="all"``).
-:func:`active_request` is the loop, a thin driver over a
-:class:`~teachable.teaching.session.TeachingSession`.
+When to stop (§3.2.2) is the gate's stopping rule
+(:attr:`~teachable.teaching.gate.Verdict.mastered`). :func:`active_request` is the loop, a
+thin driver over a :class:`~teachable.teaching.session.TeachingSession`.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,10 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .session import TeachingSession
 
 __all__ = ["RequestStrategy", "MaxUncertainty", "RandomRequest", "IntegratedVarianceReduction",
-           "REQUEST_STRATEGIES", "make_request_strategy", "is_certain", "active_request",
-           "Stopping"]
-
-Stopping = Literal["mean", "all"]
+           "REQUEST_STRATEGIES", "make_request_strategy", "active_request"]
 
 
 class RequestStrategy(CandidateChooser):
@@ -80,6 +76,8 @@ class IntegratedVarianceReduction(RequestStrategy):
         return int(np.argmax(scores))
 
 
+#: The request strategies by name (``TeachingSession(strategy=name)``): the thesis'
+#: ``max-uncertainty``, the ``random`` baseline and ``integrated-variance``.
 REQUEST_STRATEGIES: dict[str, type[RequestStrategy]] = {
     MaxUncertainty.name: MaxUncertainty,
     RandomRequest.name: RandomRequest,
@@ -93,15 +91,6 @@ def make_request_strategy(name: str) -> RequestStrategy:
         raise ValueError(f"Expected request strategy in {sorted(REQUEST_STRATEGIES)}, got "
                          f"{name!r}")
     return REQUEST_STRATEGIES[name]()
-
-
-def is_certain(uncertainties: np.ndarray, unc_max: float, stopping: Stopping) -> bool:
-    """The stopping rule: mean (thesis §3.2.2) or every (Fig. 4.1) ``unc`` below ``unc_max``."""
-    if stopping == "mean":
-        return bool(np.mean(uncertainties) < unc_max)
-    if stopping == "all":
-        return bool(np.all(uncertainties < unc_max))
-    raise ValueError(f"Expected stopping 'mean' or 'all', got {stopping!r}")
 
 
 def active_request(session: TeachingSession, teacher: Teacher, *,

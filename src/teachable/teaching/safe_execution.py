@@ -76,7 +76,8 @@ class SafeExecutor:
         before = float(skill.uncertainty(context[None])[0])
         requested = 0
         uncertainty = before
-        while not uncertainty < session.unc_max and requested < self.max_requests:
+        # more demonstrations lower unc; they cannot restore trust in a fit (the gate says why)
+        while not session.gate.judge(uncertainty).below[0] and requested < self.max_requests:
             session.demonstrate(context, self.teacher.demonstrate(context))
             requested += 1
             uncertainty = float(skill.uncertainty(context[None])[0])

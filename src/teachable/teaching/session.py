@@ -10,8 +10,8 @@ algorithms, each usable on its own (a browser, an operator console, a script):
   :meth:`~TeachingSession.request_demonstration`);
 * :meth:`~TeachingSession.next_exploration` / :meth:`~TeachingSession.explore` — Alg. 3: the
   certain candidate to execute, and its execution learned as (reached context, trajectory);
-* :meth:`~TeachingSession.execute_prediction` — Alg. 1: a prediction through the safety gate,
-  the only road to the world;
+* :meth:`~TeachingSession.execute_prediction` — Alg. 1: a prediction through the session's
+  :class:`~teachable.teaching.gate.Gate`, the only road to the world;
 * :meth:`~TeachingSession.correct` — Alg. 4: a correction replaces its context's data;
 * :meth:`~TeachingSession.undo` — takes the latest item back;
 * :meth:`~TeachingSession.record_state` — one iteration's record (observers add metrics);
@@ -27,25 +27,19 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from .._validation import (
-    check_context,
-    check_contexts,
-    check_int,
-    check_positive,
-    check_random_state,
-)
+from .._validation import check_context, check_contexts, check_int, check_random_state
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from .choosers import CandidateChooser
 from .exploration import ExplorationRule, make_exploration_rule
+from .gate import Gate, GatedExecution, Stopping
 from .learn_rules import LearnRule
 from .observers import SessionObserver
 from .protocols import Execution, Teacher, World
 from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
-from .requests import RequestStrategy, Stopping, is_certain, make_request_strategy
-from .safety import GatedExecution, check_slow_speed, execute_prediction, gate_certain
-from .workspace import OutsideWorkspaceError, bounds_of
+from .requests import RequestStrategy, make_request_strategy
+from .workspace import OutsideWorkspaceError
 
 __all__ = ["TeachingSession"]
 
@@ -60,8 +54,9 @@ class TeachingSession:
     candidates : array-like, shape (K, n_context_dims), optional
         The set C of contexts to master (needed by requests and exploration, not by
         :meth:`execute_prediction` or :meth:`correct`).
-    unc_max : float
-        The uncertainty trigger of the gate, of exploration and of stopping.
+    unc_max : float, optional
+        The uncertainty trigger of the gate, of exploration and of stopping (builds
+        ``Gate(unc_max, slow_speed, stopping)``; give either this or ``gate``).
     world : World, optional
         Where predictions are executed (needed by :meth:`execute_prediction` and :meth:`explore`).
     strategy : str or RequestStrategy
@@ -69,9 +64,12 @@ class TeachingSession:
     rule : str or ExplorationRule
         Default exploration rule (a name in :data:`~teachable.teaching.EXPLORATION_RULES`).
     stopping : {"all", "mean"}
-        When the candidates count as mastered (:func:`~teachable.teaching.is_certain`).
+        When the candidates count as mastered (:attr:`~teachable.teaching.gate.Verdict.mastered`).
     slow_speed : float
         Speed (fraction of full, in (0, 1)) of uncertain and refined executions.
+    gate : Gate, optional
+        The gate itself (instead of ``unc_max``, ``slow_speed`` and ``stopping``); the world's
+        ``bounds`` are checked besides its own.
     random_state : int or Generator, optional
         The stream of randomised choosers.
     observers : iterable of SessionObserver
@@ -84,7 +82,7 @@ class TeachingSession:
         itself); its ``skill`` must be ``skill``.
     """
 
-    def __init__(self, skill: Skill, candidates=None, *, unc_max: float,
+    def __init__(self, skill: Skill, candidates=None, *, unc_max: float | None = None,
                  world: World | None = None,
                  strategy: str | RequestStrategy = "max-uncertainty",
                  rule: str | ExplorationRule = "max-uncertainty-below-trigger",
@@ -92,15 +90,11 @@ class TeachingSession:
                  random_state: int | np.random.Generator | None = None,
                  observers: Iterable[SessionObserver] = (),
                  human_demonstrations: int | None = None, visited=None,
-                 recorder: Recorder | None = None) -> None:
+                 recorder: Recorder | None = None, gate: Gate | None = None) -> None:
         if not isinstance(skill, Skill):
             raise ValueError(f"Expected skill to be a Skill, got {type(skill).__name__}")
         self._skill = skill
-        self._unc_max = check_positive(unc_max, "unc_max")
-        self._slow_speed = check_slow_speed(slow_speed)
-        if stopping not in ("all", "mean"):
-            raise ValueError(f"Expected stopping 'mean' or 'all', got {stopping!r}")
-        self.stopping: Stopping = stopping
+        self._gate = _session_gate(gate, unc_max, slow_speed, stopping)
         self.world = world
         self.strategy = _chooser(strategy, make_request_strategy, RequestStrategy, "strategy")
         self.rule = _chooser(rule, make_exploration_rule, ExplorationRule, "rule")
@@ -166,19 +160,31 @@ class TeachingSession:
         return self.candidate_set.uncertainty()
 
     @property
+    def gate(self) -> Gate:
+        """The session's gate: what is certain, and how predictions are executed."""
+        return self._gate
+
+    @property
     def unc_max(self) -> float:
-        return self._unc_max
+        """The gate's trigger."""
+        return self._gate.unc_max
+
+    @property
+    def stopping(self) -> Stopping:
+        """The gate's stopping rule."""
+        return self._gate.stopping
 
     @property
     def certain(self) -> np.ndarray:
         """The candidates the gate would run at full speed now, shape (K,) of bool:
         ``unc < unc_max``, and none while the skill's fit is not trusted
-        (:attr:`Skill.untrusted_fit_`)."""
-        return gate_certain(self._skill, self.uncertainties, self._unc_max)
+        (:attr:`Skill.untrusted_fit_`); the workspace is checked when one is executed."""
+        return self._gate.certain(self.uncertainties, skill=self._skill)
 
     @property
     def slow_speed(self) -> float:
-        return self._slow_speed
+        """The gate's speed of uncertain and refined executions."""
+        return self._gate.slow_speed
 
     @property
     def rng(self) -> np.random.Generator:
@@ -216,12 +222,10 @@ class TeachingSession:
         self._observers.append(observer)
 
     def is_certain(self, uncertainties: np.ndarray | None = None) -> bool:
-        """Whether the candidates count as mastered (``stopping`` rule, thesis §3.2.2; never
-        while the skill's fit is not trusted, :attr:`Skill.untrusted_fit_`)."""
-        if self._skill.untrusted_fit_:      # the gate runs nothing on such a band
-            return False
+        """Whether the candidates count as mastered: the gate's stopping rule (thesis
+        §3.2.2; never while the skill's fit is not trusted, :attr:`Skill.untrusted_fit_`)."""
         unc = self.uncertainties if uncertainties is None else uncertainties
-        return is_certain(unc, self._unc_max, self.stopping)
+        return self._gate.judge(unc, skill=self._skill).mastered
 
     def is_done(self, uncertainties: np.ndarray | None = None) -> bool:
         """Certain, or no candidate left to act on: a loop stops here."""
@@ -233,7 +237,7 @@ class TeachingSession:
         uncertainties = self.uncertainties
         record = IterationRecord(len(self._records) + 1, uncertainties,
                                  self.human_demonstrations, self.explorations,
-                                 trusted=not self._skill.untrusted_fit_)
+                                 trusted=self._gate.trusts(self._skill))
         for observer in self._observers:
             metrics = observer.on_state(self, record)
             if metrics:
@@ -320,17 +324,14 @@ class TeachingSession:
     # ------------------------------------------------------------------ Alg. 1: the gate
     def execute_prediction(self, context, *, slow: bool = False, require_certain: bool = False,
                            candidate: int | None = None) -> GatedExecution:
-        """Execute the prediction for ``context`` through the safety gate (Alg. 1): full speed
-        only if ``unc < unc_max`` (and not ``slow``), else ``slow_speed``; with
-        ``require_certain`` an uncertain prediction raises
+        """Execute the prediction for ``context`` in the session's world through its gate
+        (:meth:`Gate.execute_prediction`, Alg. 1): full speed only if certain (and not
+        ``slow``), else ``slow_speed``; with ``require_certain`` an uncertain prediction raises
         :class:`~teachable.teaching.UncertainExecutionError` instead. Observers see it."""
         if self.world is None:
             raise ValueError("this session has no world: pass world= to execute predictions")
-        gated = execute_prediction(self._skill, self.world, context, self._unc_max,
-                                   slow_speed=self._slow_speed, slow=slow,
-                                   require_certain=require_certain)
-        if candidate is not None:
-            gated = GatedExecution(gated.prediction, gated.execution, gated.certain, candidate)
+        gated = self._gate.execute_prediction(self._skill, self.world, context, slow=slow,
+                                   require_certain=require_certain, candidate=candidate)
         for observer in self._observers:
             observer.on_execution(self, gated)
         return gated
@@ -342,7 +343,7 @@ class TeachingSession:
         chooser = self.rule if rule is None else _chooser(
             rule, make_exploration_rule, ExplorationRule, "rule")
         available = self.available
-        if not available.any() or self._skill.untrusted_fit_:   # nothing is certain then
+        if not available.any() or not self._gate.trusts(self._skill):  # nothing is certain
             return None
         return chooser.choose(self, available)
 
@@ -447,9 +448,7 @@ class TeachingSession:
     # ------------------------------------------------------------------ helpers
     def _check_inside(self, trajectory, what: str) -> None:
         """Refuse an item that leaves the world's workspace (nothing is recorded)."""
-        bounds = bounds_of(self.world)
-        if bounds is not None:
-            bounds.check(trajectory, what)
+        self._gate.check_inside(trajectory, what, self.world)
 
     def _need_candidates(self, what: str) -> None:
         if self._candidates is None:
@@ -478,7 +477,7 @@ class TeachingSession:
     def __repr__(self) -> str:
         K = 0 if self._candidates is None else len(self._candidates)
         return (f"TeachingSession(n_candidates={K}, visited={int(self._visited.sum())}, "
-                f"unc_max={self._unc_max:g}, human_demonstrations={self.human_demonstrations}, "
+                f"unc_max={self.unc_max:g}, human_demonstrations={self.human_demonstrations}, "
                 f"explorations={self.explorations}, refinements={self.refinements}, "
                 f"records={len(self._records)})")
 
@@ -490,3 +489,15 @@ def _chooser(value, make, kind: type, name: str) -> CandidateChooser:
         raise ValueError(f"Expected {name} to be a name or a {kind.__name__}, got "
                          f"{type(value).__name__}")
     return value
+
+
+def _session_gate(gate: Gate | None, unc_max, slow_speed, stopping) -> Gate:
+    if gate is None:
+        if unc_max is None:
+            raise ValueError("Expected unc_max (or a gate), got neither")
+        return Gate(unc_max, slow_speed, stopping)
+    if not isinstance(gate, Gate):
+        raise ValueError(f"Expected gate to be a Gate, got {type(gate).__name__}")
+    if unc_max is not None:
+        raise ValueError("Expected either unc_max or a gate, got both")
+    return gate

@@ -22,9 +22,9 @@ import numpy as np
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from ..store import SkillStore
+from ..teaching.gate import Gate
 from ..teaching.recorders import StoreRecorder
 from ..teaching.requests import REQUEST_STRATEGIES
-from ..teaching.safety import gate_certain
 from ..teaching.session import TeachingSession
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
 from .errors import Busy, Conflict
@@ -58,7 +58,9 @@ class TeachingPage:
                  workspace: DrawingWorkspace | None = None, seed: int = 0) -> None:
         self.store = store
         self.workspace = workspace or DrawingWorkspace()
-        self.unc_max = float(unc_max)
+        #: The page's gate: its trigger, and the sheet every executed path must stay on.
+        self.gate = Gate(unc_max, bounds=self.workspace.bounds)
+        self.unc_max = self.gate.unc_max
         self.seed = int(seed)
         self.lock = threading.RLock()
         for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
@@ -130,7 +132,7 @@ class TeachingPage:
         request strategy is seeded by the event count, so the same store state gives the
         same answers."""
         return TeachingSession(
-            skill, self.goals, unc_max=self.unc_max, world=world, strategy=strategy,
+            skill, self.goals, gate=self.gate, world=world, strategy=strategy,
             random_state=np.random.default_rng([self.seed, 2, n_events]), visited=visited,
             recorder=StoreRecorder(self.store) if skill is self.store.skill else None)
 
@@ -152,7 +154,7 @@ class TeachingPage:
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
             requests = {name: self._request(name, skill, ~has_data, n_events)
                         for name in REQUEST_STRATEGIES}
-            certain = gate_certain(skill, uncertainties, self.unc_max)     # the gate's rule
+            certain = self.gate.certain(uncertainties, skill=skill)
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
                       "certain": bool(sure), "has_data": bool(has),
                       "item_id": int(item) if has else None}
@@ -202,8 +204,8 @@ class TeachingPage:
             skill = self.skill
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
-            below = prediction.uncertainty < self.unc_max
-            certain = bool(gate_certain(skill, prediction.uncertainty, self.unc_max)[0])
+            verdict = self.gate.judge(prediction.uncertainty, skill=skill)
+            below, certain = bool(verdict.below[0]), bool(verdict.certain[0])
             item, _ = self._nearest_item(skill, context[None])
             relation = "<" if below else ">="
             message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
