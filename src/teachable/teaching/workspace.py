@@ -40,6 +40,8 @@ class Bounds:
         if low.shape != high.shape or low.ndim != 1 or not np.all(low < high):
             raise ValueError(f"Expected bounds with low < high in every dimension, got "
                              f"{self.low} and {self.high}")
+        object.__setattr__(self, "low", tuple(float(v) for v in low))
+        object.__setattr__(self, "high", tuple(float(v) for v in high))
 
     @property
     def n_dims(self) -> int:

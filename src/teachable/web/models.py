@@ -214,9 +214,18 @@ class ExploredOut(BaseModel):
     uncertainty_after: float
 
 
+class RefusedOut(BaseModel):
+    goal_index: int
+    goal: list[float]
+    uncertainty: float
+    reason: str = Field(description="why the gate refused it (its path leaves the sheet)")
+
+
 class ExploreOut(BaseModel):
     steps_requested: int
     added: list[ExploredOut]
+    refused: list[RefusedOut] = Field(
+        default_factory=list, description="goals the gate refused and exploration skipped")
     stopped: str | None
     request: int | None
 

@@ -26,6 +26,7 @@ from ..teaching.gate import Gate
 from ..teaching.recorders import StoreRecorder
 from ..teaching.requests import REQUEST_STRATEGIES
 from ..teaching.session import TeachingSession
+from ..teaching.workspace import OutsideWorkspaceError
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
 from .errors import Busy, Conflict
 from .goals import PageGoals
@@ -154,7 +155,7 @@ class TeachingPage:
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
             requests = {name: self._request(name, skill, ~has_data, n_events)
                         for name in REQUEST_STRATEGIES}
-            certain = self.gate.certain(uncertainties, skill=skill)
+            certain = self._goal_verdict(skill, uncertainties).certain
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
                       "certain": bool(sure), "has_data": bool(has),
                       "item_id": int(item) if has else None}
@@ -185,6 +186,12 @@ class TeachingPage:
                 "redoable": self.store.redoable,
             }
 
+    def _goal_verdict(self, skill: Skill, uncertainties: np.ndarray):
+        """The gate's whole verdict on the goals (uncertainty, trust and the sheet: a goal
+        whose predicted path leaves the sheet is not certain)."""
+        paths = skill.predict_mean(self.goals) if len(self.goals) else None
+        return self.gate.judge(uncertainties, skill=skill, paths=paths)
+
     def _workspace(self) -> dict:
         ws = self.workspace
         return {"start": list(ws.start), "goal_low": list(ws.goal_low),
@@ -204,22 +211,34 @@ class TeachingPage:
             skill = self.skill
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
-            verdict = self.gate.judge(prediction.uncertainty, skill=skill)
-            below, certain = bool(verdict.below[0]), bool(verdict.certain[0])
+            verdict = self.gate.judge(prediction.uncertainty, skill=skill,
+                                      paths=prediction.mean[None])
+            certain = bool(verdict.certain[0])
             item, _ = self._nearest_item(skill, context[None])
-            relation = "<" if below else ">="
-            message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
-                       f"{self.unc_max:g}: "
-                       + ("execute the predicted path" if certain
-                          else "ask for a demonstration first"))
-            if below and not certain:
-                message += (" (the model's last fit is not trusted: "
-                            + "; ".join(skill.untrusted_fit_) + ")")
+            message = self._verdict_message(skill, prediction, verdict)
             return {"context": context.tolist(), "mean": prediction.mean.tolist(),
                     "std": prediction.std.tolist(), "uncertainty": prediction.uncertainty,
                     "unc_max": self.unc_max, "verdict": "execute" if certain else "ask",
                     "message": message, "goal_index": self._goal_index(context),
                     "item_id": int(item[0]) if item[0] >= 0 else None}
+
+    def _verdict_message(self, skill: Skill, prediction, verdict) -> str:
+        """Why the gate executes or asks first, in the gate's own terms."""
+        below = bool(verdict.below[0])
+        relation = "<" if below else ">="
+        message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
+                   f"{self.unc_max:g}: "
+                   + ("execute the predicted path" if verdict.certain[0]
+                      else "ask for a demonstration first"))
+        if below and not verdict.trusted:
+            message += (" (the model's last fit is not trusted: "
+                        + "; ".join(skill.untrusted_fit_) + ")")
+        elif below and not verdict.inside[0]:
+            try:
+                self.gate.check_inside(prediction.mean, "the predicted path")
+            except OutsideWorkspaceError as refusal:
+                message += f" (the gate refuses it: {refusal})"
+        return message
 
     def heatmap(self, n: int) -> dict:
         with self._locked():
@@ -298,27 +317,36 @@ class TeachingPage:
         still below the trigger (through the safety gate) in the drawing world, and record
         (reached end point, executed path) as an exploration item. Stops early when no goal
         without data is left, or none is certain enough (then ``request`` is the goal the
-        robot asks a human for)."""
+        robot asks a human for). A goal the gate refuses (its certain path leaves the sheet, or
+        its execution did) is skipped and listed in ``refused``; it takes no step, since
+        nothing was learned. Every item recorded is in ``added``, also when a later step fails
+        (``stopped`` then says why)."""
         with self._locked():
             world = DrawingWorld(self.workspace,
                                  random_state=np.random.default_rng([self.seed, 3,
                                                                      self._n_events()]))
             used = np.zeros(len(self.goals), dtype=bool)
-            added, stopped, request = [], None, None
-            for _ in range(body.steps):
-                step = self._explore_step(world, used, body.strategy)
+            added, refused, stopped, request = [], [], None, None
+            while len(added) < body.steps:
+                try:
+                    step = self._explore_step(world, used, body.strategy)
+                except ValueError as error:     # the items recorded so far stay, and are said
+                    if not added:
+                        raise
+                    step = (f"the next step failed ({error})", None)
                 if isinstance(step, dict):
-                    added.append(step)
+                    (refused if "reason" in step else added).append(step)
                     continue
                 stopped, request = step
                 break
-            return {"steps_requested": body.steps, "added": added, "stopped": stopped,
-                    "request": request}
+            return {"steps_requested": body.steps, "added": added, "refused": refused,
+                    "stopped": stopped, "request": request}
 
     def _explore_step(self, world: DrawingWorld, used: np.ndarray,
                       strategy: str) -> dict | tuple[str, int | None]:
-        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), or
-        why it stopped and the goal to ask for. Marks the explored goal in ``used``."""
+        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), the
+        goal the gate refused (``RefusedOut``), or why it stopped and the goal to ask for.
+        Marks the explored or refused goal in ``used``."""
         skill = self.skill
         if len(self.goals) == 0:
             return "there are no goals", None
@@ -333,8 +361,12 @@ class TeachingPage:
                    f"no goal without data is certain enough to explore (unc < "
                    f"{self.unc_max:g})")
             return f"{why}: demonstrate goal {request} first", request
-        gated, item = session.explore(j)            # through the gate: certain, full speed
         used[j] = True
+        try:
+            gated, item = session.explore(j)        # through the gate: certain, full speed
+        except OutsideWorkspaceError as refusal:    # nothing learned: skip the goal
+            return {"goal_index": j, "goal": self.goals[j].tolist(),
+                    "uncertainty": float(session.uncertainties[j]), "reason": str(refusal)}
         return {"id": item.id, "goal_index": j, "goal": self.goals[j].tolist(),
                 "reached": gated.execution.reached.tolist(),
                 "uncertainty_before": gated.uncertainty,

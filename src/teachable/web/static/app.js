@@ -314,7 +314,9 @@
     verdict.dataset.verdict = p.verdict;
     verdict.textContent = p.verdict === "execute"
       ? `Execute the predicted path (unc = ${fmt(p.uncertainty)} < unc_max = ${p.unc_max})`
-      : `Ask for a demonstration first (unc = ${fmt(p.uncertainty)} ≥ unc_max = ${p.unc_max})`;
+      : p.uncertainty < p.unc_max   // below the trigger, yet the gate refuses: it says why
+        ? `Ask for a demonstration first: ${p.message}`
+        : `Ask for a demonstration first (unc = ${fmt(p.uncertainty)} ≥ unc_max = ${p.unc_max})`;
   }
 
   function renderGoals(state, heat) {
@@ -503,6 +505,12 @@
         + `${r.added.map((a) => dist(a.reached, a.goal).toFixed(2)).join(", ")} cm from its goal.`;
     } else {
       text += ": nothing was executed.";
+    }
+    const refused = r.refused || [];
+    if (refused.length) {
+      text += ` The gate refused goal${refused.length === 1 ? "" : "s"} `
+        + `${refused.map((g) => g.goal_index).join(", ")} (the predicted path leaves the sheet) `
+        + `and skipped ${refused.length === 1 ? "it" : "them"}: demonstrate there.`;
     }
     if (r.stopped) text += ` It stopped because ${r.stopped}.`;
     return text;
