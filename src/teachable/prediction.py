@@ -176,7 +176,9 @@ class Prediction:
         position : array-like, shape (n_dims,) or (len(dims),)
             Where the smooth path ``Phi w`` must pass.
         variance : float or array-like of shape like ``position``
-            How exactly (0: exactly; >= 0).
+            How exactly (0: exactly; >= 0 and finite). A variance beyond 1e100 times the
+            prediction's own leaves the prediction as it is (to about 1e-100): any finite
+            variance, up to 1e308, gives a finite mean and band.
         dims : sequence of int, optional
             The dimensions ``position`` gives (default: all), e.g. ``[0, 1, 2]`` for the
             position part of a pose.
@@ -273,15 +275,27 @@ def _check_variance(variance, n_dims: int) -> np.ndarray:
     return values.copy()
 
 
+#: A via-point variance this many times the prediction's own is as good as infinite.
+_VAGUE = 1e100
+
+
 def _gaussian_update(Sigma: np.ndarray, H: np.ndarray, noise: np.ndarray,
                      innovation: np.ndarray, phase: float) -> tuple[np.ndarray, np.ndarray]:
     """Gain ``Sigma H^T S^+`` and covariance ``Sigma - gain H Sigma`` with ``S = H Sigma H^T +
     diag(noise)``; directions where S vanishes must have no innovation (an exact via-point
-    already met), else the via-point contradicts what the prediction already knows exactly."""
+    already met), else the via-point contradicts what the prediction already knows exactly.
+
+    A variance above :data:`_VAGUE` times the largest variance of ``Sigma`` is taken as that
+    bound, so any finite variance gives a finite answer: the via-point then moves the weights
+    by at most about 1e-100 of its innovation, the limit of a via-point that says nothing."""
     SH = Sigma @ H.T                                                   # (P, D)
-    S = H @ SH + np.diag(noise)
+    HSH = H @ SH
+    vague = _VAGUE * max(float(np.max(np.abs(np.diag(Sigma)), initial=0.0)),
+                         np.finfo(float).tiny)
+    S = HSH + np.diag(np.minimum(noise, vague))
     values, vectors = np.linalg.eigh(0.5 * (S + S.T))
-    scale = max(float(np.max(np.abs(values))), float(np.max(np.abs(np.diag(Sigma)), initial=0)))
+    # "vanishes" relative to the prediction's own variances, not the via-point's noise
+    scale = max(float(np.max(np.abs(HSH))), float(np.max(np.abs(np.diag(Sigma)), initial=0)))
     null = values <= 1e-12 * max(scale, np.finfo(float).tiny)
     if np.any(null):
         along = vectors[:, null].T @ innovation

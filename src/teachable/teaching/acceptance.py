@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import _scalar, check_int, check_nonnegative, check_positive
+
 __all__ = ["AcceptanceTest", "Verdicts", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE",
            "false_certainty", "acceptance_threshold", "averaging_threshold"]
 
@@ -72,19 +74,34 @@ class AcceptanceTest:
     Parameters
     ----------
     end_tolerance : float
-        Largest distance from the path's last point to the goal.
+        Largest distance from the path's last point to the goal (finite, > 0).
     path_rmse_tolerance : float
-        Largest path RMSE against the teacher's path (module docstring).
+        Largest path RMSE against the teacher's path (module docstring; finite, > 0).
     max_length_ratio : float or None
-        Largest path length over the teacher's path length (None: not tested).
+        Largest path length over the teacher's path length (finite, > 0; None: not tested).
     unit : str
         The unit of the tolerances (reports only).
+
+    Raises
+    ------
+    ValueError
+        For a tolerance that is not a finite positive number (an infinite one would make
+        :func:`acceptance_threshold` meaningless: no band could fail it).
     """
 
     end_tolerance: float
     path_rmse_tolerance: float
     max_length_ratio: float | None
     unit: str
+
+    def __post_init__(self) -> None:
+        for name in ("end_tolerance", "path_rmse_tolerance"):
+            object.__setattr__(self, name, check_positive(getattr(self, name), name))
+        if self.max_length_ratio is not None:
+            object.__setattr__(self, "max_length_ratio",
+                               check_positive(self.max_length_ratio, "max_length_ratio"))
+        if not isinstance(self.unit, str):
+            raise ValueError(f"Expected unit to be a string, got {self.unit!r}")
 
     def judge(self, paths, goals, teacher_paths, unsafe=None) -> Verdicts:
         """Judge ``K`` paths.
@@ -202,6 +219,7 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     context : array-like, shape (n_context_dims,), optional
         Where ``B`` is read (any context gives the same; default: the first item's).
     n_samples : int
+        Draws of the Monte Carlo quantile (>= 1; the default's error is stated above).
     random_state : int
         Seed of the fixed draws (the threshold is a deterministic function of the skill).
 
@@ -210,12 +228,16 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     float
         ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
     """
-    confidence = float(confidence)
+    if not isinstance(test, AcceptanceTest):
+        raise ValueError(f"Expected test to be an AcceptanceTest, got {type(test).__name__}")
+    confidence = _scalar(confidence, "confidence")
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"Expected confidence in (0, 1), got {confidence!r}")
-    margin = float(margin)
+    n_samples = check_int(n_samples, "n_samples", 1)
+    random_state = check_int(random_state, "random_state", 0)
+    margin = check_nonnegative(margin, "margin")
     tol_end, tol_rmse = test.end_tolerance - margin, test.path_rmse_tolerance - margin
-    if not (np.isfinite(margin) and margin >= 0.0 and tol_end > 0.0 and tol_rmse > 0.0):
+    if not (tol_end > 0.0 and tol_rmse > 0.0):
         raise ValueError(f"Expected margin >= 0 and below both tolerances ({test.end_tolerance}, "
                          f"{test.path_rmse_tolerance}), got {margin!r}")
     if not skill.demonstrations:
@@ -263,16 +285,14 @@ def averaging_threshold(skill, n_averaged: float) -> float:
         Fitted (at least one item); its sigma_s^2 (:attr:`Skill.noise_`) is the human's stated
         imperfection.
     n_averaged : float
-        > 0.
+        A real number > 0 (booleans and strings are refused).
 
     Returns
     -------
     float
         ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
     """
-    n_averaged = float(n_averaged)
-    if not (np.isfinite(n_averaged) and n_averaged > 0.0):
-        raise ValueError(f"Expected n_averaged > 0, got {n_averaged!r}")
+    n_averaged = check_positive(n_averaged, "n_averaged")
     if not skill.demonstrations:
         raise ValueError("averaging_threshold needs a fitted skill (at least one item)")
     return float(skill.uncertainty_from_weight_variance(skill.noise_ / n_averaged)[0])
