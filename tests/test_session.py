@@ -9,6 +9,8 @@ from teachable.store import SkillStore
 from teachable.teaching import (
     EXPLORATION_RULES,
     REQUEST_STRATEGIES,
+    Bounds,
+    Gate,
     SessionObserver,
     StoreRecorder,
     TeachingSession,
@@ -201,6 +203,45 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="recorder"):
         TeachingSession(skill, goals, unc_max=0.2, recorder=_OtherRecorder())
     assert skill.n_demonstrations == 3          # nothing was changed
+
+
+def test_a_session_takes_its_gate_whole_or_its_settings_never_both():
+    skill, _, goals = taught()
+    gate = Gate(0.2, slow_speed=0.5, stopping="mean")
+    session = TeachingSession(skill, goals, gate=gate)
+    assert session.gate is gate and session.unc_max == 0.2
+    assert session.slow_speed == 0.5 and session.stopping == "mean"
+    for extra in ({"unc_max": 0.2}, {"slow_speed": 0.5}, {"stopping": "all"}):
+        with pytest.raises(ValueError, match=f"either a gate or {next(iter(extra))}"):
+            TeachingSession(skill, goals, gate=gate, **extra)
+    with pytest.raises(ValueError, match="unc_max .or a gate"):
+        TeachingSession(skill, goals)
+    with pytest.raises(ValueError, match="gate to be a Gate"):
+        TeachingSession(skill, goals, gate=0.2)
+    default = TeachingSession(skill, goals, unc_max=0.2)
+    assert default.gate == Gate(0.2, 0.25, "all")
+
+
+def test_the_gate_judges_k_uncertainties_and_their_paths():
+    gate = Gate(0.2, stopping="mean", bounds=Bounds((0.0, 0.0), (1.0, 1.0)))
+    paths = np.full((3, 4, 2), 0.5)
+    paths[2, 1] = [0.5, 1.5]                            # leaves the box
+    verdict = gate.judge([0.1, 0.3, 0.1], paths=paths)
+    assert verdict.below.tolist() == [True, False, True]
+    assert verdict.inside.tolist() == [True, True, False]
+    assert verdict.certain.tolist() == [True, False, False]
+    assert verdict.mastered                              # mean 0.167 < 0.2
+    assert not Gate(0.2).judge([0.1, 0.3, 0.1]).mastered  # "all"
+    assert gate.judge([]).mastered and gate.judge([]).certain.shape == (0,)
+    with pytest.raises(ValueError, match=r"paths of shape \(3, n_steps, n_dims\)"):
+        gate.judge([0.1, 0.3, 0.1], paths=paths[:2])
+    with pytest.raises(ValueError, match="uncertainties of shape"):
+        gate.judge(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="bounds to be a Bounds"):
+        Gate(0.2, bounds=((0, 0), (1, 1)))
+    for bad in (0.0, -1.0, float("nan"), True, "0.2"):
+        with pytest.raises(ValueError, match="unc_max"):
+            Gate(bad)
 
 
 class _OtherRecorder:

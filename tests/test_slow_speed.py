@@ -59,7 +59,7 @@ def test_a_gate_cannot_be_made_with_a_slow_speed_that_is_no_reduction(slow_speed
         Gate(UNC_MAX, slow_speed=slow_speed)
 
 
-@pytest.mark.parametrize("slow_speed", BAD_SLOW_SPEEDS)
+@pytest.mark.parametrize("slow_speed", [s for s in BAD_SLOW_SPEEDS if s is not None])
 def test_a_session_refuses_a_slow_speed_that_is_no_reduction(slow_speed):
     world = SpeedRecordingWorld()
     with pytest.raises(ValueError, match="slow_speed"):

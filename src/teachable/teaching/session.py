@@ -63,9 +63,9 @@ class TeachingSession:
         Default request strategy (a name in :data:`~teachable.teaching.REQUEST_STRATEGIES`).
     rule : str or ExplorationRule
         Default exploration rule (a name in :data:`~teachable.teaching.EXPLORATION_RULES`).
-    stopping : {"all", "mean"}
+    stopping : {"all", "mean"}, default "all"
         When the candidates count as mastered (:attr:`~teachable.teaching.gate.Verdict.mastered`).
-    slow_speed : float
+    slow_speed : float, default 0.25
         Speed (fraction of full, in (0, 1)) of uncertain and refined executions.
     gate : Gate, optional
         The gate itself (instead of ``unc_max``, ``slow_speed`` and ``stopping``); the world's
@@ -86,7 +86,7 @@ class TeachingSession:
                  world: World | None = None,
                  strategy: str | RequestStrategy = "max-uncertainty",
                  rule: str | ExplorationRule = "max-uncertainty-below-trigger",
-                 stopping: Stopping = "all", slow_speed: float = 0.25,
+                 stopping: Stopping | None = None, slow_speed: float | None = None,
                  random_state: int | np.random.Generator | None = None,
                  observers: Iterable[SessionObserver] = (),
                  human_demonstrations: int | None = None, visited=None,
@@ -492,12 +492,17 @@ def _chooser(value, make, kind: type, name: str) -> CandidateChooser:
 
 
 def _session_gate(gate: Gate | None, unc_max, slow_speed, stopping) -> Gate:
+    """The session's gate: ``gate`` as given, or one made of the three settings."""
     if gate is None:
         if unc_max is None:
             raise ValueError("Expected unc_max (or a gate), got neither")
-        return Gate(unc_max, slow_speed, stopping)
+        return Gate(unc_max, 0.25 if slow_speed is None else slow_speed,
+                    "all" if stopping is None else stopping)
     if not isinstance(gate, Gate):
         raise ValueError(f"Expected gate to be a Gate, got {type(gate).__name__}")
-    if unc_max is not None:
-        raise ValueError("Expected either unc_max or a gate, got both")
+    given = [name for name, value in (("unc_max", unc_max), ("slow_speed", slow_speed),
+                                      ("stopping", stopping)) if value is not None]
+    if given:
+        raise ValueError(f"Expected either a gate or {', '.join(given)}, got both (the gate "
+                         f"holds them)")
     return gate
