@@ -24,7 +24,7 @@ source), so no stale score and no caller's own comparison can give another answe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -35,7 +35,7 @@ from .protocols import Execution, World
 from .workspace import Bounds, bounds_of
 
 __all__ = ["Gate", "Verdict", "GatedExecution", "UncertainExecutionError", "Stopping",
-           "check_slow_speed", "execute_prediction"]
+           "check_slow_speed", "execute_prediction", "gate_of"]
 
 Stopping = Literal["mean", "all"]
 
@@ -101,7 +101,8 @@ class GatedExecution:
         The prediction whose mean was executed (its ``uncertainty`` decided the speed).
     execution : Execution
     certain : bool
-        Whether it ran at full speed's right (below ``unc_max`` on a trusted fit).
+        Whether the gate found it certain (below ``unc_max`` on a trusted fit): it ran at full
+        speed unless it was asked for slow.
     candidate : int or None
         The session's candidate index of the context, when it was one.
     """
@@ -142,7 +143,7 @@ class Gate:
     unc_max: float
     slow_speed: float = 0.25
     stopping: Stopping = "all"
-    bounds: Bounds | None = field(default=None)
+    bounds: Bounds | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "unc_max", check_positive(self.unc_max, "unc_max"))
@@ -152,10 +153,6 @@ class Gate:
         if self.bounds is not None and not isinstance(self.bounds, Bounds):
             raise ValueError(f"Expected bounds to be a Bounds or None, got "
                              f"{type(self.bounds).__name__}")
-
-    def with_bounds(self, bounds: Bounds | None) -> Gate:
-        """This gate over another workspace."""
-        return replace(self, bounds=bounds)
 
     # ------------------------------------------------------------------ deciding
     def judge(self, uncertainties, *, skill: Skill | None = None, trusted: bool = True,
@@ -277,3 +274,21 @@ def execute_prediction(skill: Skill, world: World, context, unc_max: float, *,
     checked)."""
     return Gate(unc_max, slow_speed).execute_prediction(
         skill, world, context, slow=slow, require_certain=require_certain)
+
+
+def gate_of(gate: Gate | None, unc_max, slow_speed, stopping) -> Gate:
+    """``gate`` as given, or ``Gate(unc_max, slow_speed, stopping)`` with the defaults for
+    None; giving a gate and any of the settings is an error (the gate holds them)."""
+    if gate is None:
+        if unc_max is None:
+            raise ValueError("Expected unc_max (or a gate), got neither")
+        return Gate(unc_max, 0.25 if slow_speed is None else slow_speed,
+                    "all" if stopping is None else stopping)
+    if not isinstance(gate, Gate):
+        raise ValueError(f"Expected gate to be a Gate, got {type(gate).__name__}")
+    given = [name for name, value in (("unc_max", unc_max), ("slow_speed", slow_speed),
+                                      ("stopping", stopping)) if value is not None]
+    if given:
+        raise ValueError(f"Expected either a gate or {', '.join(given)}, got both (the gate "
+                         f"holds them)")
+    return gate

@@ -32,7 +32,7 @@ from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from .choosers import CandidateChooser
 from .exploration import ExplorationRule, make_exploration_rule
-from .gate import Gate, GatedExecution, Stopping
+from .gate import Gate, GatedExecution, Stopping, gate_of
 from .learn_rules import LearnRule
 from .observers import SessionObserver
 from .protocols import Execution, Teacher, World
@@ -94,7 +94,7 @@ class TeachingSession:
         if not isinstance(skill, Skill):
             raise ValueError(f"Expected skill to be a Skill, got {type(skill).__name__}")
         self._skill = skill
-        self._gate = _session_gate(gate, unc_max, slow_speed, stopping)
+        self._gate = gate_of(gate, unc_max, slow_speed, stopping)
         self.world = world
         self.strategy = _chooser(strategy, make_request_strategy, RequestStrategy, "strategy")
         self.rule = _chooser(rule, make_exploration_rule, ExplorationRule, "rule")
@@ -490,19 +490,3 @@ def _chooser(value, make, kind: type, name: str) -> CandidateChooser:
                          f"{type(value).__name__}")
     return value
 
-
-def _session_gate(gate: Gate | None, unc_max, slow_speed, stopping) -> Gate:
-    """The session's gate: ``gate`` as given, or one made of the three settings."""
-    if gate is None:
-        if unc_max is None:
-            raise ValueError("Expected unc_max (or a gate), got neither")
-        return Gate(unc_max, 0.25 if slow_speed is None else slow_speed,
-                    "all" if stopping is None else stopping)
-    if not isinstance(gate, Gate):
-        raise ValueError(f"Expected gate to be a Gate, got {type(gate).__name__}")
-    given = [name for name, value in (("unc_max", unc_max), ("slow_speed", slow_speed),
-                                      ("stopping", stopping)) if value is not None]
-    if given:
-        raise ValueError(f"Expected either a gate or {', '.join(given)}, got both (the gate "
-                         f"holds them)")
-    return gate
