@@ -3,6 +3,8 @@ site_description: >-
   Incremental imitation learning with estimation of uncertainty: ProMPs and Gaussian processes,
   active requests, self-exploration, refinement and a safety gate.
 docs_dir: docs
+exclude_docs: |
+  _ext/
 strict: true
 
 theme:
@@ -13,6 +15,9 @@ theme:
     - content.code.copy
   palette:
     - scheme: default
+
+extra_css:
+  - stylesheets/extra.css
 
 markdown_extensions:
   - admonition
@@ -30,11 +35,13 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs/_ext/sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: true
             show_root_full_path: false
-            members_order: source
+            members_order: __all__
             merge_init_into_class: true
             separate_signature: true
             show_signature_annotations: false

@@ -88,6 +88,8 @@ def test_the_api_reference_comes_from_the_docstrings(site, page):
     # numpydoc sections become tables of parameters, not raw "----------" underlines
     assert "Parameters:" in html or "PARAMETER" in html, page
     assert "----------" not in html, page
+    # the docstrings' Sphinx roles are rewritten (docs/_ext/sphinx_roles.py), not shown raw
+    assert not re.search(r":(?:attr|meth|class|func|mod|data):`", html), page
 
 
 def test_a_broken_link_fails_the_build(tmp_path):
