@@ -130,5 +130,8 @@ def test_every_teachable_command_parses():
 
 @pytest.mark.parametrize("page", CURRENT_PAGES, ids=[p.name for p in CURRENT_PAGES])
 def test_the_docs_describe_the_software_as_it_is(page):
-    found = HISTORY.findall(page.read_text())
+    text = page.read_text()
+    found = HISTORY.findall(text)
     assert not found, f"{page.name} narrates history: {found}"
+    roles = re.findall(r":(?:attr|meth|class|func|mod|data):`[^`]*`", text)
+    assert not roles, f"{page.name} has Sphinx roles that Markdown shows verbatim: {roles}"
