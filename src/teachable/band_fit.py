@@ -30,15 +30,27 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-__all__ = ["BandFit", "fit_band", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS", "MAX_FOLDS",
+__all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS", "MAX_FOLDS",
            "CONTEXT_USE_LIMIT"]
 
 #: The pseudo-counts kappa searched (log-spaced over the prior's range).
-PSEUDO_COUNTS = np.logspace(-2.0, 4.0, 13)
+PSEUDO_COUNTS = np.logspace(0.0, 4.0, 9)
 
 #: Factors tried on the fitted length scales (the marginal likelihood of a few demonstrations
 #: cannot tell how fast the paths change between them; the held-out ones can).
 LENGTH_SCALE_FACTORS = (1.0, 0.7, 0.5, 0.35, 0.25)
+
+#: Levels of sigma_s^2 (in the model's units, where the kernel's amplitude is one) tried above
+#: the fitted one: a few demonstrations' marginal likelihood often explains a person's
+#: imperfection as the context's doing.
+NOISE_LEVELS = (1e-3, 1e-2, 1e-1)
+
+#: The length-scale factor of the context-free reference: the kernel matrix is then constant,
+#: the prediction the average demonstration (through its context with ``context_phase``).
+FLAT_FACTOR = 1e4
+
+#: Beyond this many demonstrations only the band is chosen (the mean keeps its fit).
+MAX_SEARCHED = 200
 
 #: Bounds of the band scale gamma.
 BAND_SCALE_BOUNDS = (1e-3, 1e3)
@@ -69,7 +81,9 @@ class BandFit:
     n_folds : int
         Demonstrations held out.
     kernel : sklearn Kernel
-        The kernel with the chosen length scales.
+        The mean's kernel (the chosen length scales).
+    noise : float
+        The mean's sigma_s^2.
     """
 
     pseudo_count: float
@@ -78,11 +92,20 @@ class BandFit:
     error_ratio: float
     n_folds: int
     kernel: object = None
+    noise: float | None = None
 
     @property
     def uses_context(self) -> bool:
         """Whether the held-out paths show that the prediction uses the context."""
         return bool(self.error_ratio < CONTEXT_USE_LIMIT)
+
+
+def minimum_evidence(n_context_dims: int) -> int:
+    """The fewest demonstrations whose fit the gate trusts: ``2 (d + 1)`` for a d-dimensional
+    context, twice what it takes to tell a path's change along every context direction from
+    its offset (with fewer, the held-out items cannot show how fast the paths change between
+    the demonstrations, and the band says nothing reliable there)."""
+    return 2 * (int(n_context_dims) + 1)
 
 
 def _scaled_length_scales(kernel, factor: float):
@@ -135,8 +158,44 @@ def _best_scale(squared_errors, parts, observations) -> tuple[float, float]:
     return float(np.exp(result.x)), float(result.fun)
 
 
+def _folds(skill, indices: np.ndarray, kernel, noise: float) -> list:
+    """``(index, skill without item index)`` with the given kernel and sigma_s^2."""
+    held = []
+    for index in indices:
+        fold = copy.deepcopy(skill)
+        fold.gp.set_hyperparameters(kernel=kernel, noise=noise)
+        fold.remove_demonstration(int(index))
+        held.append((int(index), fold))
+    return held
+
+
+def _score(skill, held: list):
+    """The best (nlpd, kappa, gamma) of these folds, and their squared errors."""
+    best = None
+    for pseudo_count in PSEUDO_COUNTS:
+        truths, means, parts, observations = _fold_predictions(skill, held, float(pseudo_count))
+        squared_errors = (truths - means) ** 2
+        scale, value = _best_scale(squared_errors, parts, observations)
+        if best is None or value < best[0]:
+            best = (value, float(pseudo_count), scale)
+    return best, squared_errors
+
+
+def _mean_settings(skill) -> list[tuple]:
+    """The (kernel, sigma_s^2) the held-out items choose among: the fitted ones, shorter
+    length scales and more noise (up to :data:`MAX_SEARCHED` items)."""
+    kernel, noise = skill.kernel_, skill.noise_
+    if skill.n_demonstrations > MAX_SEARCHED:
+        return [(kernel, noise)]
+    return [(_scaled_length_scales(kernel, factor), level)
+            for level in (noise, *(n for n in NOISE_LEVELS if n > noise))
+            for factor in LENGTH_SCALE_FACTORS]
+
+
 def fit_band(skill) -> BandFit:
-    """Choose kappa and gamma of a learned-covariance skill by exact leave-one-out.
+    """Choose the band (kappa, gamma) and, among :func:`_mean_settings`, the mean's length
+    scales and sigma_s^2 of a learned-covariance skill by exact leave-one-out; measure the
+    context's use against the context-free mean (:data:`FLAT_FACTOR`).
 
     Parameters
     ----------
@@ -153,24 +212,13 @@ def fit_band(skill) -> BandFit:
         raise ValueError(f"Expected at least 3 demonstrations to hold one out, got {m}")
     indices = _held_out(m)
     best = None
-    for factor in LENGTH_SCALE_FACTORS:
-        kernel = _scaled_length_scales(skill.kernel_, factor)
-        held = []
-        for index in indices:
-            fold = copy.deepcopy(skill)
-            fold.gp.set_hyperparameters(kernel=kernel)
-            fold.remove_demonstration(int(index))
-            held.append((int(index), fold))
-        for pseudo_count in PSEUDO_COUNTS:
-            truths, means, parts, observations = _fold_predictions(skill, held,
-                                                                   float(pseudo_count))
-            squared_errors = (truths - means) ** 2
-            scale, value = _best_scale(squared_errors, parts, observations)
-            if best is None or value < best[0]:
-                best = (value, float(pseudo_count), scale, squared_errors, kernel)
-    value, pseudo_count, scale, squared_errors, kernel = best
-    trajectories = np.array([d.trajectory for d in skill.demonstrations])
-    others_mean = (trajectories.sum(axis=0)[None] - trajectories[indices]) / (m - 1)
-    free_errors = (trajectories[indices] - others_mean) ** 2
-    ratio = float(squared_errors.sum() / max(free_errors.sum(), 1e-300))
-    return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel)
+    for kernel, noise in _mean_settings(skill):
+        (value, pseudo_count, scale), squared_errors = _score(
+            skill, _folds(skill, indices, kernel, noise))
+        if best is None or value < best[0]:
+            best = (value, pseudo_count, scale, squared_errors, kernel, noise)
+    value, pseudo_count, scale, squared_errors, kernel, noise = best
+    flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)
+    _, flat_errors = _score(skill, _folds(skill, indices, flat, skill.noise_))
+    ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
+    return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)

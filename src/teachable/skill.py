@@ -36,7 +36,7 @@ from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
-from .band_fit import fit_band
+from .band_fit import fit_band, minimum_evidence
 from .hyperparameters import fit_skill, warn_untrusted
 from .many_contexts import ManyContextsMixin
 from .normalization import Standardization
@@ -456,18 +456,20 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
     def _fit_band(self) -> tuple[str, ...]:
         """kappa and gamma by leave-one-out (:func:`~teachable.band_fit.fit_band`); the
         reasons the gate must not trust the result."""
-        if len(self._demonstrations) < 3:
+        m, needed = len(self._demonstrations), minimum_evidence(self.n_context_dims)
+        too_few = () if m >= needed else (
+            f"{m} demonstrations: fewer than {needed} cannot show how the paths change with a "
+            f"{self.n_context_dims}-dimensional context",)
+        if m < 3:
             self._set_band(self.pseudo_count, 1.0)
-            return (f"{len(self._demonstrations)} demonstration(s): fewer than 3 leave no "
-                    f"held-out evidence for the band",)
+            return too_few
         band = fit_band(self)
-        if band.kernel is not self.gp.kernel_:
-            self._gp_call(self.gp.set_hyperparameters, band.kernel)
+        self._gp_call(self.gp.set_hyperparameters, band.kernel, band.noise)
         self._set_band(band.pseudo_count, band.band_scale)
         if band.uses_context:
-            return ()
-        return (f"the context does not predict the paths (leave-one-out path error "
-                f"{band.error_ratio:.2f}x the context-free mean's)",)
+            return too_few
+        return too_few + (f"the context does not predict the paths (leave-one-out path error "
+                          f"{band.error_ratio:.2f}x the context-free mean's)",)
 
     def log_marginal_likelihood(self) -> float:
         """Log marginal likelihood of the weights under the current hyperparameters (the

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import _scalar, check_int, check_nonnegative, check_positive
+from ..bands import spread_factor
 
 __all__ = ["AcceptanceTest", "Verdicts", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE",
            "false_certainty", "acceptance_threshold", "averaging_threshold"]
@@ -187,11 +188,14 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
                          random_state: int = 0) -> float:
     """The gate's threshold calibrated to the user's test: the ``unc_max`` below which the
     model's own band gives the predicted mean path at least ``confidence`` probability of
-    passing ``test``'s end-point and path-RMSE criteria (beyond the thesis; issue 13).
+    passing ``test``'s end-point and path-RMSE criteria (beyond the thesis).
 
     Under the model the teacher's path to ``c`` is the predicted mean plus an error
     ``e ~ N(0, s^2(c) Phi B Phi^T)`` (the epistemic band of :attr:`Prediction.variance`
     without sigma_ProMP^2, which is the demonstrations' per-step noise, not the teacher's path).
+    With a learned ``B`` (estimated, with its scale, from the m demonstrations) the error is a
+    multivariate Student-t with m - 1 degrees of freedom and the same variance: with three
+    demonstrations its tails are far heavier than a Gaussian's, and the threshold says so.
     The covariance is ``s^2(c)`` times one matrix for every context, so the probability of
     passing falls with ``s(c)`` alone: for a draw ``z`` of ``e / s``, the path passes iff
     ``s <= s*(z) = min(tol_end / |z_T|, tol_rmse / rmse(z))``. The threshold's ``s`` is the
@@ -255,7 +259,12 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     path_unit = np.einsum("tn,ndme,sm->tdse", p.basis, blocks, p.basis).reshape(T * D, T * D)
     values, vectors = np.linalg.eigh(path_unit)             # PSD, often singular: no Cholesky
     root = vectors * np.sqrt(np.clip(values, 0.0, None))
-    z = np.random.default_rng(random_state).standard_normal((int(n_samples), T * D))
+    rng = np.random.default_rng(random_state)
+    z = rng.standard_normal((int(n_samples), T * D))
+    dof = _degrees_of_freedom(skill)
+    if dof is not None:      # B and its scale estimated from m items: a Student-t, m - 1 dof
+        z = z * np.sqrt(dof / rng.chisquare(dof, int(n_samples)))[:, None] / np.sqrt(
+            spread_factor(skill.n_demonstrations, "learned"))
     draws = (z @ root.T).reshape(-1, T, D)
     end = np.linalg.norm(draws[:, -1], axis=1)
     rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
@@ -264,9 +273,18 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
 
 
+def _degrees_of_freedom(skill) -> int | None:
+    """m - 1 for a learned weight covariance (whose band is then a Student-t: the draws are
+    t-distributed with the band's spread factor, its variance, taken out), None for the thesis'
+    fixed ``B = I`` (Gaussian draws)."""
+    if skill.weight_covariance != "learned" or skill.n_demonstrations < 2:
+        return None
+    return skill.n_demonstrations - 1
+
+
 def averaging_threshold(skill, n_averaged: float) -> float:
     """The gate's threshold at which the model must have averaged ``n_averaged``
-    demonstrations' worth (beyond the thesis; issue 13): the ``unc_max`` below which the
+    demonstrations' worth (beyond the thesis): the ``unc_max`` below which the
     posterior variance of a context's weights, s^2(c), is at most sigma_s^2 / n_averaged.
 
     k demonstrations of one context leave s^2 = (1 / sigma_k^2 + k / sigma_s^2)^-1 < sigma_s^2 / k
