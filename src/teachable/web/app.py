@@ -46,7 +46,7 @@ from .limits import (
 from .middleware import BodyLimit, HeadAsGet
 from .page import TeachingPage
 from .routes import STATIC, router
-from .security import HostGuard, HostPolicy, SameOrigin, TokenGuard
+from .security import CrossSiteGuard, HostGuard, HostPolicy, SameOrigin, TokenGuard
 
 __all__ = ["create_app", "open_or_create", "TeachingPage", "default_skill_config",
            "default_goals", "MAX_SAMPLES", "MAX_BODY_BYTES", "COORDINATE_LIMIT", "MAX_GOALS",
@@ -136,10 +136,11 @@ def create_app(store_path, *, goals=None, n_goals: int = N_GOALS, seed: int = 0,
 
 def _add_guards(app: FastAPI, allowed_hosts, token: str | None) -> None:
     """The middleware, added innermost first: a request meets the Host guard, the token, the
-    Origin guard, the body limit and HEAD handling, in this order."""
+    cross-site guard, the Origin guard, the body limit and HEAD handling, in this order."""
     app.add_middleware(HeadAsGet)
     app.add_middleware(BodyLimit, limit=MAX_BODY_BYTES)
     app.add_middleware(SameOrigin)
+    app.add_middleware(CrossSiteGuard)
     if token is not None:
         app.add_middleware(TokenGuard, token=token)
     if allowed_hosts is not None:

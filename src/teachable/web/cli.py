@@ -68,11 +68,12 @@ def run(args) -> int:
         raise ImportError(f"teachable serve needs FastAPI and uvicorn ({error}): "
                           f"pip install 'teachable[web]'") from None
     from ..store import StoreError
-    from .security import HostPolicy, resolve_binding
+    from .protocol import GuardedH11Protocol, connection_limit
+    from .security import HostPolicy, login_link, resolve_binding
 
     binding = resolve_binding(args.host)
     _check_exposure(args, binding)
-    if not args.store.exists() and not args.create:
+    if not _check_store_access(args.store) and not args.create:
         raise ValueError(f"--store {args.store}: no store there. Pass --create to start a new, "
                          f"empty one; if it existed, it was moved or deleted, and nothing was "
                          f"created in its place")
@@ -89,13 +90,47 @@ def run(args) -> int:
         sock.close()
         if isinstance(error, StoreError):
             raise ValueError(str(error)) from None
+        if isinstance(error, PermissionError):
+            raise ValueError(f"--store {args.store}: permission denied "
+                             f"({error.strerror or error})") from None
         raise
     url = binding.url(sock.getsockname()[1])
-    opened = f"{url}?token={args.token}" if args.token else url
+    opened = login_link(url, args.token) if args.token else url
     print(f"teachable: serving {args.store} at {url} (open {opened}; Ctrl+C stops)", flush=True)
-    config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=SHUTDOWN_GRACE)
+    GuardedH11Protocol.limit = connection_limit()
+    config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=SHUTDOWN_GRACE,
+                            http=GuardedH11Protocol, ws="none")
     uvicorn.Server(config).run(sockets=[sock])
     return 0
+
+
+def _check_store_access(store: Path) -> bool:
+    """Whether ``store`` exists; a store this user cannot reach or cannot write is refused
+    here, before anything is opened (SQLite would open a read-only file read-only, and the
+    first demonstration would fail).
+
+    Raises
+    ------
+    ValueError
+        Naming ``--store``, if its folder cannot be searched, or the file or its folder (where
+        SQLite keeps its journal) cannot be written by this user.
+    """
+    folder = store.parent if str(store.parent) else Path(".")
+    try:
+        store.stat()
+    except FileNotFoundError:
+        return False
+    except PermissionError:
+        raise ValueError(f"--store {store}: permission denied: this user cannot search the "
+                         f"folder {folder} to reach the store") from None
+    except OSError as error:
+        raise ValueError(f"--store {store}: cannot reach it ({error.strerror or error})") from None
+    for path, what in ((store, "the file"), (folder, "its folder (for SQLite's journal)")):
+        if not os.access(path, os.W_OK, effective_ids=os.access in os.supports_effective_ids):
+            raise ValueError(f"--store {store}: permission denied: this user cannot write "
+                             f"{what}, so nothing taught on the page could be recorded; make "
+                             f"it writable, or serve a copy (teachable export or cp)")
+    return True
 
 
 def _check_exposure(args, binding) -> None:

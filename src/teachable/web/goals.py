@@ -70,6 +70,12 @@ class PageGoals:
     def __len__(self) -> int:
         return len(self.contexts)
 
+    @property
+    def revision(self) -> tuple[int, ...] | None:
+        """The ids of the goals in the store (None while the set was never written): changes
+        with every edit of the store's goal set."""
+        return None if self._ids is None else tuple(self._ids)
+
     def sync(self) -> None:
         """Read the goal set again (another process may have edited it).
 

@@ -44,3 +44,9 @@ RETRY_AFTER = 1
 #: Most seconds uvicorn waits for open requests after SIGTERM or Ctrl+C (more than the two lock
 #: waits a request may have, so that a waiting request gets its answer, not a cancellation).
 SHUTDOWN_GRACE = 2.5
+#: Most seconds a connection may take to send a request's headers (from its opening, or from
+#: the end of its previous answer); then the server closes it (against slow-header clients).
+HEADER_TIMEOUT = 5.0
+#: Most connections open at once (fewer when the open-file limit is low: half of it); one more
+#: closes the connection that has waited longest for its request's headers.
+MAX_CONNECTIONS = 64

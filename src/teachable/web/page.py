@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 import threading
-import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,18 +20,29 @@ import numpy as np
 
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
-from ..store import SkillStore
+from ..store import SkillStore, StoreError
 from ..teaching.recorders import StoreRecorder
 from ..teaching.requests import REQUEST_STRATEGIES
 from ..teaching.safety import gate_certain
 from ..teaching.session import TeachingSession
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
+from .cache import HeatmapGrids, LastAnswer
 from .errors import Busy, Conflict
 from .goals import PageGoals
 from .limits import GOAL_RADIUS, LOCK_WAIT, RETRY_AFTER, SHEET, STATE_HISTORY
 from .models import DemonstrationIn, ExploreIn, GoalIn, RefinementIn
 
 __all__ = ["TeachingPage"]
+
+
+def _shape_problem(store: SkillStore) -> str | None:
+    """Why the page cannot teach the store's skill (contexts or trajectories not 2-D), or
+    None."""
+    for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
+        if value not in (None, 2):
+            return (f"the page teaches 2-D drawing skills: expected a store with 2-D {name}s, "
+                    f"got {value}-D {name}s")
+    return None
 
 
 class TeachingPage:
@@ -61,20 +71,17 @@ class TeachingPage:
         self.unc_max = float(unc_max)
         self.seed = int(seed)
         self.lock = threading.RLock()
-        for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
-            if value not in (None, 2):
-                raise ValueError(f"the page teaches 2-D drawing skills: expected a store with "
-                                 f"2-D {name}s, got {value}-D ones in {store.path}")
+        problem = _shape_problem(store)
+        if problem is not None:
+            raise ValueError(f"{problem} in {store.path}")
         config = store.config
         if config.get("n_dims") not in (None, 2):
             raise ValueError(f"the page teaches 2-D drawing skills: expected a store with 2-D "
                              f"trajectories, got n_dims = {config.get('n_dims')} in {store.path}")
         self._empty_skill = Skill.from_config({**config, "n_dims": 2})
         self._goals = PageGoals(store, goals)
-        # The heat map's grid as a candidate set of the live skill (n, a weak reference to the
-        # skill, the set): after each new item it costs O(n^2 m), not O(n^2 m^2). One grid is
-        # kept, so a client asking for many sizes cannot pile up n^2 x m arrays.
-        self._heatmap_grid: tuple[int, weakref.ref, CandidateSet] | None = None
+        self._heatmaps = HeatmapGrids()          # repeated heat maps and downloads: look-ups
+        self._download = LastAnswer()
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -90,6 +97,11 @@ class TeachingPage:
             raise Busy(f"the page is busy with other requests (waited {LOCK_WAIT:g} s): retry "
                        f"in {RETRY_AFTER} s")
         try:
+            problem = _shape_problem(self.store)     # another process may have recorded
+            if problem is not None:
+                raise StoreError(f"{self.store.path.name}: {problem} (recorded by another "
+                                 f"process, e.g. teachable import): serve a store of the 2-D "
+                                 f"drawing skill")
             self._goals.sync()
             yield
         finally:
@@ -225,23 +237,34 @@ class TeachingPage:
             (x0, y0), (x1, y1) = SHEET
             xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
             ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
-            held = self._heatmap_grid
-            if held is None or held[0] != n or held[1]() is not skill:
-                grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
-                held = self._heatmap_grid = (n, weakref.ref(skill), skill.candidate_set(grid))
-            values = held[2].uncertainty().reshape(n, n)
-            # the colour scale: from a demonstrated context (s^2 = 0) to the prior
-            low = float(skill.uncertainty_from_weight_variance(0.0)[0])
-            prior = skill.gp.kernel_diag(np.zeros((1, 2)))
-            high = float(skill.uncertainty_from_weight_variance(prior)[0])
-            return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
-                    "unc_max": self.unc_max, "low": low, "high": max(high, low)}
+            grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
+
+            def compute(candidates: CandidateSet) -> dict:
+                values = candidates.uncertainty().reshape(n, n)
+                # the colour scale: from a demonstrated context (s^2 = 0) to the prior
+                low = float(skill.uncertainty_from_weight_variance(0.0)[0])
+                prior = skill.gp.kernel_diag(np.zeros((1, 2)))
+                high = float(skill.uncertainty_from_weight_variance(prior)[0])
+                return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
+                        "unc_max": self.unc_max, "low": low, "high": max(high, low)}
+
+            return self._heatmaps.answer(skill, n, grid, self._n_events(), compute)
+
+    def _revision(self) -> tuple:
+        """What the store's file holds, as far as the page can change it: the log (its last
+        event) and the goal set (its ids)."""
+        return self._n_events(), self._goals.revision
 
     def download(self) -> bytes:
         """A consistent copy of the store (SQLite's backup), written to a temporary file that
-        is deleted before this returns."""
-        with self._locked(), tempfile.TemporaryDirectory(prefix="teachable-download-") as folder:
-            return self.store.backup(Path(folder) / "store.db").read_bytes()
+        is deleted before this returns; kept until the store changes, so a repeated download
+        costs a look-up."""
+        def backup() -> bytes:
+            with tempfile.TemporaryDirectory(prefix="teachable-download-") as folder:
+                return self.store.backup(Path(folder) / "store.db").read_bytes()
+
+        with self._locked():
+            return self._download.get(self._revision(), backup)
 
     # ------------------------------------------------------------------ writing
     def _record_out(self, item_id: int, source: str, context: np.ndarray, replaces,

@@ -15,13 +15,12 @@ import ipaddress
 import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
-from http.cookies import SimpleCookie
-from urllib.parse import parse_qs
+from urllib.parse import parse_qsl, quote
 
 from .errors import error_response
 
-__all__ = ["Binding", "resolve_binding", "HostPolicy", "HostGuard", "SameOrigin", "TokenGuard",
-           "CSRF_HEADER", "TOKEN_COOKIE"]
+__all__ = ["Binding", "resolve_binding", "HostPolicy", "HostGuard", "SameOrigin", "CrossSiteGuard",
+           "TokenGuard", "CSRF_HEADER", "TOKEN_COOKIE", "cookie_value", "login_link"]
 
 #: The header a script (or the page's own JavaScript) sends with a request that changes
 #: something when it sends no ``Origin``; an HTML form cannot set it.
@@ -219,23 +218,92 @@ class SameOrigin:
                 f"{origin.decode('latin-1')[:100]!r}")
 
 
+class CrossSiteGuard:
+    """ASGI middleware against other web sites making the page work: a request the browser
+    marks as coming from another site (``Sec-Fetch-Site: cross-site`` or ``same-site``, e.g.
+    another app on localhost) or as a no-cors subresource of another origin (an ``<img>``,
+    ``<script>`` or no-cors ``fetch``: ``Sec-Fetch-Mode: no-cors``, which the page's own
+    JavaScript never sends) is answered 403 before anything is read or computed. Exempt: the
+    page itself (``GET /`` and ``/static/``: a static file, and a link from another site must
+    open the page). Requests without these headers (scripts, older browsers) pass; the costly
+    answers are cached for them (:class:`~teachable.web.page.TeachingPage`)."""
+
+    REFUSED_SITES = {b"cross-site", b"same-site"}
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and not self._exempt(scope.get("path", "")):
+            message = self._refusal(_headers(scope))
+            if message is not None:
+                await error_response(403, "cross-site request refused", message)(
+                    scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+    @staticmethod
+    def _exempt(path: str) -> bool:
+        return path == "/" or path.startswith("/static/")
+
+    def _refusal(self, headers: dict[bytes, bytes]) -> str | None:
+        site = headers.get(b"sec-fetch-site", b"").strip().lower()
+        mode = headers.get(b"sec-fetch-mode", b"").strip().lower()
+        if site in self.REFUSED_SITES:
+            return (f"Sec-Fetch-Site: expected a request of this page (same-origin) or one the "
+                    f"user made (none), got {site.decode('latin-1')!r}: another web site "
+                    f"cannot make this server work")
+        if mode == b"no-cors":
+            return ("Sec-Fetch-Mode: expected a request of this page's scripts (cors, "
+                    "same-origin) or a navigation, got 'no-cors' (an image, script or no-cors "
+                    "fetch, which this page never sends)")
+        return None
+
+
+def cookie_value(header: bytes, name: str) -> bytes | None:
+    """The raw value of the first cookie called ``name`` in a ``Cookie`` header, or None.
+
+    Lenient, as browsers are: the header is split at ``;``, each part at its first ``=``, and a
+    part without a name, without ``=``, with spaces, quotes, JSON or bytes beyond ASCII (other
+    apps on the same host set such cookies, and cookies are shared across ports) is skipped,
+    never a reason to ignore the rest of the header.
+    """
+    wanted = name.encode("ascii")
+    for part in header.split(b";"):
+        key, equals, value = part.partition(b"=")
+        if equals and key.strip() == wanted:
+            value = value.strip()
+            if len(value) >= 2 and value[:1] == value[-1:] == b'"':
+                value = value[1:-1]
+            return value
+    return None
+
+
+def login_link(url: str, token: str) -> str:
+    """``url`` with ``?token=``, the token percent-encoded as UTF-8 (an ASCII link that works
+    for any token)."""
+    return f"{url}?token={quote(token, safe='')}"
+
+
 class TokenGuard:
-    """ASGI middleware: every request needs the token, as ``Authorization: Bearer <token>`` or
-    as the cookie :data:`TOKEN_COOKIE`, which ``GET /?token=<token>`` sets (HttpOnly,
-    SameSite=Strict) before it redirects to ``/``; otherwise 401."""
+    """ASGI middleware: every request needs the token, as ``Authorization: Bearer <token>``
+    (the token's UTF-8 bytes) or as the cookie :data:`TOKEN_COOKIE`, which ``GET /?token=<token>``
+    (percent-encoded UTF-8, :func:`login_link`) sets (HttpOnly, SameSite=Strict) before it
+    redirects to ``/``; otherwise 401."""
 
     def __init__(self, app, token: str) -> None:
         if not isinstance(token, str) or len(token) < 8:
             got = f"{len(token)} characters" if isinstance(token, str) else repr(type(token))
             raise ValueError(f"Expected token to be a string of at least 8 characters, got {got}")
         self.app = app
-        self.token = token.encode()
+        self.token = token.encode("utf-8")
+        # The cookie holds the token percent-encoded: ASCII, whatever the token's characters.
+        self.cookie = quote(token, safe="").encode("ascii")
 
-    def _matches(self, value: str | bytes | None) -> bool:
+    def _matches(self, value: bytes | None, expected: bytes | None = None) -> bool:
         if value is None:
             return False
-        value = value.encode("latin-1") if isinstance(value, str) else value
-        return hmac.compare_digest(value, self.token)
+        return hmac.compare_digest(value, self.token if expected is None else expected)
 
     async def __call__(self, scope, receive, send):
         if scope["type"] not in ("http", "websocket"):
@@ -243,13 +311,11 @@ class TokenGuard:
             return
         headers = _headers(scope)
         bearer = headers.get(b"authorization", b"").partition(b"Bearer ")[2]
-        cookie = SimpleCookie(headers.get(b"cookie", b"").decode("latin-1"))
-        held = cookie[TOKEN_COOKIE].value if TOKEN_COOKIE in cookie else None
-        if self._matches(bearer) or self._matches(held):
+        held = cookie_value(headers.get(b"cookie", b""), TOKEN_COOKIE)
+        if self._matches(bearer) or self._matches(held, self.cookie):
             await self.app(scope, receive, send)
             return
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        if scope.get("path") == "/" and self._matches((query.get("token") or [None])[0]):
+        if scope.get("path") == "/" and self._matches(self._query_token(scope)):
             await self._login(scope, receive, send)
             return
         response = error_response(401, "token required",
@@ -259,10 +325,20 @@ class TokenGuard:
                                   headers={"WWW-Authenticate": "Bearer"})
         await response(scope, receive, send)
 
+    @staticmethod
+    def _query_token(scope) -> bytes | None:
+        """The ``token`` of the query string, as the bytes its percent-encoding names (latin-1
+        maps each byte to one character and back)."""
+        query = scope.get("query_string", b"").decode("latin-1")
+        for key, value in parse_qsl(query, keep_blank_values=True, encoding="latin-1"):
+            if key == "token":
+                return value.encode("latin-1")
+        return None
+
     async def _login(self, scope, receive, send):
         from starlette.responses import RedirectResponse
 
         response = RedirectResponse("/", status_code=303)
-        response.set_cookie(TOKEN_COOKIE, self.token.decode("latin-1"), httponly=True,
+        response.set_cookie(TOKEN_COOKIE, self.cookie.decode("ascii"), httponly=True,
                             samesite="strict", path="/")
         await response(scope, receive, send)
