@@ -1,14 +1,28 @@
-"""The amplification load of issue 12.3: does a probe request stay fast while three clients send
-1 MiB bodies of 90,000 unknown keys?
+"""Amplification loads on ``teachable serve``: does the teacher's page stay fast while other
+clients make the server work?
 
-Starts ``teachable serve`` on a new store on 127.0.0.1 (a free port), measures the latency of a
-probe (``GET /api/state``) idle, then while three attacker threads each send the flood body back
-to back, then idle again; prints and writes (``--out``) the medians, their ratio, and the bytes
-the attackers sent and received. Before the fix one such body got a 7.9 MB answer in 1.4 s and
-three clients raised the probe from 14 ms to 2.1 s. The target: the loaded probe within 2x of the
-idle one. Not a test: nothing here runs in the suite.
+Two scenarios, each against ``teachable serve`` on 127.0.0.1 (a free port):
 
-    nice python benchmarks/bench_web_amplification.py \
+* ``flood`` (issue 12.3): the latency of a probe (``GET /api/state``) idle, then while three
+  clients send 1 MiB bodies of 90,000 unknown keys back to back, then idle again. Before the
+  fix one such body got a 7.9 MB answer in 1.4 s and three clients raised the probe from 14 ms
+  to 2.1 s.
+* ``cross-site``: a store of 150 items x 5,000 samples; the teacher's demonstrations
+  (``POST /api/demonstrations``, one every 0.1 s) idle, then under six loops a web site in the
+  same browser can run with ``<img>`` tags (three ``GET /api/store``, three ``GET /api/heatmap``
+  alternating n = 99 and 100), first as a browser marks them (``Sec-Fetch-Site: cross-site``,
+  ``Sec-Fetch-Mode: no-cors``: refused at once), then unmarked, as an older browser or a script
+  sends them (answered from the page's caches, recomputed once per new item), then idle again.
+  Before the fix the marked loops made demonstrations wait a median 0.47 s (download loops)
+  and 0.25 s (heat-map loops), 45x and 24x the idle 0.010 s.
+
+The target of both: the loaded median within 2x of the idle one (for the cross-site loops:
+marked ones; the unmarked ones are reported), no demonstration refused, no 5xx. Not a test:
+nothing here runs in the suite.
+
+    nice python benchmarks/bench_web_amplification.py --scenario flood \
+        --out benchmarks/measurements/web_amplification
+    nice python benchmarks/bench_web_amplification.py --scenario cross-site \
         --out benchmarks/measurements/web_amplification
 """
 
@@ -43,8 +57,8 @@ def flood_body() -> bytes:
 def start_server(folder: Path) -> tuple[subprocess.Popen, str]:
     process = subprocess.Popen(
         [sys.executable, "-m", "teachable", "serve", "--store", str(folder / "bench.db"),
-         "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+         "--create", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     line = process.stdout.readline()
     if " at http" not in line:
         process.kill()
@@ -90,18 +104,30 @@ def attack(url: str, body: bytes, stop: threading.Event, tally: dict, lock: thre
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--probes", type=int, default=40, help="probes per phase (default 40)")
-    parser.add_argument("--attackers", type=int, default=3)
-    parser.add_argument("--out", type=Path, help="folder for results.json and results.md")
+    parser.add_argument("--scenario", choices=["flood", "cross-site"], default="flood")
+    parser.add_argument("--probes", type=int, default=40,
+                        help="probes (flood) or demonstrations (cross-site) per phase")
+    parser.add_argument("--attackers", type=int, default=3, help="flood clients")
+    parser.add_argument("--items", type=int, default=150, help="cross-site: items in the store")
+    parser.add_argument("--samples", type=int, default=5000,
+                        help="cross-site: samples per item")
+    parser.add_argument("--out", type=Path, help="folder for the results (.json and .md)")
     args = parser.parse_args(argv)
-    body = flood_body()
     with tempfile.TemporaryDirectory(prefix="teachable-bench-") as folder:
+        if args.scenario == "cross-site":
+            from bench_web_cross_site import build_store, measure_cross_site, report_cross_site
+
+            build_store(Path(folder) / "bench.db", args.items, args.samples)
         process, url = start_server(Path(folder))
         try:
-            result = measure(url, body, args)
+            result = (measure_cross_site(url, args) if args.scenario == "cross-site"
+                      else measure(url, flood_body(), args))
         finally:
             process.terminate()
             process.wait(10)
+    if args.scenario == "cross-site":
+        report_cross_site(result, args.out)
+        return 0 if result["passed"] else 1
     report(result, args.out)
     return 0 if result["ratio"] <= 2.0 and not result["server_errors"] else 1
 
