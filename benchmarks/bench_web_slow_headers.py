@@ -48,6 +48,8 @@ def start_server(folder: Path) -> tuple[subprocess.Popen, str]:
         process.kill()
         raise SystemExit(f"teachable serve did not start: {line}{process.stdout.read()}")
     url = line.split(" at ", 1)[1].split()[0].rstrip("/")
+    # Drain the server's output: a full pipe would stop the server, not the slow clients.
+    threading.Thread(target=process.stdout.read, daemon=True).start()
     httpx.get(f"{url}/api/state", timeout=30)
     return process, url
 

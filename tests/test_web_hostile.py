@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -26,7 +27,7 @@ import pytest
 from conftest import stop_process
 from test_attacks_web import demo, serve
 
-from teachable.web.limits import HEADER_TIMEOUT
+from teachable.web.limits import BODY_TIMEOUT, HEADER_TIMEOUT
 
 
 def _port(served) -> int:
@@ -173,6 +174,9 @@ def test_slow_header_sockets_neither_hold_the_page_nor_stay_open(tmp_path):
     try:
         line = process.stdout.readline()
         assert " at http" in line, line
+        # Read the server's output on: a full pipe would stop the server, not the guard.
+        output: list[str] = []
+        threading.Thread(target=output.extend, args=(process.stdout,), daemon=True).start()
         port = urlsplit(line.split(" at ", 1)[1].split()[0]).port
         assert httpx.get(f"http://127.0.0.1:{port}/api/state", timeout=30).status_code == 200
         for _ in range(140):
@@ -204,10 +208,33 @@ def test_slow_header_sockets_neither_hold_the_page_nor_stay_open(tmp_path):
                 pass
         assert closed == len(sockets), f"{closed} of {len(sockets)} slow sockets closed"
         assert process.poll() is None
+        assert not any("Traceback" in line or "out of system resource" in line
+                       for line in output), "".join(output)[-2000:]
     finally:
         for sock in sockets:
             sock.close()
         stop_process(process)
+
+
+def test_a_body_that_trickles_is_answered_408_in_json(page):
+    """A POST that declares 1000 bytes and sends 10: answered 408 within BODY_TIMEOUT (plus
+    slack), not held open."""
+    with socket.create_connection(("127.0.0.1", _port(page)), timeout=BODY_TIMEOUT + 10) as sock:
+        start = time.monotonic()
+        sock.sendall(b"POST /api/demonstrations HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                     b"X-Teachable: 1\r\nContent-Type: application/json\r\n"
+                     b"Content-Length: 1000\r\n\r\n{\"context\"")
+        received = b""
+        while b"\r\n\r\n" not in received or not received.rstrip().endswith(b"}"):
+            chunk = sock.recv(4096)
+            if not chunk:
+                break
+            received += chunk
+        waited = time.monotonic() - start
+    head, _, body = received.partition(b"\r\n\r\n")
+    assert head.startswith(b"HTTP/1.1 408"), received[:300]
+    assert BODY_TIMEOUT - 1 < waited < BODY_TIMEOUT + 5, waited
+    assert "body: expected the whole body within" in json.loads(body)["message"]
 
 
 # ---------------------------------------------------------------------------- cookies, token

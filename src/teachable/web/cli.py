@@ -68,7 +68,7 @@ def run(args) -> int:
         raise ImportError(f"teachable serve needs FastAPI and uvicorn ({error}): "
                           f"pip install 'teachable[web]'") from None
     from ..store import StoreError
-    from .protocol import GuardedH11Protocol, connection_limit
+    from .protocol import ACCEPT_BATCH, GuardedH11Protocol, connection_limit
     from .security import HostPolicy, login_link, resolve_binding
 
     binding = resolve_binding(args.host)
@@ -99,7 +99,7 @@ def run(args) -> int:
     print(f"teachable: serving {args.store} at {url} (open {opened}; Ctrl+C stops)", flush=True)
     GuardedH11Protocol.limit = connection_limit()
     config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=SHUTDOWN_GRACE,
-                            http=GuardedH11Protocol, ws="none")
+                            http=GuardedH11Protocol, ws="none", backlog=ACCEPT_BATCH)
     uvicorn.Server(config).run(sockets=[sock])
     return 0
 

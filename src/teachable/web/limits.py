@@ -47,6 +47,8 @@ SHUTDOWN_GRACE = 2.5
 #: Most seconds a connection may take to send a request's headers (from its opening, or from
 #: the end of its previous answer); then the server closes it (against slow-header clients).
 HEADER_TIMEOUT = 5.0
-#: Most connections open at once (fewer when the open-file limit is low: half of it); one more
+#: Most seconds a request's body may take to arrive whole (then 408).
+BODY_TIMEOUT = 10.0
+#: Most connections open at once (fewer when the open-file limit is low: a quarter of it); one more
 #: closes the connection that has waited longest for its request's headers.
 MAX_CONNECTIONS = 64

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
+import time
+
 from .errors import error_response
-from .limits import MAX_BODY_BYTES, MAX_SEPARATORS
+from .limits import BODY_TIMEOUT, MAX_BODY_BYTES, MAX_SEPARATORS
 
 __all__ = ["BodyLimit", "HeadAsGet"]
 
@@ -11,13 +14,15 @@ __all__ = ["BodyLimit", "HeadAsGet"]
 class BodyLimit:
     """ASGI middleware: refuse request bodies over ``limit`` bytes (read at most ``limit + 1``
     bytes, whatever Content-Length claims) or with more than ``separators`` commas (before
-    the JSON is parsed, so that a body of 90,000 keys costs a byte count) with 413."""
+    the JSON is parsed, so that a body of 90,000 keys costs a byte count) with 413, and a body
+    that has not arrived whole within ``timeout`` seconds with 408."""
 
     def __init__(self, app, limit: int = MAX_BODY_BYTES,
-                 separators: int = MAX_SEPARATORS) -> None:
+                 separators: int = MAX_SEPARATORS, timeout: float = BODY_TIMEOUT) -> None:
         self.app = app
         self.limit = limit
         self.separators = separators
+        self.timeout = timeout
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -29,8 +34,15 @@ class BodyLimit:
             await self._refuse(scope, receive, send, f"{int(declared)} bytes declared")
             return
         chunks, size, more = [], 0, True
+        deadline = time.monotonic() + self.timeout
         while more:
-            message = await receive()
+            try:
+                message = await asyncio.wait_for(receive(), deadline - time.monotonic())
+            except TimeoutError:
+                await error_response(408, "request timeout", f"body: expected the whole body "
+                                     f"within {self.timeout:g} s, got {size} bytes")(
+                    scope, receive, send)
+                return
             if message["type"] == "http.disconnect":
                 return
             chunk = message.get("body", b"")

@@ -8,8 +8,10 @@ uvicorn waits for a request's headers without end and answers a request h11 cann
   seconds of its opening (or of the end of its previous answer), so slow-header clients cannot
   hold connections and file descriptors;
 * keeps at most :func:`connection_limit` connections open: one more closes the connection that
-  has waited longest for its request's headers (a connection whose request runs is never
-  closed), so that new clients, the teacher's page among them, are still served;
+  has waited longest for its request's headers or body (a connection whose request runs is
+  never closed; a body has :data:`~teachable.web.limits.BODY_TIMEOUT` seconds, see
+  :class:`~teachable.web.middleware.BodyLimit`), so that new clients, the teacher's page among
+  them, are still served;
 * answers a request h11 refuses (two ``Host`` headers, no ``Host`` in HTTP/1.1, a bad
   ``Content-Length``, a header block over h11's 16 kB) with the page's JSON error shape,
   ``{"error": "invalid HTTP request", "message": "HTTP: ..."}``, status 400 (431 for headers too
@@ -29,19 +31,25 @@ from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from .limits import HEADER_TIMEOUT, MAX_CONNECTIONS
 
-__all__ = ["GuardedH11Protocol", "connection_limit"]
+__all__ = ["GuardedH11Protocol", "connection_limit", "ACCEPT_BATCH"]
 
 #: Seconds a refused connection is still read (and the data discarded) before it is closed.
 LINGER = 1.0
 
 
+#: Most connections accepted in one turn of the event loop (uvicorn's ``backlog``, also the
+#: listening socket's queue): a burst of connections is accepted in steps of this size, so the
+#: connection bound acts before the open-file limit is reached.
+ACCEPT_BATCH = 32
+
+
 def connection_limit() -> int:
-    """:data:`MAX_CONNECTIONS`, or half of the process's open-file limit if that is lower (the
-    other half is left to the store, the log and the worker threads)."""
+    """:data:`MAX_CONNECTIONS`, or a quarter of the process's open-file limit if that is lower
+    (the rest is left to a burst of accepts, to the store, the log and the worker threads)."""
     soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
     if soft == resource.RLIM_INFINITY:
         return MAX_CONNECTIONS
-    return max(4, min(MAX_CONNECTIONS, soft // 2))
+    return max(4, min(MAX_CONNECTIONS, soft // 4))
 
 
 class _Connection(h11.Connection):
@@ -69,6 +77,7 @@ class GuardedH11Protocol(H11Protocol):
         self.conn = _Connection(h11.SERVER, self.conn._max_incomplete_event_size)
         self.waiting_since: float | None = None      # waiting for a request head since
         self._header_timer = None
+        self.body_since = 0.0                         # the current request's head arrived at
         self._lingering = False
 
     # ------------------------------------------------------------------ the header deadline
@@ -98,6 +107,17 @@ class GuardedH11Protocol(H11Protocol):
         super().handle_events()
         if self.cycle is not cycle and self.cycle is not None:   # a request head arrived
             self._cancel_header_timer()
+            self.body_since = time.monotonic()
+
+    def _waiting_since(self) -> float | None:
+        """Since when this connection waits for a request's head or body (None: its request
+        has arrived, or is being answered)."""
+        if self.waiting_since is not None:
+            return self.waiting_since
+        cycle = self.cycle
+        if cycle is not None and cycle.more_body and not cycle.response_started:
+            return self.body_since
+        return None
 
     def on_response_complete(self) -> None:
         if not self.transport.is_closing():
@@ -110,15 +130,15 @@ class GuardedH11Protocol(H11Protocol):
 
     # ------------------------------------------------------------------ the connection bound
     def _evict_over_limit(self) -> None:
-        """Close the connection that has waited longest for its headers while more than
-        :attr:`limit` are open (this one only if no other is waiting)."""
+        """Close the connections that have waited longest for their headers or body while more
+        than :attr:`limit` are open."""
         open_ = [c for c in self.connections
                  if isinstance(c, GuardedH11Protocol) and not c.transport.is_closing()]
         excess = len(open_) - self.limit
         if excess <= 0:
             return
-        waiting = sorted((c for c in open_ if c.waiting_since is not None),
-                         key=lambda c: c.waiting_since)
+        waiting = sorted((c for c in open_ if c._waiting_since() is not None),
+                         key=lambda c: c._waiting_since())
         for connection in waiting[:excess]:
             connection.transport.close()
 
