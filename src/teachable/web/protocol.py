@@ -27,6 +27,7 @@ import time
 from http import HTTPStatus
 
 import h11
+from h11._connection import DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from .limits import HEADER_TIMEOUT, MAX_CONNECTIONS
@@ -74,7 +75,9 @@ class GuardedH11Protocol(H11Protocol):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self.conn = _Connection(h11.SERVER, self.conn._max_incomplete_event_size)
+        size = self.config.h11_max_incomplete_event_size
+        self.conn = _Connection(h11.SERVER, DEFAULT_MAX_INCOMPLETE_EVENT_SIZE if size is None
+                                else size)
         self.waiting_since: float | None = None      # waiting for a request head since
         self._header_timer = None
         self.body_since = 0.0                         # the current request's head arrived at
