@@ -331,11 +331,18 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     for start, away in (([8.0, 1.0], "3.2"), ([6.3, 0.0], "1.3")):
         s = np.linspace(0.0, 1.0, 25)[:, None]
         points = np.asarray(start) + s * (np.asarray(goals[3]) - start)
+        # The square flashes for 1.6 s: watched as it happens, not read afterwards (a loaded
+        # machine can take longer than that between the drag and a later read).
+        page.evaluate("""() => { window.flashed = false;
+            const square = document.getElementById('start');
+            new MutationObserver(() => { if (square.classList.contains('flash'))
+                window.flashed = true; }).observe(square, {attributes: true}); }""")
         drag(page, [client_point(page, x, y) for x, y in points])
         page.wait_for_function("document.getElementById('status').classList.contains('error')")
         text = page.text_content("#status")
         assert f"began {away} cm from the start" in text and "Not recorded" in text, text
-        assert "flash" in page.get_attribute("#start", "class")
+        assert page.evaluate("window.flashed")
+        page.wait_for_function("!document.getElementById('start').classList.contains('flash')")
         assert page.evaluate("window.teachable.view.selection") is None   # not a click either
         page.wait_for_timeout(300)
         assert page.evaluate("document.body.dataset.events") == "2"
