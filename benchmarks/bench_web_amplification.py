@@ -13,8 +13,8 @@ Two scenarios, each against ``teachable serve`` on 127.0.0.1 (a free port):
   alternating n = 99 and 100), first as a browser marks them (``Sec-Fetch-Site: cross-site``,
   ``Sec-Fetch-Mode: no-cors``: refused at once), then unmarked, as an older browser or a script
   sends them (answered from the page's caches, recomputed once per new item), then idle again.
-  Before the fix the marked loops made demonstrations wait a median 0.47 s (download loops)
-  and 0.25 s (heat-map loops), 45x and 24x the idle 0.010 s.
+  A server that answers such loops in full (no cross-site guard, no caches) makes the
+  demonstrations wait about 20x the idle median on the 2-core machine.
 
 The target of both: the loaded median within 2x of the idle one (for the cross-site loops:
 marked ones; the unmarked ones are reported), no demonstration refused, no 5xx. Not a test:

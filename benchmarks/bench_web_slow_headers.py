@@ -5,9 +5,9 @@ answered, and how fast, while 140 sockets each send a partial request and one he
 Starts ``teachable serve`` on a new store on 127.0.0.1 (a free port) with the open-file limit at
 128 (so 140 held sockets would exhaust it), measures the probe idle, under the slow clients and
 idle again; prints and writes (``--out``) the medians, their ratio, how many probes failed and
-how often the server closed a slow socket. Before the guarded protocol the probe timed out
-(10 s) after 35 s and recovered only when the slow sockets closed. The target: every probe
-answered, the loaded median within 2x of the idle one. Not a test: nothing here runs in the
+how often the server closed a slow socket. uvicorn's own h11 protocol, which waits for headers
+without end, lets such sockets exhaust the open files: the probe then times out (10 s) until
+they close. The target: every probe answered, the loaded median within 2x of the idle one. Not a test: nothing here runs in the
 suite.
 
     nice python benchmarks/bench_web_slow_headers.py --out benchmarks/measurements/web_slow_headers
