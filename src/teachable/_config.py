@@ -10,6 +10,7 @@ allocated, keys and types are checked, and kernels are rebuilt by
 from __future__ import annotations
 
 import json
+import math
 import numbers
 import zipfile
 
@@ -17,7 +18,7 @@ import numpy as np
 
 __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_CONFIG_BYTES",
            "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config",
-           "check_skill_arrays"]
+           "array_header", "npz_headers", "check_skill_headers", "check_skill_arrays"]
 
 #: Keys of a skill's settings beyond the core ones checked below, documented by
 #: :class:`~teachable.Skill`: passed on as they are (the skill checks their values; ``fitted``
@@ -204,46 +205,108 @@ def parse_skill_config(text, extra: tuple[str, ...] = ()) -> dict:
     return check_skill_config(config, extra)
 
 
-def _header(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], np.dtype]:
-    with archive.open(member) as handle:
-        version = np.lib.format.read_magic(handle)
-        if version == (1, 0):
-            shape, _, dtype = np.lib.format.read_array_header_1_0(handle)
-        else:
-            shape, _, dtype = np.lib.format.read_array_header_2_0(handle)
-    return shape, dtype
+def _shape_text(shape) -> str:
+    text = repr(tuple(shape))
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
-def check_skill_arrays(data: np.lib.npyio.NpzFile, config: dict) -> None:
-    """Check the arrays of a skill file from their headers, before any is read.
+def array_header(handle, name: str, available: int,
+                 max_elements: int = MAX_ARRAY_ELEMENTS) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype a ``.npy`` stream declares, read from its header alone.
 
     Parameters
     ----------
-    data : NpzFile
-        ``np.load(path)`` of a file written by :meth:`Skill.save`.
-    config : dict
-        Its checked settings (``n_steps``).
+    handle : binary file
+        Positioned at the start of the ``.npy`` data (a file, or a member of an ``.npz``).
+    name : str
+        What the array is, for the messages.
+    available : int
+        Bytes the stream holds (the file's size, or the member's uncompressed size).
+    max_elements : int
+        Most values accepted.
 
     Raises
     ------
     ValueError
-        For an array larger than :data:`MAX_ARRAY_ELEMENTS`, of a dtype other than numbers,
-        or ``contexts`` (n, K) and ``trajectories`` (n, n_steps, D) that do not match.
+        For a header that cannot be read, a shape of more than ``max_elements`` values, or a
+        shape whose values need more bytes than ``available``: nothing large is allocated.
+    """
+    try:
+        version = np.lib.format.read_magic(handle)
+        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                else np.lib.format.read_array_header_2_0)
+        shape, _, dtype = read(handle)
+    except (ValueError, OSError, EOFError, SyntaxError, OverflowError, MemoryError,
+            zipfile.BadZipFile) as error:
+        raise ValueError(f"Expected {name} to be a readable .npy array, got a header that is "
+                         f"not: {str(error)[:200]}") from None
+    if not all(isinstance(dim, int) and dim >= 0 for dim in shape):
+        raise ValueError(f"Expected {name} with a shape of non-negative integers, got "
+                         f"{_shape_text(shape)}")
+    n_values = math.prod(shape)
+    if n_values > max_elements:
+        raise ValueError(f"Expected at most {max_elements} values in an array, got {name} of "
+                         f"shape {_shape_text(shape)}")
+    if n_values * dtype.itemsize > available - handle.tell():
+        raise ValueError(f"Expected {name} to hold the {n_values} values of {dtype} its header "
+                         f"declares (shape {_shape_text(shape)}), got only {available} bytes")
+    return shape, dtype
+
+
+def npz_headers(archive: zipfile.ZipFile, what: str,
+                max_elements: int = MAX_ARRAY_ELEMENTS) -> dict[str, tuple]:
+    """:func:`array_header` of every member of an ``.npz`` archive: ``{name: (shape, dtype)}``
+    (names without ``.npy``); ``what`` names the file in the messages."""
+    headers = {}
+    for info in archive.infolist():
+        name = info.filename.removesuffix(".npy")
+        try:
+            with archive.open(info) as handle:
+                headers[name] = array_header(handle, repr(name), info.file_size,
+                                             max_elements)
+        except (OSError, zipfile.BadZipFile, RuntimeError, NotImplementedError) as error:
+            raise ValueError(f"Expected {what} with readable arrays, got {name!r}: "
+                             f"{error}") from None
+    return headers
+
+
+def check_skill_headers(archive: zipfile.ZipFile, what: str) -> dict[str, tuple[int, ...]]:
+    """Check a skill file's arrays from their headers, before any is read.
+
+    Returns
+    -------
+    shapes : dict
+        Each array's shape, by name.
+
+    Raises
+    ------
+    ValueError
+        For an array larger than :data:`MAX_ARRAY_ELEMENTS` or than the file holds, a
+        ``config`` that is not one string of at most :data:`MAX_CONFIG_BYTES` characters, or
+        other arrays of a dtype other than numbers.
     """
     shapes = {}
-    for member in data.zip.namelist():
-        name = member.removesuffix(".npy")
-        try:
-            shape, dtype = _header(data.zip, member)
-        except (ValueError, OSError, zipfile.BadZipFile) as error:
-            raise ValueError(f"Expected a skill file with readable arrays, got {name!r}: "
-                             f"{error}") from None
-        if int(np.prod(shape, dtype=float)) > MAX_ARRAY_ELEMENTS:
-            raise ValueError(f"Expected arrays of at most {MAX_ARRAY_ELEMENTS} values in a "
-                             f"skill file, got {name!r} of shape {shape}")
-        if name != "config" and dtype.kind not in "fiu":
+    for name, (shape, dtype) in npz_headers(archive, what).items():
+        if name == "config":
+            if shape != () or dtype.kind != "U" or dtype.itemsize > 4 * MAX_CONFIG_BYTES:
+                raise ValueError(f"Expected 'config' to be one string of at most "
+                                 f"{MAX_CONFIG_BYTES} characters, got shape "
+                                 f"{_shape_text(shape)} of dtype {dtype}")
+        elif dtype.kind not in "fiu":
             raise ValueError(f"Expected {name!r} to hold real numbers, got dtype {dtype}")
         shapes[name] = shape
+    return shapes
+
+
+def check_skill_arrays(shapes: dict[str, tuple[int, ...]], config: dict) -> None:
+    """Check that a skill file's arrays (:func:`check_skill_headers`) fit its settings.
+
+    Raises
+    ------
+    ValueError
+        For ``contexts`` (n, K) and ``trajectories`` (n, n_steps, D) that do not match, or
+        ``noise_scales`` not of shape (n,).
+    """
     contexts, trajectories = shapes.get("contexts"), shapes.get("trajectories")
     if contexts is None or trajectories is None:
         return                                   # the loader names the missing array

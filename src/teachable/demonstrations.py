@@ -17,7 +17,11 @@ from .gp.candidates import CandidateSet
 from .gp.solver import NotPositiveDefiniteError
 from .normalization import estimate_standardization
 
-__all__ = ["Demonstration", "DemonstrationsMixin"]
+__all__ = ["Demonstration", "DemonstrationsMixin", "MAX_WEIGHT"]
+
+#: Largest magnitude of a ProMP weight (data units) a skill accepts: the GP and the learned
+#: weight covariance form sums of the weights' squares, which must stay finite.
+MAX_WEIGHT = 1e150
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,20 @@ class Demonstration:
     noise_scale: float = 1.0
 
 
+def _check_encodable(on_phase: np.ndarray, weights: np.ndarray) -> None:
+    """Refuse a trajectory whose phase samples or ProMP weights (n_basis, n_dims) overflow or
+    exceed :data:`MAX_WEIGHT`: finite samples can still be too large to encode (a NaN is
+    refused earlier, by the trajectory's check)."""
+    if np.all(np.isfinite(on_phase)) and np.all(np.abs(weights) <= MAX_WEIGHT):
+        return
+    finite = np.all(np.isfinite(on_phase)) and np.all(np.isfinite(weights))
+    got = (f"weights reach {float(np.max(np.abs(weights))):g}" if finite
+           else "resampling or weights overflow")
+    raise ValueError(f"Expected a trajectory the skill can encode with finite ProMP weights "
+                     f"of magnitude at most {MAX_WEIGHT:g}, got one whose {got} (largest "
+                     f"|sample| {float(np.max(np.abs(on_phase))):g})")
+
+
 class DemonstrationsMixin:
     """Adding, replacing and removing a :class:`teachable.Skill`'s demonstrations (the skill
     provides ``encoder``, ``gp``, ``normalize``, ``context_phase``, ``dim_names``,
@@ -58,8 +76,10 @@ class DemonstrationsMixin:
         if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
             raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
                              f"(context_phase: it is a position), got {context.shape}")
-        on_phase = self.encoder.to_phase(trajectory, times)
-        weights = self.encoder.encode_on_phase(on_phase)
+        with np.errstate(over="ignore", invalid="ignore"):
+            on_phase = self.encoder.to_phase(trajectory, times)
+            weights = self.encoder.encode_on_phase(on_phase)
+        _check_encodable(on_phase, weights)
         for array in (context, on_phase, weights):
             array.flags.writeable = False
         return Demonstration(context, on_phase, weights, check_noise_scale(noise_scale))
@@ -79,12 +99,18 @@ class DemonstrationsMixin:
             self.gp.fit(np.zeros((0, 1)), np.zeros((0, 1)))
             return
         contexts = np.array([d.context for d in demonstrations])
-        standardization = estimate_standardization(
-            contexts, np.array([d.trajectory for d in demonstrations]),
-            self.encoder.encode_on_phase(np.ones((self.n_steps, 1)))[:, 0])
+        with np.errstate(over="ignore", invalid="ignore"):
+            standardization = estimate_standardization(
+                contexts, np.array([d.trajectory for d in demonstrations]),
+                self.encoder.encode_on_phase(np.ones((self.n_steps, 1)))[:, 0])
+            Y = np.array([standardization.to_model(d.weights).ravel() for d in demonstrations])
+        if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(standardization.context_scale))
+                and np.all(np.abs(Y) <= MAX_WEIGHT)):
+            raise ValueError("Expected demonstrations the skill can standardize with finite "
+                             "values (normalize=True), got contexts or trajectories so large "
+                             "that their spread overflows; the skill is unchanged")
         old_standardization, old_scale = self._standardization, self.gp.input_scale_
         self._standardization = standardization
-        Y = np.array([self._outputs(d.weights) for d in demonstrations])
         scales = np.array([d.noise_scale for d in demonstrations])
         try:
             self.gp.set_hyperparameters(input_scale=standardization.context_scale)

@@ -32,12 +32,14 @@ import csv
 import json
 import os
 import re
+import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from ._config import array_header, npz_headers
 from ._validation import check_context, check_positive, check_times, check_trajectory
 from .basis import phase as phase_grid
 from .skill import Prediction
@@ -137,58 +139,82 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
     demonstrations : list of RawDemonstration
         In the order of the file; ``context`` is None when there are no ``c`` columns.
     """
-    path = Path(path)
+    path = _readable_file(path)
     with path.open(newline="") as handle:
         reader = csv.reader(handle)
-        header = [name.strip() for name in next(reader, [])]
-        if "demo" not in header:
-            raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
-                             f"{header}")
-        x_columns = _numbered(header, _X, "x", path)
-        c_columns = _numbered(header, _C, "c", path)
-        if not x_columns:
-            raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} in {path}, got "
-                             f"{header}")
-        known = {"demo", "t"} | {header[i] for i in x_columns + c_columns}
-        unknown = [name for name in header if name not in known]
-        if unknown or len(set(header)) != len(header):
-            raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
-                             f"unknown or repeated columns {unknown or header}")
-        demo_column = header.index("demo")
-        t_column = header.index("t") if "t" in header else None
-        groups: dict[str, dict] = {}
-        current = None
-        for line_number, row in enumerate(reader, start=2):
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            if len(row) != len(header):
-                raise ValueError(f"Expected {len(header)} values on line {line_number} of "
-                                 f"{path}, got {len(row)}")
-            label = row[demo_column].strip()
-            if label != current and label in groups:
-                raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
-                                 f"{path}, but it appears again on line {line_number}")
-            current = label
-            group = groups.setdefault(label, {"x": [], "t": [], "c": None, "line": line_number})
+        try:
+            return _read_csv_rows(reader, path)
+        except csv.Error as error:
+            raise ValueError(f"Expected a CSV file of demonstrations, got {path}, which the "
+                             f"CSV reader refuses on line {reader.line_num}: {error}") from None
 
-            def number(column: int, line_number: int = line_number, row: list = row) -> float:
-                try:
-                    return float(row[column])
-                except ValueError:
-                    raise ValueError(f"Expected a number in column {header[column]!r} on line "
-                                     f"{line_number} of {path}, got {row[column]!r}") from None
 
-            group["x"].append([number(i) for i in x_columns])
-            if t_column is not None:
-                group["t"].append(number(t_column))
-            if c_columns:
-                context = [number(i) for i in c_columns]
-                if group["c"] is None:
-                    group["c"] = context
-                elif context != group["c"]:
-                    raise ValueError(f"Expected the same context on every row of demo "
-                                     f"{label!r} in {path}, got {context} on line "
-                                     f"{line_number} after {group['c']}")
+def _readable_file(path: str | os.PathLike) -> Path:
+    """``path`` as a Path, or a ValueError if it is a folder (a missing file is the open's
+    FileNotFoundError)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"Expected a file of demonstrations, got {path}, which is a folder")
+    return path
+
+
+def _csv_columns(header: list[str], path: Path) -> tuple[int, int | None, list, list]:
+    """The ``demo`` and ``t`` columns' positions (``t``: None if absent), the ``x`` and the
+    ``c`` columns', of a CSV header row."""
+    if "demo" not in header:
+        raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
+                         f"{header}")
+    x_columns = _numbered(header, _X, "x", path)
+    c_columns = _numbered(header, _C, "c", path)
+    if not x_columns:
+        raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} in {path}, got "
+                         f"{header}")
+    known = {"demo", "t"} | {header[i] for i in x_columns + c_columns}
+    unknown = [name for name in header if name not in known]
+    if unknown or len(set(header)) != len(header):
+        raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
+                         f"unknown or repeated columns {unknown or header}")
+    t_column = header.index("t") if "t" in header else None
+    return header.index("demo"), t_column, x_columns, c_columns
+
+
+def _read_csv_rows(reader, path: Path) -> list[RawDemonstration]:
+    """The demonstrations of a CSV file's rows (see :func:`load_demonstrations_csv`)."""
+    header = [name.strip() for name in next(reader, [])]
+    demo_column, t_column, x_columns, c_columns = _csv_columns(header, path)
+    groups: dict[str, dict] = {}
+    current = None
+    for line_number, row in enumerate(reader, start=2):
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"Expected {len(header)} values on line {line_number} of "
+                             f"{path}, got {len(row)}")
+        label = row[demo_column].strip()
+        if label != current and label in groups:
+            raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
+                             f"{path}, but it appears again on line {line_number}")
+        current = label
+        group = groups.setdefault(label, {"x": [], "t": [], "c": None, "line": line_number})
+
+        def number(column: int, line_number: int = line_number, row: list = row) -> float:
+            try:
+                return float(row[column])
+            except ValueError:
+                raise ValueError(f"Expected a number in column {header[column]!r} on line "
+                                 f"{line_number} of {path}, got {row[column]!r}") from None
+
+        group["x"].append([number(i) for i in x_columns])
+        if t_column is not None:
+            group["t"].append(number(t_column))
+        if c_columns:
+            context = [number(i) for i in c_columns]
+            if group["c"] is None:
+                group["c"] = context
+            elif context != group["c"]:
+                raise ValueError(f"Expected the same context on every row of demo "
+                                 f"{label!r} in {path}, got {context} on line "
+                                 f"{line_number} after {group['c']}")
     if not groups:
         raise ValueError(f"Expected at least one demonstration in {path}, got none")
     demonstrations = []
@@ -254,20 +280,8 @@ def load_demonstrations_npz(path: str | os.PathLike) -> list[RawDemonstration]:
     """Read demonstrations from ``.npz`` (keys ``trajectories`` or ``trajectory_<i>``, optional
     ``times``/``times_<i>``, ``contexts``, ``labels``) or from a ``.npy`` array of shape
     (n_demos, n_samples, n_dims). Never unpickles."""
-    path = Path(path)
-    try:
-        loaded = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as error:
-        raise ValueError(f"Expected an .npz or .npy file of demonstrations, could not read "
-                         f"{path}: {error}") from None
-    if isinstance(loaded, np.ndarray):
-        arrays = {"trajectories": loaded}
-    else:
-        try:
-            with loaded:
-                arrays = {key: loaded[key] for key in loaded.files}
-        except ValueError as error:  # object arrays would need pickle
-            raise ValueError(f"Expected numeric arrays in {path}: {error}") from None
+    path = _readable_file(path)
+    arrays = _read_arrays(path)
     indexed: dict[str, dict[int, np.ndarray]] = {"trajectory": {}, "times": {}}
     for key in list(arrays):
         if match := _NPZ_KEY.fullmatch(key):
@@ -311,6 +325,29 @@ def load_demonstrations_npz(path: str | os.PathLike) -> list[RawDemonstration]:
         except ValueError as error:
             raise ValueError(f"demonstration {i} of {path}: {error}") from None
     return demonstrations
+
+
+def _read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file by name, or of an ``.npy`` file as ``trajectories``; every
+    header is checked (:func:`teachable._config.array_header`) before an array is read."""
+    try:
+        if zipfile.is_zipfile(path):
+            with zipfile.ZipFile(path) as archive:
+                npz_headers(archive, str(path))
+        else:
+            with path.open("rb") as handle:
+                array_header(handle, "the array", path.stat().st_size)
+        loaded = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"Expected an .npz or .npy file of demonstrations, could not read "
+                         f"{path}: {error}") from None
+    if isinstance(loaded, np.ndarray):
+        return {"trajectories": loaded}
+    try:
+        with loaded:
+            return {key: loaded[key] for key in loaded.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"Expected numeric arrays in {path}: {error}") from None
 
 
 def _indexed(arrays: dict[int, np.ndarray], name: str, path) -> list[np.ndarray]:

@@ -9,11 +9,17 @@ new key has the old behaviour as its default).
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from ._config import check_skill_arrays, check_skill_config, parse_skill_config
+from ._config import (
+    check_skill_arrays,
+    check_skill_config,
+    check_skill_headers,
+    parse_skill_config,
+)
 from ._validation import check_positive
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 
@@ -89,20 +95,28 @@ def load_skill(cls, path: str | Path):
     """Read a skill written by :func:`save_skill`; the arrays' sizes are checked from their
     headers before anything is read."""
     try:
+        if not zipfile.is_zipfile(path):
+            raise ValueError("it is not an .npz archive (a zip file)")
         with np.load(Path(path), allow_pickle=False) as data:
+            shapes = check_skill_headers(data.zip, str(path))
             config = parse_skill_config(str(data["config"]), extra=("format_version",))
-            check_skill_arrays(data, config)
+            check_skill_arrays(shapes, config)
             contexts = data["contexts"]
             trajectories = data["trajectories"]
             scales = (data["noise_scales"] if "noise_scales" in data.files
                       else np.ones(len(contexts)))
-    except (OSError, KeyError, ValueError) as error:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"Expected a skill file written by Skill.save, could not read "
                          f"{path}: {error}") from None
     version = config.pop("format_version", None)
     if version != FORMAT_VERSION:
         raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
     skill = skill_from_config(cls, config)
-    for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
-        skill.add_demonstration(context, trajectory, noise_scale=float(scale))
+    for index, (context, trajectory, scale) in enumerate(
+            zip(contexts, trajectories, scales, strict=True)):
+        try:
+            skill.add_demonstration(context, trajectory, noise_scale=float(scale))
+        except ValueError as error:
+            raise ValueError(f"Expected a skill file written by Skill.save, got {path} whose "
+                             f"demonstration {index} the skill refuses: {error}") from None
     return skill
