@@ -60,9 +60,15 @@ def _store_errors(command):
     return wrapper
 
 
+#: Import sources named by a prefix (``real:scoop``): prefix -> reader of the rest of the name.
+SOURCE_READERS = {"real:": load_real_task}
+
+
 def _load(source: str) -> list[RawDemonstration]:
-    if source.startswith("real:"):
-        return load_real_task(source[len("real:"):])
+    """The demonstrations of one FILE argument: a prefixed source or a file."""
+    for prefix, read in SOURCE_READERS.items():
+        if source.startswith(prefix):
+            return read(source[len(prefix):])
     return load_demonstrations(source)
 
 
@@ -140,12 +146,21 @@ def _check_duplicates(store: SkillStore, items: list) -> None:
         seen[key] = f"{demo.label!r} of {source}"
 
 
-def _fit_new_store(config: dict, items: list, args) -> dict:
-    """The new store's settings with hyperparameters fitted to the imported items; each
-    hyperparameter that ends at a bound is printed as a warning."""
-    skill = Skill.from_config(config)
-    for _, demo, context in items:
-        skill.add_demonstration(context, demo.trajectory, demo.times)
+def _checked_skill(skill: Skill, items: list) -> Skill:
+    """``skill`` with every item added, the check the store repeats when it records them; a
+    refused item is named (and nothing is recorded)."""
+    for source, demo, context in tqdm(items, desc="checking", unit="demo", disable=None):
+        try:
+            skill.add_demonstration(context, demo.trajectory, demo.times)
+        except ValueError as error:
+            raise ValueError(f"the skill refuses demo {demo.label!r} of {source}, so nothing "
+                             f"is recorded: {error}") from None
+    return skill
+
+
+def _fit_new_store(skill: Skill, args) -> dict:
+    """The new store's settings with hyperparameters fitted to the imported items (held by
+    ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
@@ -168,9 +183,32 @@ def _print_warnings(caught, command: str, skill: Skill) -> None:
 
 @_store_errors
 def run_import(args) -> int:
+    """Record the files' demonstrations into the store, all of them or none: every one is
+    read and checked by the skill first, then they are recorded in one transaction (into a new
+    store: one that appears only once they are all in)."""
     store_path = Path(args.store)
     exists = store_path.exists()
-    # Read and check everything first: a bad file records nothing.
+    items = _read_items(args)
+    config = _skill_config(args, exists, items)
+    if config is not None:
+        skill = _checked_skill(Skill.from_config(config), items)
+        if len(items) >= 2 and not args.no_fit:
+            config = _fit_new_store(skill, args)
+        with SkillStore.create(store_path, config,
+                               fill=lambda store: _record(store, items, args)) as store:
+            ids, n_active = [item.id for item in store.items(active_only=False)], len(store)
+    else:
+        with SkillStore.open(store_path) as store:
+            _check_fits_store(store, items, args)
+            _checked_skill(store.build_skill(), items)
+            ids, n_active = _record(store, items, args), len(store)
+    print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
+          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations")
+    return 0
+
+
+def _read_items(args) -> list:
+    """``(source, demo, context)`` of every demonstration of the files, of one shape."""
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
         demonstrations += [(source, demo) for demo in _load(source)]
@@ -183,25 +221,26 @@ def run_import(args) -> int:
                              f"context of size {first_context.size} (like {first.label!r} of "
                              f"{first_source}), got {demo.n_dims} and {context.size} for "
                              f"{demo.label!r} of {source}")
-    config = _skill_config(args, exists, items)
-    if config is not None and len(items) >= 2 and not args.no_fit:
-        config = _fit_new_store(config, items, args)
-    store = SkillStore.open(store_path) if exists else SkillStore.create(store_path, config)
-    with store:
-        if not args.allow_duplicates:
-            _check_duplicates(store, items)
-        if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
-                first.n_dims, first_context.size):
-            raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
-                             f"size {store.n_context_dims} like those in {store_path}, got "
-                             f"{first.n_dims} and {first_context.size}")
-        ids = [store.record_demonstration(context, demo.trajectory, times=demo.times,
-                                          source=args.source)
-               for _, demo, context in tqdm(items, desc="recording", unit="demo",
-                                            disable=None)]
-        print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
-              f"(ids {ids[0]}..{ids[-1]}); the skill has {len(store)} demonstrations")
-    return 0
+    return items
+
+
+def _check_fits_store(store: SkillStore, items: list, args) -> None:
+    """Refuse items the existing store already holds, or of other shapes than its items."""
+    if not args.allow_duplicates:
+        _check_duplicates(store, items)
+    _, first, first_context = items[0]
+    if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
+            first.n_dims, first_context.size):
+        raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
+                         f"size {store.n_context_dims} like those in {store.path}, got "
+                         f"{first.n_dims} and {first_context.size}")
+
+
+def _record(store: SkillStore, items: list, args) -> list[int]:
+    """Record the items in one transaction (all or none); their ids."""
+    return store.record_demonstrations(
+        [(context, demo.trajectory, demo.times) for _, demo, context in items],
+        source=args.source)
 
 
 @_store_errors

@@ -34,29 +34,34 @@ def copy_store(store: SkillStore, path: Path, config: dict) -> SkillStore:
     with store.lock, store._database.read():
         rows = store._rows(0)
         goals = _goals.goal_rows(store._db(), store._limits["goals"])
-    target = type(store).create(path, config)
-    try:
-        with target.lock, target._write() as state:
-            for row in rows:
-                if row.kind == "record":
-                    new_id = target._insert(state, row.source, row.replaces, row.context,
-                                            row.trajectory, row.times, created=row.created)
-                else:
-                    if not state.stack or state.stack[-1] != row.undoes:
-                        raise StoreError(f"{store.path}: event {row.id} undoes {row.undoes}, "
-                                         f"which is not the latest event not yet undone")
-                    new_id = target._insert_undo(state, created=row.created)
-                if new_id != row.id:   # ids are the commit order: a copy keeps them
-                    raise StoreError(f"{store.path}: event ids are not consecutive "
-                                     f"({row.id} became {new_id} in the copy)")
-            _goals.copy_goal_rows(target._db(), goals)
-    except (StoreError, ValueError, IndexError, np.linalg.LinAlgError) as error:
-        target.close()
-        for suffix in ("", "-wal", "-shm"):
-            Path(f"{path}{suffix}").unlink(missing_ok=True)
-        raise StoreError(f"cannot copy {store.path} to {path} with these settings: "
-                         f"{error}") from None
-    return target
+
+    def replay(target: SkillStore) -> None:
+        try:
+            with target.lock, target._write() as state:
+                for row in rows:
+                    _replay_row(store, target, state, row)
+                _goals.copy_goal_rows(target._db(), goals)
+        except (StoreError, ValueError, IndexError, np.linalg.LinAlgError) as error:
+            raise StoreError(f"cannot copy {store.path} to {path} with these settings: "
+                             f"{error}") from None
+
+    # Built under a temporary name: a copy killed meanwhile leaves no store at ``path``.
+    return type(store).create(path, config, fill=replay)
+
+
+def _replay_row(store: SkillStore, target: SkillStore, state, row) -> None:
+    """Write ``row`` of ``store``'s log into ``target`` in its open transaction, same id."""
+    if row.kind == "record":
+        new_id = target._insert(state, row.source, row.replaces, row.context, row.trajectory,
+                                row.times, created=row.created)
+    else:
+        if not state.stack or state.stack[-1] != row.undoes:
+            raise StoreError(f"{store.path}: event {row.id} undoes {row.undoes}, which is not "
+                             f"the latest event not yet undone")
+        new_id = target._insert_undo(state, created=row.created)
+    if new_id != row.id:   # ids are the commit order: a copy keeps them
+        raise StoreError(f"{store.path}: event ids are not consecutive ({row.id} became "
+                         f"{new_id} in the copy)")
 
 
 def backup_store(store: SkillStore, path: Path) -> Path:

@@ -121,6 +121,8 @@ class Database:
         self.busy_timeout = busy_timeout
         self.lock = threading.RLock()
         self._file = self._identity()
+        #: Whether the last commit's checkpoint failed (its commit stays in the WAL).
+        self.checkpoint_failed = False
 
     def _identity(self) -> tuple[int, int] | None:
         try:
@@ -194,10 +196,21 @@ class Database:
                     except sqlite3.Error:
                         pass
                 raise
-            # Copy the commit into the main file, so that a WAL deleted or damaged later loses
-            # nothing. PASSIVE does not wait: what a reader of an older snapshot still needs
-            # stays in the WAL until a later commit's checkpoint (docs/store.md, Durability).
+            self._checkpoint(connection)
+
+    def _checkpoint(self, connection: sqlite3.Connection) -> None:
+        """Copy the commits into the main file, so that a WAL deleted or damaged later loses
+        nothing. PASSIVE does not wait: what a reader of an older snapshot still needs stays
+        in the WAL until a later commit's checkpoint (docs/store.md, Durability)."""
+        try:
             connection.execute("PRAGMA wal_checkpoint(PASSIVE)")
+        except sqlite3.Error:
+            # The commit returned: the item is in the WAL, fsynced, and a restart replays it,
+            # so it is acknowledged. The main file could not grow (a full disk): the WAL
+            # keeps it until a later checkpoint succeeds.
+            self.checkpoint_failed = True
+        else:
+            self.checkpoint_failed = False
 
     def _check_same_file(self) -> None:
         """Refuse to write into a file that was deleted or replaced since the store was opened
@@ -208,26 +221,23 @@ class Database:
                              f"or create a new store)")
 
 
-def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]) -> None:
+def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...],
+                shown: Path | None = None) -> None:
     """Create a new store file at ``path`` with ``schema`` and the ``meta`` rows (chained), in
-    one transaction; leave nothing behind if that fails."""
+    one transaction; leave nothing behind if that fails. Messages name ``shown`` (default
+    ``path``): the store a temporary file is built for."""
     from . import _chain
     from ._schema import CHECKSUMS_SCHEMA
 
-    if path.exists() or path.is_symlink():
-        raise StoreError(f"{path} already exists: open it with SkillStore.open(path) "
-                         f"(a store is never overwritten)")
-    if Path(f"{path}-wal").exists():
-        raise StoreError(f"{path}-wal exists but {path} does not (left over from a deleted "
-                         f"store?): move it away before creating a store at {path}")
+    shown = path if shown is None else shown
     try:
-        # O_EXCL: two processes creating the same store cannot both succeed.
+        # O_EXCL: two processes creating the same file cannot both succeed.
         os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
     except FileExistsError:
         raise StoreError(f"{path} already exists: open it with SkillStore.open(path) "
                          f"(a store is never overwritten)") from None
     except OSError as error:
-        raise StoreError(f"cannot create a skill store at {path}: {error}") from None
+        raise StoreError(f"cannot create a skill store at {shown}: {error}") from None
     try:
         connection = connect(path)
         try:
@@ -247,7 +257,7 @@ def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]
     except sqlite3.Error as error:
         for suffix in ("", "-wal", "-shm"):
             Path(f"{path}{suffix}").unlink(missing_ok=True)
-        raise StoreError(f"cannot create a skill store at {path}: {error}") from None
+        raise StoreError(f"cannot create a skill store at {shown}: {error}") from None
 
 
 def migrate(connection: sqlite3.Connection, path: Path) -> bool:

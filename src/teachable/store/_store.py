@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -60,8 +60,12 @@ class SkillStore(_goals.GoalSetMixin):
 
     # ------------------------------------------------------------------ opening
     @classmethod
-    def create(cls, path: str | os.PathLike, skill_config: dict | Skill) -> SkillStore:
-        """Create a new, empty store for a skill with the given settings.
+    def create(cls, path: str | os.PathLike, skill_config: dict | Skill,
+               fill: Callable[[SkillStore], None] | None = None) -> SkillStore:
+        """Create a new store for a skill with the given settings.
+
+        The file is built under a temporary name beside ``path`` and moved into place once
+        complete: a failure, or a process killed meanwhile, leaves no store at ``path``.
 
         Parameters
         ----------
@@ -69,6 +73,10 @@ class SkillStore(_goals.GoalSetMixin):
             Must not exist yet (a store is never overwritten).
         skill_config : dict or Skill
             :meth:`Skill.get_config` of the skill to teach, or an empty ``Skill``.
+        fill : callable, optional
+            ``fill(store)`` records the store's first contents (e.g. an import's items with
+            :meth:`record_demonstrations`) before it appears at ``path``; if it raises, no
+            store is created and its exception is raised again.
 
         Raises
         ------
@@ -80,12 +88,13 @@ class SkillStore(_goals.GoalSetMixin):
         path = Path(path)
         config = check_config(skill_config)
         from .. import __version__
+        from ._publish import build_and_publish
 
-        create_file(path, [("format_version", str(FORMAT_VERSION)),
-                           ("skill_config", json.dumps(config, sort_keys=True)),
-                           ("created", now()), ("created_by", f"teachable {__version__}")],
-                    SCHEMA)
-        return cls.open(path)
+        meta = [("format_version", str(FORMAT_VERSION)),
+                ("skill_config", json.dumps(config, sort_keys=True)),
+                ("created", now()), ("created_by", f"teachable {__version__}")]
+        return build_and_publish(cls, path, lambda at: create_file(at, meta, SCHEMA, path),
+                                 fill)
 
     @classmethod
     def open(cls, path: str | os.PathLike, *, check: bool = True,
@@ -201,13 +210,40 @@ class SkillStore(_goals.GoalSetMixin):
         -------
         item_id : int
         """
+        return self.record_demonstrations([(context, trajectory, times)], source)[0]
+
+    def record_demonstrations(self, items: Iterable[tuple], source: str = "human"
+                              ) -> list[int]:
+        """Record several new items in one transaction: all of them or none.
+
+        Parameters
+        ----------
+        items : iterable of (context, trajectory, times)
+            Each as :meth:`record_demonstration` takes them (``times`` may be None).
+        source : {"human", "exploration"}
+
+        Returns
+        -------
+        item_ids : list of int
+            In the order of ``items``, after the one commit.
+
+        Raises
+        ------
+        ValueError
+            If any item is refused (by its checks or by the skill, e.g. a kernel matrix that
+            is not positive definite); with several items the message starts with the
+            refused one's position. Nothing is written then.
+        """
         if source not in ("human", "exploration"):
             raise ValueError(f"Expected source 'human' or 'exploration', got {source!r}"
                              + ("; record a refinement with record_refinement(replaces, ...)"
                                 if source == "refinement" else ""))
-        context, trajectory, times = check_item(context, trajectory, times)
+        items = list(items)
+        checked = [_at_position(len(items), index, check_item, *item)
+                   for index, item in enumerate(items)]
         with self.lock, self._write() as state:
-            return self._insert(state, source, None, context, trajectory, times)
+            return [_at_position(len(items), index, self._insert, state, source, None, *item)
+                    for index, item in enumerate(checked)]
 
     def record_refinement(self, replaces: int, trajectory, context=None, times=None,
                           source: str = "refinement") -> int:
@@ -509,3 +545,13 @@ class SkillStore(_goals.GoalSetMixin):
         if row is None or row[1] != "record" or item_id > self._limits["events"]:
             raise StoreError(f"{self.path}: item {item_id} is missing from the log")
         return Row.from_sql(row, self.path)
+
+
+def _at_position(n_items: int, index: int, function, *args):
+    """``function(*args)``; a ValueError of one item among several names its position."""
+    try:
+        return function(*args)
+    except ValueError as error:
+        if n_items == 1:
+            raise
+        raise ValueError(f"item {index} of {n_items}: {error}") from None
