@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (ValueError, ImportError, FileNotFoundError) as error:
+    except (ValueError, ImportError, OSError) as error:   # OSError: e.g. permission denied
         print(f"teachable {args.command}: error: {error}", file=sys.stderr)
         return 1
 

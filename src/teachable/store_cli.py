@@ -31,6 +31,7 @@ from .io import (
 )
 from .skill import Skill
 from .store import SkillStore, StoreError
+from .store._database import unreachable
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
@@ -56,6 +57,11 @@ def _store_errors(command):
             return command(args)
         except StoreError as error:
             print(f"teachable {args.command}: error: {error}", file=sys.stderr)
+            return 1
+        except OSError as error:        # e.g. a file given that cannot be read
+            where = f" {error.filename}" if error.filename else ""
+            print(f"teachable {args.command}: error: cannot use{where}: "
+                  f"{error.strerror or error}", file=sys.stderr)
             return 1
     return wrapper
 
@@ -187,7 +193,11 @@ def run_import(args) -> int:
     read and checked by the skill first, then they are recorded in one transaction (into a new
     store: one that appears only once they are all in)."""
     store_path = Path(args.store)
-    exists = store_path.exists()
+    try:
+        exists = store_path.exists()
+    except OSError as error:
+        raise StoreError(f"cannot reach the skill store {store_path}: "
+                         f"{unreachable(store_path, error)}") from None
     items = _read_items(args)
     config = _skill_config(args, exists, items)
     if config is not None:
@@ -259,7 +269,10 @@ def run_export(args) -> int:
             print(f"teachable export: warning: {args.store}'s hyperparameters were never fitted "
                   f"to its items (teachable store-fit writes a fitted copy)", file=sys.stderr)
     dims = skill.dim_names if args.dims is None else args.dims.split(",")
-    writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
+    try:
+        writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
+    except OSError as error:
+        raise ValueError(f"cannot write --out {out}: {unreachable(out, error)}") from None
     print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
           f"{prediction.context.tolist()})")
     return 0

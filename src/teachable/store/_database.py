@@ -12,7 +12,8 @@ from pathlib import Path
 from ._records import StoreError
 from ._schema import APPLICATION_ID, FORMAT_VERSION, READABLE_VERSIONS, SQLITE_MAGIC
 
-__all__ = ["Database", "connect", "read_header", "check_identity", "describe_open_error"]
+__all__ = ["Database", "connect", "read_header", "check_identity", "describe_open_error",
+           "unreachable"]
 
 #: Seconds a writer waits for another process's transaction before giving up.
 BUSY_TIMEOUT = 10.0
@@ -43,18 +44,33 @@ def set_pragmas(connection: sqlite3.Connection) -> None:
 
 def read_header(path: Path) -> None:
     """Refuse a path that is no file or whose first bytes are not SQLite's."""
-    if not path.is_file():
-        what = "is not a file" if path.exists() else "does not exist"
-        raise StoreError(f"no skill store at {path}: it {what} (create one with "
-                         f"SkillStore.create(path, skill_config) or `teachable import`)")
     try:
+        if not path.is_file():
+            what = "is not a file" if path.exists() else "does not exist"
+            raise StoreError(f"no skill store at {path}: it {what} (create one with "
+                             f"SkillStore.create(path, skill_config) or `teachable import`)")
         with path.open("rb") as handle:
             header = handle.read(len(SQLITE_MAGIC))
     except OSError as error:
-        raise StoreError(f"cannot read {path}: {error}") from None
+        raise StoreError(f"cannot read the skill store {path}: {unreachable(path, error)}"
+                         ) from None
     if header and header != SQLITE_MAGIC:
         raise StoreError(f"{path} is not a teachable skill store: it is not an SQLite "
                          f"database (its first bytes are {header[:8]!r})")
+
+
+def unreachable(path: Path, error: OSError) -> str:
+    """Why ``path`` cannot be reached, naming the folder a user may not search or read."""
+    if isinstance(error, PermissionError):
+        for folder in path.absolute().parents:
+            if os.access(folder, os.F_OK) and not os.access(folder, os.X_OK):
+                return (f"permission denied: the folder {folder} cannot be searched by this "
+                        f"user (it needs the x permission)")
+        folder = path.absolute().parent
+        if not os.access(folder, os.W_OK):
+            return f"permission denied: the folder {folder} is not writable by this user"
+        return "permission denied: this user may not read or write it"
+    return error.strerror or str(error)
 
 
 def check_identity(connection: sqlite3.Connection, path: Path) -> tuple[dict, int]:
@@ -237,7 +253,8 @@ def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]
         raise StoreError(f"{path} already exists: open it with SkillStore.open(path) "
                          f"(a store is never overwritten)") from None
     except OSError as error:
-        raise StoreError(f"cannot create a skill store at {shown}: {error}") from None
+        raise StoreError(f"cannot create a skill store at {shown}: "
+                         f"{unreachable(shown, error)}") from None
     try:
         connection = connect(path)
         try:
