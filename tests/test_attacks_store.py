@@ -486,3 +486,50 @@ def test_a_full_temporary_folder_during_a_backup_names_it(tmp_path):
     assert result.stderr == ""
     assert f"cannot write the copy {target} (in {target.parent})" in result.stdout
     assert "full" in result.stdout and not target.exists()
+
+
+def _hostile_skill_file(path: Path, kind: str) -> None:
+    good = path.with_name("good.npz")
+    Skill(n_basis=4, n_steps=20).save(good)
+    with np.load(good) as data:
+        members = {name: _npy(data[name]) for name in data.files}
+    declared = {"config huge shape": ("config", "<U1", (2**38,)),
+                "contexts product overflows": ("contexts", "<f8", (2**40,) * 8),
+                "contexts 401 digits": ("contexts", "<f8", (10**400, 1))}
+    if kind in declared:
+        name, descr, shape = declared[kind]
+        members[name] = _npy(header={"descr": descr, "fortran_order": False, "shape": shape})
+    elif kind == "config of 20,000,000 characters, deflated":
+        members["config"] = _npy(np.array("x" * 20_000_000))
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+            for name, data in members.items():
+                archive.writestr(f"{name}.npy", data)
+        return
+    elif kind == "starts like a zip":
+        path.write_bytes(b"PK\x03\x04" + bytes(300))
+        return
+    _npz(path, members)
+
+
+@pytest.mark.parametrize("kind, message", [
+    ("config huge shape", r"at most \d+ values in an array, got 'config'"),
+    ("contexts product overflows", r"at most \d+ values in an array, got 'contexts'"),
+    ("contexts 401 digits", r"'contexts' of shape \(1000000000000"),
+    ("config of 20,000,000 characters, deflated", r"'config' to be one string of at most"),
+    ("starts like a zip", r"not an .npz archive"),
+])
+def test_hostile_skill_files_are_refused_before_anything_large_is_read(tmp_path, kind,
+                                                                        message):
+    import tracemalloc
+
+    path = tmp_path / "s.npz"
+    _hostile_skill_file(path, kind)
+    assert path.stat().st_size < 200_000
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=message):
+            Skill.load(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20_000_000, f"{peak} bytes allocated while reading {kind}"
