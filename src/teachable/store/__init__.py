@@ -1,7 +1,7 @@
 """A skill store: everything a skill was taught, as an append-only event log in SQLite.
 
 Every demonstration, refinement and self-explored sample is one row of the ``events`` table, written
-in its own transaction, with its context, the raw trajectory *as recorded* (before resampling onto
+in its own transaction (or several in one, ``record_demonstrations``: all or none), with its context, the raw trajectory *as recorded* (before resampling onto
 the phase), optional time stamps, its source, its UTC creation time and, for a refinement, the id
 of the item it replaces. Nothing is ever overwritten: a refinement is a new row that points at the
 item it supersedes, an undo is a new row that points at the event it reverts, and a redo records
@@ -18,8 +18,10 @@ record, read-only.
 
 Durability (see ``docs/store.md``): WAL journal, ``synchronous=FULL``, one ``BEGIN IMMEDIATE``
 transaction per recorded item, and ``record_*`` returns the new id only after ``COMMIT`` returned
-(and the commit was checkpointed into the main file). A process killed at any instant therefore
-loses at most the item it had not yet acknowledged. Several processes may write at once: SQLite
+(and the commit was checkpointed into the main file, unless a full disk refused the checkpoint:
+the commit is then in the fsynced WAL). A process killed at any instant therefore loses at most
+the item it had not yet acknowledged. A new store (``create``, ``copy_to``) is built under a
+temporary name and appears at its path only complete. Several processes may write at once: SQLite
 serialises the writers, and each writer first replays the events the others committed, so the ids
 are the commit order and every process's skill equals the one the log rebuilds.
 
@@ -29,8 +31,8 @@ refused with a :class:`StoreError` rather than misread.
 
 Modules: ``_schema`` (the tables and the array encoding), ``_database`` (connections,
 transactions, creation, migration), ``_chain`` (checksums), ``_log`` (the replay, undo and redo
-state machine), ``_goals`` (the goal set), ``_copy`` (copies and backups), ``_store`` (the
-:class:`SkillStore` facade).
+state machine), ``_goals`` (the goal set), ``_copy`` (copies and backups), ``_publish`` (new files built
+under a temporary name, then moved into place), ``_store`` (the :class:`SkillStore` facade).
 """
 
 from ._chain import Damage, Verification

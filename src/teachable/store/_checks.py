@@ -10,7 +10,7 @@ from .._validation import check_context, check_times, check_trajectory
 from ..skill import Skill
 from ._log import LogState
 
-__all__ = ["check_config", "check_item", "check_shapes"]
+__all__ = ["check_config", "check_item", "check_shapes", "at_position"]
 
 
 def check_shapes(state: LogState, context: np.ndarray, trajectory: np.ndarray) -> None:
@@ -52,3 +52,13 @@ def check_item(context, trajectory, times, context_optional: bool = False):
     if times is not None:
         times = check_times(times, trajectory.shape[0])
     return context, trajectory, times
+
+
+def at_position(n_items: int, index: int, function, *args):
+    """``function(*args)``; a ValueError of one item among several names its position."""
+    try:
+        return function(*args)
+    except ValueError as error:
+        if n_items == 1:
+            raise
+        raise ValueError(f"item {index} of {n_items}: {error}") from None

@@ -9,13 +9,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import _goals
+from . import _chain, _goals
+from ._checks import check_config
 from ._records import StoreError
 
 if TYPE_CHECKING:
+    from ..skill import Skill
     from ._store import SkillStore
 
-__all__ = ["copy_store", "backup_store"]
+__all__ = ["CopiesMixin", "copy_store", "backup_store"]
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -94,3 +96,47 @@ def _write_error(path: Path, error: sqlite3.Error) -> str:
     """Name the file that could not be written, and its folder (a full disk or TMPDIR)."""
     return (f"cannot write the copy {path} (in {path.parent}): {error}; is that folder full "
             f"or not writable? (a download's copy goes to TMPDIR)")
+
+
+class CopiesMixin:
+    """Copies and checks of a :class:`SkillStore` (copy_to, backup, integrity_check, verify)."""
+
+    def copy_to(self, path: str | os.PathLike, skill_config: dict | Skill | None = None
+                ) -> SkillStore:
+        """A new store at ``path`` with this one's whole log, replayed with other settings.
+
+        Every event (records, refinements, undos) and every goal edit is copied in order, with
+        the same ids and creation times, in one transaction; only the skill's settings differ
+        (e.g. hyperparameters fitted to the data: ``teachable store-fit``). This store is only
+        read.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Must not exist yet, and not be this store.
+        skill_config : dict or Skill, optional
+            Default: this store's settings (a plain copy).
+
+        Raises
+        ------
+        StoreError
+            If ``path`` exists, or the log cannot be replayed with the new settings (e.g. a
+            kernel matrix that is not positive definite); then no file is left at ``path``.
+        """
+        return copy_store(self, Path(path), self.config if skill_config is None
+                          else check_config(skill_config))
+
+    def integrity_check(self) -> str:
+        """SQLite's ``PRAGMA integrity_check``: ``"ok"`` or the problems found."""
+        with self.lock, self._database.errors():
+            return "; ".join(row[0] for row in self._db().execute("PRAGMA integrity_check"))
+
+    def verify(self) -> _chain.Verification:
+        """Check every record against its checksum now (as :meth:`open` did): what is damaged."""
+        with self.lock, self._database.read():
+            return _chain.verify(self._db())
+
+    def backup(self, path: str | os.PathLike) -> Path:
+        """Write a consistent copy of the store to ``path`` (a single file, safe while other
+        processes write; for downloads and backups). Returns the path."""
+        return backup_store(self, Path(path))

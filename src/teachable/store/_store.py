@@ -13,7 +13,8 @@ import numpy as np
 
 from ..skill import Skill
 from . import _chain, _goals
-from ._checks import check_config, check_item, check_shapes
+from ._checks import at_position, check_config, check_item, check_shapes
+from ._copy import CopiesMixin
 from ._database import BUSY_TIMEOUT, Database, create_file
 from ._log import LogState, Row
 from ._records import Event, Item, StoreError
@@ -25,7 +26,7 @@ _CONSTRUCT = object()
 _NO_LIMIT = 2**62
 
 
-class SkillStore(_goals.GoalSetMixin):
+class SkillStore(_goals.GoalSetMixin, CopiesMixin):
     """An append-only SQLite log of a skill's demonstrations, refinements and exploration samples.
 
     Do not call the constructor: use :meth:`create` for a new file and :meth:`open` for an
@@ -239,10 +240,10 @@ class SkillStore(_goals.GoalSetMixin):
                              + ("; record a refinement with record_refinement(replaces, ...)"
                                 if source == "refinement" else ""))
         items = list(items)
-        checked = [_at_position(len(items), index, check_item, *item)
+        checked = [at_position(len(items), index, check_item, *item)
                    for index, item in enumerate(items)]
         with self.lock, self._write() as state:
-            return [_at_position(len(items), index, self._insert, state, source, None, *item)
+            return [at_position(len(items), index, self._insert, state, source, None, *item)
                     for index, item in enumerate(checked)]
 
     def record_refinement(self, replaces: int, trajectory, context=None, times=None,
@@ -410,51 +411,6 @@ class SkillStore(_goals.GoalSetMixin):
             state = self._current()
             return sum(1 for event_id in state.events if event_id > before)
 
-    # ------------------------------------------------------------------ copies
-    def copy_to(self, path: str | os.PathLike, skill_config: dict | Skill | None = None
-                ) -> SkillStore:
-        """A new store at ``path`` with this one's whole log, replayed with other settings.
-
-        Every event (records, refinements, undos) and every goal edit is copied in order, with
-        the same ids and creation times, in one transaction; only the skill's settings differ
-        (e.g. hyperparameters fitted to the data: ``teachable store-fit``). This store is only
-        read.
-
-        Parameters
-        ----------
-        path : str or path-like
-            Must not exist yet, and not be this store.
-        skill_config : dict or Skill, optional
-            Default: this store's settings (a plain copy).
-
-        Raises
-        ------
-        StoreError
-            If ``path`` exists, or the log cannot be replayed with the new settings (e.g. a
-            kernel matrix that is not positive definite); then no file is left at ``path``.
-        """
-        from ._copy import copy_store
-
-        return copy_store(self, Path(path), self.config if skill_config is None
-                          else check_config(skill_config))
-
-    def integrity_check(self) -> str:
-        """SQLite's ``PRAGMA integrity_check``: ``"ok"`` or the problems found."""
-        with self.lock, self._database.errors():
-            return "; ".join(row[0] for row in self._db().execute("PRAGMA integrity_check"))
-
-    def verify(self) -> _chain.Verification:
-        """Check every record against its checksum now (as :meth:`open` did): what is damaged."""
-        with self.lock, self._database.read():
-            return _chain.verify(self._db())
-
-    def backup(self, path: str | os.PathLike) -> Path:
-        """Write a consistent copy of the store to ``path`` (a single file, safe while other
-        processes write; for downloads and backups). Returns the path."""
-        from ._copy import backup_store
-
-        return backup_store(self, Path(path))
-
     def close(self) -> None:
         """Close the database connection (idempotent)."""
         self._database.close()
@@ -545,13 +501,3 @@ class SkillStore(_goals.GoalSetMixin):
         if row is None or row[1] != "record" or item_id > self._limits["events"]:
             raise StoreError(f"{self.path}: item {item_id} is missing from the log")
         return Row.from_sql(row, self.path)
-
-
-def _at_position(n_items: int, index: int, function, *args):
-    """``function(*args)``; a ValueError of one item among several names its position."""
-    try:
-        return function(*args)
-    except ValueError as error:
-        if n_items == 1:
-            raise
-        raise ValueError(f"item {index} of {n_items}: {error}") from None
