@@ -154,3 +154,27 @@ def test_a_killed_store_fit_leaves_no_store_or_the_complete_copy(tmp_path):
         assert _events(fitted) == events
     leftovers = sorted(p.name for p in tmp_path.iterdir() if ".partial" in p.name)
     assert all(name.startswith(".fitted-") for name in leftovers), leftovers
+
+
+def test_an_import_onto_a_full_disk_records_nothing(tmp_path):
+    from teachable.io import RawDemonstration, save_demonstrations_npz
+
+    demos = [RawDemonstration(smooth_trajectory([0.1 * k, 1.0], 4000), np.array([0.1 * k]),
+                              label=f"d{k}") for k in range(20)]
+    source = save_demonstrations_npz(demos, tmp_path / "many.npz")
+    existing = tmp_path / "existing.db"
+    with SkillStore.create(existing, Skill(n_basis=5, n_steps=50).get_config()) as store:
+        store.record_demonstration([5.0], smooth_trajectory([5.0, 1.0], 50))
+    for store_path, extra in ((tmp_path / "new.db", ["--model", "thesis", "--no-fit"]),
+                              (existing, [])):
+        limit = (store_path.stat().st_size if store_path.exists() else 0) + 300_000
+        result = subprocess.run(
+            [sys.executable, "-m", "teachable", "import", str(source), "--store",
+             str(store_path), *extra], capture_output=True, text=True, timeout=300,
+            preexec_fn=_limit_file_size(limit))
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 1 and len(lines) == 1, result.stderr
+        assert "error: " in lines[0] and "disk I/O error" in lines[0], result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["existing.db", "many.npz"]
+    with SkillStore.open(existing) as store:
+        assert len(store.history()) == 1

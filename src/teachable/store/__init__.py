@@ -1,9 +1,10 @@
 """A skill store: everything a skill was taught, as an append-only event log in SQLite.
 
 Every demonstration, refinement and self-explored sample is one row of the ``events`` table, written
-in its own transaction (or several in one, ``record_demonstrations``: all or none), with its context, the raw trajectory *as recorded* (before resampling onto
-the phase), optional time stamps, its source, its UTC creation time and, for a refinement, the id
-of the item it replaces. Nothing is ever overwritten: a refinement is a new row that points at the
+in its own transaction (or several in one, ``record_demonstrations``: all or none), with its
+context, the raw trajectory *as recorded* (before resampling onto the phase), optional time
+stamps, its source, its UTC creation time and, for a refinement, the id of the item it replaces.
+Nothing is ever overwritten: a refinement is a new row that points at the
 item it supersedes, an undo is a new row that points at the event it reverts, and a redo records
 the undone item again as a new row (triggers in the schema refuse ``UPDATE`` and ``DELETE``). A
 teaching page's goal set lives beside the log in the same way (an optional ``goals`` table).
@@ -31,8 +32,9 @@ refused with a :class:`StoreError` rather than misread.
 
 Modules: ``_schema`` (the tables and the array encoding), ``_database`` (connections,
 transactions, creation, migration), ``_chain`` (checksums), ``_log`` (the replay, undo and redo
-state machine), ``_goals`` (the goal set), ``_copy`` (copies and backups), ``_publish`` (new files built
-under a temporary name, then moved into place), ``_store`` (the :class:`SkillStore` facade).
+state machine), ``_goals`` (the goal set), ``_copy`` (copies and backups), ``_publish`` (new
+files built under a temporary name, then moved into place), ``_store`` (the :class:`SkillStore`
+facade).
 """
 
 from ._chain import Damage, Verification

@@ -58,6 +58,10 @@ def build_and_publish(cls: type[SkillStore], path: Path, create: Callable[[Path]
             if fill is not None:
                 fill(store)
             _checkpoint_all(store, path)
+        except StoreError as error:     # name the store being created, not its temporary file
+            text = str(error).removeprefix(f"{temporary}: ").replace(str(temporary), str(path))
+            raise StoreError(text if str(path) in text
+                             else f"cannot create the skill store {path}: {text}") from None
         finally:
             store.close()
         if Path(f"{temporary}-wal").exists() and os.path.getsize(f"{temporary}-wal"):
