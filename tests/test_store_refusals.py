@@ -247,3 +247,12 @@ def test_what_a_user_may_not_reach_is_one_error_line(folders, arguments, words):
     assert sorted(p.name for p in folders.iterdir() if p.suffix != ".json"
                   or p.name == "x.json") == [name for name in before if name != "x.json"]
     assert not os.listdir(folders / "read-only")
+
+
+def test_a_file_twice_in_one_import_creates_no_store(tmp_path, capsys):
+    one = _csv(tmp_path / "one.csv", {"z": _ramp(0.0)})
+    store = tmp_path / "s.db"
+    _one_error(*_import(capsys, one, one, "--store", store), "twice")
+    assert not store.exists()
+    assert _import(capsys, one, one, "--store", store, "--allow-duplicates", "--no-fit")[0] == 0
+    assert _contents(store)[0] == 2

@@ -134,11 +134,11 @@ def _fingerprint(context, trajectory, times) -> str:
     return digest.hexdigest()
 
 
-def _check_duplicates(store: SkillStore, items: list) -> None:
-    """Refuse an item already in the store (or twice in this import): importing a file twice
-    would silently double its demonstrations."""
+def _check_duplicates(store: SkillStore | None, items: list) -> None:
+    """Refuse an item already in the store (None: a new one) or twice in this import:
+    importing a file twice would silently double its demonstrations."""
     held = {_fingerprint(item.context, item.trajectory, item.times): item.id
-            for item in store.items(active_only=False)}
+            for item in ([] if store is None else store.items(active_only=False))}
     seen: dict[str, str] = {}
     for source, demo, context in items:
         key = _fingerprint(context, demo.trajectory, demo.times)
@@ -201,6 +201,8 @@ def run_import(args) -> int:
     items = _read_items(args)
     config = _skill_config(args, exists, items)
     if config is not None:
+        if not args.allow_duplicates:
+            _check_duplicates(None, items)
         skill = _checked_skill(Skill.from_config(config), items)
         if len(items) >= 2 and not args.no_fit:
             config = _fit_new_store(skill, args)
