@@ -137,8 +137,6 @@ class Database:
         self.busy_timeout = busy_timeout
         self.lock = threading.RLock()
         self._file = self._identity()
-        #: Whether the last commit's checkpoint failed (its commit stays in the WAL).
-        self.checkpoint_failed = False
 
     def _identity(self) -> tuple[int, int] | None:
         try:
@@ -224,9 +222,7 @@ class Database:
             # The commit returned: the item is in the WAL, fsynced, and a restart replays it,
             # so it is acknowledged. The main file could not grow (a full disk): the WAL
             # keeps it until a later checkpoint succeeds.
-            self.checkpoint_failed = True
-        else:
-            self.checkpoint_failed = False
+            pass
 
     def _check_same_file(self) -> None:
         """Refuse to write into a file that was deleted or replaced since the store was opened
