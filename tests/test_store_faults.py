@@ -178,3 +178,27 @@ def test_an_import_onto_a_full_disk_records_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["existing.db", "many.npz"]
     with SkillStore.open(existing) as store:
         assert len(store.history()) == 1
+
+
+def test_a_killed_import_into_a_new_store_leaves_no_store(tmp_path):
+    from teachable.io import RawDemonstration, save_demonstrations_npz
+
+    demos = [RawDemonstration(smooth_trajectory([0.01 * k, 1.0], 2000), np.array([0.01 * k]),
+                              label=f"d{k}") for k in range(150)]
+    source = save_demonstrations_npz(demos, tmp_path / "many.npz")
+    store = tmp_path / "new.db"
+    command = [sys.executable, "-m", "teachable", "import", str(source), "--store", str(store),
+               "--model", "thesis", "--no-fit"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 300
+    while process.poll() is None and time.monotonic() < deadline:
+        if list(tmp_path.glob(".new.db.*.partial")):      # recording has begun
+            break
+        time.sleep(0.002)
+    process.send_signal(signal.SIGKILL)
+    process.wait(60)
+    assert not store.exists()
+    rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    with SkillStore.open(store) as opened:
+        assert len(opened) == 150
