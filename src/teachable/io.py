@@ -57,6 +57,16 @@ __all__ = [
     "PREDICTION_FORMAT_VERSION",
 ]
 
+#: Readers of robot data, from :mod:`teachable.robot_io` (imported when first used).
+_ROBOT_READERS = ("read_rosbag", "read_lerobot", "read_robomimic")
+
+
+def __getattr__(name: str):
+    if name in _ROBOT_READERS:
+        from . import robot_io
+        return getattr(robot_io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 PREDICTION_FORMAT_VERSION = 1
 
 #: Dimension names of the vendored datasets (SOURCE.md) and how many leading dims are positions.
