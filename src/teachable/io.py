@@ -8,7 +8,11 @@ Demonstrations, CSV
     rows of one demonstration are contiguous and in time order), ``t`` (optional time stamps,
     strictly increasing within a demonstration; without it the samples are equally spaced),
     ``x0 .. x{D-1}`` (required, the trajectory), ``c0 .. c{K-1}`` (optional, the context; the same
-    on every row of a demonstration). No other columns.
+    on every row of a demonstration). No other columns. Or the dimensions named as the data
+    name them (``px, py, pz``, joint names; no ``x0..``): then every other column is a
+    dimension except ``demo`` (optional: without it the file is one demonstration named after
+    it), ``t`` or ``time``, ``c0..`` and the ignored ``step, phase, uncertainty, std_<dim>``,
+    so a prediction written by ``teachable export`` reads back as a demonstration.
 Demonstrations, NPZ
     ``trajectories`` (n_demos, n_samples, D) when all have the same length, or ``trajectory_0``,
     ``trajectory_1``, ... each (n_samples_i, D); optional ``times`` (n_demos, n_samples) or
@@ -138,9 +142,22 @@ def _numbered(header: list[str], pattern: re.Pattern, prefix: str, path) -> list
     return [found[k] for k in range(len(found))]
 
 
+#: Columns of a named-column CSV (e.g. ``teachable export``'s) that are not trajectory dims.
+_NOT_DIMS = ("demo", "t", "time", "step", "phase", "uncertainty")
+
+
+def _named_columns(header: list[str], c_columns: list[int]) -> list[int]:
+    """The trajectory columns of a CSV that names them as its data do (``px, py, pz``...):
+    every column but ``demo, t | time, step, phase, uncertainty``, ``c0..`` and the
+    ``std_<dim>`` of a dimension present."""
+    return [i for i, name in enumerate(header)
+            if name and name not in _NOT_DIMS and i not in c_columns
+            and not (name.startswith("std_") and name[4:] in header)]
+
+
 def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
-    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``; see the module
-    docstring).
+    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``, or named
+    dimensions; see the module docstring).
 
     Returns
     -------
@@ -151,21 +168,26 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
     with path.open(newline="") as handle:
         reader = csv.reader(handle)
         header = [name.strip() for name in next(reader, [])]
-        if "demo" not in header:
-            raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
-                             f"{header}")
         x_columns = _numbered(header, _X, "x", path)
         c_columns = _numbered(header, _C, "c", path)
-        if not x_columns:
-            raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} in {path}, got "
+        named = [] if x_columns else _named_columns(header, c_columns)
+        if "demo" not in header and not named:
+            raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
                              f"{header}")
-        known = {"demo", "t"} | {header[i] for i in x_columns + c_columns}
+        if not x_columns and not named:
+            raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} (or named ones, e.g. "
+                             f"px, py, pz) in {path}, got {header}")
+        known = ({"demo", "t"} | {header[i] for i in x_columns + c_columns} if x_columns
+                 else set(header))
         unknown = [name for name in header if name not in known]
         if unknown or len(set(header)) != len(header):
             raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
                              f"unknown or repeated columns {unknown or header}")
-        demo_column = header.index("demo")
-        t_column = header.index("t") if "t" in header else None
+        x_columns = x_columns or named
+        dim_names = tuple(header[i] for i in named) if named else None
+        demo_column = header.index("demo") if "demo" in header else None
+        time_name = "t" if "t" in header or not named else "time"
+        t_column = header.index(time_name) if time_name in header else None
         groups: dict[str, dict] = {}
         current = None
         for line_number, row in enumerate(reader, start=2):
@@ -174,7 +196,7 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
             if len(row) != len(header):
                 raise ValueError(f"Expected {len(header)} values on line {line_number} of "
                                  f"{path}, got {len(row)}")
-            label = row[demo_column].strip()
+            label = path.stem if demo_column is None else row[demo_column].strip()
             if label != current and label in groups:
                 raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
                                  f"{path}, but it appears again on line {line_number}")
@@ -207,7 +229,8 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
             demonstrations.append(RawDemonstration(
                 trajectory=np.array(group["x"]), label=label,
                 context=None if group["c"] is None else np.array(group["c"]),
-                times=np.array(group["t"]) if t_column is not None else None))
+                times=np.array(group["t"]) if t_column is not None else None,
+                dim_names=dim_names))
         except ValueError as error:
             raise ValueError(f"demo {label!r} (from line {group['line']} of {path}): "
                              f"{error}") from None

@@ -29,6 +29,7 @@ from .io import (
     load_demonstrations,
     load_real_task,
 )
+from .robot_io import cli as robot_cli
 from .skill import Skill
 from .store import SkillStore, StoreError
 
@@ -60,7 +61,10 @@ def _store_errors(command):
     return wrapper
 
 
-def _load(source: str) -> list[RawDemonstration]:
+def _load(source: str, args=None) -> list[RawDemonstration]:
+    robot = None if args is None else robot_cli.load_source(source, args)
+    if robot is not None:           # a ROS bag, a LeRobot dataset, a robomimic file
+        return robot
     if source.startswith("real:"):
         return load_real_task(source[len("real:"):])
     return load_demonstrations(source)
@@ -173,7 +177,8 @@ def run_import(args) -> int:
     # Read and check everything first: a bad file records nothing.
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
-        demonstrations += [(source, demo) for demo in _load(source)]
+        demonstrations += [(source, demo) for demo in _load(source, args)]
+    demonstrations = robot_cli.with_context_values(demonstrations, args)
     items = [(source, demo, _context_of(demo, args.context, args.context_dims))
              for source, demo in demonstrations]
     first_source, first, first_context = items[0]
@@ -329,10 +334,12 @@ def register(subparsers) -> None:
 
 def _register_import(subparsers) -> None:
     parser = subparsers.add_parser(
-        "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
-                       "skill store",
+        "import", help="record demonstrations from CSV/NPZ/NPY files, ROS bags, LeRobot or "
+                       "robomimic data (or real:TASK) into a skill store",
         description="Record demonstrations into a skill store (created if missing). FILE is a "
-                    ".csv, .npz or .npy file (formats: docs/store.md) or real:TASK for a "
+                    ".csv, .npz or .npy file (formats: docs/store.md), a ROS bag (a rosbag2 "
+                    "folder, .mcap, .db3 or ROS 1 .bag; needs --topic), a LeRobot dataset "
+                    "folder, a robomimic .hdf5 file (docs/robots.md) or real:TASK for a "
                     "vendored real task (e.g. real:scoop, real:h).")
     parser.add_argument("files", nargs="+", metavar="FILE")
     parser.add_argument("--store", required=True, help="the store (an SQLite file)")
@@ -361,6 +368,7 @@ def _register_import(subparsers) -> None:
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
                        help="prior mean of the weights (default: mean for the calibrated "
                             "model, zero for the thesis')")
+    robot_cli.add_import_arguments(parser)
     parser.set_defaults(func=run_import)
 
 
