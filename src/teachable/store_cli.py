@@ -211,6 +211,9 @@ def run_import(args) -> int:
 
 @_store_errors
 def run_export(args) -> int:
+    timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
+    if timed is not None:
+        return timed
     out = Path(args.out)
     writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
     if out.suffix.lower() not in writers:
@@ -385,6 +388,7 @@ def _register_export_and_fit(subparsers) -> None:
     parser.add_argument("--dims", default=None,
                         help="comma-separated dimension names (default: the store's, e.g. "
                              "px,py,pz of real data, else x0,x1,..)")
+    robot_cli.add_export_arguments(parser)
     parser.set_defaults(func=run_export)
 
     parser = subparsers.add_parser(

@@ -1,10 +1,12 @@
-"""The robot sources of ``teachable import``: the arguments it adds and the demonstrations they
-give, called from :mod:`teachable.store_cli`.
+"""The robot sources of ``teachable import`` and the timed formats of ``teachable export``: the
+arguments they add and what they do, called from :mod:`teachable.store_cli`.
 
     teachable import run1/ run2.mcap --store S --topic /joint_states --joints j1,j2 \\
         --context-value 0.4 0.1 --context-value 0.5 0.2
     teachable import lerobot_dataset/ --store S --columns observation.state
     teachable import lift.hdf5 --store S --keys robot0_eef_pos --context end
+    teachable export --store S --context 0.4 0.1 --format ros2-bag --out plan.mcap \
+        --joint-names j1,j2 --max-velocity 1 --max-acceleration 2 --current 0,0 --unc-max 0.05
 
 A FILE is a ROS bag (a rosbag2 directory, ``.mcap``, ``.db3`` or ROS 1 ``.bag``: one
 demonstration per bag), a LeRobot dataset folder (``meta/info.json``: one per episode) or a
@@ -25,7 +27,8 @@ from .lerobot import read_lerobot
 from .robomimic import read_robomimic
 from .rosbag import read_rosbag
 
-__all__ = ["add_import_arguments", "load_source", "with_context_values", "source_kind"]
+__all__ = ["add_import_arguments", "load_source", "with_context_values", "source_kind",
+           "add_export_arguments", "run_export", "EXPORT_FORMATS"]
 
 _BAG_SUFFIXES = (".mcap", ".db3", ".bag")
 _HDF5_SUFFIXES = (".hdf5", ".h5")
@@ -120,3 +123,91 @@ def with_context_values(demonstrations: list[tuple[str, RawDemonstration]], args
                          f"{len(given)}")
     return [(source, replace(demo, context=np.array(values)))
             for (source, demo), values in zip(demonstrations, given, strict=True)]
+
+
+# ---------------------------------------------------------------------------- export
+#: ``teachable export --format`` values this module writes (csv and json stay the store's).
+EXPORT_FORMATS = ("ros2-bag", "ros2-goal")
+
+
+def _numbers(text: str) -> list[float]:
+    try:
+        return [float(value) for value in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got "
+                                         f"{text!r}") from None
+
+
+def add_export_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--format`` and the timed trajectories' options to ``teachable export``."""
+    parser.add_argument("--format", choices=("csv", "json") + EXPORT_FORMATS, default=None,
+                        help="csv, json (default: by --out's suffix), ros2-bag (a "
+                             "trajectory_msgs/JointTrajectory in a rosbag2 MCAP file) or "
+                             "ros2-goal (a control_msgs/FollowJointTrajectory goal as YAML)")
+    group = parser.add_argument_group("timed trajectories (--format ros2-bag | ros2-goal; "
+                                      "docs/robots.md)")
+    group.add_argument("--joint-names", type=_names,
+                       help="the joints, comma-separated, in the skill's dimension order "
+                            "(default: the store's dimension names)")
+    group.add_argument("--max-velocity", type=_numbers, metavar="V",
+                       help="rad/s (or m/s): one number, or one per joint")
+    group.add_argument("--max-acceleration", type=_numbers, metavar="A",
+                       help="rad/s^2: one number, or one per joint")
+    group.add_argument("--max-jerk", type=_numbers, metavar="J",
+                       help="rad/s^3: one number, or one per joint (default: none)")
+    group.add_argument("--current", type=_numbers, metavar="Q1,...",
+                       help="the robot's joint positions now, at rest (default: the path's "
+                            "start)")
+    group.add_argument("--unc-max", type=float, default=None,
+                       help="the gate's threshold: below it the movement runs at full speed "
+                            "(the learned duration); without it, or above it, slowly")
+    group.add_argument("--slow-speed", type=float, default=None,
+                       help="speed of an uncertain movement, a fraction of full (default the "
+                            "gate's, 0.25)")
+    group.add_argument("--period", type=float, default=0.01,
+                       help="seconds between trajectory points (default 0.01)")
+    group.add_argument("--trajectory-topic", default="/joint_trajectory",
+                       help="ros2-bag: the topic (default /joint_trajectory)")
+
+
+def run_export(args) -> int | None:
+    """``teachable export --format ros2-bag | ros2-goal``: plan and write; None for the store's
+    own csv / json (after checking that ``--format`` agrees with ``--out``)."""
+    out = Path(args.out)
+    if args.format in (None, "csv", "json"):
+        if args.format is not None and out.suffix.lower() != f".{args.format}":
+            raise ValueError(f"Expected --out ending in .{args.format} for --format "
+                             f"{args.format}, got {out}")
+        return None
+    from ..store import SkillStore
+    from .duration import DurationModel
+    from .plan import SLOW_SPEED, plan_execution
+    from .ros2 import write_follow_joint_trajectory_goal, write_joint_trajectory_bag
+    from .timing import Limits
+
+    for name in ("max_velocity", "max_acceleration"):
+        if getattr(args, name) is None:
+            raise ValueError(f"Expected --{name.replace('_', '-')} for --format {args.format}")
+    with SkillStore.open(args.store) as store:
+        skill = store.skill
+        model = DurationModel.from_items(store.items())
+        names = args.joint_names or skill.dim_names
+        if names is None:
+            raise ValueError(f"Expected --joint-names ({store.n_dims} names): {args.store} "
+                             f"has no dimension names")
+        if store.n_dims is not None and len(names) != store.n_dims:
+            raise ValueError(f"Expected {store.n_dims} distinct joint names (one per dimension "
+                             f"of {args.store}), got {list(names)}")
+        limits = Limits.of(len(names), args.max_velocity, args.max_acceleration,
+                           args.max_jerk)
+        plan = plan_execution(skill, args.context, limits, unc_max=args.unc_max,
+                              slow_speed=args.slow_speed or SLOW_SPEED, duration_model=model,
+                              duration=args.duration, current=args.current,
+                              period=args.period)
+    if args.format == "ros2-bag":
+        write_joint_trajectory_bag(plan, out, names, topic=args.trajectory_topic)
+    else:
+        write_follow_joint_trajectory_goal(plan, out, names)
+    print(f"wrote {out}: {plan.trajectory.times.size} points over "
+          f"{plan.trajectory.duration:.4g} s; {plan.reason}")
+    return 0
