@@ -26,6 +26,7 @@ returned.
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -142,12 +143,10 @@ def _read_topics(path: Path, wanted: list[str]) -> dict[str, _Topic]:
     topic and for a file ``rosbags`` cannot read."""
     if not path.exists():
         raise ValueError(f"Expected a ROS bag at {path}, got no such file or directory")
-    highlevel = require("rosbags.highlevel")
-    typesys = require("rosbags.typesys")
-    default = typesys.get_typestore(typesys.Stores.ROS1_NOETIC if path.suffix == ".bag"
-                                    else typesys.Stores.ROS2_HUMBLE)
+    ros1 = path.suffix == ".bag"
+    bag = require("rosbags.rosbag1" if ros1 else "rosbags.rosbag2")
     try:
-        with highlevel.AnyReader([path], default_typestore=default) as reader:
+        with bag.Reader(path) as reader:
             present = {c.topic: c.msgtype for c in reader.connections}
             missing = [name for name in wanted if name not in present]
             if missing:
@@ -155,10 +154,13 @@ def _read_topics(path: Path, wanted: list[str]) -> dict[str, _Topic]:
                                     f"{dict(sorted(present.items())) or 'no topics'}")
             topics = {name: _Topic(name, present[name], [], []) for name in wanted}
             connections = [c for c in reader.connections if c.topic in topics]
+            typestore = _typestore(ros1, tuple(sorted(
+                {(c.msgtype, c.msgdef.format.name, c.msgdef.data) for c in connections})))
+            deserialize = typestore.deserialize_ros1 if ros1 else typestore.deserialize_cdr
             for connection, recorded, raw in reader.messages(connections=connections):
                 entry = topics[connection.topic]
                 entry.recorded.append(recorded)
-                entry.messages.append(reader.deserialize(raw, connection.msgtype))
+                entry.messages.append(deserialize(raw, connection.msgtype))
     except _TopicMissing as error:
         raise ValueError(str(error)) from None
     except Exception as error:  # rosbags' many errors for damaged or foreign files
@@ -169,6 +171,31 @@ def _read_topics(path: Path, wanted: list[str]) -> dict[str, _Topic]:
             raise ValueError(f"Expected messages on topic {entry.name} of {path}, got none")
         entry.recorded = np.array(entry.recorded, dtype=np.int64)
     return topics
+
+
+@functools.lru_cache(maxsize=32)
+def _typestore(ros1: bool, definitions: tuple[tuple[str, str, str], ...]):
+    """The message types of a bag's connections, from the definitions it embeds (``(msgtype,
+    format, text)``; ROS 1 bags and most rosbag2 files carry them), else ROS 1 Noetic's or
+    ROS 2 Humble's; cached, since generating the (de)serializers is most of a small bag's
+    reading time."""
+    typesys = require("rosbags.typesys")
+    typestore = typesys.get_typestore(typesys.Stores.EMPTY)
+    types: dict = {}
+    for msgtype, form, text in definitions:
+        if form == "MSG":
+            types.update(typesys.get_types_from_msg(text, msgtype))
+        elif form == "IDL":
+            separator = "=" * 80 + "\n"
+            for part in (text.split(separator)[1:] if text.startswith(f"{separator}IDL: ")
+                         else [f"IDL: {msgtype}\n{text}"]):
+                types.update(typesys.get_types_from_idl(part.split("\n", 1)[1]))
+        else:
+            default = typesys.get_typestore(typesys.Stores.ROS1_NOETIC if ros1
+                                            else typesys.Stores.ROS2_HUMBLE)
+            types.update(default.fielddefs)
+    typestore.register(types)
+    return typestore
 
 
 class _TopicMissing(Exception):

@@ -1,0 +1,138 @@
+"""Import then export of ROS 2 bags: 10 demonstrations of a 7-joint arm, one rosbag2 (MCAP) per
+demonstration, 5 s each at about 100 Hz (500 JointState messages of 8 joints: the arm's 7 and a
+gripper), written by ``rosbags`` (the test suite's writer, ``tests/robot_bags.py``).
+
+Timed, each in round-robin rounds (the machine is shared, its speed drifts):
+
+- ``import``: ``teachable import BAG... --store S --topic /joint_states --joints j1..j7
+  --context end`` in process (``teachable.cli.main``), the default calibrated model, its
+  hyperparameter fit included (``--restarts 0``), into a new store each time;
+- ``import --no-fit``: the same with ``--model thesis --no-fit`` (reading, checking, recording);
+- ``export``: ``teachable export --format ros2-bag --out plan.mcap --max-velocity 1
+  --max-acceleration 2 --max-jerk 20 --current 0,...`` in process (predict, learned duration,
+  time parameterization, ruckig, the MCAP writer);
+- the same two commands as fresh ``teachable`` processes (``subprocess``), start-up included.
+
+Run:  python benchmarks/bench_robot_io.py --out benchmarks/measurements/robot_io
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from robot_bags import ARM_JOINTS, recording, write_rosbag2  # noqa: E402
+
+from teachable.cli import main  # noqa: E402
+
+N_DEMOS = 10
+N_SAMPLES = 500
+
+
+def write_bags(folder: Path) -> list[str]:
+    return [str(write_rosbag2(folder / f"demo_{i:02d}", [recording(i, N_SAMPLES)]))
+            for i in range(N_DEMOS)]
+
+
+def commands(folder: Path, bags: list[str], tag: str) -> dict[str, list[str]]:
+    joints = ",".join(ARM_JOINTS)
+    store = folder / f"arm-{tag}.db"
+    thesis = folder / f"arm-{tag}-thesis.db"
+    context = [f"{v:.6f}" for v in recording(3, N_SAMPLES).joints[-1]]
+    base = ["--topic", "/joint_states", "--joints", joints, "--context", "end"]
+    return {
+        "import": ["import", *bags, "--store", str(store), *base, "--restarts", "0"],
+        "import --no-fit": ["import", *bags, "--store", str(thesis), *base, "--model",
+                            "thesis", "--no-fit"],
+        "export": ["export", "--store", str(store), "--context", *context, "--format",
+                   "ros2-bag", "--out", str(folder / f"plan-{tag}.mcap"), "--max-velocity",
+                   "1", "--max-acceleration", "2", "--max-jerk", "20", "--current",
+                   ",".join(["0"] * 7)],
+    }
+
+
+def timed_in_process(arguments: list[str]) -> float:
+    start = time.perf_counter()
+    with open(os.devnull, "w") as quiet:
+        stdout, stderr = sys.stdout, sys.stderr
+        sys.stdout = sys.stderr = quiet
+        try:
+            status = main(arguments)
+        finally:
+            sys.stdout, sys.stderr = stdout, stderr
+    elapsed = time.perf_counter() - start
+    if status != 0:
+        raise SystemExit(f"teachable {' '.join(arguments[:1])} failed with status {status}")
+    return elapsed
+
+
+def timed_process(arguments: list[str]) -> float:
+    executable = Path(sys.executable).parent / "teachable"
+    start = time.perf_counter()
+    subprocess.run([str(executable), *arguments], check=True, capture_output=True)
+    return time.perf_counter() - start
+
+
+def run(rounds: int) -> dict:
+    folder = Path(tempfile.mkdtemp(prefix="bench-robot-io-"))
+    try:
+        start = time.perf_counter()
+        bags = write_bags(folder)
+        writing = time.perf_counter() - start
+        size = sum(f.stat().st_size for bag in bags for f in Path(bag).iterdir())
+        times: dict[str, list[float]] = {}
+        for index in range(rounds):
+            for how, timer in (("in process", timed_in_process), ("process", timed_process)):
+                for name, arguments in commands(folder, bags, f"{how[0]}{index}").items():
+                    if how == "process" and name == "import --no-fit":
+                        continue
+                    times.setdefault(f"{name} ({how})", []).append(timer(arguments))
+        return {"n_demonstrations": N_DEMOS, "samples_per_demonstration": N_SAMPLES,
+                "joints": len(ARM_JOINTS), "bag_bytes": size, "writing_bags_s": writing,
+                "rounds": rounds, "times_s": times,
+                "median_s": {name: statistics.median(v) for name, v in times.items()},
+                "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                            "load_average": os.getloadavg()}}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def report(results: dict) -> str:
+    lines = [f"# Import and export of ROS 2 bags ({results['n_demonstrations']} demonstrations, "
+             f"{results['joints']} joints, {results['samples_per_demonstration']} samples each)",
+             "", "| step | median (s) | all rounds (s) |", "|---|---|---|"]
+    for name, values in results["times_s"].items():
+        lines.append(f"| {name} | {results['median_s'][name]:.3f} | "
+                     f"{', '.join(f'{v:.3f}' for v in values)} |")
+    lines += ["", f"Load average at the end: {results['machine']['load_average']}."]
+    return "\n".join(lines) + "\n"
+
+
+def main_cli() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="folder for results.json/.md")
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    results = run(args.rounds)
+    text = report(results)
+    print(text)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+        (args.out / "results.md").write_text(text)
+
+
+if __name__ == "__main__":
+    main_cli()
