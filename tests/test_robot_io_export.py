@@ -289,6 +289,8 @@ def test_export_errors(arm_store, tmp_path, capsys):
         (["--format", "ros2-goal", "--out", str(tmp_path / "g.yaml"), "--max-velocity",
           "1,2", "--max-acceleration", "1"], "max velocity as one positive number or 7"),
         (["--format", "json", "--out", str(tmp_path / "p.csv")], "ending in .json"),
+        (["--out", str(tmp_path / "p.csv"), "--max-velocity", "1"],
+         "--max-velocity only with --format ros2-bag or ros2-goal"),
         (["--format", "ros2-bag", "--out", str(tmp_path / "c.mcap"), "--max-velocity", "1",
           "--max-acceleration", "1", "--current", "0,0"], "current state as 7"),
     ]

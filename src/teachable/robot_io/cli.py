@@ -111,7 +111,7 @@ def with_context_values(demonstrations: list[tuple[str, RawDemonstration]], args
                         ) -> list[tuple[str, RawDemonstration]]:
     """``(source, demonstration)`` pairs with the ``--context-value`` contexts (one per
     demonstration, in order), or as they are when none was given."""
-    given = args.context_value
+    given = getattr(args, "context_value", None)
     if not given:
         return demonstrations
     if args.context not in ("auto", "file"):
@@ -170,6 +170,11 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
                        help="ros2-bag: the topic (default /joint_trajectory)")
 
 
+#: Options that only timed formats use (set to something other than their default).
+_TIMED_OPTIONS = ("joint_names", "max_velocity", "max_acceleration", "max_jerk", "current",
+                  "unc_max", "slow_speed")
+
+
 def run_export(args) -> int | None:
     """``teachable export --format ros2-bag | ros2-goal``: plan and write; None for the store's
     own csv / json (after checking that ``--format`` agrees with ``--out``)."""
@@ -178,6 +183,12 @@ def run_export(args) -> int | None:
         if args.format is not None and out.suffix.lower() != f".{args.format}":
             raise ValueError(f"Expected --out ending in .{args.format} for --format "
                              f"{args.format}, got {out}")
+        timed = [f"--{name.replace('_', '-')}" for name in _TIMED_OPTIONS
+                 if getattr(args, name, None) is not None]
+        if timed:
+            raise ValueError(f"Expected {', '.join(timed)} only with --format ros2-bag or "
+                             f"ros2-goal (csv and json are untimed), got them with "
+                             f"{out.suffix.lower()[1:] or 'no format'}")
         return None
     from ..store import SkillStore
     from .duration import DurationModel

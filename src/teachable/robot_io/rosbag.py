@@ -143,7 +143,7 @@ def _read_topics(path: Path, wanted: list[str]) -> dict[str, _Topic]:
     topic and for a file ``rosbags`` cannot read."""
     if not path.exists():
         raise ValueError(f"Expected a ROS bag at {path}, got no such file or directory")
-    ros1 = path.suffix == ".bag"
+    ros1 = path.suffix.lower() == ".bag"
     bag = require("rosbags.rosbag1" if ros1 else "rosbags.rosbag2")
     try:
         with bag.Reader(path) as reader:
