@@ -299,3 +299,42 @@ def test_export_errors(arm_store, tmp_path, capsys):
         error = capsys.readouterr().err
         assert error.startswith("teachable export: error: ") and message in error, error
     assert not any(tmp_path.iterdir())
+
+
+def test_a_cartesian_skill_exports_a_pose_stamped_sequence(tmp_path, capsys):
+    paths = [write_rosbag2(tmp_path / f"pose{i}", [recording(i, 60 + 10 * i)])
+             for i in range(3)]
+    store = tmp_path / "pose.db"
+    assert main(["import", *map(str, paths), "--store", str(store), "--topic", "/ee_pose",
+                 "--context-topic", "/object_pose", "--model", "thesis", "--no-fit"]) == 0
+    context = [0.51, -0.19, 0.03]
+    out = tmp_path / "poses.mcap"
+    assert main(["export", "--store", str(store), "--context", *map(str, context), "--format",
+                 "ros2-bag", "--out", str(out), "--max-velocity", "0.25",
+                 "--max-acceleration", "1", "--max-jerk", "10", "--frame-id", "table"]) == 0
+    capsys.readouterr()
+    messages, _ = _decoded(out)
+    with SkillStore.open(store) as opened:
+        plan = plan_execution(opened.skill, context, Limits.of(7, 0.25, 1, 10),
+                              duration_model=DurationModel.from_items(opened.items()))
+    assert len(messages) == plan.trajectory.times.size
+    assert {(m[1].topic, m[0].name) for m in messages} == {
+        ("/pose_trajectory", "geometry_msgs/msg/PoseStamped")}
+    poses = [m[3].pose for m in messages]
+    positions = np.array([[p.position.x, p.position.y, p.position.z] for p in poses])
+    quaternions = np.array([[p.orientation.w, p.orientation.x, p.orientation.y,
+                             p.orientation.z] for p in poses])
+    np.testing.assert_array_equal(positions, plan.trajectory.positions[:, :3])
+    np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-12)
+    expected = plan.trajectory.positions[:, 3:]
+    np.testing.assert_allclose(quaternions,
+                               expected / np.linalg.norm(expected, axis=1, keepdims=True))
+    stamps = np.array([m[3].header.stamp.sec * 10**9 + m[3].header.stamp.nanosec
+                       for m in messages])
+    np.testing.assert_allclose(np.diff(stamps), 1e7, atol=1)
+    assert {m[3].header.frame_id for m in messages} == {"table"}
+    check_within(plan.trajectory, Limits.of(7, 0.25, 1, 10), 0.01)
+    assert main(["export", "--store", str(store), "--context", *map(str, context), "--format",
+                 "ros2-goal", "--out", str(tmp_path / "g.yaml"), "--max-velocity", "1",
+                 "--max-acceleration", "1"]) == 1
+    assert "joint-space skill for --format ros2-goal" in capsys.readouterr().err

@@ -166,8 +166,12 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
                             "gate's, 0.25)")
     group.add_argument("--period", type=float, default=0.01,
                        help="seconds between trajectory points (default 0.01)")
-    group.add_argument("--trajectory-topic", default="/joint_trajectory",
-                       help="ros2-bag: the topic (default /joint_trajectory)")
+    group.add_argument("--trajectory-topic", default=None,
+                       help="ros2-bag: the topic (default /joint_trajectory, or "
+                            "/pose_trajectory for a Cartesian skill)")
+    group.add_argument("--frame-id", default="base_link",
+                       help="ros2-bag of a Cartesian skill (dimensions px, py, pz[, qw, qx, "
+                            "qy, qz]): the poses' frame (default base_link)")
 
 
 #: Options that only timed formats use (set to something other than their default).
@@ -180,28 +184,55 @@ def run_export(args) -> int | None:
     own csv / json (after checking that ``--format`` agrees with ``--out``)."""
     out = Path(args.out)
     if args.format in (None, "csv", "json"):
-        if args.format is not None and out.suffix.lower() != f".{args.format}":
-            raise ValueError(f"Expected --out ending in .{args.format} for --format "
-                             f"{args.format}, got {out}")
-        timed = [f"--{name.replace('_', '-')}" for name in _TIMED_OPTIONS
-                 if getattr(args, name, None) is not None]
-        if timed:
-            raise ValueError(f"Expected {', '.join(timed)} only with --format ros2-bag or "
-                             f"ros2-goal (csv and json are untimed), got them with "
-                             f"{out.suffix.lower()[1:] or 'no format'}")
+        _check_untimed(args, out)
         return None
-    from ..store import SkillStore
-    from .duration import DurationModel
-    from .plan import SLOW_SPEED, plan_execution
-    from .ros2 import write_follow_joint_trajectory_goal, write_joint_trajectory_bag
-    from .timing import Limits
-
     for name in ("max_velocity", "max_acceleration"):
         if getattr(args, name) is None:
             raise ValueError(f"Expected --{name.replace('_', '-')} for --format {args.format}")
+    plan, names, cartesian = _plan(args)
+    from .ros2 import (
+        POSE_TOPIC,
+        TRAJECTORY_TOPIC,
+        write_follow_joint_trajectory_goal,
+        write_joint_trajectory_bag,
+        write_pose_trajectory_bag,
+    )
+
+    if args.format == "ros2-goal":
+        write_follow_joint_trajectory_goal(plan, out, names)
+    elif cartesian:
+        write_pose_trajectory_bag(plan, out, names, topic=args.trajectory_topic or POSE_TOPIC,
+                                  frame_id=args.frame_id)
+    else:
+        write_joint_trajectory_bag(plan, out, names,
+                                   topic=args.trajectory_topic or TRAJECTORY_TOPIC)
+    print(f"wrote {out}: {plan.trajectory.times.size} points over "
+          f"{plan.trajectory.duration:.4g} s; {plan.reason}")
+    return 0
+
+
+def _check_untimed(args, out: Path) -> None:
+    if args.format is not None and out.suffix.lower() != f".{args.format}":
+        raise ValueError(f"Expected --out ending in .{args.format} for --format "
+                         f"{args.format}, got {out}")
+    timed = [f"--{name.replace('_', '-')}" for name in _TIMED_OPTIONS
+             if getattr(args, name, None) is not None]
+    if timed:
+        raise ValueError(f"Expected {', '.join(timed)} only with --format ros2-bag or "
+                         f"ros2-goal (csv and json are untimed), got them with "
+                         f"{out.suffix.lower()[1:] or 'no format'}")
+
+
+def _plan(args):
+    """The store's prediction for ``--context``, planned: (plan, names, whether Cartesian)."""
+    from ..store import SkillStore
+    from .duration import DurationModel
+    from .plan import SLOW_SPEED, plan_execution
+    from .rosbag import POSE_DIMS
+    from .timing import Limits
+
     with SkillStore.open(args.store) as store:
         skill = store.skill
-        model = DurationModel.from_items(store.items())
         names = args.joint_names or skill.dim_names
         if names is None:
             raise ValueError(f"Expected --joint-names ({store.n_dims} names): {args.store} "
@@ -209,16 +240,17 @@ def run_export(args) -> int | None:
         if store.n_dims is not None and len(names) != store.n_dims:
             raise ValueError(f"Expected {store.n_dims} distinct joint names (one per dimension "
                              f"of {args.store}), got {list(names)}")
+        cartesian = args.joint_names is None and tuple(names[:3]) == POSE_DIMS[:3]
+        if cartesian and args.format == "ros2-goal":
+            raise ValueError(f"Expected a joint-space skill for --format ros2-goal (a "
+                             f"FollowJointTrajectory goal), got the Cartesian dimensions "
+                             f"{list(names)}: write --format ros2-bag (PoseStamped), or name "
+                             f"the dimensions' joints with --joint-names")
         limits = Limits.of(len(names), args.max_velocity, args.max_acceleration,
                            args.max_jerk)
         plan = plan_execution(skill, args.context, limits, unc_max=args.unc_max,
-                              slow_speed=args.slow_speed or SLOW_SPEED, duration_model=model,
+                              slow_speed=args.slow_speed or SLOW_SPEED,
+                              duration_model=DurationModel.from_items(store.items()),
                               duration=args.duration, current=args.current,
                               period=args.period)
-    if args.format == "ros2-bag":
-        write_joint_trajectory_bag(plan, out, names, topic=args.trajectory_topic)
-    else:
-        write_follow_joint_trajectory_goal(plan, out, names)
-    print(f"wrote {out}: {plan.trajectory.times.size} points over "
-          f"{plan.trajectory.duration:.4g} s; {plan.reason}")
-    return 0
+    return plan, list(names), cartesian

@@ -6,6 +6,10 @@
     play`` and any MCAP reader decode it); every point has positions, velocities,
     accelerations and ``time_from_start``; the header stamp is zero ("start on receipt"). The
     plan's decision is kept in the bag's metadata (``custom_data["teachable.plan"]``, JSON).
+``write_pose_trajectory_bag``
+    A Cartesian skill's plan (dimensions ``px, py, pz[, qw, qx, qy, qz]``) as a
+    ``geometry_msgs/msg/PoseStamped`` sequence on ``/pose_trajectory``, one message per point,
+    stamped at its time from now on.
 ``write_follow_joint_trajectory_goal``
     A ``control_msgs/action/FollowJointTrajectory`` goal as YAML, the text ``ros2 action
     send_goal <action> control_msgs/action/FollowJointTrajectory "$(cat goal.yaml)"`` takes;
@@ -26,12 +30,15 @@ import yaml
 
 from ._samples import require
 from .plan import ExecutionPlan
+from .rosbag import POSE_DIMS, POSE_STAMPED
 
-__all__ = ["write_joint_trajectory_bag", "write_follow_joint_trajectory_goal",
-           "follow_joint_trajectory_goal", "JOINT_TRAJECTORY", "TRAJECTORY_TOPIC"]
+__all__ = ["write_joint_trajectory_bag", "write_pose_trajectory_bag",
+           "write_follow_joint_trajectory_goal", "follow_joint_trajectory_goal",
+           "JOINT_TRAJECTORY", "TRAJECTORY_TOPIC", "POSE_TOPIC"]
 
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 TRAJECTORY_TOPIC = "/joint_trajectory"
+POSE_TOPIC = "/pose_trajectory"
 
 
 def _check_names(plan: ExecutionPlan, joint_names) -> list[str]:
@@ -76,22 +83,73 @@ def write_joint_trajectory_bag(plan: ExecutionPlan, path: str | os.PathLike, joi
         One per dimension of the trajectory, in its order.
     topic : str
     """
-    rosbag2 = require("rosbags.rosbag2")
     typesys = require("rosbags.typesys")
-    path = Path(path)
     names = _check_names(plan, joint_names)
-    if path.exists():
-        raise ValueError(f"Expected a new file for the bag, got {path}, which exists")
     typestore = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
     message = typestore.serialize_cdr(_message(typestore, plan, names), JOINT_TRAJECTORY)
+    return _write_bag(Path(path), plan, topic, JOINT_TRAJECTORY, typestore,
+                      [(time.time_ns(), message)])
+
+
+def write_pose_trajectory_bag(plan: ExecutionPlan, path: str | os.PathLike, dim_names,
+                              topic: str = POSE_TOPIC, frame_id: str = "base_link") -> Path:
+    """Write a Cartesian plan as a ``geometry_msgs/msg/PoseStamped`` sequence, one message per
+    point, stamped (header and bag time) from now on at its ``times``.
+
+    Parameters
+    ----------
+    plan : ExecutionPlan
+        Dimensions ``px, py, pz`` first, optionally followed by ``qw, qx, qy, qz`` (each
+        quaternion normalized; without them the orientation is the identity).
+    path : path
+        As :func:`write_joint_trajectory_bag`.
+    dim_names : sequence of str
+    topic, frame_id : str
+    """
+    typesys = require("rosbags.typesys")
+    names = tuple(_check_names(plan, dim_names))
+    if names not in (POSE_DIMS[:3], POSE_DIMS):
+        raise ValueError(f"Expected the dimensions {list(POSE_DIMS[:3])} or {list(POSE_DIMS)} "
+                         f"for a pose trajectory, got {list(names)}")
+    typestore = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
+    types = typestore.types
+    positions = plan.trajectory.positions
+    quaternions = (positions[:, 3:] / np.linalg.norm(positions[:, 3:], axis=1, keepdims=True)
+                   if len(names) == 7 else np.tile([1.0, 0, 0, 0], (len(positions), 1)))
+    start = time.time_ns()
+    messages = []
+    for k, seconds in enumerate(plan.trajectory.times):
+        stamp = start + int(round(seconds * 1e9))
+        pose = types["geometry_msgs/msg/Pose"](
+            position=types["geometry_msgs/msg/Point"](*positions[k, :3]),
+            orientation=types["geometry_msgs/msg/Quaternion"](
+                x=quaternions[k, 1], y=quaternions[k, 2], z=quaternions[k, 3],
+                w=quaternions[k, 0]))
+        header = types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](stamp // 1_000_000_000,
+                                                       stamp % 1_000_000_000),
+            frame_id=frame_id)
+        message = types[POSE_STAMPED](header=header, pose=pose)
+        messages.append((stamp, typestore.serialize_cdr(message, POSE_STAMPED)))
+    return _write_bag(Path(path), plan, topic, POSE_STAMPED, typestore, messages)
+
+
+def _write_bag(path: Path, plan: ExecutionPlan, topic: str, msgtype: str, typestore,
+               messages: list[tuple[int, bytes]]) -> Path:
+    """A rosbag2 MCAP bag of one topic (a single ``.mcap`` file or a bag folder), the plan's
+    decision in its ``custom_data``."""
+    rosbag2 = require("rosbags.rosbag2")
+    if path.exists():
+        raise ValueError(f"Expected a new file for the bag, got {path}, which exists")
     single = path.suffix.lower() == ".mcap"
     with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
         folder = Path(scratch) / (path.stem if single else path.name)
         with rosbag2.Writer(folder, version=9,
                             storage_plugin=rosbag2.StoragePlugin.MCAP) as writer:
             writer.set_custom_data("teachable.plan", json.dumps(plan.describe()))
-            connection = writer.add_connection(topic, JOINT_TRAJECTORY, typestore=typestore)
-            writer.write(connection, time.time_ns(), message)
+            connection = writer.add_connection(topic, msgtype, typestore=typestore)
+            for stamp, message in messages:
+                writer.write(connection, stamp, message)
         if single:
             shutil.move(folder / f"{folder.name}.mcap", path)
         else:
