@@ -105,6 +105,13 @@ def _messages(typestore, recording: Recording, ros1: bool, joint_order=None):
         if "tf2_msgs/msg/TFMessage" in types:      # not in rosbags' ROS 1 store
             yield "/tf", "tf2_msgs/msg/TFMessage", stamp, types["tf2_msgs/msg/TFMessage"](
                 transforms=[other, stamped])
+        if i % 3 == 1:                              # a gripper driver of its own, slower
+            yield "/gripper/joint_states", "sensor_msgs/msg/JointState", recorded[i] + 1, types[
+                "sensor_msgs/msg/JointState"](header=header(stamp + 1, ""), name=[GRIPPER],
+                                              position=np.array([recording.gripper[i]]),
+                                              velocity=np.zeros(0), effort=np.zeros(0))
+            yield "/gripper/command", "std_msgs/msg/Float64", recorded[i] + 1, types[
+                "std_msgs/msg/Float64"](data=recording.gripper[i])
         if i % 20 == 0:
             position = np.append(recording.object_position, [1.0, 0, 0, 0])
             yield "/object_pose", "geometry_msgs/msg/PoseStamped", stamp, types[

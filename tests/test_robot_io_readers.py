@@ -59,6 +59,25 @@ def test_joints_chosen_by_name_whatever_the_message_order(tmp_path, arm):
     assert demo.dim_names == chosen
 
 
+def test_a_gripper_from_another_topic_is_interpolated_onto_the_joint_stamps(tmp_path, arm):
+    path = _bag("mcap", tmp_path, [arm])
+    rows = np.arange(1, len(arm.stamps), 3)
+    expected = np.interp((arm.stamps - arm.stamps[0]).astype(float),
+                         (arm.stamps[rows] + 1 - arm.stamps[0]).astype(float), arm.gripper[rows])
+    for topic in ("/gripper/joint_states", "/gripper/command"):     # JointState, Float64
+        (demo,) = read_rosbag(path, "/joint_states", ARM_JOINTS, gripper=GRIPPER,
+                              gripper_topic=topic, stamps="header" if "joint" in topic
+                              else "bag")
+        assert demo.dim_names == ARM_JOINTS + (GRIPPER,)
+        np.testing.assert_array_equal(demo.trajectory[:, :7], arm.joints)
+        np.testing.assert_allclose(demo.trajectory[:, 7], expected, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r"joint\(s\) \['finger'\]"):
+        read_rosbag(path, "/joint_states", ARM_JOINTS, gripper="finger",
+                    gripper_topic="/gripper/joint_states")
+    with pytest.raises(ValueError, match="JointState or Float64 gripper topic"):
+        read_rosbag(path, "/joint_states", ARM_JOINTS, gripper=GRIPPER, gripper_topic="/ee_pose")
+
+
 def test_poses_from_pose_stamped_and_tf_with_an_object_context(tmp_path, arm):
     path = _bag("mcap", tmp_path, [arm])
     (pose,) = read_rosbag(path, "/ee_pose", context_topic="/object_pose")

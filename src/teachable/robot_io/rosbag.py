@@ -12,8 +12,9 @@ Time stamps
     kept as seconds from the demonstration's first sample: the demonstration's own timing.
 The gripper
     One more column from a joint of the same JointState topic or of another topic
-    (JointState, or ``std_msgs/msg/Float64``), linearly interpolated onto the main topic's
-    stamps (held at its first / last value outside its own).
+    (JointState, or ``std_msgs/msg/Float64``, which has no header: the times the bag recorded
+    it), linearly interpolated onto the main topic's stamps (held at its first / last value
+    outside its own).
 Contexts
     From an object-pose topic (PoseStamped: its position at the demonstration's start, the
     latest message at or before it, else the first), or left to the caller (the start or end
