@@ -146,3 +146,24 @@ def test_csv_with_the_datas_own_column_names_and_the_export_reads_back(tmp_path,
     assert main(["import", str(out), "--store", str(store_path)]) == 0
     with SkillStore.open(store_path) as store:
         assert len(store) == 3
+
+
+def test_several_demonstrations_per_bag_cut_at_stated_times(tmp_path, capsys):
+    recordings = [recording(seed) for seed in range(3)]         # a minute apart
+    bag = write_rosbag2(tmp_path / "session", recordings, storage="mcap")
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(bag), "--store", str(store_path), "--topic", "/joint_states",
+                 "--joints", JOINTS, "--segments", "0:10,59.5:70,119.5:130", "--context-topic",
+                 "/object_pose", "--model", "thesis", "--no-fit"]) == 0, capsys.readouterr().err
+    with SkillStore.open(store_path) as store:
+        for item, rec in zip(store.items(), recordings, strict=True):
+            np.testing.assert_array_equal(item.trajectory, rec.joints)
+            np.testing.assert_array_equal(item.times, seconds(rec.stamps))
+            np.testing.assert_array_equal(item.context, rec.object_position)
+    with pytest.raises(SystemExit):                                 # argparse's own error
+        main(["import", str(bag), "--store", str(tmp_path / "t.db"), "--topic",
+              "/joint_states", "--segments", "0:1,x"])
+    assert "START:END" in capsys.readouterr().err
+    assert main(["import", str(bag), "--store", str(tmp_path / "t.db"), "--topic",
+                 "/joint_states", "--segments", "5"]) == 1
+    assert "(start, end) pairs" in capsys.readouterr().err and not (tmp_path / "t.db").exists()

@@ -32,10 +32,13 @@ def _bag(kind, tmp_path, recordings, **kwargs):
         return write_rosbag1(tmp_path / "demo.bag", recordings)
     if kind == "bare-mcap":
         return write_mcap_joint_states(tmp_path / "demo.mcap", recordings[0])
+    if kind == "bare-db3":
+        folder = write_rosbag2(tmp_path / "demo", recordings, storage="sqlite3", **kwargs)
+        return next(folder.glob("*.db3"))
     return write_rosbag2(tmp_path / "demo", recordings, storage=kind, **kwargs)
 
 
-@pytest.mark.parametrize("kind", ["mcap", "sqlite3", "ros1", "bare-mcap"])
+@pytest.mark.parametrize("kind", ["mcap", "sqlite3", "ros1", "bare-mcap", "bare-db3"])
 def test_joint_states_every_sample_name_and_stamp(kind, tmp_path, arm):
     path = _bag(kind, tmp_path, [arm])
     (demo,) = read_rosbag(path, "/joint_states", joints=ARM_JOINTS, gripper=GRIPPER)

@@ -41,6 +41,14 @@ def _names(text: str) -> list[str]:
     return names
 
 
+def _segments(text: str) -> list[tuple[float, float]]:
+    try:
+        return [tuple(float(v) for v in part.split(":", 1)) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:END,START:END,... in seconds, got "
+                                         f"{text!r}") from None
+
+
 def add_import_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the robot sources' options to ``teachable import``."""
     group = parser.add_argument_group(
@@ -56,6 +64,9 @@ def add_import_arguments(parser: argparse.ArgumentParser) -> None:
                                                "--topic; JointState or std_msgs/Float64)")
     group.add_argument("--context-topic", help="a PoseStamped topic: the object's position at "
                                                "each demonstration's start is its context")
+    group.add_argument("--segments", type=_segments, metavar="START:END,...",
+                       help="ROS bags: several demonstrations per bag, cut at these seconds "
+                            "from its first sample (default: one per bag)")
     group.add_argument("--stamps", choices=("header", "bag"), default="header",
                        help="time stamps: the messages' header stamps (default) or when the "
                             "bag recorded them")
@@ -98,7 +109,8 @@ def load_source(source: str, args) -> list[RawDemonstration] | None:
                              f"/joint_states)")
         return read_rosbag(source, args.topic, args.joints, frames=args.frames,
                            gripper=args.gripper, gripper_topic=args.gripper_topic,
-                           context_topic=args.context_topic, stamps=args.stamps)
+                           context_topic=args.context_topic, segments=args.segments,
+                           stamps=args.stamps)
     if kind == "lerobot":
         return read_lerobot(source, args.columns, context_columns=args.context_columns)
     if kind == "robomimic":
