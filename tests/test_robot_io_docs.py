@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -91,5 +92,9 @@ def test_the_example_adapter_runs_the_simulated_arm(tmp_path):
             # The arm followed what it was sent (position control, with physics).
             assert np.abs(measured[-1] - timed.positions[-1]).max() < 0.05
             assert arm.log[-1]["joint_limit_violations"] == 0
+            # The simulation ran the points at their own times: one period each.
+            simulated = arm.last_execution.info
+            assert simulated["substeps"] == 2
+            assert simulated["duration"] == pytest.approx(timed.duration + 2 * arm.time_step)
     finally:
         arm.close()
