@@ -8,6 +8,8 @@ import json
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from robot_bags import ARM_JOINTS, recording, write_rosbag2
@@ -15,7 +17,7 @@ from robot_bags import ARM_JOINTS, recording, write_rosbag2
 from teachable.cli import main
 from teachable.robot_io.duration import DurationModel
 from teachable.robot_io.plan import SLOW_SPEED, plan_execution
-from teachable.robot_io.timing import Limits, time_parameterize
+from teachable.robot_io.timing import Limits, _path_spline, spline_peaks, time_parameterize
 from teachable.store import SkillStore
 from teachable.teaching.safety import execute_prediction
 
@@ -70,6 +72,34 @@ def test_time_parameterize_within_limits_from_the_current_state(seed):
     exact = np.isclose(on_path * 0.01, slow.approach_duration + s[:, 0] * 6.0, atol=1e-12)
     np.testing.assert_allclose(slow.positions[on_path.astype(int)[exact]], path[exact],
                                atol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31), n_dims=st.integers(1, 7), n_steps=st.integers(4, 120),
+       jerk=st.booleans(), period=st.sampled_from([0.01, 0.05]))
+def test_any_path_within_any_limits(seed, n_dims, n_steps, jerk, period):
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.normal(scale=rng.uniform(0.01, 1), size=(n_steps, n_dims)), axis=0)
+    limits = Limits.of(n_dims, rng.uniform(0.1, 3, n_dims), rng.uniform(0.2, 10, n_dims),
+                       rng.uniform(1, 100, n_dims) if jerk else None)
+    current = path[0] + rng.normal(scale=0.5, size=n_dims) * rng.integers(0, 2)
+    timed = time_parameterize(path, rng.uniform(0.1, 2), limits, current=current,
+                              period=period)
+    check_within(timed, limits, period, tolerance=1e-6)
+    assert timed.path_duration >= timed.fastest_path_duration
+    np.testing.assert_array_equal(timed.positions[0], current)
+    np.testing.assert_array_equal(timed.positions[-1], path[-1])
+
+
+def test_the_spline_peaks_are_exact():
+    rng = np.random.default_rng(7)
+    path = np.cumsum(rng.normal(size=(30, 3)), axis=0)
+    spline = _path_spline(path)
+    grid = np.linspace(0, 1, 400_001)
+    dense = np.array([np.abs(spline(grid, order)).max(axis=0) for order in (1, 2, 3)])
+    peaks = spline_peaks(spline)
+    assert np.all(peaks >= dense * (1 - 1e-12))
+    np.testing.assert_allclose(peaks, dense, rtol=1e-4)     # the grid misses the knots
 
 
 def test_bad_limits_and_states_are_refused():

@@ -231,6 +231,8 @@ def test_lerobot_bad_data_is_refused(lerobot_data, tmp_path):
         read_lerobot(root, ["observation.joints"])
     with pytest.raises(ValueError, match="meta/info.json"):
         read_lerobot(tmp_path, ["observation.state"])
+    with pytest.raises(ValueError, match=r"episodes \[7\].*got episodes \[0, 1, 2, 3, 4\]"):
+        read_lerobot(root, ["observation.state"], episodes=[1, 7])
     broken = [e.copy() for e in episodes]
     broken[2][5, 4] = np.nan
     root2 = _lerobot(tmp_path / "nan", broken, objects)

@@ -57,7 +57,12 @@ def read_lerobot(root: str | os.PathLike, columns=("observation.state",), *,
                              f"got {sorted(features)}")
     table = _read_frames(root, columns + context_columns)
     index = table["episode_index"].astype(np.int64)
-    wanted = np.unique(index) if episodes is None else [int(e) for e in episodes]
+    present = np.unique(index)
+    wanted = present if episodes is None else [int(e) for e in episodes]
+    unknown = sorted(set(wanted) - set(present.tolist()))
+    if unknown:
+        raise ValueError(f"Expected episodes {unknown} in {root}, got episodes "
+                         f"{present.tolist()}")
     named = [(column, n) for column in columns
              for n in _dim_names(column, features[column], table[column].shape[1])]
     names = tuple(n for _, n in named)

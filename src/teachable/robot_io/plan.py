@@ -120,9 +120,9 @@ def plan_execution(skill, context, limits: Limits, *, unc_max: float | None = No
     trajectory = time_parameterize(prediction.mean, wanted, limits, current, period)
     timing = (f"full speed, {source} {nominal:.4g} s" if certain else
               f"slowed to speed {speed:g}: {source} {nominal:.4g} s / {speed:g} = {wanted:.4g} s")
-    if trajectory.fastest_path_duration > wanted:
-        timing += (f"; the limits allow no faster than {trajectory.fastest_path_duration:.4g} s,"
-                   f" so it takes that")
+    if trajectory.path_duration > wanted:
+        timing += (f"; the limits allow no faster than {trajectory.path_duration:.4g} s, so it "
+                   f"takes that")
     if trajectory.approach_duration:
         timing += (f"; first {trajectory.approach_duration:.4g} s from rest at the current "
                    f"state into the path")

@@ -7,8 +7,9 @@ every sample and run as t = z · T_path, so that
 
     velocity = q'(z) / T_path,  acceleration = q''(z) / T_path²,  jerk = q'''(z) / T_path³.
 
-The fastest T_path within the limits follows from the largest |q'|, |q''|, |q'''| per joint
-(on a grid 20 times finer than the path's, with a margin of ``LIMIT_MARGIN``). The wanted
+The fastest T_path within the limits follows from the largest |q'|, |q''|, |q'''| per joint,
+exact for the piecewise cubic (:func:`spline_peaks`), with a margin of ``LIMIT_MARGIN``. The
+wanted
 duration is the learned one when the gate says certain and that duration over the slow speed
 otherwise (a movement at speed s takes 1/s as long); the path takes the larger of the wanted
 and the fastest. ``ruckig`` joins it to rest at both ends, time-optimally within the same
@@ -30,8 +31,10 @@ from ._samples import require
 
 __all__ = ["Limits", "TimedTrajectory", "time_parameterize", "LIMIT_MARGIN"]
 
-#: Fraction of each limit the parameterized path stays below (for the sampled grid's maxima).
+#: Fraction of each limit the parameterized path stays below (against round-off).
 LIMIT_MARGIN = 1e-3
+#: How much slower the path is tried when ruckig cannot join it to rest, and how often.
+SLOWDOWN, MAX_SLOWDOWNS = 1.25, 40
 #: Positions closer than this to the path's start (per joint) need no approach.
 START_TOLERANCE = 1e-9
 
@@ -106,10 +109,27 @@ def _path_spline(path: np.ndarray) -> CubicSpline:
     return CubicSpline(np.linspace(0.0, 1.0, path.shape[0]), path, axis=0)
 
 
-def fastest_duration(spline: CubicSpline, n_steps: int, limits: Limits) -> float:
+def spline_peaks(spline: CubicSpline) -> np.ndarray:
+    """The exact largest |q'|, |q''|, |q'''| over z in [0, 1] per dimension, shape (3, n_dims).
+
+    On each piece q = c0 s³ + c1 s² + c2 s + c3 (s from the piece's start, s in [0, h]):
+    q''' = 6 c0 is constant, q'' is linear (largest at an end), and q' is quadratic (largest at
+    an end or at its vertex s = -c1 / (3 c0) when that lies inside the piece).
+    """
+    c0, c1, c2 = spline.c[0], spline.c[1], spline.c[2]          # (n_pieces, n_dims)
+    h = np.diff(spline.x)[:, None]
+    safe = np.where(c0 != 0, 3 * c0, 1.0)
+    vertex = np.where(c0 != 0, -c1 / safe, -1.0)
+    at_vertex = np.where((vertex > 0) & (vertex < h), np.abs(c2 - c1**2 / safe), 0.0)
+    velocity = np.max([np.abs(c2), np.abs(3 * c0 * h**2 + 2 * c1 * h + c2), at_vertex],
+                      axis=0).max(axis=0)
+    acceleration = np.maximum(np.abs(2 * c1), np.abs(6 * c0 * h + 2 * c1)).max(axis=0)
+    return np.array([velocity, acceleration, np.abs(6 * c0).max(axis=0)])
+
+
+def fastest_duration(spline: CubicSpline, limits: Limits) -> float:
     """The shortest T_path with every joint within its limits (module docstring)."""
-    grid = np.linspace(0.0, 1.0, 20 * n_steps + 1)
-    peaks = [np.abs(spline(grid, order)).max(axis=0) for order in (1, 2, 3)]
+    peaks = spline_peaks(spline)
     bounds = [peaks[0] / limits.velocity, np.sqrt(peaks[1] / limits.acceleration)]
     if limits.jerk is not None:
         bounds.append(np.cbrt(peaks[2] / limits.jerk))
@@ -141,7 +161,7 @@ def time_parameterize(path, duration: float, limits: Limits, current=None,
     path = check_trajectory(path, name="path")
     duration, period = check_positive(duration, "duration"), check_positive(period, "period")
     spline = _path_spline(path)
-    fastest = fastest_duration(spline, path.shape[0], limits)
+    fastest = fastest_duration(spline, limits)
     start = path[0] if current is None else np.asarray(current, dtype=float)
     if start.shape != path[0].shape or not np.all(np.isfinite(start)):
         raise ValueError(f"Expected the current state as {path.shape[1]} finite positions, got "
@@ -149,28 +169,39 @@ def time_parameterize(path, duration: float, limits: Limits, current=None,
     path_time = max(duration, fastest)
     rest = np.zeros(path.shape[1])
 
-    def on_path(z: float) -> np.ndarray:
+    def on_path(z) -> np.ndarray:
+        """(3, ..., n_dims): position, velocity, acceleration at phase z (scalar or array)."""
         return np.array([spline(z), spline(z, 1) / path_time, spline(z, 2) / path_time**2])
 
-    approach = _ruckig_move(np.array([start, rest, rest]), on_path(0.0), limits)
-    stop = _ruckig_move(on_path(1.0), np.array([path[-1], rest, rest]), limits)
-    segments = [(approach.duration, approach.at_time) if approach else (0.0, None),
-                (path_time, lambda t: on_path(min(t / path_time, 1.0))),
-                (stop.duration, stop.at_time) if stop else (0.0, None)]
-    bounds = np.cumsum([0.0] + [length for length, _ in segments])
+    # A path that starts or ends moving fast may be unreachable from rest within the jerk
+    # limit; slower, its end states are gentler (velocity / k, acceleration / k²).
+    for _ in range(MAX_SLOWDOWNS):
+        try:
+            _check_joinable(on_path(0.0), on_path(1.0), limits)
+            approach = _ruckig_move(np.array([start, rest, rest]), on_path(0.0), limits)
+            stop = _ruckig_move(on_path(1.0), np.array([path[-1], rest, rest]), limits)
+            break
+        except _Unreachable:
+            path_time *= SLOWDOWN
+    else:
+        raise ValueError(f"Expected ruckig to join the path to rest within the limits, but it "
+                         f"could not even at {path_time:.4g} s")
+    lengths = [0.0 if approach is None else approach.duration, path_time,
+               0.0 if stop is None else stop.duration]
+    bounds = np.cumsum([0.0] + lengths)
     times = np.arange(int(np.ceil(bounds[-1] / period - 1e-9)) + 1) * period
     states = np.empty((times.size, 3, path.shape[1]))
-    for k, t in enumerate(times):
-        index = min(int(np.searchsorted(bounds, t, side="right")) - 1, len(segments))
-        if index >= len(segments):
-            states[k] = [path[-1], rest, rest]          # at rest at the end
-            continue
-        length, state_at = segments[index]
-        states[k] = state_at(t - bounds[index])
+    segment = np.searchsorted(bounds, times, side="right") - 1   # 3: held at rest at the end
+    for index, moves in ((0, approach), (2, stop)):
+        for k in np.flatnonzero(segment == index):
+            states[k] = moves.at_time(times[k] - bounds[index])
+    on = segment == 1
+    states[on] = np.moveaxis(on_path(np.clip((times[on] - bounds[1]) / path_time, 0, 1)), 0, 1)
+    states[segment >= 3] = [path[-1], rest, rest]
     states[-1] = [path[-1], rest, rest]
     return TimedTrajectory(times, states[:, 0].copy(), states[:, 1].copy(),
                            states[:, 2].copy(), float(bounds[1]), path_time, fastest,
-                           float(bounds[-1] - bounds[2]))
+                           float(lengths[2]))
 
 
 def _ruckig_move(begin: np.ndarray, end: np.ndarray, limits: Limits):
@@ -192,8 +223,28 @@ def _ruckig_move(begin: np.ndarray, end: np.ndarray, limits: Limits):
     request.max_acceleration = (limits.acceleration * scale).tolist()
     request.max_jerk = ([np.inf] * n_dims if limits.jerk is None
                         else (limits.jerk * scale).tolist())
-    result = otg.calculate(request, trajectory)
+    try:
+        result = otg.calculate(request, trajectory)
+    except ruckig.RuckigError as error:
+        raise _Unreachable(str(error)) from None
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        raise ValueError(f"Expected ruckig to plan the move from {begin[0].tolist()} to "
-                         f"{end[0].tolist()} within the limits, got {result}")
+        raise _Unreachable(str(result))
     return trajectory
+
+
+def _check_joinable(first: np.ndarray, last: np.ndarray, limits: Limits) -> None:
+    """Raise _Unreachable when the path's first or last state (position, velocity,
+    acceleration) forces a velocity beyond the limit within the jerk limit: arriving at
+    velocity v with acceleration a took v - a|a| / (2 j) before, and stopping from it reaches
+    v + a|a| / (2 j)."""
+    if limits.jerk is None:
+        return
+    allowed = limits.velocity * (1.0 - LIMIT_MARGIN)
+    for (_, velocity, acceleration), sign in ((first, -1.0), (last, 1.0)):
+        inevitable = velocity + sign * acceleration * np.abs(acceleration) / (2 * limits.jerk)
+        if np.any(np.abs(inevitable) > allowed):
+            raise _Unreachable("the path's end states force a velocity beyond the limit")
+
+
+class _Unreachable(Exception):
+    """ruckig found no move between the two states within the limits."""
