@@ -15,7 +15,9 @@ otherwise (a movement at speed s takes 1/s as long); the path takes the larger o
 and the fastest. ``ruckig`` joins it to rest at both ends, time-optimally within the same
 limits: from the current state (at rest, wherever it is) to the path's first position,
 velocity and acceleration, and from its last ones to rest at its last position (a mean path
-that ends moving overshoots a little and comes back). Positions, velocities and accelerations
+that ends moving overshoots a little and comes back). Where the path's first or last state
+cannot be joined to rest within the jerk limit without exceeding the velocity limit, the path
+runs slower (by factors of ``SLOWDOWN``) until it can. Positions, velocities and accelerations
 are continuous throughout.
 """
 
