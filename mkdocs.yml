@@ -70,6 +70,7 @@ nav:
       - The skill store: store.md
       - The page and its API: web.md
       - The arm in detail: arm.md
+      - Teach from your own robot: robots.md
       - Experiments: experiments.md
       - Performance: performance.md
   - API reference:

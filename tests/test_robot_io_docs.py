@@ -16,7 +16,7 @@ from robot_bags import ARM_JOINTS, recording, write_rosbag2
 
 from teachable import Skill
 from teachable.store import SkillStore
-from teachable.teaching.safety import execute_prediction
+from teachable.teaching.gate import Gate
 
 GUIDE = Path(__file__).resolve().parents[1] / "docs" / "robots.md"
 
@@ -81,7 +81,7 @@ def test_the_example_adapter_runs_the_simulated_arm(tmp_path):
         home = np.array(arm.home_joints)
         unc = skill.predict([1.0]).uncertainty
         for unc_max, speed in ((2 * unc, 1.0), (unc / 2, 0.25)):
-            gated = execute_prediction(skill, world, [1.0], unc_max=unc_max)
+            gated = Gate(unc_max).execute_prediction(skill, world, [1.0])
             timed = gated.execution.info["timed"]
             assert gated.execution.speed == speed
             assert timed.path_duration >= 1.0 / speed

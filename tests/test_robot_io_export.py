@@ -2,7 +2,6 @@
 (derivatives recomputed from the positions), and the ROS 2 files read back by the independent
 mcap + mcap-ros2-support reader."""
 
-import inspect
 import json
 
 import numpy as np
@@ -19,7 +18,7 @@ from teachable.robot_io.duration import DurationModel
 from teachable.robot_io.plan import SLOW_SPEED, plan_execution
 from teachable.robot_io.timing import Limits, _path_spline, spline_peaks, time_parameterize
 from teachable.store import SkillStore
-from teachable.teaching.safety import execute_prediction
+from teachable.teaching.gate import Gate
 
 JOINTS = ",".join(ARM_JOINTS)
 GOALS = np.array([[0.3, -0.2, 0.1, -0.5, 0.2, 0.4, -0.1], [0.5, 0.1, -0.2, -0.7, 0.1, 0.3, 0.2],
@@ -171,7 +170,7 @@ def test_the_gate_decides_the_speed_and_the_limits_the_floor(arm_store):
 
 
 def test_the_slow_speed_is_the_gates():
-    assert inspect.signature(execute_prediction).parameters["slow_speed"].default == SLOW_SPEED
+    assert Gate(1.0).slow_speed == SLOW_SPEED
 
 
 def _decoded(path):

@@ -1,8 +1,8 @@
 """A prediction made ready for a robot: the gate decides the speed, the limits the timing.
 
-:func:`plan_execution` predicts a context, asks the gate's rule
-(:func:`teachable.teaching.safety.gate_certain`: ``unc < unc_max`` and a trusted fit) whether it
-is certain, and times the mean path: certain → the learned duration, uncertain (or no
+:func:`plan_execution` predicts a context, asks the gate
+(:meth:`teachable.teaching.gate.Gate.judge`: ``unc < unc_max`` and a trusted fit) whether it is
+certain, and times the mean path: certain → the learned duration, uncertain (or no
 ``unc_max`` given) → the learned duration over the slow speed; never faster than the limits
 allow (:func:`~teachable.robot_io.timing.time_parameterize`). The plan says which and why.
 """
@@ -14,14 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_positive
-from ..teaching.safety import gate_certain
+from ..teaching.gate import Gate, check_slow_speed
 from .duration import Duration, DurationModel
 from .timing import Limits, TimedTrajectory, time_parameterize
 
 __all__ = ["ExecutionPlan", "plan_execution", "SLOW_SPEED"]
 
-#: The gate's default slow speed (``teaching.safety.execute_prediction``'s ``slow_speed``).
-SLOW_SPEED = 0.25
+#: The gate's default slow speed (:class:`~teachable.teaching.gate.Gate`'s ``slow_speed``).
+SLOW_SPEED: float = Gate.slow_speed
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def plan_execution(skill, context, limits: Limits, *, unc_max: float | None = No
     unc_max : float, optional
         The gate's threshold; without it nothing is certain (the plan runs slowly).
     slow_speed : float
-        Fraction of full speed of an uncertain plan, in (0, 1].
+        Fraction of full speed of an uncertain plan, in (0, 1).
     duration_model : DurationModel, optional
         The learned durations (e.g. :meth:`DurationModel.from_items` of a store's items).
     duration : float, optional
@@ -94,7 +94,7 @@ def plan_execution(skill, context, limits: Limits, *, unc_max: float | None = No
     period : float
         Seconds between samples.
     """
-    slow_speed = min(check_positive(slow_speed, "slow_speed"), 1.0)
+    slow_speed = check_slow_speed(slow_speed)
     prediction = skill.predict(context)
     unc = float(prediction.uncertainty)
     learned = None if duration_model is None else duration_model.predict(prediction.context)
@@ -110,11 +110,14 @@ def plan_execution(skill, context, limits: Limits, *, unc_max: float | None = No
     if unc_max is None:
         certain, why = False, f"uncertain: no unc_max was given (unc = {unc:.4g})"
     else:
-        unc_max = check_positive(unc_max, "unc_max")
-        certain = bool(gate_certain(skill, [unc], unc_max)[0])
-        why = (f"certain: unc = {unc:.4g} < unc_max = {unc_max:.4g}" if certain
+        gate = Gate(unc_max, slow_speed)
+        unc_max = gate.unc_max
+        verdict = gate.judge([unc], skill=skill)
+        certain = bool(verdict.certain[0])
+        why = (f"certain: unc = {unc:.4g} < unc_max = {gate.unc_max:.4g}" if certain
                else f"uncertain: the skill's fit is not trusted ({'; '.join(skill.untrusted_fit_)})"
-               if unc < unc_max else f"uncertain: unc = {unc:.4g} >= unc_max = {unc_max:.4g}")
+               if not verdict.trusted
+               else f"uncertain: unc = {unc:.4g} >= unc_max = {gate.unc_max:.4g}")
     speed = 1.0 if certain else slow_speed
     wanted = nominal / speed
     trajectory = time_parameterize(prediction.mean, wanted, limits, current, period)
