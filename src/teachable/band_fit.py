@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-__all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS", "MAX_FOLDS",
-           "CONTEXT_USE_LIMIT"]
+__all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS",
+           "MAX_FOLDS", "CONTEXT_USE_LIMIT"]
 
 #: The pseudo-counts kappa searched (log-spaced over the prior's range).
 PSEUDO_COUNTS = np.logspace(0.0, 4.0, 9)

@@ -8,7 +8,11 @@ Demonstrations, CSV
     rows of one demonstration are contiguous and in time order), ``t`` (optional time stamps,
     strictly increasing within a demonstration; without it the samples are equally spaced),
     ``x0 .. x{D-1}`` (required, the trajectory), ``c0 .. c{K-1}`` (optional, the context; the same
-    on every row of a demonstration). No other columns.
+    on every row of a demonstration). No other columns. Or the dimensions named as the data
+    name them (``px, py, pz``, joint names; no ``x0..``): then every other column is a
+    dimension except ``demo`` (optional: without it the file is one demonstration named after
+    it), ``t`` or ``time``, ``c0..`` and the ignored ``step, phase, uncertainty, std_<dim>``,
+    so a prediction written by ``teachable export`` reads back as a demonstration.
 Demonstrations, NPZ
     ``trajectories`` (n_demos, n_samples, D) when all have the same length, or ``trajectory_0``,
     ``trajectory_1``, ... each (n_samples_i, D); optional ``times`` (n_demos, n_samples) or
@@ -58,6 +62,16 @@ __all__ = [
     "load_real_task",
     "PREDICTION_FORMAT_VERSION",
 ]
+
+#: Readers of robot data, from :mod:`teachable.robot_io` (imported when first used).
+_ROBOT_READERS = ("read_rosbag", "read_lerobot", "read_robomimic")
+
+
+def __getattr__(name: str):
+    if name in _ROBOT_READERS:
+        from . import robot_io
+        return getattr(robot_io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 PREDICTION_FORMAT_VERSION = 1
 
@@ -130,9 +144,22 @@ def _numbered(header: list[str], pattern: re.Pattern, prefix: str, path) -> list
     return [found[k] for k in range(len(found))]
 
 
+#: Columns of a named-column CSV (e.g. ``teachable export``'s) that are not trajectory dims.
+_NOT_DIMS = ("demo", "t", "time", "step", "phase", "uncertainty")
+
+
+def _named_columns(header: list[str], c_columns: list[int]) -> list[int]:
+    """The trajectory columns of a CSV that names them as its data do (``px, py, pz``...):
+    every column but ``demo, t | time, step, phase, uncertainty``, ``c0..`` and the
+    ``std_<dim>`` of a dimension present."""
+    return [i for i, name in enumerate(header)
+            if name and name not in _NOT_DIMS and i not in c_columns
+            and not (name.startswith("std_") and name[4:] in header)]
+
+
 def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
-    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``; see the module
-    docstring).
+    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``, or named
+    dimensions; see the module docstring).
 
     Returns
     -------
@@ -158,30 +185,36 @@ def _readable_file(path: str | os.PathLike) -> Path:
     return path
 
 
-def _csv_columns(header: list[str], path: Path) -> tuple[int, int | None, list, list]:
-    """The ``demo`` and ``t`` columns' positions (``t``: None if absent), the ``x`` and the
-    ``c`` columns', of a CSV header row."""
-    if "demo" not in header:
-        raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
-                         f"{header}")
+def _csv_columns(header: list[str], path: Path):
+    """The ``demo`` column's position (None: one demonstration named after the file), the
+    time column's (None if absent), the trajectory and the ``c`` columns', and the dimension
+    names (None for ``x0..``), of a CSV header row."""
     x_columns = _numbered(header, _X, "x", path)
     c_columns = _numbered(header, _C, "c", path)
-    if not x_columns:
-        raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} in {path}, got "
+    named = [] if x_columns else _named_columns(header, c_columns)
+    if "demo" not in header and not named:
+        raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
                          f"{header}")
-    known = {"demo", "t"} | {header[i] for i in x_columns + c_columns}
+    if not x_columns and not named:
+        raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} (or named ones, e.g. "
+                         f"px, py, pz) in {path}, got {header}")
+    known = ({"demo", "t"} | {header[i] for i in x_columns + c_columns} if x_columns
+             else set(header))
     unknown = [name for name in header if name not in known]
     if unknown or len(set(header)) != len(header):
         raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
                          f"unknown or repeated columns {unknown or header}")
-    t_column = header.index("t") if "t" in header else None
-    return header.index("demo"), t_column, x_columns, c_columns
+    dim_names = tuple(header[i] for i in named) if named else None
+    time_name = "t" if "t" in header or not named else "time"
+    t_column = header.index(time_name) if time_name in header else None
+    demo_column = header.index("demo") if "demo" in header else None
+    return demo_column, t_column, x_columns or named, c_columns, dim_names
 
 
 def _read_csv_rows(reader, path: Path) -> list[RawDemonstration]:
     """The demonstrations of a CSV file's rows (see :func:`load_demonstrations_csv`)."""
     header = [name.strip() for name in next(reader, [])]
-    demo_column, t_column, x_columns, c_columns = _csv_columns(header, path)
+    demo_column, t_column, x_columns, c_columns, dim_names = _csv_columns(header, path)
     groups: dict[str, dict] = {}
     current = None
     for line_number, row in enumerate(reader, start=2):
@@ -190,7 +223,7 @@ def _read_csv_rows(reader, path: Path) -> list[RawDemonstration]:
         if len(row) != len(header):
             raise ValueError(f"Expected {len(header)} values on line {line_number} of "
                              f"{path}, got {len(row)}")
-        label = row[demo_column].strip()
+        label = path.stem if demo_column is None else row[demo_column].strip()
         if label != current and label in groups:
             raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
                              f"{path}, but it appears again on line {line_number}")
@@ -223,7 +256,8 @@ def _read_csv_rows(reader, path: Path) -> list[RawDemonstration]:
             demonstrations.append(RawDemonstration(
                 trajectory=np.array(group["x"]), label=label,
                 context=None if group["c"] is None else np.array(group["c"]),
-                times=np.array(group["t"]) if t_column is not None else None))
+                times=np.array(group["t"]) if t_column is not None else None,
+                dim_names=dim_names))
         except ValueError as error:
             raise ValueError(f"demo {label!r} (from line {group['line']} of {path}): "
                              f"{error}") from None

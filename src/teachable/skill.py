@@ -31,12 +31,12 @@ from ._validation import (
     check_random_state,
     check_unit_interval,
 )
+from .band_fit import fit_band, minimum_evidence
 from .bands import Bands, compute_bands
 from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
-from .band_fit import fit_band, minimum_evidence
 from .hyperparameters import fit_skill, warn_untrusted
 from .many_contexts import ManyContextsMixin
 from .normalization import Standardization

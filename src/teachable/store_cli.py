@@ -29,6 +29,7 @@ from .io import (
     load_demonstrations,
     load_real_task,
 )
+from .robot_io import cli as robot_cli
 from .skill import Skill
 from .store import SkillStore, StoreError
 from .store._database import unreachable
@@ -70,8 +71,12 @@ def _store_errors(command):
 SOURCE_READERS = {"real:": load_real_task}
 
 
-def _load(source: str) -> list[RawDemonstration]:
-    """The demonstrations of one FILE argument: a prefixed source or a file."""
+def _load(source: str, args=None) -> list[RawDemonstration]:
+    """The demonstrations of one FILE argument: a robot recording (a ROS bag, a LeRobot
+    dataset, a robomimic file), a prefixed source or a file."""
+    robot = None if args is None else robot_cli.load_source(source, args)
+    if robot is not None:
+        return robot
     for prefix, read in SOURCE_READERS.items():
         if source.startswith(prefix):
             return read(source[len(prefix):])
@@ -223,7 +228,8 @@ def _read_items(args) -> list:
     """``(source, demo, context)`` of every demonstration of the files, of one shape."""
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
-        demonstrations += [(source, demo) for demo in _load(source)]
+        demonstrations += [(source, demo) for demo in _load(source, args)]
+    demonstrations = robot_cli.with_context_values(demonstrations, args)
     items = [(source, demo, _context_of(demo, args.context, args.context_dims))
              for source, demo in demonstrations]
     first_source, first, first_context = items[0]
@@ -257,6 +263,9 @@ def _record(store: SkillStore, items: list, args) -> list[int]:
 
 @_store_errors
 def run_export(args) -> int:
+    timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
+    if timed is not None:
+        return timed
     out = Path(args.out)
     writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
     if out.suffix.lower() not in writers:
@@ -383,10 +392,12 @@ def register(subparsers) -> None:
 
 def _register_import(subparsers) -> None:
     parser = subparsers.add_parser(
-        "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
-                       "skill store",
+        "import", help="record demonstrations from CSV/NPZ/NPY files, ROS bags, LeRobot or "
+                       "robomimic data (or real:TASK) into a skill store",
         description="Record demonstrations into a skill store (created if missing). FILE is a "
-                    ".csv, .npz or .npy file (formats: docs/store.md) or real:TASK for a "
+                    ".csv, .npz or .npy file (formats: docs/store.md), a ROS bag (a rosbag2 "
+                    "folder, .mcap, .db3 or ROS 1 .bag; needs --topic), a LeRobot dataset "
+                    "folder, a robomimic .hdf5 file (docs/robots.md) or real:TASK for a "
                     "vendored real task (e.g. real:scoop, real:h).")
     parser.add_argument("files", nargs="+", metavar="FILE")
     parser.add_argument("--store", required=True, help="the store (an SQLite file)")
@@ -415,6 +426,7 @@ def _register_import(subparsers) -> None:
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
                        help="prior mean of the weights (default: mean for the calibrated "
                             "model, zero for the thesis')")
+    robot_cli.add_import_arguments(parser)
     parser.set_defaults(func=run_import)
 
 
@@ -431,6 +443,7 @@ def _register_export_and_fit(subparsers) -> None:
     parser.add_argument("--dims", default=None,
                         help="comma-separated dimension names (default: the store's, e.g. "
                              "px,py,pz of real data, else x0,x1,..)")
+    robot_cli.add_export_arguments(parser)
     parser.set_defaults(func=run_export)
 
     parser = subparsers.add_parser(
