@@ -232,7 +232,7 @@ def folders():
 @pytest.mark.parametrize("arguments, words", [
     ("store-info --store locked/s.db", "locked cannot be searched"),
     ("export --store locked/s.db --context 0.5 --out x.json", "locked cannot be searched"),
-    ("serve --store locked/s.db --port 0", "Permission denied"),
+    ("serve --store locked/s.db --port 0", "cannot search the folder locked"),
     ("export --store s.db --context 0.5 --out read-only/x.json", "read-only is not writable"),
     ("import one.csv --store read-only/new.db", "read-only is not writable"),
     ("import one.csv --store locked/new.db", "locked cannot be searched"),
