@@ -34,19 +34,20 @@ __all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCA
            "MAX_FOLDS", "CONTEXT_USE_LIMIT"]
 
 #: The pseudo-counts kappa searched (log-spaced over the prior's range).
-PSEUDO_COUNTS = np.logspace(0.0, 4.0, 9)
+PSEUDO_COUNTS = np.logspace(0.0, 4.0, 5)
 
 #: Factors tried on the fitted length scales (the marginal likelihood of a few demonstrations
 #: cannot tell how fast the paths change between them; the held-out ones can).
-LENGTH_SCALE_FACTORS = (1.0, 0.7, 0.5, 0.35, 0.25)
+LENGTH_SCALE_FACTORS = (1.0, 0.6, 0.35)
 
 #: Levels of sigma_s^2 (in the model's units, where the kernel's amplitude is one) tried above
 #: the fitted one: a few demonstrations' marginal likelihood often explains a person's
 #: imperfection as the context's doing.
-NOISE_LEVELS = (1e-3, 1e-2, 1e-1)
+NOISE_LEVELS = (1e-2, 1e-1)
 
-#: The length-scale factor of the context-free reference: the kernel matrix is then constant,
-#: the prediction the average demonstration (through its context with ``context_phase``).
+#: The length-scale factor of the context-free reference: the kernel matrix is then constant
+#: and the prediction the average of the other demonstrations whatever sigma_s^2 (through its
+#: context with ``context_phase``).
 FLAT_FACTOR = 1e4
 
 #: Beyond this many demonstrations only the band is chosen (the mean keeps its fit).
@@ -158,14 +159,20 @@ def _best_scale(squared_errors, parts, observations) -> tuple[float, float]:
     return float(np.exp(result.x)), float(result.fun)
 
 
-def _folds(skill, indices: np.ndarray, kernel, noise: float) -> list:
-    """``(index, skill without item index)`` with the given kernel and sigma_s^2."""
+def _folds(skill, indices: np.ndarray) -> list:
+    """``(index, a copy of the skill without item index)`` for every held-out index."""
     held = []
     for index in indices:
         fold = copy.deepcopy(skill)
-        fold.gp.set_hyperparameters(kernel=kernel, noise=noise)
         fold.remove_demonstration(int(index))
         held.append((int(index), fold))
+    return held
+
+
+def _with(held: list, kernel, noise: float) -> list:
+    """The folds, refactored with this kernel and sigma_s^2 (each keeps its standardization)."""
+    for _, fold in held:
+        fold.gp.set_hyperparameters(kernel=kernel, noise=noise)
     return held
 
 
@@ -211,14 +218,14 @@ def fit_band(skill) -> BandFit:
     if m < 3:
         raise ValueError(f"Expected at least 3 demonstrations to hold one out, got {m}")
     indices = _held_out(m)
+    held = _folds(skill, indices)
     best = None
     for kernel, noise in _mean_settings(skill):
-        (value, pseudo_count, scale), squared_errors = _score(
-            skill, _folds(skill, indices, kernel, noise))
+        (value, pseudo_count, scale), squared_errors = _score(skill, _with(held, kernel, noise))
         if best is None or value < best[0]:
             best = (value, pseudo_count, scale, squared_errors, kernel, noise)
     value, pseudo_count, scale, squared_errors, kernel, noise = best
-    flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)
-    _, flat_errors = _score(skill, _folds(skill, indices, flat, skill.noise_))
+    flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)     # sigma_s^2 = 1: well posed,
+    _, flat_errors = _score(skill, _with(held, flat, 1.0))      # the mean is exact
     ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
     return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)

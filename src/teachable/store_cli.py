@@ -182,10 +182,12 @@ def _fit_new_store(skill: Skill, args) -> dict:
 
 
 def _print_warnings(caught, command: str, skill: Skill) -> None:
+    said = False
     for warning in caught:
         if issubclass(warning.category, HyperparameterBoundWarning):
             print(f"teachable {command}: warning: {warning.message}", file=sys.stderr)
-    if skill.untrusted_fit_:
+            said = said or "safety gate" in str(warning.message)
+    if skill.untrusted_fit_ and not said:
         print(f"teachable {command}: warning: the safety gate will not trust this fit "
               f"({'; '.join(skill.untrusted_fit_)}): nothing runs at full speed and no goal is "
               f"certain until a fit ends inside its bounds (fit again with more "

@@ -1,0 +1,143 @@
+"""The learned model with few demonstrations (teachable.band_fit): a fit that uses the context
+when the data say so, says when it does not, and a gate that trusts no thin evidence."""
+
+import warnings
+
+import numpy as np
+import pytest
+from conftest import smooth_trajectory
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+import teachable.teaching.acceptance as acceptance
+from teachable import HyperparameterBoundWarning, Skill
+from teachable.band_fit import CONTEXT_USE_LIMIT, PSEUDO_COUNTS, fit_band, minimum_evidence
+from teachable.teaching import AcceptanceTest, TeachingSession, acceptance_threshold
+
+
+def reach(goal, rng, noise=0.01):
+    """A goal-conditioned path (nonlinear in the goal) with a person's small smooth error."""
+    path = smooth_trajectory(goal, n_samples=int(rng.integers(50, 70)))
+    s = np.linspace(0, 1, len(path))[:, None]
+    return path + noise * np.sin(np.pi * s) * rng.standard_normal(path.shape[1])
+
+
+def learned(n_context: int = 2, **kwargs) -> Skill:
+    return Skill(n_basis=6, n_steps=40, weight_covariance="learned", normalize=True,
+                 kernel=ConstantKernel(1.0) * RBF(np.ones(n_context)), **kwargs)
+
+
+def fitted(skill: Skill) -> tuple[Skill, list]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", HyperparameterBoundWarning)
+        skill.fit_hyperparameters(n_restarts=1, random_state=0)
+    return skill, [w for w in caught if issubclass(w.category, HyperparameterBoundWarning)]
+
+
+def goal_skill(m: int, seed: int = 0, **kwargs) -> tuple[Skill, np.random.Generator]:
+    rng = np.random.default_rng(seed)
+    skill = learned(**kwargs)
+    for goal in rng.uniform(-1, 1, (m, 2)):
+        skill.add_demonstration(goal, reach(goal, rng))
+    return skill, rng
+
+
+def path_error(skill: Skill, goals) -> float:
+    return float(np.mean([np.sqrt(np.mean((skill.predict(g).mean - smooth_trajectory(
+        g, n_samples=skill.n_steps)) ** 2)) for g in goals]))
+
+
+def test_goal_conditioned_paths_keep_their_context_and_the_fit_is_trusted():
+    skill, rng = goal_skill(14)
+    skill, caught = fitted(skill)
+    assert skill.untrusted_fit_ == () and caught == []
+    band = fit_band(skill)
+    assert band.uses_context and band.error_ratio < 0.5 * CONTEXT_USE_LIMIT
+    # the mean follows the goal: far better than the average demonstration, and not worse
+    # than the thesis' model on the same data
+    held_out = rng.uniform(-0.8, 0.8, (10, 2))
+    thesis = Skill(n_basis=6, n_steps=40, kernel=ConstantKernel(1.0) * RBF(np.ones(2)))
+    for d in skill.demonstrations:
+        thesis.add_demonstration(d.context, d.trajectory)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        thesis.fit_hyperparameters(n_restarts=1, random_state=0)
+    mean_path = np.mean([d.trajectory for d in skill.demonstrations], axis=0)
+    mean_error = float(np.mean([np.sqrt(np.mean((mean_path - smooth_trajectory(
+        g, n_samples=40)) ** 2)) for g in held_out]))
+    assert path_error(skill, held_out) < 0.3 * mean_error
+    assert path_error(skill, held_out) <= 1.1 * path_error(thesis, held_out)
+
+
+def test_contexts_that_explain_nothing_are_untrusted_with_one_warning_a_user_can_act_on():
+    rng = np.random.default_rng(3)
+    skill = learned()
+    for context in rng.uniform(-1, 1, (14, 2)):
+        skill.add_demonstration(context, reach(rng.uniform(-1, 1, 2), rng))   # unrelated
+    skill, caught = fitted(skill)
+    assert any("does not predict the paths" in r for r in skill.untrusted_fit_)
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert "safety gate will certify nothing" in message
+    assert "Skill(kernel=" in message and "--length-scale" in message
+    session = TeachingSession(skill, rng.uniform(-1, 1, (30, 2)), unc_max=1e9)
+    assert not session.certain.any()
+
+
+def test_fewer_demonstrations_than_the_context_needs_are_untrusted():
+    assert [minimum_evidence(d) for d in (1, 2, 3)] == [4, 6, 8]
+    skill, rng = goal_skill(5)
+    skill, caught = fitted(skill)
+    assert skill.untrusted_fit_[0].startswith("5 demonstrations: fewer than 6")
+    assert len(caught) == 1
+    assert not TeachingSession(skill, rng.uniform(-1, 1, (20, 2)), unc_max=1e9).certain.any()
+    two, _ = goal_skill(2)
+    two, _ = fitted(two)                    # no held-out evidence: the band is not fitted
+    assert two.band_scale_ == 1.0 and two.untrusted_fit_
+
+
+def test_the_band_fit_does_not_change_the_skill_and_its_result_round_trips(tmp_path):
+    skill, rng = goal_skill(10)
+    skill, _ = fitted(skill)
+    context = rng.uniform(-1, 1, 2)
+    before = skill.predict(context)
+    band = fit_band(skill)                  # deep copies: the skill itself is untouched
+    after = skill.predict(context)
+    np.testing.assert_array_equal(after.mean, before.mean)
+    np.testing.assert_array_equal(after.predictive_variance, before.predictive_variance)
+    assert band.pseudo_count in PSEUDO_COUNTS and band.band_scale > 0
+    assert skill.pseudo_count_ == pytest.approx(band.pseudo_count)
+    assert skill.band_scale_ == pytest.approx(band.band_scale, rel=1e-3)
+    path = tmp_path / "skill.npz"
+    skill.save(path)
+    loaded = Skill.load(path)
+    assert loaded.band_scale_ == skill.band_scale_
+    np.testing.assert_allclose(loaded.predict(context).predictive_variance,
+                               before.predictive_variance, rtol=1e-9)
+    config = skill.get_config()
+    assert Skill.from_config(config).band_scale_ == skill.band_scale_
+    config["fitted"]["band_scale_"] = -1.0
+    with pytest.raises(ValueError, match="band_scale_"):
+        Skill.from_config(config)
+
+
+def test_the_held_out_band_covers_held_out_demonstrations():
+    """Coverage of the predictive band of demonstrations the fit never saw, at 95 %."""
+    skill, rng = goal_skill(12, seed=5)
+    skill, _ = fitted(skill)
+    inside = []
+    for goal in rng.uniform(-0.8, 0.8, (40, 2)):
+        truth = skill.encoder.to_phase(reach(goal, rng))
+        p = skill.predict(goal)
+        inside.append(np.abs(truth - p.mean) <= 1.96 * np.sqrt(p.predictive_variance))
+    assert 0.85 <= float(np.mean(inside)) <= 0.995
+
+
+def test_a_learned_band_from_few_items_gives_a_stricter_gate_than_a_gaussian(monkeypatch):
+    skill, _ = goal_skill(8)
+    skill, _ = fitted(skill)
+    test = AcceptanceTest(end_tolerance=0.05, path_rmse_tolerance=0.05, max_length_ratio=None,
+                          unit="m")
+    student = acceptance_threshold(skill, test)
+    monkeypatch.setattr(acceptance, "_degrees_of_freedom", lambda skill: None)
+    gaussian = acceptance_threshold(skill, test)
+    assert student < gaussian
