@@ -38,12 +38,12 @@ PSEUDO_COUNTS = np.logspace(0.0, 4.0, 5)
 
 #: Factors tried on the fitted length scales (the marginal likelihood of a few demonstrations
 #: cannot tell how fast the paths change between them; the held-out ones can).
-LENGTH_SCALE_FACTORS = (1.0, 0.6, 0.35)
+LENGTH_SCALE_FACTORS = (6.0, 2.5, 1.0, 0.6, 0.35)
 
-#: Levels of sigma_s^2 (in the model's units, where the kernel's amplitude is one) tried above
+#: Levels of sigma_s^2 (in the model's units, where the kernel's amplitude is one) tried beside
 #: the fitted one: a few demonstrations' marginal likelihood often explains a person's
-#: imperfection as the context's doing.
-NOISE_LEVELS = (1e-2, 1e-1)
+#: imperfection as the context's doing, or the context's doing as noise.
+NOISE_LEVELS = (1e-3, 1e-2, 1e-1)
 
 #: The length-scale factor of the context-free reference: the kernel matrix is then constant
 #: and the prediction the average of the other demonstrations whatever sigma_s^2 (through its
@@ -194,9 +194,9 @@ def _mean_settings(skill) -> list[tuple]:
     kernel, noise = skill.kernel_, skill.noise_
     if skill.n_demonstrations > MAX_SEARCHED:
         return [(kernel, noise)]
+    levels = (noise, *(level for level in NOISE_LEVELS if not np.isclose(level, noise)))
     return [(_scaled_length_scales(kernel, factor), level)
-            for level in (noise, *(n for n in NOISE_LEVELS if n > noise))
-            for factor in LENGTH_SCALE_FACTORS]
+            for level in levels for factor in LENGTH_SCALE_FACTORS]
 
 
 def fit_band(skill) -> BandFit:
