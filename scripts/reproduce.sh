@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Fresh machine -> the main job: set up, then reproduce the thesis' experiments: 50 seeds for the
-# 2-D experiments, 10 (6) for the arm's; about 25 minutes on 2 cores after the install.
+# Fresh machine -> the main job: set up (the library and the reproduction, reproduction/), then
+# reproduce the thesis' experiments: 50 seeds for the 2-D experiments, 10 (6) for the arm's; about
+# 25 minutes on 2 cores after the install.
 # Arguments go to `teachable reproduce`, e.g. --quick (a few seeds each, one to two minutes) or
 # --jobs 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh sim,baselines
+scripts/setup.sh sim,plots baselines
 .venv/bin/teachable demo --out results/demo
 .venv/bin/teachable reproduce --out results "$@"
 echo "report: results/REPORT.md (figures: results/demo/ and results/<experiment>/)"

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Fresh machine -> the test suite: set up (Python extras, Debian's chromium for the browser
-# tests), then run pytest. Extra arguments go to pytest.
+# Fresh machine -> the test suite: set up (Python extras, the reproduction, Debian's chromium for
+# the browser tests), then run pytest on the library's tests and the reproduction's
+# (reproduction/tests; pyproject's testpaths). Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh sim,web,test
+scripts/setup.sh sim,web,test test
 if ! command -v chromium >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ]; then
     (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \

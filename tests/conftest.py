@@ -28,28 +28,3 @@ def stop_process(process, timeout: float = 10) -> None:
     except subprocess.TimeoutExpired:
         process.kill()
         process.wait()
-
-
-@pytest.fixture(scope="session")
-def quick_reproduction(tmp_path_factory):
-    """``teachable reproduce --quick`` once for the whole suite (every experiment, the arm's
-    included: ``teachable[sim]`` is part of the test install): the output folder. Tests that
-    check one experiment's quick outputs read them from here (:func:`quick_result`) instead of
-    running it again."""
-    import pybullet  # noqa: F401  (fail, not skip, without teachable[sim])
-
-    from teachable.cli import main
-
-    out = tmp_path_factory.mktemp("quick-reproduction")
-    assert main(["reproduce", "--quick", "--out", str(out), "--no-progress"]) == 0
-    return out
-
-
-def quick_result(out, name: str) -> dict:
-    """One experiment of :func:`quick_reproduction` as written: its folder, ``summary.json`` and
-    ``report.md``."""
-    import json
-
-    folder = out / name
-    return {"folder": folder, "summary": json.loads((folder / "summary.json").read_text()),
-            "report": (folder / "report.md").read_text()}

@@ -7,8 +7,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
 from teachable.teaching import (
-    ARM_ACCEPTANCE,
-    SHEET_ACCEPTANCE,
+    AcceptanceTest,
     AllOf,
     EvidenceNoise,
     ExplorationRule,
@@ -28,6 +27,12 @@ from teachable.teaching import (
 from teachable.teaching.protocols import Execution
 from teachable.teaching.safety import GatedExecution
 from teachable.worlds import DrawingTeacher, DrawingWorkspace, DrawingWorld
+
+#: Acceptance tests of the sheet's size (centimetres) and the arm's (metres).
+SHEET_ACCEPTANCE = AcceptanceTest(end_tolerance=0.5, path_rmse_tolerance=1.0,
+                                  max_length_ratio=None, unit="cm")
+ARM_ACCEPTANCE = AcceptanceTest(end_tolerance=0.02, path_rmse_tolerance=0.03,
+                                max_length_ratio=1.5, unit="m")
 
 
 def make_skill():
@@ -232,45 +237,6 @@ def test_refine_worst_in_the_loop_counts_human_items():
     assert session.refinements >= 1
 
 
-# ---------------------------------------------------------------------------- experiments
-def test_grid_variants_leave_the_thesis_runs_as_they_were():
-    """Adding active request and the variants to grid-exploration changes none of the
-    thesis' numbers (each strategy draws its own streams), and every strategy reports its
-    false certainty and human items."""
-    from teachable.experiments import drawing
-    from teachable.experiments.common import load_config
-
-    small = {"grid_size": 5, "max_iterations": 6, "compare_rules": [],
-             "compare_prior_means": []}
-    plain = load_config("grid-exploration", {**small, "variants": {},
-                                             "compare_active_request": False})
-    full = load_config("grid-exploration", small)
-    a, b = drawing.run_grid_exploration(plain, 3), drawing.run_grid_exploration(full, 3)
-    # (assert_equal: nan == nan, e.g. an RMSE over no certain goal)
-    np.testing.assert_equal(a["strategies"]["self-exploration"],
-                            b["strategies"]["self-exploration"])
-    assert set(b["strategies"]) == {"self-exploration", "active-request", *(
-        n if spec.get("request") else f"self-exploration, {n}"
-        for n, spec in full["variants"].items())}
-    through = b["strategies"]["self-exploration, through-goal"]
-    assert through["unc_max"] > full["unc_max"]     # the calibrated gate is looser on the sheet
-    assert b["strategies"]["active-request, through-goal"]["explorations"][-1] == 0
-    summary = drawing.summarize([b], full)
-    for name, entry in summary["strategies"].items():
-        rate = entry["final_false_certainty"]["mean"]
-        assert rate is None or np.isnan(rate) or 0 <= rate <= 1, name
-        assert entry["final_human_items"]["mean"] >= full["n_initial"]
-        assert entry["final_pooled"]["failed"] <= entry["final_pooled"]["tested"]
-
-
-def test_evaluation_cells_are_an_even_sub_grid_with_corners():
-    from teachable.experiments.arm import evaluation_cells
-
-    cells = evaluation_cells(10, 4)
-    assert len(cells) == 16 and {0, 9, 90, 99} <= set(cells.tolist())
-    assert sorted({c % 10 for c in cells}) == [0, 3, 6, 9]
-
-
 class RightmostCertain(ExplorationRule):
     """A test rule: the certain available candidate farthest to the right."""
 
@@ -369,19 +335,6 @@ def test_acceptance_threshold_refuses_bad_arguments():
         acceptance_threshold(make_skill(), SHEET_ACCEPTANCE)
 
 
-def test_variant_threshold_takes_acceptance_a_number_or_nothing():
-    from teachable.experiments.common import variant_threshold
-
-    skill, _, _ = taught()
-    assert variant_threshold({}, skill, SHEET_ACCEPTANCE) is None
-    assert variant_threshold({"gate": 0.3}, skill, SHEET_ACCEPTANCE) == 0.3
-    assert variant_threshold({"gate": "acceptance"}, skill, SHEET_ACCEPTANCE) == \
-        acceptance_threshold(skill, SHEET_ACCEPTANCE)
-    for bad in ("sure", -1, True):
-        with pytest.raises(ValueError, match="gate"):
-            variant_threshold({"gate": bad}, skill, SHEET_ACCEPTANCE)
-
-
 def test_averaging_threshold_asks_for_k_demonstrations_worth():
     """Below averaging_threshold(skill, k) a context's s^2 is at most sigma_s^2 / k: k
     demonstrations of that very context make it certain, k - 1 do not."""
@@ -407,60 +360,3 @@ def test_averaging_threshold_asks_for_k_demonstrations_worth():
             averaging_threshold(skill, bad)
     with pytest.raises(ValueError, match="fitted"):
         averaging_threshold(make_skill(), 2)
-
-
-def test_variant_threshold_takes_the_stricter_of_acceptance_and_averaging():
-    from teachable.experiments.common import variant_threshold
-
-    skill, _, _ = taught()
-    both = variant_threshold({"gate": "acceptance", "averaged": 2}, skill, SHEET_ACCEPTANCE)
-    assert both == min(acceptance_threshold(skill, SHEET_ACCEPTANCE),
-                       averaging_threshold(skill, 2))
-    for spec in ({"averaged": 2}, {"gate": 0.3, "averaged": 2}):
-        with pytest.raises(ValueError, match="averaged"):
-            variant_threshold(spec, skill, SHEET_ACCEPTANCE)
-
-
-def test_refit_counts_fits_that_end_at_a_bound_instead_of_hiding_them():
-    from teachable.experiments.common import Refit, refit_stats
-
-    taught_skill, _, _ = taught()
-    skill = Skill(5, 50, 1e-4, kernel=ConstantKernel(1.0, (0.5, 2.0)) * RBF(4.0, (3.9, 4.1)),
-                  noise=2.5e-3, promp_noise=1e-4, prior_mean="mean")       # l nearly pinned
-    for d in taught_skill.demonstrations:
-        skill.add_demonstration(d.context, d.trajectory)
-    refit = Refit()
-    refit.fit(skill)
-    refit.fit(skill)
-    digest = refit.digest(skill)
-    assert digest["fits"] == 2
-    assert any("length_scale" in key for key in digest["at_bound"]), digest["at_bound"]
-    assert digest["length_scale"] == pytest.approx(3.9) or digest["length_scale"] == \
-        pytest.approx(4.1)
-    stats = refit_stats([digest, digest])
-    assert stats["fits"] == 4
-    assert sum(stats["at_bound"].values()) == 2 * sum(digest["at_bound"].values())
-
-
-def test_the_averaged_floor_at_a_budget_of_human_items():
-    from teachable.experiments.arm_certainty import averaged_floor_lines, floor_at
-
-    def floor(rate):
-        return {"rate": {"mean": rate, "low": rate - 0.01, "high": rate + 0.01, "n": 10},
-                "pooled": {"tested": 160, "failed": round(160 * rate), "end": 0,
-                           "path": round(160 * rate), "length": 0, "unsafe": 0},
-                "path_rmse": 0.02}
-
-    averaged = {"1": floor(0.3), "3": floor(0.07), "4": floor(0.04)}
-    assert set(floor_at(averaged, 3.5)) == {3, 4}      # the measured k either side
-    assert set(floor_at(averaged, 3.0)) == {3}
-    assert set(floor_at(averaged, 9.0)) == {4} and set(floor_at(averaged, 0.5)) == {1}
-    assert floor_at(None, 3) == {}
-    between = " ".join(averaged_floor_lines(averaged, 3.5))
-    assert "0.070 [0.060, 0.080] at k = 3 and 0.040" in between
-    assert "so 5.5% for seeds with 3 or 4 items" in between and "above the target" in between
-    within = " ".join(averaged_floor_lines(averaged, 3.8))
-    assert "so 4.6% for seeds with 3 or 4 items" in within and "within the target" in within
-    one = " ".join(averaged_floor_lines(averaged, 3.0))
-    assert "so 7.0% for seeds with 3 items" in one
-    assert averaged_floor_lines(None, 3.5) == []

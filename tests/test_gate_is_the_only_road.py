@@ -1,11 +1,10 @@
 """The safety gate by construction: no module but the gate sends anything to ``World.execute``.
 
-The test reads the source (ast) of the whole package and of examples/: every call
+The test reads the source (ast) of the whole library package and of examples/: every call
 ``<something>.execute(...)`` must sit in :mod:`teachable.teaching.safety`, be SQL (a string
 statement, or in a module that talks to sqlite3), or be one of the named places where a teacher
-moves the arm along its *own* path (a kinesthetic recording, the noise-free reference, the
-average of its own demonstrations that the arm's floor is measured on), which is not a
-prediction.
+moves the arm along its *own* path (a kinesthetic recording), which is not a prediction. The
+thesis' reproduction has the same check of its own (reproduction/tests/test_reproduction_gate.py).
 """
 
 import ast
@@ -19,8 +18,6 @@ GATE = "teachable.teaching.safety"
 #: (module prefix, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {
     ("teachable.worlds", "KinestheticTeacher._record"),
-    ("teachable.experiments.arm_joint_space", "_ideal_teacher_runs"),
-    ("teachable.experiments.arm", "judge_averaged_teacher"),
 }
 
 
@@ -93,9 +90,9 @@ def test_the_walk_flags_a_bypass_and_spares_sql():
               "    p = skill.predict(c)\n"
               "    if p.uncertainty < unc_max:\n"
               "        world.execute(p.mean, speed=1.0)\n")
-    assert execute_calls(bypass, "teachable.experiments.x") == [
-        ("teachable.experiments.x", "run", 4)]
+    assert execute_calls(bypass, "teachable.loops.x") == [
+        ("teachable.loops.x", "run", 4)]
     sql = "def f(db):\n    db.execute('SELECT 1')\n    db.execute(f'PRAGMA {x}')\n"
     assert execute_calls(sql, "teachable.anything") == []
-    assert not _allowed("teachable.experiments.x", "run")
+    assert not _allowed("teachable.loops.x", "run")
     assert _allowed("teachable.worlds.arm", "KinestheticTeacher._record")

@@ -159,31 +159,6 @@ def test_the_page_certifies_nothing_on_a_stored_collapsed_fit(tmp_path):
         assert "not trusted" in answer["message"] and "k1__constant_value" in answer["message"]
 
 
-@pytest.mark.parametrize("spec, fit_noise", [(True, True), ("kernel", False)])
-def test_a_variants_refit_fits_the_kernel_with_or_without_the_noise(spec, fit_noise):
-    from teachable.experiments.common import Refit
-
-    refit = Refit.from_spec(spec)
-    assert refit.fit_noise is fit_noise
-    rng = np.random.default_rng(2)
-    teacher = DrawingTeacher(random_state=2)
-    skill = Skill(n_basis=5, n_steps=50, noise=2.5e-3)
-    for c in rng.uniform(2, 8, (6, 2)):
-        skill.add_demonstration(c, teacher.demonstrate(c))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", HyperparameterBoundWarning)
-        refit.fit(skill)
-    assert (skill.noise_ != 2.5e-3) is fit_noise and refit.fits == 1
-
-
-def test_a_variants_refit_spec_is_checked():
-    from teachable.experiments.common import Refit
-
-    assert Refit.from_spec(None) is None and Refit.from_spec(False) is None
-    with pytest.raises(ValueError, match="refit to be true, false or 'kernel', got 'noise'"):
-        Refit.from_spec("noise")
-
-
 def test_store_fit_says_when_the_gate_will_not_trust_the_fit(tmp_path, capsys):
     """`teachable store-fit` on drawings whose goals are unrelated to their contexts: the fitted
     store keeps the mark, and the command says what it means for the gate."""

@@ -16,7 +16,6 @@ with warnings.catch_warnings():
     warnings.filterwarnings("ignore", message=".*httpx2")  # starlette: "install httpx2 instead"
     from fastapi.testclient import TestClient
 
-from teachable.experiments.common import load_config
 from teachable.store import SkillStore
 from teachable.web.app import (
     MAX_BODY_BYTES,
@@ -26,9 +25,8 @@ from teachable.web.app import (
     create_app,
     default_skill_config,
 )
+from teachable.web.defaults import UNC_MAX
 from teachable.worlds.drawing import DrawingTeacher, DrawingWorkspace
-
-UNC_MAX = load_config("active-request")["unc_max"]
 
 
 @pytest.fixture

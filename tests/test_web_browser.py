@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from conftest import stop_process
 
-from teachable.experiments.common import load_config
 from teachable.store import SkillStore
+from teachable.web.defaults import UNC_MAX
 
 pytestmark = pytest.mark.browser
 
@@ -31,7 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 # The README's screenshot is rewritten only on request (TEACHABLE_UPDATE_SCREENSHOT=1), so that
 # running the suite does not modify a tracked file; otherwise it goes to pytest's temp folder.
 README_SCREENSHOT = ROOT / "docs" / "images" / "teach-page.png"
-UNC_MAX = load_config("active-request")["unc_max"]
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--no-first-run", "--disable-sync"]
 

@@ -1,4 +1,5 @@
-"""``teachable demo``: teach a 2-D skill from a few drawn paths and draw what it learned."""
+"""``teachable demo``: teach a 2-D skill from a few drawn paths and draw what it learned (the
+figures need ``teachable[plots]``)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,6 @@ from pathlib import Path
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
-from .plotting import plot_basis, plot_prediction_band, plt, save
 from .skill import Skill
 from .teaching import TeachingSession
 
@@ -26,7 +26,15 @@ def demo_path(goal: np.ndarray, n_samples: int = 80) -> np.ndarray:
 
 def run_demo(out: Path) -> list[Path]:
     """Teach from three demonstrations through a teaching session, write the two figures (the
-    goal the session would ask a demonstration for next is marked), return their paths."""
+    goal the session would ask a demonstration for next is marked), return their paths.
+
+    Raises
+    ------
+    ImportError
+        matplotlib is not installed (``pip install 'teachable[plots]'``).
+    """
+    from .plotting import plot_basis, plot_prediction_band, plt, save
+
     # The context is the goal (context_phase=1.0): every prediction ends at its goal, however
     # uncertain, with its band pinched there; the uncertainty still says how well it is known.
     skill = Skill(n_basis=20, n_steps=50, ridge=1e-4, context_phase=1.0,

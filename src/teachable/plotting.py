@@ -1,11 +1,17 @@
 """Figures. Every function takes arrays (or result files already written) and returns the
-matplotlib Figure; nothing here computes a result. Uses the non-interactive Agg backend."""
+matplotlib Figure; nothing here computes a result. Uses the non-interactive Agg backend.
+Needs matplotlib (``pip install 'teachable[plots]'``); importing this module without it raises
+an ImportError that says so."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+try:
+    import matplotlib
+except ImportError as error:
+    raise ImportError("teachable.plotting: expected matplotlib to be installed, got none; "
+                      "pip install 'teachable[plots]'") from error
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
-from tqdm import tqdm
 
+from ._progress import tqdm
 from .gp.kernels import squared_exponential
 from .hyperparameters import HyperparameterBoundWarning
 from .io import (

@@ -13,13 +13,11 @@
 * :class:`SessionObserver` — the one way to watch a session (metrics, executions, items);
 * :func:`execute_prediction` — the gate, the only code that sends a prediction to a world;
 * learn rules (:data:`LEARN_RULES`, ``noise_scale(session, gated) -> float | None``) and
-  :class:`RefineWorst` — self-exploration that keeps quality; :data:`ARM_ACCEPTANCE` /
-  :data:`SHEET_ACCEPTANCE` — the user's fixed acceptance tests that count false certainties.
+  :class:`RefineWorst` — self-exploration that keeps quality; :class:`AcceptanceTest` — the
+  user's fixed acceptance test that counts false certainties.
 """
 
 from .acceptance import (
-    ARM_ACCEPTANCE,
-    SHEET_ACCEPTANCE,
     AcceptanceTest,
     acceptance_threshold,
     averaging_threshold,
@@ -86,7 +84,7 @@ __all__ = [
     "make_exploration_rule", "choose_exploration", "self_explore", "RefineWorst",
     "LearnRule", "LearnAlways", "LearnClean", "ExploredNoise", "EvidenceNoise", "ShapeFilter",
     "AllOf", "LEARN_RULES", "make_learn_rule", "shape_cost",
-    "AcceptanceTest", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE", "false_certainty",
+    "AcceptanceTest", "false_certainty",
     "acceptance_threshold",
     "averaging_threshold",
     "RefinementStep", "refine",

@@ -1,16 +1,10 @@
-"""The user's acceptance test: would a human have accepted this path? (issue 13).
+"""The user's acceptance test: would a human have accepted this path?
 
-A prediction the gate runs at full speed (``unc < unc_max``, Alg. 1) that fails this test is a
-*false certainty*. The tests are fixed, stated once here and never tuned to a result:
-
-* **arm** (:data:`ARM_ACCEPTANCE`, metres): the executed end point within 2 cm of the goal, the
-  executed path within 3 cm RMSE of the teacher's own path to that goal, its length at most
-  1.5 x the teacher's, no contact, no joint-limit violation;
-* **2-D sheet** (:data:`SHEET_ACCEPTANCE`, centimetres): the end point within 0.5 cm of the goal,
-  the path within 1 cm RMSE of the teacher's noise-free path, no obstacle hit (no length bound).
-
-The simulated teachers' own correction tolerances (1.2 cm on the arm, 0.05 cm on the sheet) decide
-when a teacher corrects; they are not this test.
+A prediction the gate runs at full speed (``unc < unc_max``, Alg. 1) that fails the user's
+:class:`AcceptanceTest` is a *false certainty* (:func:`false_certainty`). A test is fixed by its
+user before any result, never tuned to one: an end-point tolerance, a path tolerance against the
+teacher's own path, optionally a bound on the path's length, in the world's unit (the thesis'
+experiments state theirs in :mod:`teachable_reproduction.acceptance`).
 
 Path RMSE: the root of the mean over time steps of the squared Euclidean distance between the
 path and the teacher's path, both sampled at the same number of equally spaced phases.
@@ -22,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["AcceptanceTest", "Verdicts", "ARM_ACCEPTANCE", "SHEET_ACCEPTANCE",
-           "false_certainty", "acceptance_threshold", "averaging_threshold"]
+__all__ = ["AcceptanceTest", "Verdicts", "false_certainty", "acceptance_threshold",
+           "averaging_threshold"]
 
 
 @dataclass(frozen=True)
@@ -139,14 +133,6 @@ class AcceptanceTest:
 
 def _lengths(paths: np.ndarray) -> np.ndarray:
     return np.sum(np.linalg.norm(np.diff(paths, axis=1), axis=-1), axis=1)
-
-
-#: The arm's test (metres); ``unsafe`` = any contact or joint-limit violation.
-ARM_ACCEPTANCE = AcceptanceTest(end_tolerance=0.02, path_rmse_tolerance=0.03,
-                                max_length_ratio=1.5, unit="m")
-#: The 2-D sheet's test (centimetres); ``unsafe`` = an obstacle hit.
-SHEET_ACCEPTANCE = AcceptanceTest(end_tolerance=0.5, path_rmse_tolerance=1.0,
-                                  max_length_ratio=None, unit="cm")
 
 
 def false_certainty(verdicts: Verdicts, certain) -> dict:

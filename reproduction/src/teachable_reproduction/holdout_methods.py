@@ -16,9 +16,9 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-from ..basis import phase as phase_grid
-from ..hyperparameters import HyperparameterBoundWarning
-from ..skill import Skill
+from teachable.basis import phase as phase_grid
+from teachable.hyperparameters import HyperparameterBoundWarning
+from teachable.skill import Skill
 
 __all__ = ["Fold", "Answer", "METHODS", "method_names"]
 

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..promp import resample
-from ..skill import Skill
-from ..teaching import (
-    SHEET_ACCEPTANCE,
+from teachable.promp import resample
+from teachable.skill import Skill
+from teachable.teaching import (
     IterationRecord,
     RefineWorst,
     SessionObserver,
@@ -25,7 +24,9 @@ from ..teaching import (
     make_learn_rule,
     self_explore,
 )
-from ..worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
+from teachable.worlds.drawing import DrawingTeacher, DrawingWorkspace, DrawingWorld
+
+from .acceptance import SHEET_ACCEPTANCE
 from .common import (
     Refit,
     curve_stats,
@@ -63,7 +64,7 @@ class PathErrors(SessionObserver):
     execute), the mean distance from each predicted end point to its goal (what
     self-exploration can improve without a teacher), and the false-certainty rate: of the
     certain goals, the fraction whose path fails the sheet's acceptance test
-    (:data:`~teachable.teaching.SHEET_ACCEPTANCE`, on the commanded path: the sheet's pen
+    (:data:`~.acceptance.SHEET_ACCEPTANCE`, on the commanded path: the sheet's pen
     follows it to a few hundredths of a cm). The means come from the session's candidate set
     (O(K m) per state).
 
@@ -171,7 +172,7 @@ FLOOR_STREAM = 5
 def judge_teacher(config: dict, ws: DrawingWorkspace, goals: np.ndarray, seed: int) -> dict:
     """The floor of the sheet's test: the teacher's own demonstrations of ``goals`` (a teacher
     with its own random stream), on the skill's phase grid, judged by
-    :data:`~teachable.teaching.SHEET_ACCEPTANCE` against its noise-free paths, as the
+    :data:`~.acceptance.SHEET_ACCEPTANCE` against its noise-free paths, as the
     certain predictions are."""
     n_steps = config["skill"]["n_steps"]
     teacher = DrawingTeacher(ws, imperfection=config["teacher"]["imperfection"],

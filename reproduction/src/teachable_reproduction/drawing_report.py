@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..teaching import SHEET_ACCEPTANCE
+from .acceptance import SHEET_ACCEPTANCE
 from .tradeoff import dominating, tradeoff_points
 
 #: Thesis Table 4.2 (one run each).

@@ -1,4 +1,7 @@
-"""Experiments that regenerate the thesis' figures and tables, over many seeds.
+"""The reproduction of the thesis: experiments that regenerate its figures and tables, over many
+seeds, with their configs, reports and acceptance tests. A package of its own beside the library
+(``pip install -e reproduction``); once installed, it adds ``teachable experiment NAME`` and
+``teachable reproduce`` to the ``teachable`` command line (:mod:`.cli`).
 
 Each experiment is registered in :data:`EXPERIMENTS` by name; see :mod:`.common` for the module
 contract. ``run_experiment`` writes ``summary.json``, CSV files, PNG figures and ``report.md``.
@@ -33,22 +36,22 @@ class Experiment:
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
-    Experiment("sine", "teachable.experiments.sine", "run_seed", "report",
+    Experiment("sine", "teachable_reproduction.sine", "run_seed", "report",
                "§3.2.2, Fig. 3.1-3.3"),
-    Experiment("active-request", "teachable.experiments.drawing", "run_active_request",
+    Experiment("active-request", "teachable_reproduction.drawing", "run_active_request",
                "report_active_request", "§4.1.1, Tab. 4.1/4.2, Fig. 4.1/4.2"),
-    Experiment("self-exploration", "teachable.experiments.drawing", "run_self_exploration",
+    Experiment("self-exploration", "teachable_reproduction.drawing", "run_self_exploration",
                "report_self_exploration", "§4.1.2, Tab. 4.3/4.4, Fig. 4.3"),
-    Experiment("grid-exploration", "teachable.experiments.drawing", "run_grid_exploration",
+    Experiment("grid-exploration", "teachable_reproduction.drawing", "run_grid_exploration",
                "report_grid_exploration", "§4.1.3, Tab. 4.5, Fig. 4.4"),
-    Experiment("arm-refinement", "teachable.experiments.arm_refinement", "run_refinement",
+    Experiment("arm-refinement", "teachable_reproduction.arm_refinement", "run_refinement",
                "report_refinement", "§4.2.1, Tab. 4.6, Fig. 4.6-4.10", requires="sim"),
-    Experiment("arm-exploration", "teachable.experiments.arm", "run_exploration_seed",
+    Experiment("arm-exploration", "teachable_reproduction.arm", "run_exploration_seed",
                "report_exploration", "§4.2.2, Tab. 4.7, Fig. 4.11-4.13", requires="sim"),
-    Experiment("arm-joint-space", "teachable.experiments.arm_joint_space", "run_joint_space",
+    Experiment("arm-joint-space", "teachable_reproduction.arm_joint_space", "run_joint_space",
                "report_joint_space", "§5, Learning in Joint Space (beyond the thesis)",
                requires="sim"),
-    Experiment("real-holdout", "teachable.experiments.real_holdout", "run_task", "report",
+    Experiment("real-holdout", "teachable_reproduction.real_holdout", "run_task", "report",
                "beyond the thesis: calibration on real demonstrations"),
 ]}
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..teaching import TeachingSession
-from ..worlds.arm import ArmScene, ArmWorld, KinestheticTeacher
+from teachable.teaching import TeachingSession
+from teachable.worlds.arm import ArmScene, ArmWorld, KinestheticTeacher
+
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_refinement import _protocol_digest, refinement_protocol
 from .arm_report import report_joint_space  # noqa: F401  (the registry finds it here)

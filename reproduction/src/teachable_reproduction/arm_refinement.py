@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 
-from ..skill import Skill
-from ..teaching import SessionObserver, TeachingSession, refine
-from ..worlds.arm import ArmWorld, KinestheticTeacher
+from teachable.skill import Skill
+from teachable.teaching import SessionObserver, TeachingSession, refine
+from teachable.worlds.arm import ArmWorld, KinestheticTeacher
+
 from .arm import _evaluation_world, judge_certain
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_report import report_refinement  # noqa: F401  (the registry finds it here)

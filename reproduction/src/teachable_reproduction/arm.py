@@ -27,10 +27,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..promp import resample
-from ..skill import Skill
-from ..teaching import (
-    ARM_ACCEPTANCE,
+from teachable.promp import resample
+from teachable.skill import Skill
+from teachable.teaching import (
     RefineWorst,
     SessionObserver,
     TeachingSession,
@@ -40,8 +39,10 @@ from ..teaching import (
     make_learn_rule,
     self_explore,
 )
-from ..teaching.workspace import OutsideWorkspaceError
-from ..worlds.arm import ArmScene, ArmWorld, path_length
+from teachable.teaching.workspace import OutsideWorkspaceError
+from teachable.worlds.arm import ArmScene, ArmWorld, path_length
+
+from .acceptance import ARM_ACCEPTANCE
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_report import report_exploration  # noqa: F401  (the registry finds it here)
 from .arm_setup import (
@@ -76,7 +77,7 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
     ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
     from the teaching one, so that the teaching's random streams do not move — and judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
+    :data:`~.acceptance.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
     (K, n_steps, 3); end point and path from forward kinematics of the measured joints. A
     certain prediction the gate refuses for leaving the workspace counts as failed (unsafe)."""
     unc = skill.uncertainty(contexts)
@@ -103,7 +104,7 @@ def judge_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, seed: int
                   n_steps: int) -> dict:
     """The floor of the test: the teacher's own demonstrations at ``contexts`` (a teacher with
     its own random stream, recorded on the evaluation arm ``world``) judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` against its own ideal paths, as a certain
+    :data:`~.acceptance.ARM_ACCEPTANCE` against its own ideal paths, as a certain
     prediction is (its measured EE path on ``n_steps`` equally spaced phases): how often one
     human demonstration is itself what the test calls wrong."""
     teacher = make_teacher(config, world, seed + EVALUATION_STREAM)
@@ -121,7 +122,7 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
     """The floor of a model that averages: for each k in ``counts``, the plain average of k of
     the teacher's demonstrations of each context (recorded on ``world`` by a teacher with its
     own random stream), executed on ``world`` at full speed and judged by
-    :data:`~teachable.teaching.ARM_ACCEPTANCE` as a certain prediction is. The average is the
+    :data:`~.acceptance.ARM_ACCEPTANCE` as a certain prediction is. The average is the
     teacher's own path, not a model's prediction, so it does not pass the gate (like the
     teacher's recordings and its noise-free reference).
 
@@ -275,7 +276,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     (:func:`~teachable.teaching.averaging_threshold`, the smaller threshold); ``refit``:
     ``True`` or ``"kernel"`` for hyperparameters fitted after the initial demonstrations and
     after every item, with or without sigma_s^2,
-    :meth:`~teachable.experiments.common.Refit.from_spec`)."""
+    :meth:`~teachable_reproduction.common.Refit.from_spec`)."""
     settings = settings or config["skill"]
     refitter = Refit.from_spec(refit)
     if refitter is not None:

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plotting import plt, save
+from teachable.plotting import plt, save
+
 from .common import write_csv
 from .tradeoff import tradeoff_figure, tradeoff_points
 

@@ -7,9 +7,9 @@ import re
 
 import pytest
 
-import teachable.experiments.cli as experiments_cli
+import teachable_reproduction.cli as experiments_cli
 from teachable.cli import main
-from teachable.experiments import experiment_names
+from teachable_reproduction import experiment_names
 
 #: Words that belong to the project's own work, not to a user's report.
 INTERNAL = re.compile(r"issue asks|THESIS-NOTES|the issue|the lead|\bbrief\b", re.IGNORECASE)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
+from teachable.worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
+
 from .common import seed_rng
 
 CONTEXT_COLORS = ["C0", "C2", "C3", "0.45", "0.45", "0.45"]

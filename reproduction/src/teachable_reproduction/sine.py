@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
-from ..gp.candidates import CandidateSet
-from ..gp.regressor import SharedKernelGP
-from ..plotting import plt, save
+from teachable.gp.candidates import CandidateSet
+from teachable.gp.regressor import SharedKernelGP
+from teachable.plotting import plt, save
+
 from .common import curve_stats, mean_ci, seed_rng, write_csv
 
 COLORS = {"max-variance": "C3", "random": "C0"}

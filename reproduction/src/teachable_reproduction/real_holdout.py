@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from ..io import load_real_task
-from ..plotting import plt, save
-from ..promp import ProMPEncoder
+from teachable.io import load_real_task
+from teachable.plotting import plt, save
+from teachable.promp import ProMPEncoder
+
 from .common import mean_ci, write_csv
 from .holdout_methods import METHODS, TEACHABLE, Fold, method_names
 

@@ -33,8 +33,8 @@ def _common_arguments(parser) -> None:
                              "do not depend on it")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="hand the seeds to a running Dask scheduler, e.g. "
-                             "tcp://127.0.0.1:8786 (needs teachable[dask]; the workers need "
-                             "teachable installed)")
+                             "tcp://127.0.0.1:8786 (needs teachable-reproduction[dask]; the "
+                             "workers need teachable-reproduction installed)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -63,7 +63,7 @@ def scheduler_backend(address: str | None) -> Iterator[None]:
         from distributed import Client
     except ImportError as error:
         raise ImportError("--scheduler: expected dask.distributed to be installed, got "
-                          f"{error}; pip install 'teachable[dask]'") from error
+                          f"{error}; pip install 'teachable-reproduction[dask]'") from error
     try:
         client = Client(address)
     except (OSError, ValueError, TypeError) as error:

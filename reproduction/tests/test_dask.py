@@ -10,7 +10,7 @@ import pytest
 from distributed import Client, LocalCluster, get_task_stream
 
 from teachable.cli import main
-from teachable.experiments import run_experiment
+from teachable_reproduction import run_experiment
 
 
 @pytest.fixture(scope="module")

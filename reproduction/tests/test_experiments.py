@@ -4,10 +4,11 @@ import json
 
 import numpy as np
 import pytest
-from conftest import quick_result
 
 from teachable.cli import main
-from teachable.experiments import run_experiment
+from teachable_reproduction import run_experiment
+
+from .helpers import quick_result
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +68,8 @@ def test_grid_reports_the_teachers_own_demonstrations_against_the_test(quick):
 
 
 def test_an_ideal_teacher_passes_its_own_test():
-    from teachable.experiments.common import load_config
-    from teachable.experiments.drawing import judge_teacher, workspace
+    from teachable_reproduction.common import load_config
+    from teachable_reproduction.drawing import judge_teacher, workspace
 
     config = load_config("grid-exploration", {"teacher": {"imperfection": 0.0}})
     ws = workspace(config)
@@ -98,10 +99,10 @@ def test_cli_experiment_and_errors(tmp_path, capsys):
 def test_path_errors_read_the_sessions_candidate_set():
     """The drawing experiments' metrics come from the session's own candidate set and equal a
     fresh prediction; a session over other candidates is refused."""
-    from teachable.experiments.common import make_skill
-    from teachable.experiments.drawing import PathErrors
     from teachable.teaching import TeachingSession
     from teachable.worlds import DrawingTeacher, DrawingWorkspace
+    from teachable_reproduction.common import make_skill
+    from teachable_reproduction.drawing import PathErrors
 
     workspace = DrawingWorkspace()
     rng = np.random.default_rng(0)
@@ -121,3 +122,15 @@ def test_path_errors_read_the_sessions_candidate_set():
                                np.mean(np.linalg.norm(means[:, -1] - goals, axis=1)), rtol=1e-10)
     with pytest.raises(ValueError, match="candidates are the goals"):
         TeachingSession(skill, goals[:5], unc_max=0.2, observers=[errors]).record_state()
+
+
+def test_the_page_starts_with_the_drawing_experiments_skill_and_trigger():
+    """The page's defaults (teachable.web.defaults, written out there) are the drawing
+    experiments' config: the same unc_max and the same skill, for D = 2."""
+    from teachable.web.defaults import UNC_MAX, default_skill
+    from teachable_reproduction.common import load_config, make_skill
+
+    config = load_config("active-request")
+    assert UNC_MAX == config["unc_max"]
+    experiments = make_skill(config["skill"]).get_config()       # D is set by its first item
+    assert default_skill().get_config() == {**experiments, "n_dims": 2}

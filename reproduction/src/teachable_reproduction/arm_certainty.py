@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plotting import plt, save
-from ..teaching import ARM_ACCEPTANCE
+from teachable.plotting import plt, save
+
+from .acceptance import ARM_ACCEPTANCE
 from .drawing_report import floor_lines, fmt, refit_lines
 from .tradeoff import dominating, tradeoff_figure, tradeoff_points
 

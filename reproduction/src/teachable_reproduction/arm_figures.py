@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plotting import plt, save
-from ..worlds.arm import N_JOINTS
+from teachable.plotting import plt, save
+from teachable.worlds.arm import N_JOINTS
+
 from .arm_certainty import certainty_figures
 from .arm_setup import CONTEXT_COLORS, make_scene
 from .common import write_csv

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from teachable.experiments import run_experiment
+from teachable_reproduction import run_experiment
 
 
 @pytest.fixture(scope="module")

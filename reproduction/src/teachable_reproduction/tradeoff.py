@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plotting import plt
+from teachable.plotting import plt
 
 __all__ = ["tradeoff_points", "tradeoff_figure", "dominating"]
 

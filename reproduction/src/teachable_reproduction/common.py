@@ -31,15 +31,15 @@ from scipy import stats
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 from tqdm.auto import tqdm
 
-from ..hyperparameters import HyperparameterBoundWarning
-from ..skill import Skill
-from ..teaching.acceptance import (
+from teachable.hyperparameters import HyperparameterBoundWarning
+from teachable.skill import Skill
+from teachable.teaching.acceptance import (
     Verdicts,
     acceptance_threshold,
     averaging_threshold,
     false_certainty,
 )
-from ..teaching.observers import SessionObserver
+from teachable.teaching.observers import SessionObserver
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
            "curve_stats", "write_json", "write_csv"]
@@ -47,7 +47,7 @@ __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad
 
 def load_config(name: str, overrides: dict | None = None, quick: bool = False) -> dict:
     """Read ``configs/<name>.yaml``; with ``quick`` apply its ``quick:`` block; then overrides."""
-    text = resources.files("teachable.experiments").joinpath("configs", f"{name}.yaml")
+    text = resources.files("teachable_reproduction").joinpath("configs", f"{name}.yaml")
     config = yaml.safe_load(text.read_text())
     quick_block = config.pop("quick", {}) or {}
     if quick:
