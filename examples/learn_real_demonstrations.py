@@ -11,7 +11,7 @@ Steps: (1) import the task into a fresh SQLite store (one committed item per dem
 raw 1000-sample trajectory as recorded); (2) reopen the store and rebuild the skill from the log;
 (3) leave-one-out: for each demonstration, learn from the others and predict it from its start,
 and compare with the simplest alternative, the average of the other demonstrations; (4) write
-``loo.csv`` and ``loo.png`` under ``--out``.
+``loo.csv`` and ``loo.png`` under ``--out`` (the figure needs ``teachable[plots]``).
 
 Hyperparameters are set from the data, not tuned on the held-out errors: the kernel length scale
 is the median distance between the start positions, sigma_k^2 the average variance of the ProMP
