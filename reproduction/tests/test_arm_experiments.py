@@ -9,7 +9,6 @@ from teachable_reproduction import EXPERIMENTS  # noqa: E402
 
 from .helpers import quick_result  # noqa: E402
 
-# ------------------------------------------------------------------------------ experiments
 ARM_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.requires == "sim"]
 
 
