@@ -4,7 +4,7 @@
 # (reproduction/tests; pyproject's testpaths). Extra arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh sim,web,test test
+scripts/setup.sh sim,web,test,robot test
 if ! command -v chromium >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ]; then
     (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \

@@ -8,7 +8,11 @@ Demonstrations, CSV
     rows of one demonstration are contiguous and in time order), ``t`` (optional time stamps,
     strictly increasing within a demonstration; without it the samples are equally spaced),
     ``x0 .. x{D-1}`` (required, the trajectory), ``c0 .. c{K-1}`` (optional, the context; the same
-    on every row of a demonstration). No other columns.
+    on every row of a demonstration). No other columns. Or the dimensions named as the data
+    name them (``px, py, pz``, joint names; no ``x0..``): then every other column is a
+    dimension except ``demo`` (optional: without it the file is one demonstration named after
+    it), ``t`` or ``time``, ``c0..`` and the ignored ``step, phase, uncertainty, std_<dim>``,
+    so a prediction written by ``teachable export`` reads back as a demonstration.
 Demonstrations, NPZ
     ``trajectories`` (n_demos, n_samples, D) when all have the same length, or ``trajectory_0``,
     ``trajectory_1``, ... each (n_samples_i, D); optional ``times`` (n_demos, n_samples) or
@@ -32,12 +36,14 @@ import csv
 import json
 import os
 import re
+import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from ._config import array_header, npz_headers
 from ._validation import check_context, check_positive, check_times, check_trajectory
 from .basis import phase as phase_grid
 from .skill import Prediction
@@ -56,6 +62,16 @@ __all__ = [
     "load_real_task",
     "PREDICTION_FORMAT_VERSION",
 ]
+
+#: Readers of robot data, from :mod:`teachable.robot_io` (imported when first used).
+_ROBOT_READERS = ("read_rosbag", "read_lerobot", "read_robomimic")
+
+
+def __getattr__(name: str):
+    if name in _ROBOT_READERS:
+        from . import robot_io
+        return getattr(robot_io, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 PREDICTION_FORMAT_VERSION = 1
 
@@ -128,67 +144,110 @@ def _numbered(header: list[str], pattern: re.Pattern, prefix: str, path) -> list
     return [found[k] for k in range(len(found))]
 
 
+#: Columns of a named-column CSV (e.g. ``teachable export``'s) that are not trajectory dims.
+_NOT_DIMS = ("demo", "t", "time", "step", "phase", "uncertainty")
+
+
+def _named_columns(header: list[str], c_columns: list[int]) -> list[int]:
+    """The trajectory columns of a CSV that names them as its data do (``px, py, pz``...):
+    every column but ``demo, t | time, step, phase, uncertainty``, ``c0..`` and the
+    ``std_<dim>`` of a dimension present."""
+    return [i for i, name in enumerate(header)
+            if name and name not in _NOT_DIMS and i not in c_columns
+            and not (name.startswith("std_") and name[4:] in header)]
+
+
 def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
-    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``; see the module
-    docstring).
+    """Read demonstrations from a CSV file (columns ``demo, [t,] x0.., [c0..]``, or named
+    dimensions; see the module docstring).
 
     Returns
     -------
     demonstrations : list of RawDemonstration
         In the order of the file; ``context`` is None when there are no ``c`` columns.
     """
-    path = Path(path)
+    path = _readable_file(path)
     with path.open(newline="") as handle:
         reader = csv.reader(handle)
-        header = [name.strip() for name in next(reader, [])]
-        if "demo" not in header:
-            raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
-                             f"{header}")
-        x_columns = _numbered(header, _X, "x", path)
-        c_columns = _numbered(header, _C, "c", path)
-        if not x_columns:
-            raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} in {path}, got "
-                             f"{header}")
-        known = {"demo", "t"} | {header[i] for i in x_columns + c_columns}
-        unknown = [name for name in header if name not in known]
-        if unknown or len(set(header)) != len(header):
-            raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
-                             f"unknown or repeated columns {unknown or header}")
-        demo_column = header.index("demo")
-        t_column = header.index("t") if "t" in header else None
-        groups: dict[str, dict] = {}
-        current = None
-        for line_number, row in enumerate(reader, start=2):
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            if len(row) != len(header):
-                raise ValueError(f"Expected {len(header)} values on line {line_number} of "
-                                 f"{path}, got {len(row)}")
-            label = row[demo_column].strip()
-            if label != current and label in groups:
-                raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
-                                 f"{path}, but it appears again on line {line_number}")
-            current = label
-            group = groups.setdefault(label, {"x": [], "t": [], "c": None, "line": line_number})
+        try:
+            return _read_csv_rows(reader, path)
+        except csv.Error as error:
+            raise ValueError(f"Expected a CSV file of demonstrations, got {path}, which the "
+                             f"CSV reader refuses on line {reader.line_num}: {error}") from None
 
-            def number(column: int, line_number: int = line_number, row: list = row) -> float:
-                try:
-                    return float(row[column])
-                except ValueError:
-                    raise ValueError(f"Expected a number in column {header[column]!r} on line "
-                                     f"{line_number} of {path}, got {row[column]!r}") from None
 
-            group["x"].append([number(i) for i in x_columns])
-            if t_column is not None:
-                group["t"].append(number(t_column))
-            if c_columns:
-                context = [number(i) for i in c_columns]
-                if group["c"] is None:
-                    group["c"] = context
-                elif context != group["c"]:
-                    raise ValueError(f"Expected the same context on every row of demo "
-                                     f"{label!r} in {path}, got {context} on line "
-                                     f"{line_number} after {group['c']}")
+def _readable_file(path: str | os.PathLike) -> Path:
+    """``path`` as a Path, or a ValueError if it is a folder (a missing file is the open's
+    FileNotFoundError)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"Expected a file of demonstrations, got {path}, which is a folder")
+    return path
+
+
+def _csv_columns(header: list[str], path: Path):
+    """The ``demo`` column's position (None: one demonstration named after the file), the
+    time column's (None if absent), the trajectory and the ``c`` columns', and the dimension
+    names (None for ``x0..``), of a CSV header row."""
+    x_columns = _numbered(header, _X, "x", path)
+    c_columns = _numbered(header, _C, "c", path)
+    named = [] if x_columns else _named_columns(header, c_columns)
+    if "demo" not in header and not named:
+        raise ValueError(f"Expected a header row with a 'demo' column in {path}, got "
+                         f"{header}")
+    if not x_columns and not named:
+        raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} (or named ones, e.g. "
+                         f"px, py, pz) in {path}, got {header}")
+    known = ({"demo", "t"} | {header[i] for i in x_columns + c_columns} if x_columns
+             else set(header))
+    unknown = [name for name in header if name not in known]
+    if unknown or len(set(header)) != len(header):
+        raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
+                         f"unknown or repeated columns {unknown or header}")
+    dim_names = tuple(header[i] for i in named) if named else None
+    time_name = "t" if "t" in header or not named else "time"
+    t_column = header.index(time_name) if time_name in header else None
+    demo_column = header.index("demo") if "demo" in header else None
+    return demo_column, t_column, x_columns or named, c_columns, dim_names
+
+
+def _read_csv_rows(reader, path: Path) -> list[RawDemonstration]:
+    """The demonstrations of a CSV file's rows (see :func:`load_demonstrations_csv`)."""
+    header = [name.strip() for name in next(reader, [])]
+    demo_column, t_column, x_columns, c_columns, dim_names = _csv_columns(header, path)
+    groups: dict[str, dict] = {}
+    current = None
+    for line_number, row in enumerate(reader, start=2):
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"Expected {len(header)} values on line {line_number} of "
+                             f"{path}, got {len(row)}")
+        label = path.stem if demo_column is None else row[demo_column].strip()
+        if label != current and label in groups:
+            raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
+                             f"{path}, but it appears again on line {line_number}")
+        current = label
+        group = groups.setdefault(label, {"x": [], "t": [], "c": None, "line": line_number})
+
+        def number(column: int, line_number: int = line_number, row: list = row) -> float:
+            try:
+                return float(row[column])
+            except ValueError:
+                raise ValueError(f"Expected a number in column {header[column]!r} on line "
+                                 f"{line_number} of {path}, got {row[column]!r}") from None
+
+        group["x"].append([number(i) for i in x_columns])
+        if t_column is not None:
+            group["t"].append(number(t_column))
+        if c_columns:
+            context = [number(i) for i in c_columns]
+            if group["c"] is None:
+                group["c"] = context
+            elif context != group["c"]:
+                raise ValueError(f"Expected the same context on every row of demo "
+                                 f"{label!r} in {path}, got {context} on line "
+                                 f"{line_number} after {group['c']}")
     if not groups:
         raise ValueError(f"Expected at least one demonstration in {path}, got none")
     demonstrations = []
@@ -197,7 +256,8 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
             demonstrations.append(RawDemonstration(
                 trajectory=np.array(group["x"]), label=label,
                 context=None if group["c"] is None else np.array(group["c"]),
-                times=np.array(group["t"]) if t_column is not None else None))
+                times=np.array(group["t"]) if t_column is not None else None,
+                dim_names=dim_names))
         except ValueError as error:
             raise ValueError(f"demo {label!r} (from line {group['line']} of {path}): "
                              f"{error}") from None
@@ -254,20 +314,8 @@ def load_demonstrations_npz(path: str | os.PathLike) -> list[RawDemonstration]:
     """Read demonstrations from ``.npz`` (keys ``trajectories`` or ``trajectory_<i>``, optional
     ``times``/``times_<i>``, ``contexts``, ``labels``) or from a ``.npy`` array of shape
     (n_demos, n_samples, n_dims). Never unpickles."""
-    path = Path(path)
-    try:
-        loaded = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as error:
-        raise ValueError(f"Expected an .npz or .npy file of demonstrations, could not read "
-                         f"{path}: {error}") from None
-    if isinstance(loaded, np.ndarray):
-        arrays = {"trajectories": loaded}
-    else:
-        try:
-            with loaded:
-                arrays = {key: loaded[key] for key in loaded.files}
-        except ValueError as error:  # object arrays would need pickle
-            raise ValueError(f"Expected numeric arrays in {path}: {error}") from None
+    path = _readable_file(path)
+    arrays = _read_arrays(path)
     indexed: dict[str, dict[int, np.ndarray]] = {"trajectory": {}, "times": {}}
     for key in list(arrays):
         if match := _NPZ_KEY.fullmatch(key):
@@ -311,6 +359,29 @@ def load_demonstrations_npz(path: str | os.PathLike) -> list[RawDemonstration]:
         except ValueError as error:
             raise ValueError(f"demonstration {i} of {path}: {error}") from None
     return demonstrations
+
+
+def _read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file by name, or of an ``.npy`` file as ``trajectories``; every
+    header is checked (:func:`teachable._config.array_header`) before an array is read."""
+    try:
+        if zipfile.is_zipfile(path):
+            with zipfile.ZipFile(path) as archive:
+                npz_headers(archive, str(path))
+        else:
+            with path.open("rb") as handle:
+                array_header(handle, "the array", path.stat().st_size)
+        loaded = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"Expected an .npz or .npy file of demonstrations, could not read "
+                         f"{path}: {error}") from None
+    if isinstance(loaded, np.ndarray):
+        return {"trajectories": loaded}
+    try:
+        with loaded:
+            return {key: loaded[key] for key in loaded.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"Expected numeric arrays in {path}: {error}") from None
 
 
 def _indexed(arrays: dict[int, np.ndarray], name: str, path) -> list[np.ndarray]:

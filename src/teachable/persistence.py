@@ -9,11 +9,17 @@ new key has the old behaviour as its default).
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from ._config import check_skill_arrays, check_skill_config, parse_skill_config
+from ._config import (
+    check_skill_arrays,
+    check_skill_config,
+    check_skill_headers,
+    parse_skill_config,
+)
 from ._validation import check_positive
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 
@@ -40,7 +46,7 @@ def skill_config(skill) -> dict:
         config["fitted"] = {
             "kernel_": kernel_to_dict(skill.kernel_), "noise_": skill.noise_,
             "promp_noise_": None if noise is None else noise.tolist(),
-            "pseudo_count_": skill.pseudo_count_}
+            "pseudo_count_": skill.pseudo_count_, "band_scale_": skill.band_scale_}
         if skill.untrusted_fit_:
             config["fitted"]["untrusted_"] = list(skill.untrusted_fit_)
     return config
@@ -63,7 +69,8 @@ def skill_from_config(cls, config: dict):
                                  f"{fitted['promp_noise_']!r}")
         skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
                          check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
-                                        "pseudo_count_"), fitted.get("untrusted_", ()))
+                                        "pseudo_count_"), fitted.get("untrusted_", ()),
+                         check_positive(fitted.get("band_scale_", 1.0), "band_scale_"))
     return skill
 
 
@@ -89,20 +96,28 @@ def load_skill(cls, path: str | Path):
     """Read a skill written by :func:`save_skill`; the arrays' sizes are checked from their
     headers before anything is read."""
     try:
+        if not zipfile.is_zipfile(path):
+            raise ValueError("it is not an .npz archive (a zip file)")
         with np.load(Path(path), allow_pickle=False) as data:
+            shapes = check_skill_headers(data.zip, str(path))
             config = parse_skill_config(str(data["config"]), extra=("format_version",))
-            check_skill_arrays(data, config)
+            check_skill_arrays(shapes, config)
             contexts = data["contexts"]
             trajectories = data["trajectories"]
             scales = (data["noise_scales"] if "noise_scales" in data.files
                       else np.ones(len(contexts)))
-    except (OSError, KeyError, ValueError) as error:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"Expected a skill file written by Skill.save, could not read "
                          f"{path}: {error}") from None
     version = config.pop("format_version", None)
     if version != FORMAT_VERSION:
         raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
     skill = skill_from_config(cls, config)
-    for context, trajectory, scale in zip(contexts, trajectories, scales, strict=True):
-        skill.add_demonstration(context, trajectory, noise_scale=float(scale))
+    for index, (context, trajectory, scale) in enumerate(
+            zip(contexts, trajectories, scales, strict=True)):
+        try:
+            skill.add_demonstration(context, trajectory, noise_scale=float(scale))
+        except ValueError as error:
+            raise ValueError(f"Expected a skill file written by Skill.save, got {path} whose "
+                             f"demonstration {index} the skill refuses: {error}") from None
     return skill

@@ -29,8 +29,10 @@ from .io import (
     load_demonstrations,
     load_real_task,
 )
+from .robot_io import cli as robot_cli
 from .skill import Skill
 from .store import SkillStore, StoreError
+from .store._database import unreachable
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
@@ -57,12 +59,27 @@ def _store_errors(command):
         except StoreError as error:
             print(f"teachable {args.command}: error: {error}", file=sys.stderr)
             return 1
+        except OSError as error:        # e.g. a file given that cannot be read
+            where = f" {error.filename}" if error.filename else ""
+            print(f"teachable {args.command}: error: cannot use{where}: "
+                  f"{error.strerror or error}", file=sys.stderr)
+            return 1
     return wrapper
 
 
-def _load(source: str) -> list[RawDemonstration]:
-    if source.startswith("real:"):
-        return load_real_task(source[len("real:"):])
+#: Import sources named by a prefix (``real:scoop``): prefix -> reader of the rest of the name.
+SOURCE_READERS = {"real:": load_real_task}
+
+
+def _load(source: str, args=None) -> list[RawDemonstration]:
+    """The demonstrations of one FILE argument: a robot recording (a ROS bag, a LeRobot
+    dataset, a robomimic file), a prefixed source or a file."""
+    robot = None if args is None else robot_cli.load_source(source, args)
+    if robot is not None:
+        return robot
+    for prefix, read in SOURCE_READERS.items():
+        if source.startswith(prefix):
+            return read(source[len(prefix):])
     return load_demonstrations(source)
 
 
@@ -122,11 +139,11 @@ def _fingerprint(context, trajectory, times) -> str:
     return digest.hexdigest()
 
 
-def _check_duplicates(store: SkillStore, items: list) -> None:
-    """Refuse an item already in the store (or twice in this import): importing a file twice
-    would silently double its demonstrations."""
+def _check_duplicates(store: SkillStore | None, items: list) -> None:
+    """Refuse an item already in the store (None: a new one) or twice in this import:
+    importing a file twice would silently double its demonstrations."""
     held = {_fingerprint(item.context, item.trajectory, item.times): item.id
-            for item in store.items(active_only=False)}
+            for item in ([] if store is None else store.items(active_only=False))}
     seen: dict[str, str] = {}
     for source, demo, context in items:
         key = _fingerprint(context, demo.trajectory, demo.times)
@@ -140,12 +157,21 @@ def _check_duplicates(store: SkillStore, items: list) -> None:
         seen[key] = f"{demo.label!r} of {source}"
 
 
-def _fit_new_store(config: dict, items: list, args) -> dict:
-    """The new store's settings with hyperparameters fitted to the imported items; each
-    hyperparameter that ends at a bound is printed as a warning."""
-    skill = Skill.from_config(config)
-    for _, demo, context in items:
-        skill.add_demonstration(context, demo.trajectory, demo.times)
+def _checked_skill(skill: Skill, items: list) -> Skill:
+    """``skill`` with every item added, the check the store repeats when it records them; a
+    refused item is named (and nothing is recorded)."""
+    for source, demo, context in tqdm(items, desc="checking", unit="demo", disable=None):
+        try:
+            skill.add_demonstration(context, demo.trajectory, demo.times)
+        except ValueError as error:
+            raise ValueError(f"the skill refuses demo {demo.label!r} of {source}, so nothing "
+                             f"is recorded: {error}") from None
+    return skill
+
+
+def _fit_new_store(skill: Skill, args) -> dict:
+    """The new store's settings with hyperparameters fitted to the imported items (held by
+    ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
@@ -168,12 +194,42 @@ def _print_warnings(caught, command: str, skill: Skill) -> None:
 
 @_store_errors
 def run_import(args) -> int:
+    """Record the files' demonstrations into the store, all of them or none: every one is
+    read and checked by the skill first, then they are recorded in one transaction (into a new
+    store: one that appears only once they are all in)."""
     store_path = Path(args.store)
-    exists = store_path.exists()
-    # Read and check everything first: a bad file records nothing.
+    try:
+        exists = store_path.exists()
+    except OSError as error:
+        raise StoreError(f"cannot reach the skill store {store_path}: "
+                         f"{unreachable(store_path, error)}") from None
+    items = _read_items(args)
+    config = _skill_config(args, exists, items)
+    if config is not None:
+        if not args.allow_duplicates:
+            _check_duplicates(None, items)
+        skill = _checked_skill(Skill.from_config(config), items)
+        if len(items) >= 2 and not args.no_fit:
+            config = _fit_new_store(skill, args)
+        with SkillStore.create(store_path, config,
+                               fill=lambda store: _record(store, items, args)) as store:
+            ids, n_active = [item.id for item in store.items(active_only=False)], len(store)
+    else:
+        with SkillStore.open(store_path) as store:
+            _check_fits_store(store, items, args)
+            _checked_skill(store.build_skill(), items)
+            ids, n_active = _record(store, items, args), len(store)
+    print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
+          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations")
+    return 0
+
+
+def _read_items(args) -> list:
+    """``(source, demo, context)`` of every demonstration of the files, of one shape."""
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
-        demonstrations += [(source, demo) for demo in _load(source)]
+        demonstrations += [(source, demo) for demo in _load(source, args)]
+    demonstrations = robot_cli.with_context_values(demonstrations, args)
     items = [(source, demo, _context_of(demo, args.context, args.context_dims))
              for source, demo in demonstrations]
     first_source, first, first_context = items[0]
@@ -183,29 +239,33 @@ def run_import(args) -> int:
                              f"context of size {first_context.size} (like {first.label!r} of "
                              f"{first_source}), got {demo.n_dims} and {context.size} for "
                              f"{demo.label!r} of {source}")
-    config = _skill_config(args, exists, items)
-    if config is not None and len(items) >= 2 and not args.no_fit:
-        config = _fit_new_store(config, items, args)
-    store = SkillStore.open(store_path) if exists else SkillStore.create(store_path, config)
-    with store:
-        if not args.allow_duplicates:
-            _check_duplicates(store, items)
-        if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
-                first.n_dims, first_context.size):
-            raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
-                             f"size {store.n_context_dims} like those in {store_path}, got "
-                             f"{first.n_dims} and {first_context.size}")
-        ids = [store.record_demonstration(context, demo.trajectory, times=demo.times,
-                                          source=args.source)
-               for _, demo, context in tqdm(items, desc="recording", unit="demo",
-                                            disable=None)]
-        print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
-              f"(ids {ids[0]}..{ids[-1]}); the skill has {len(store)} demonstrations")
-    return 0
+    return items
+
+
+def _check_fits_store(store: SkillStore, items: list, args) -> None:
+    """Refuse items the existing store already holds, or of other shapes than its items."""
+    if not args.allow_duplicates:
+        _check_duplicates(store, items)
+    _, first, first_context = items[0]
+    if store.n_dims is not None and (store.n_dims, store.n_context_dims) != (
+            first.n_dims, first_context.size):
+        raise ValueError(f"Expected demonstrations with {store.n_dims} dims and contexts of "
+                         f"size {store.n_context_dims} like those in {store.path}, got "
+                         f"{first.n_dims} and {first_context.size}")
+
+
+def _record(store: SkillStore, items: list, args) -> list[int]:
+    """Record the items in one transaction (all or none); their ids."""
+    return store.record_demonstrations(
+        [(context, demo.trajectory, demo.times) for _, demo, context in items],
+        source=args.source)
 
 
 @_store_errors
 def run_export(args) -> int:
+    timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
+    if timed is not None:
+        return timed
     out = Path(args.out)
     writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
     if out.suffix.lower() not in writers:
@@ -220,7 +280,10 @@ def run_export(args) -> int:
             print(f"teachable export: warning: {args.store}'s hyperparameters were never fitted "
                   f"to its items (teachable store-fit writes a fitted copy)", file=sys.stderr)
     dims = skill.dim_names if args.dims is None else args.dims.split(",")
-    writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
+    try:
+        writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
+    except OSError as error:
+        raise ValueError(f"cannot write --out {out}: {unreachable(out, error)}") from None
     print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
           f"{prediction.context.tolist()})")
     return 0
@@ -329,10 +392,12 @@ def register(subparsers) -> None:
 
 def _register_import(subparsers) -> None:
     parser = subparsers.add_parser(
-        "import", help="record demonstrations from CSV/NPZ/NPY files (or real:TASK) into a "
-                       "skill store",
+        "import", help="record demonstrations from CSV/NPZ/NPY files, ROS bags, LeRobot or "
+                       "robomimic data (or real:TASK) into a skill store",
         description="Record demonstrations into a skill store (created if missing). FILE is a "
-                    ".csv, .npz or .npy file (formats: docs/store.md) or real:TASK for a "
+                    ".csv, .npz or .npy file (formats: docs/store.md), a ROS bag (a rosbag2 "
+                    "folder, .mcap, .db3 or ROS 1 .bag; needs --topic), a LeRobot dataset "
+                    "folder, a robomimic .hdf5 file (docs/robots.md) or real:TASK for a "
                     "vendored real task (e.g. real:scoop, real:h).")
     parser.add_argument("files", nargs="+", metavar="FILE")
     parser.add_argument("--store", required=True, help="the store (an SQLite file)")
@@ -361,6 +426,7 @@ def _register_import(subparsers) -> None:
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
                        help="prior mean of the weights (default: mean for the calibrated "
                             "model, zero for the thesis')")
+    robot_cli.add_import_arguments(parser)
     parser.set_defaults(func=run_import)
 
 
@@ -377,6 +443,7 @@ def _register_export_and_fit(subparsers) -> None:
     parser.add_argument("--dims", default=None,
                         help="comma-separated dimension names (default: the store's, e.g. "
                              "px,py,pz of real data, else x0,x1,..)")
+    robot_cli.add_export_arguments(parser)
     parser.set_defaults(func=run_export)
 
     parser = subparsers.add_parser(

@@ -30,12 +30,11 @@ import numpy as np
 from teachable.promp import resample
 from teachable.skill import Skill
 from teachable.teaching import (
+    Gate,
     RefineWorst,
     SessionObserver,
     TeachingSession,
     active_request,
-    execute_prediction,
-    gate_certain,
     make_learn_rule,
     self_explore,
 )
@@ -77,18 +76,20 @@ def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference
     """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
     ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
     from the teaching one, so that the teaching's random streams do not move — and judged by
-    :data:`~.acceptance.ARM_ACCEPTANCE` against the teacher's own paths ``reference``
-    (K, n_steps, 3); end point and path from forward kinematics of the measured joints. A
-    certain prediction the gate refuses for leaving the workspace counts as failed (unsafe)."""
+    :data:`~.acceptance.ARM_ACCEPTANCE` against the teacher's own paths
+    ``reference`` (K, n_steps, 3); end point and path from forward kinematics of the measured
+    joints. A certain prediction the gate refuses for leaving the workspace counts as failed
+    (unsafe)."""
     unc = skill.uncertainty(contexts)
-    certain = np.flatnonzero(gate_certain(skill, unc, unc_max))
+    gate = Gate(unc_max)
+    certain = np.flatnonzero(gate.certain(unc, skill=skill))
     if certain.size == 0:
         return {"rate": None, "tested": 0, "failed": 0, "end": 0, "path": 0, "length": 0,
                 "unsafe": 0}
     paths, unsafe = [], []
     for k in certain:
         try:
-            info = execute_prediction(skill, world, contexts[k], unc_max).execution.info
+            info = gate.execute_prediction(skill, world, contexts[k]).execution.info
         except OutsideWorkspaceError:       # refused by the gate: certain, and unsafe
             paths.append(skill.predict_mean(contexts[k][None])[0])
             unsafe.append(True)
@@ -122,8 +123,8 @@ def judge_averaged_teacher(config: dict, world: ArmWorld, contexts: np.ndarray, 
     """The floor of a model that averages: for each k in ``counts``, the plain average of k of
     the teacher's demonstrations of each context (recorded on ``world`` by a teacher with its
     own random stream), executed on ``world`` at full speed and judged by
-    :data:`~.acceptance.ARM_ACCEPTANCE` as a certain prediction is. The average is the
-    teacher's own path, not a model's prediction, so it does not pass the gate (like the
+    :data:`~.acceptance.ARM_ACCEPTANCE` as a certain prediction is. The average
+    is the teacher's own path, not a model's prediction, so it does not pass the gate (like the
     teacher's recordings and its noise-free reference).
 
     The project's models are linear smoothers of the human demonstrations: the ProMP's ridge
@@ -209,7 +210,8 @@ class _GridWatch(SessionObserver):
         s, grid, unc_max = session.skill, self.grid, self.unc_max
         means = s.predict_mean(grid)
         unc = s.uncertainty(grid)
-        certain = gate_certain(s, unc, unc_max)
+        gate = Gate(unc_max)
+        certain = gate.certain(unc, skill=s)
         rmse = path_rmse(means, self.reference)
         goal_error = np.linalg.norm(means[:, -1] - grid, axis=1)
         length_ratio = np.array([path_length(m) for m in means]) / self.reference_length
@@ -220,8 +222,8 @@ class _GridWatch(SessionObserver):
         self.cells["last"] = cells
         squared = _mean_over(rmse**2, certain)
         return {"certain_fraction": float(np.mean(certain)),
-                "certain_area_fine": float(np.mean(gate_certain(s, s.uncertainty(self.fine),
-                                                                unc_max))),
+                "certain_area_fine": float(np.mean(gate.certain(s.uncertainty(self.fine),
+                                                                skill=s))),
                 "rmse": float(np.sqrt(np.mean(rmse**2))),
                 "rmse_certain": None if squared is None else float(np.sqrt(squared)),
                 "goal_error": float(np.mean(goal_error)),

@@ -12,7 +12,8 @@ from pathlib import Path
 from ._records import StoreError
 from ._schema import APPLICATION_ID, FORMAT_VERSION, READABLE_VERSIONS, SQLITE_MAGIC
 
-__all__ = ["Database", "connect", "read_header", "check_identity", "describe_open_error"]
+__all__ = ["Database", "connect", "read_header", "check_identity", "describe_open_error",
+           "unreachable"]
 
 #: Seconds a writer waits for another process's transaction before giving up.
 BUSY_TIMEOUT = 10.0
@@ -43,18 +44,33 @@ def set_pragmas(connection: sqlite3.Connection) -> None:
 
 def read_header(path: Path) -> None:
     """Refuse a path that is no file or whose first bytes are not SQLite's."""
-    if not path.is_file():
-        what = "is not a file" if path.exists() else "does not exist"
-        raise StoreError(f"no skill store at {path}: it {what} (create one with "
-                         f"SkillStore.create(path, skill_config) or `teachable import`)")
     try:
+        if not path.is_file():
+            what = "is not a file" if path.exists() else "does not exist"
+            raise StoreError(f"no skill store at {path}: it {what} (create one with "
+                             f"SkillStore.create(path, skill_config) or `teachable import`)")
         with path.open("rb") as handle:
             header = handle.read(len(SQLITE_MAGIC))
     except OSError as error:
-        raise StoreError(f"cannot read {path}: {error}") from None
+        raise StoreError(f"cannot read the skill store {path}: {unreachable(path, error)}"
+                         ) from None
     if header and header != SQLITE_MAGIC:
         raise StoreError(f"{path} is not a teachable skill store: it is not an SQLite "
                          f"database (its first bytes are {header[:8]!r})")
+
+
+def unreachable(path: Path, error: OSError) -> str:
+    """Why ``path`` cannot be reached, naming the folder a user may not search or read."""
+    if isinstance(error, PermissionError):
+        for folder in path.absolute().parents:
+            if os.access(folder, os.F_OK) and not os.access(folder, os.X_OK):
+                return (f"permission denied: the folder {folder} cannot be searched by this "
+                        f"user (it needs the x permission)")
+        folder = path.absolute().parent
+        if not os.access(folder, os.W_OK):
+            return f"permission denied: the folder {folder} is not writable by this user"
+        return "permission denied: this user may not read or write it"
+    return error.strerror or str(error)
 
 
 def check_identity(connection: sqlite3.Connection, path: Path) -> tuple[dict, int]:
@@ -194,10 +210,19 @@ class Database:
                     except sqlite3.Error:
                         pass
                 raise
-            # Copy the commit into the main file, so that a WAL deleted or damaged later loses
-            # nothing. PASSIVE does not wait: what a reader of an older snapshot still needs
-            # stays in the WAL until a later commit's checkpoint (docs/store.md, Durability).
+            self._checkpoint(connection)
+
+    def _checkpoint(self, connection: sqlite3.Connection) -> None:
+        """Copy the commits into the main file, so that a WAL deleted or damaged later loses
+        nothing. PASSIVE does not wait: what a reader of an older snapshot still needs stays
+        in the WAL until a later commit's checkpoint (docs/store.md, Durability)."""
+        try:
             connection.execute("PRAGMA wal_checkpoint(PASSIVE)")
+        except sqlite3.Error:
+            # The commit returned: the item is in the WAL, fsynced, and a restart replays it,
+            # so it is acknowledged. The main file could not grow (a full disk): the WAL
+            # keeps it until a later checkpoint succeeds.
+            pass
 
     def _check_same_file(self) -> None:
         """Refuse to write into a file that was deleted or replaced since the store was opened
@@ -208,26 +233,24 @@ class Database:
                              f"or create a new store)")
 
 
-def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]) -> None:
+def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...],
+                shown: Path | None = None) -> None:
     """Create a new store file at ``path`` with ``schema`` and the ``meta`` rows (chained), in
-    one transaction; leave nothing behind if that fails."""
+    one transaction; leave nothing behind if that fails. Messages name ``shown`` (default
+    ``path``): the store a temporary file is built for."""
     from . import _chain
     from ._schema import CHECKSUMS_SCHEMA
 
-    if path.exists() or path.is_symlink():
-        raise StoreError(f"{path} already exists: open it with SkillStore.open(path) "
-                         f"(a store is never overwritten)")
-    if Path(f"{path}-wal").exists():
-        raise StoreError(f"{path}-wal exists but {path} does not (left over from a deleted "
-                         f"store?): move it away before creating a store at {path}")
+    shown = path if shown is None else shown
     try:
-        # O_EXCL: two processes creating the same store cannot both succeed.
+        # O_EXCL: two processes creating the same file cannot both succeed.
         os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
     except FileExistsError:
         raise StoreError(f"{path} already exists: open it with SkillStore.open(path) "
                          f"(a store is never overwritten)") from None
     except OSError as error:
-        raise StoreError(f"cannot create a skill store at {path}: {error}") from None
+        raise StoreError(f"cannot create a skill store at {shown}: "
+                         f"{unreachable(shown, error)}") from None
     try:
         connection = connect(path)
         try:
@@ -247,7 +270,7 @@ def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]
     except sqlite3.Error as error:
         for suffix in ("", "-wal", "-shm"):
             Path(f"{path}{suffix}").unlink(missing_ok=True)
-        raise StoreError(f"cannot create a skill store at {path}: {error}") from None
+        raise StoreError(f"cannot create a skill store at {shown}: {error}") from None
 
 
 def migrate(connection: sqlite3.Connection, path: Path) -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -13,7 +13,8 @@ import numpy as np
 
 from ..skill import Skill
 from . import _chain, _goals
-from ._checks import check_config, check_item, check_shapes
+from ._checks import at_position, check_config, check_item, check_shapes
+from ._copy import CopiesMixin
 from ._database import BUSY_TIMEOUT, Database, create_file
 from ._log import LogState, Row
 from ._records import Event, Item, StoreError
@@ -25,7 +26,7 @@ _CONSTRUCT = object()
 _NO_LIMIT = 2**62
 
 
-class SkillStore(_goals.GoalSetMixin):
+class SkillStore(_goals.GoalSetMixin, CopiesMixin):
     """An append-only SQLite log of a skill's demonstrations, refinements and exploration samples.
 
     Do not call the constructor: use :meth:`create` for a new file and :meth:`open` for an
@@ -60,8 +61,12 @@ class SkillStore(_goals.GoalSetMixin):
 
     # ------------------------------------------------------------------ opening
     @classmethod
-    def create(cls, path: str | os.PathLike, skill_config: dict | Skill) -> SkillStore:
-        """Create a new, empty store for a skill with the given settings.
+    def create(cls, path: str | os.PathLike, skill_config: dict | Skill,
+               fill: Callable[[SkillStore], None] | None = None) -> SkillStore:
+        """Create a new store for a skill with the given settings.
+
+        The file is built under a temporary name beside ``path`` and moved into place once
+        complete: a failure, or a process killed meanwhile, leaves no store at ``path``.
 
         Parameters
         ----------
@@ -69,6 +74,10 @@ class SkillStore(_goals.GoalSetMixin):
             Must not exist yet (a store is never overwritten).
         skill_config : dict or Skill
             :meth:`Skill.get_config` of the skill to teach, or an empty ``Skill``.
+        fill : callable, optional
+            ``fill(store)`` records the store's first contents (e.g. an import's items with
+            :meth:`record_demonstrations`) before it appears at ``path``; if it raises, no
+            store is created and its exception is raised again.
 
         Raises
         ------
@@ -80,12 +89,13 @@ class SkillStore(_goals.GoalSetMixin):
         path = Path(path)
         config = check_config(skill_config)
         from .. import __version__
+        from ._publish import build_and_publish
 
-        create_file(path, [("format_version", str(FORMAT_VERSION)),
-                           ("skill_config", json.dumps(config, sort_keys=True)),
-                           ("created", now()), ("created_by", f"teachable {__version__}")],
-                    SCHEMA)
-        return cls.open(path)
+        meta = [("format_version", str(FORMAT_VERSION)),
+                ("skill_config", json.dumps(config, sort_keys=True)),
+                ("created", now()), ("created_by", f"teachable {__version__}")]
+        return build_and_publish(cls, path, lambda at: create_file(at, meta, SCHEMA, path),
+                                 fill)
 
     @classmethod
     def open(cls, path: str | os.PathLike, *, check: bool = True,
@@ -201,13 +211,40 @@ class SkillStore(_goals.GoalSetMixin):
         -------
         item_id : int
         """
+        return self.record_demonstrations([(context, trajectory, times)], source)[0]
+
+    def record_demonstrations(self, items: Iterable[tuple], source: str = "human"
+                              ) -> list[int]:
+        """Record several new items in one transaction: all of them or none.
+
+        Parameters
+        ----------
+        items : iterable of (context, trajectory, times)
+            Each as :meth:`record_demonstration` takes them (``times`` may be None).
+        source : {"human", "exploration"}
+
+        Returns
+        -------
+        item_ids : list of int
+            In the order of ``items``, after the one commit.
+
+        Raises
+        ------
+        ValueError
+            If any item is refused (by its checks or by the skill, e.g. a kernel matrix that
+            is not positive definite); with several items the message starts with the
+            refused one's position. Nothing is written then.
+        """
         if source not in ("human", "exploration"):
             raise ValueError(f"Expected source 'human' or 'exploration', got {source!r}"
                              + ("; record a refinement with record_refinement(replaces, ...)"
                                 if source == "refinement" else ""))
-        context, trajectory, times = check_item(context, trajectory, times)
+        items = list(items)
+        checked = [at_position(len(items), index, check_item, *item)
+                   for index, item in enumerate(items)]
         with self.lock, self._write() as state:
-            return self._insert(state, source, None, context, trajectory, times)
+            return [at_position(len(items), index, self._insert, state, source, None, *item)
+                    for index, item in enumerate(checked)]
 
     def record_refinement(self, replaces: int, trajectory, context=None, times=None,
                           source: str = "refinement") -> int:
@@ -373,51 +410,6 @@ class SkillStore(_goals.GoalSetMixin):
             before = 0 if self._state is None else self._state.last_id
             state = self._current()
             return sum(1 for event_id in state.events if event_id > before)
-
-    # ------------------------------------------------------------------ copies
-    def copy_to(self, path: str | os.PathLike, skill_config: dict | Skill | None = None
-                ) -> SkillStore:
-        """A new store at ``path`` with this one's whole log, replayed with other settings.
-
-        Every event (records, refinements, undos) and every goal edit is copied in order, with
-        the same ids and creation times, in one transaction; only the skill's settings differ
-        (e.g. hyperparameters fitted to the data: ``teachable store-fit``). This store is only
-        read.
-
-        Parameters
-        ----------
-        path : str or path-like
-            Must not exist yet, and not be this store.
-        skill_config : dict or Skill, optional
-            Default: this store's settings (a plain copy).
-
-        Raises
-        ------
-        StoreError
-            If ``path`` exists, or the log cannot be replayed with the new settings (e.g. a
-            kernel matrix that is not positive definite); then no file is left at ``path``.
-        """
-        from ._copy import copy_store
-
-        return copy_store(self, Path(path), self.config if skill_config is None
-                          else check_config(skill_config))
-
-    def integrity_check(self) -> str:
-        """SQLite's ``PRAGMA integrity_check``: ``"ok"`` or the problems found."""
-        with self.lock, self._database.errors():
-            return "; ".join(row[0] for row in self._db().execute("PRAGMA integrity_check"))
-
-    def verify(self) -> _chain.Verification:
-        """Check every record against its checksum now (as :meth:`open` did): what is damaged."""
-        with self.lock, self._database.read():
-            return _chain.verify(self._db())
-
-    def backup(self, path: str | os.PathLike) -> Path:
-        """Write a consistent copy of the store to ``path`` (a single file, safe while other
-        processes write; for downloads and backups). Returns the path."""
-        from ._copy import backup_store
-
-        return backup_store(self, Path(path))
 
     def close(self) -> None:
         """Close the database connection (idempotent)."""

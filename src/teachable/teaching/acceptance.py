@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import _scalar, check_int, check_nonnegative, check_positive
+from ..bands import spread_factor
+
 __all__ = ["AcceptanceTest", "Verdicts", "false_certainty", "acceptance_threshold",
            "averaging_threshold"]
 
@@ -66,19 +69,34 @@ class AcceptanceTest:
     Parameters
     ----------
     end_tolerance : float
-        Largest distance from the path's last point to the goal.
+        Largest distance from the path's last point to the goal (finite, > 0).
     path_rmse_tolerance : float
-        Largest path RMSE against the teacher's path (module docstring).
+        Largest path RMSE against the teacher's path (module docstring; finite, > 0).
     max_length_ratio : float or None
-        Largest path length over the teacher's path length (None: not tested).
+        Largest path length over the teacher's path length (finite, > 0; None: not tested).
     unit : str
         The unit of the tolerances (reports only).
+
+    Raises
+    ------
+    ValueError
+        For a tolerance that is not a finite positive number (an infinite one would make
+        :func:`acceptance_threshold` meaningless: no band could fail it).
     """
 
     end_tolerance: float
     path_rmse_tolerance: float
     max_length_ratio: float | None
     unit: str
+
+    def __post_init__(self) -> None:
+        for name in ("end_tolerance", "path_rmse_tolerance"):
+            object.__setattr__(self, name, check_positive(getattr(self, name), name))
+        if self.max_length_ratio is not None:
+            object.__setattr__(self, "max_length_ratio",
+                               check_positive(self.max_length_ratio, "max_length_ratio"))
+        if not isinstance(self.unit, str):
+            raise ValueError(f"Expected unit to be a string, got {self.unit!r}")
 
     def judge(self, paths, goals, teacher_paths, unsafe=None) -> Verdicts:
         """Judge ``K`` paths.
@@ -156,11 +174,14 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
                          random_state: int = 0) -> float:
     """The gate's threshold calibrated to the user's test: the ``unc_max`` below which the
     model's own band gives the predicted mean path at least ``confidence`` probability of
-    passing ``test``'s end-point and path-RMSE criteria (beyond the thesis; issue 13).
+    passing ``test``'s end-point and path-RMSE criteria (beyond the thesis).
 
     Under the model the teacher's path to ``c`` is the predicted mean plus an error
     ``e ~ N(0, s^2(c) Phi B Phi^T)`` (the epistemic band of :attr:`Prediction.variance`
     without sigma_ProMP^2, which is the demonstrations' per-step noise, not the teacher's path).
+    With a learned ``B`` (estimated, with its scale, from the m demonstrations) the error is a
+    multivariate Student-t with m - 1 degrees of freedom and the same variance: with three
+    demonstrations its tails are far heavier than a Gaussian's, and the threshold says so.
     The covariance is ``s^2(c)`` times one matrix for every context, so the probability of
     passing falls with ``s(c)`` alone: for a draw ``z`` of ``e / s``, the path passes iff
     ``s <= s*(z) = min(tol_end / |z_T|, tol_rmse / rmse(z))``. The threshold's ``s`` is the
@@ -188,6 +209,7 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     context : array-like, shape (n_context_dims,), optional
         Where ``B`` is read (any context gives the same; default: the first item's).
     n_samples : int
+        Draws of the Monte Carlo quantile (>= 1; the default's error is stated above).
     random_state : int
         Seed of the fixed draws (the threshold is a deterministic function of the skill).
 
@@ -196,12 +218,16 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     float
         ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
     """
-    confidence = float(confidence)
+    if not isinstance(test, AcceptanceTest):
+        raise ValueError(f"Expected test to be an AcceptanceTest, got {type(test).__name__}")
+    confidence = _scalar(confidence, "confidence")
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"Expected confidence in (0, 1), got {confidence!r}")
-    margin = float(margin)
+    n_samples = check_int(n_samples, "n_samples", 1)
+    random_state = check_int(random_state, "random_state", 0)
+    margin = check_nonnegative(margin, "margin")
     tol_end, tol_rmse = test.end_tolerance - margin, test.path_rmse_tolerance - margin
-    if not (np.isfinite(margin) and margin >= 0.0 and tol_end > 0.0 and tol_rmse > 0.0):
+    if not (tol_end > 0.0 and tol_rmse > 0.0):
         raise ValueError(f"Expected margin >= 0 and below both tolerances ({test.end_tolerance}, "
                          f"{test.path_rmse_tolerance}), got {margin!r}")
     if not skill.demonstrations:
@@ -219,7 +245,12 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     path_unit = np.einsum("tn,ndme,sm->tdse", p.basis, blocks, p.basis).reshape(T * D, T * D)
     values, vectors = np.linalg.eigh(path_unit)             # PSD, often singular: no Cholesky
     root = vectors * np.sqrt(np.clip(values, 0.0, None))
-    z = np.random.default_rng(random_state).standard_normal((int(n_samples), T * D))
+    rng = np.random.default_rng(random_state)
+    z = rng.standard_normal((int(n_samples), T * D))
+    dof = _degrees_of_freedom(skill)
+    if dof is not None:      # B and its scale estimated from m items: a Student-t, m - 1 dof
+        z = z * np.sqrt(dof / rng.chisquare(dof, int(n_samples)))[:, None] / np.sqrt(
+            spread_factor(skill.n_demonstrations, "learned"))
     draws = (z @ root.T).reshape(-1, T, D)
     end = np.linalg.norm(draws[:, -1], axis=1)
     rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
@@ -228,9 +259,18 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
 
 
+def _degrees_of_freedom(skill) -> int | None:
+    """m - 1 for a learned weight covariance (whose band is then a Student-t: the draws are
+    t-distributed with the band's spread factor, its variance, taken out), None for the thesis'
+    fixed ``B = I`` (Gaussian draws)."""
+    if skill.weight_covariance != "learned" or skill.n_demonstrations < 2:
+        return None
+    return skill.n_demonstrations - 1
+
+
 def averaging_threshold(skill, n_averaged: float) -> float:
     """The gate's threshold at which the model must have averaged ``n_averaged``
-    demonstrations' worth (beyond the thesis; issue 13): the ``unc_max`` below which the
+    demonstrations' worth (beyond the thesis): the ``unc_max`` below which the
     posterior variance of a context's weights, s^2(c), is at most sigma_s^2 / n_averaged.
 
     k demonstrations of one context leave s^2 = (1 / sigma_k^2 + k / sigma_s^2)^-1 < sigma_s^2 / k
@@ -249,16 +289,14 @@ def averaging_threshold(skill, n_averaged: float) -> float:
         Fitted (at least one item); its sigma_s^2 (:attr:`Skill.noise_`) is the human's stated
         imperfection.
     n_averaged : float
-        > 0.
+        A real number > 0 (booleans and strings are refused).
 
     Returns
     -------
     float
         ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
     """
-    n_averaged = float(n_averaged)
-    if not (np.isfinite(n_averaged) and n_averaged > 0.0):
-        raise ValueError(f"Expected n_averaged > 0, got {n_averaged!r}")
+    n_averaged = check_positive(n_averaged, "n_averaged")
     if not skill.demonstrations:
         raise ValueError("averaging_threshold needs a fitted skill (at least one item)")
     return float(skill.uncertainty_from_weight_variance(skill.noise_ / n_averaged)[0])

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 import threading
-import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,18 +20,30 @@ import numpy as np
 
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
-from ..store import SkillStore
+from ..store import SkillStore, StoreError
+from ..teaching.gate import Gate
 from ..teaching.recorders import StoreRecorder
 from ..teaching.requests import REQUEST_STRATEGIES
-from ..teaching.safety import gate_certain
 from ..teaching.session import TeachingSession
+from ..teaching.workspace import OutsideWorkspaceError
 from ..worlds.drawing import DrawingWorkspace, DrawingWorld
+from .cache import HeatmapGrids, LastAnswer
 from .errors import Busy, Conflict
 from .goals import PageGoals
 from .limits import GOAL_RADIUS, LOCK_WAIT, RETRY_AFTER, SHEET, STATE_HISTORY
 from .models import DemonstrationIn, ExploreIn, GoalIn, RefinementIn
 
 __all__ = ["TeachingPage"]
+
+
+def _shape_problem(store: SkillStore) -> str | None:
+    """Why the page cannot teach the store's skill (contexts or trajectories not 2-D), or
+    None."""
+    for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
+        if value not in (None, 2):
+            return (f"the page teaches 2-D drawing skills: expected a store with 2-D {name}s, "
+                    f"got {value}-D {name}s")
+    return None
 
 
 class TeachingPage:
@@ -58,23 +69,22 @@ class TeachingPage:
                  workspace: DrawingWorkspace | None = None, seed: int = 0) -> None:
         self.store = store
         self.workspace = workspace or DrawingWorkspace()
-        self.unc_max = float(unc_max)
+        #: The page's gate: its trigger, and the sheet every executed path must stay on.
+        self.gate = Gate(unc_max, bounds=self.workspace.bounds)
+        self.unc_max = self.gate.unc_max
         self.seed = int(seed)
         self.lock = threading.RLock()
-        for name, value in (("context", store.n_context_dims), ("trajectory", store.n_dims)):
-            if value not in (None, 2):
-                raise ValueError(f"the page teaches 2-D drawing skills: expected a store with "
-                                 f"2-D {name}s, got {value}-D ones in {store.path}")
+        problem = _shape_problem(store)
+        if problem is not None:
+            raise ValueError(f"{problem} in {store.path}")
         config = store.config
         if config.get("n_dims") not in (None, 2):
             raise ValueError(f"the page teaches 2-D drawing skills: expected a store with 2-D "
                              f"trajectories, got n_dims = {config.get('n_dims')} in {store.path}")
         self._empty_skill = Skill.from_config({**config, "n_dims": 2})
         self._goals = PageGoals(store, goals)
-        # The heat map's grid as a candidate set of the live skill (n, a weak reference to the
-        # skill, the set): after each new item it costs O(n^2 m), not O(n^2 m^2). One grid is
-        # kept, so a client asking for many sizes cannot pile up n^2 x m arrays.
-        self._heatmap_grid: tuple[int, weakref.ref, CandidateSet] | None = None
+        self._heatmaps = HeatmapGrids()          # repeated heat maps and downloads: look-ups
+        self._download = LastAnswer()
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -90,6 +100,11 @@ class TeachingPage:
             raise Busy(f"the page is busy with other requests (waited {LOCK_WAIT:g} s): retry "
                        f"in {RETRY_AFTER} s")
         try:
+            problem = _shape_problem(self.store)     # another process may have recorded
+            if problem is not None:
+                raise StoreError(f"{self.store.path.name}: {problem} (recorded by another "
+                                 f"process, e.g. teachable import): serve a store of the 2-D "
+                                 f"drawing skill")
             self._goals.sync()
             yield
         finally:
@@ -130,7 +145,7 @@ class TeachingPage:
         request strategy is seeded by the event count, so the same store state gives the
         same answers."""
         return TeachingSession(
-            skill, self.goals, unc_max=self.unc_max, world=world, strategy=strategy,
+            skill, self.goals, gate=self.gate, world=world, strategy=strategy,
             random_state=np.random.default_rng([self.seed, 2, n_events]), visited=visited,
             recorder=StoreRecorder(self.store) if skill is self.store.skill else None)
 
@@ -152,7 +167,7 @@ class TeachingPage:
             item_of_goal, has_data = self._nearest_item(skill, self.goals)
             requests = {name: self._request(name, skill, ~has_data, n_events)
                         for name in REQUEST_STRATEGIES}
-            certain = gate_certain(skill, uncertainties, self.unc_max)     # the gate's rule
+            certain = self._goal_verdict(skill, uncertainties).certain
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
                       "certain": bool(sure), "has_data": bool(has),
                       "item_id": int(item) if has else None}
@@ -183,6 +198,12 @@ class TeachingPage:
                 "redoable": self.store.redoable,
             }
 
+    def _goal_verdict(self, skill: Skill, uncertainties: np.ndarray):
+        """The gate's whole verdict on the goals (uncertainty, trust and the sheet: a goal
+        whose predicted path leaves the sheet is not certain)."""
+        paths = skill.predict_mean(self.goals) if len(self.goals) else None
+        return self.gate.judge(uncertainties, skill=skill, paths=paths)
+
     def _workspace(self) -> dict:
         ws = self.workspace
         return {"start": list(ws.start), "goal_low": list(ws.goal_low),
@@ -202,22 +223,34 @@ class TeachingPage:
             skill = self.skill
             context = np.array([x, y], dtype=float)
             prediction = skill.predict(context)
-            below = prediction.uncertainty < self.unc_max
-            certain = bool(gate_certain(skill, prediction.uncertainty, self.unc_max)[0])
+            verdict = self.gate.judge(prediction.uncertainty, skill=skill,
+                                      paths=prediction.mean[None])
+            certain = bool(verdict.certain[0])
             item, _ = self._nearest_item(skill, context[None])
-            relation = "<" if below else ">="
-            message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
-                       f"{self.unc_max:g}: "
-                       + ("execute the predicted path" if certain
-                          else "ask for a demonstration first"))
-            if below and not certain:
-                message += (" (the model's last fit is not trusted: "
-                            + "; ".join(skill.untrusted_fit_) + ")")
+            message = self._verdict_message(skill, prediction, verdict)
             return {"context": context.tolist(), "mean": prediction.mean.tolist(),
                     "std": prediction.std.tolist(), "uncertainty": prediction.uncertainty,
                     "unc_max": self.unc_max, "verdict": "execute" if certain else "ask",
                     "message": message, "goal_index": self._goal_index(context),
                     "item_id": int(item[0]) if item[0] >= 0 else None}
+
+    def _verdict_message(self, skill: Skill, prediction, verdict) -> str:
+        """Why the gate executes or asks first, in the gate's own terms."""
+        below = bool(verdict.below[0])
+        relation = "<" if below else ">="
+        message = (f"unc = {prediction.uncertainty:.3f} {relation} unc_max = "
+                   f"{self.unc_max:g}: "
+                   + ("execute the predicted path" if verdict.certain[0]
+                      else "ask for a demonstration first"))
+        if below and not verdict.trusted:
+            message += (" (the model's last fit is not trusted: "
+                        + "; ".join(skill.untrusted_fit_) + ")")
+        elif below and not verdict.inside[0]:
+            try:
+                self.gate.check_inside(prediction.mean, "the predicted path")
+            except OutsideWorkspaceError as refusal:
+                message += f" (the gate refuses it: {refusal})"
+        return message
 
     def heatmap(self, n: int) -> dict:
         with self._locked():
@@ -225,23 +258,34 @@ class TeachingPage:
             (x0, y0), (x1, y1) = SHEET
             xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
             ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
-            held = self._heatmap_grid
-            if held is None or held[0] != n or held[1]() is not skill:
-                grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
-                held = self._heatmap_grid = (n, weakref.ref(skill), skill.candidate_set(grid))
-            values = held[2].uncertainty().reshape(n, n)
-            # the colour scale: from a demonstrated context (s^2 = 0) to the prior
-            low = float(skill.uncertainty_from_weight_variance(0.0)[0])
-            prior = skill.gp.kernel_diag(np.zeros((1, 2)))
-            high = float(skill.uncertainty_from_weight_variance(prior)[0])
-            return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
-                    "unc_max": self.unc_max, "low": low, "high": max(high, low)}
+            grid = np.column_stack([np.tile(xs, n), np.repeat(ys, n)])
+
+            def compute(candidates: CandidateSet) -> dict:
+                values = candidates.uncertainty().reshape(n, n)
+                # the colour scale: from a demonstrated context (s^2 = 0) to the prior
+                low = float(skill.uncertainty_from_weight_variance(0.0)[0])
+                prior = skill.gp.kernel_diag(np.zeros((1, 2)))
+                high = float(skill.uncertainty_from_weight_variance(prior)[0])
+                return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
+                        "unc_max": self.unc_max, "low": low, "high": max(high, low)}
+
+            return self._heatmaps.answer(skill, n, grid, self._n_events(), compute)
+
+    def _revision(self) -> tuple:
+        """What the store's file holds, as far as the page can change it: the log (its last
+        event) and the goal set (its ids)."""
+        return self._n_events(), self._goals.revision
 
     def download(self) -> bytes:
         """A consistent copy of the store (SQLite's backup), written to a temporary file that
-        is deleted before this returns."""
-        with self._locked(), tempfile.TemporaryDirectory(prefix="teachable-download-") as folder:
-            return self.store.backup(Path(folder) / "store.db").read_bytes()
+        is deleted before this returns; kept until the store changes, so a repeated download
+        costs a look-up."""
+        def backup() -> bytes:
+            with tempfile.TemporaryDirectory(prefix="teachable-download-") as folder:
+                return self.store.backup(Path(folder) / "store.db").read_bytes()
+
+        with self._locked():
+            return self._download.get(self._revision(), backup)
 
     # ------------------------------------------------------------------ writing
     def _record_out(self, item_id: int, source: str, context: np.ndarray, replaces,
@@ -296,27 +340,36 @@ class TeachingPage:
         still below the trigger (through the safety gate) in the drawing world, and record
         (reached end point, executed path) as an exploration item. Stops early when no goal
         without data is left, or none is certain enough (then ``request`` is the goal the
-        robot asks a human for)."""
+        robot asks a human for). A goal the gate refuses (its certain path leaves the sheet, or
+        its execution did) is skipped and listed in ``refused``; it takes no step, since
+        nothing was learned. Every item recorded is in ``added``, also when a later step fails
+        (``stopped`` then says why)."""
         with self._locked():
             world = DrawingWorld(self.workspace,
                                  random_state=np.random.default_rng([self.seed, 3,
                                                                      self._n_events()]))
             used = np.zeros(len(self.goals), dtype=bool)
-            added, stopped, request = [], None, None
-            for _ in range(body.steps):
-                step = self._explore_step(world, used, body.strategy)
+            added, refused, stopped, request = [], [], None, None
+            while len(added) < body.steps:
+                try:
+                    step = self._explore_step(world, used, body.strategy)
+                except ValueError as error:     # the items recorded so far stay, and are said
+                    if not added:
+                        raise
+                    step = (f"the next step failed ({error})", None)
                 if isinstance(step, dict):
-                    added.append(step)
+                    (refused if "reason" in step else added).append(step)
                     continue
                 stopped, request = step
                 break
-            return {"steps_requested": body.steps, "added": added, "stopped": stopped,
-                    "request": request}
+            return {"steps_requested": body.steps, "added": added, "refused": refused,
+                    "stopped": stopped, "request": request}
 
     def _explore_step(self, world: DrawingWorld, used: np.ndarray,
                       strategy: str) -> dict | tuple[str, int | None]:
-        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), or
-        why it stopped and the goal to ask for. Marks the explored goal in ``used``."""
+        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), the
+        goal the gate refused (``RefusedOut``), or why it stopped and the goal to ask for.
+        Marks the explored or refused goal in ``used``."""
         skill = self.skill
         if len(self.goals) == 0:
             return "there are no goals", None
@@ -331,8 +384,12 @@ class TeachingPage:
                    f"no goal without data is certain enough to explore (unc < "
                    f"{self.unc_max:g})")
             return f"{why}: demonstrate goal {request} first", request
-        gated, item = session.explore(j)            # through the gate: certain, full speed
         used[j] = True
+        try:
+            gated, item = session.explore(j)        # through the gate: certain, full speed
+        except OutsideWorkspaceError as refusal:    # nothing learned: skip the goal
+            return {"goal_index": j, "goal": self.goals[j].tolist(),
+                    "uncertainty": float(session.uncertainties[j]), "reason": str(refusal)}
         return {"id": item.id, "goal_index": j, "goal": self.goals[j].tolist(),
                 "reached": gated.execution.reached.tolist(),
                 "uncertainty_before": gated.uncertainty,

@@ -1,0 +1,224 @@
+"""The learned band's strength and scale, chosen by exact leave-one-out (beyond the thesis).
+
+With ``weight_covariance="learned"`` the weights' covariance at a context is ``s^2(c)`` times
+
+    gamma * E[B | Y] = gamma * (kappa diag(b0) + S) / (kappa + m)
+
+(:mod:`teachable.gp.coregionalization`): ``kappa`` says how far the few demonstrations' own
+scatter ``S`` is trusted against the diagonal ``b0``, ``gamma`` (:attr:`Skill.band_scale_`) how
+wide the band is. Both are chosen to minimise the mean negative log predictive density of the
+demonstrations held out one at a time, each predicted -- through its own context where
+``context_phase`` says the context is a point of the path -- by the skill without it: its own
+standardization, its own ``E[B | Y]``, the hyperparameters of the mean held. Nothing that is
+scored has seen the demonstration it scores, so with three demonstrations the band is as wide
+as predicting one of them from the other two showed it must be.
+
+The same folds give the fit's leave-one-out path error against that of the context-free mean
+(the average of the other demonstrations): when the first is not clearly below the second, the
+prediction does not use the context, and the safety gate must not certify it
+(:attr:`Skill.untrusted_fit_`).
+
+``kappa`` is searched on :data:`PSEUDO_COUNTS`, ``gamma`` by a bounded scalar search for each.
+A skill with more than :data:`MAX_FOLDS` demonstrations holds out that many, evenly spread.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+__all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS",
+           "MAX_FOLDS", "CONTEXT_USE_LIMIT"]
+
+#: The pseudo-counts kappa searched (log-spaced over the prior's range).
+PSEUDO_COUNTS = np.logspace(0.0, 4.0, 9)
+
+#: Factors tried on the fitted length scales (the marginal likelihood of a few demonstrations
+#: cannot tell how fast the paths change between them; the held-out ones can).
+LENGTH_SCALE_FACTORS = (1.0, 0.7, 0.5, 0.35, 0.25)
+
+#: Levels of sigma_s^2 (in the model's units, where the kernel's amplitude is one) tried above
+#: the fitted one: a few demonstrations' marginal likelihood often explains a person's
+#: imperfection as the context's doing.
+NOISE_LEVELS = (1e-3, 1e-2, 1e-1)
+
+#: The length-scale factor of the context-free reference: the kernel matrix is then constant,
+#: the prediction the average demonstration (through its context with ``context_phase``).
+FLAT_FACTOR = 1e4
+
+#: Beyond this many demonstrations only the band is chosen (the mean keeps its fit).
+MAX_SEARCHED = 200
+
+#: Bounds of the band scale gamma.
+BAND_SCALE_BOUNDS = (1e-3, 1e3)
+
+#: At most this many demonstrations are held out (evenly spread over the items).
+MAX_FOLDS = 40
+
+#: The fit uses the context only if its leave-one-out path error is below this fraction of the
+#: context-free mean's (mean squared errors).
+CONTEXT_USE_LIMIT = 0.95
+
+
+@dataclass(frozen=True)
+class BandFit:
+    """What :func:`fit_band` chose and measured.
+
+    Attributes
+    ----------
+    pseudo_count : float
+        kappa.
+    band_scale : float
+        gamma.
+    nlpd : float
+        Mean negative log predictive density per held-out coordinate at the optimum.
+    error_ratio : float
+        Leave-one-out mean squared path error of the skill over that of the context-free mean
+        (below :data:`CONTEXT_USE_LIMIT`: the prediction uses the context).
+    n_folds : int
+        Demonstrations held out.
+    kernel : sklearn Kernel
+        The mean's kernel (the chosen length scales).
+    noise : float
+        The mean's sigma_s^2.
+    """
+
+    pseudo_count: float
+    band_scale: float
+    nlpd: float
+    error_ratio: float
+    n_folds: int
+    kernel: object = None
+    noise: float | None = None
+
+    @property
+    def uses_context(self) -> bool:
+        """Whether the held-out paths show that the prediction uses the context."""
+        return bool(self.error_ratio < CONTEXT_USE_LIMIT)
+
+
+def minimum_evidence(n_context_dims: int) -> int:
+    """The fewest demonstrations whose fit the gate trusts: ``2 (d + 1)`` for a d-dimensional
+    context, twice what it takes to tell a path's change along every context direction from
+    its offset (with fewer, the held-out items cannot show how fast the paths change between
+    the demonstrations, and the band says nothing reliable there)."""
+    return 2 * (int(n_context_dims) + 1)
+
+
+def _scaled_length_scales(kernel, factor: float):
+    """``kernel`` with every free length scale times ``factor``."""
+    if factor == 1.0:
+        return kernel
+    theta = kernel.theta.copy()
+    index = 0
+    for hyperparameter in kernel.hyperparameters:
+        if hyperparameter.fixed:
+            continue
+        if hyperparameter.name.endswith("length_scale"):
+            theta[index:index + hyperparameter.n_elements] += np.log(factor)
+        index += hyperparameter.n_elements
+    return kernel.clone_with_theta(theta)
+
+
+def _held_out(n_items: int) -> np.ndarray:
+    if n_items <= MAX_FOLDS:
+        return np.arange(n_items)
+    return np.unique(np.linspace(0, n_items - 1, MAX_FOLDS).round().astype(int))
+
+
+def _fold_predictions(skill, held: np.ndarray, pseudo_count: float):
+    """Per held-out item: its path on the phase grid, the prediction's mean, the band's part
+    that scales with gamma, and the observation noise; shapes (n, T, D) and (n, D)."""
+    truths, means, parts, observations = [], [], [], []
+    for index, fold in held:
+        fold._set_band(pseudo_count, 1.0)
+        demonstration = skill.demonstrations[index]
+        prediction = fold.predict(demonstration.context)
+        observation = prediction.observation_noise
+        truths.append(demonstration.trajectory)
+        means.append(prediction.mean)
+        parts.append(np.maximum(prediction.predictive_variance - observation[None, :], 0.0))
+        observations.append(observation)
+    return np.array(truths), np.array(means), np.array(parts), np.array(observations)
+
+
+def _nlpd(squared_errors, parts, observations, band_scale: float) -> float:
+    variance = band_scale * parts + observations[:, None, :]
+    return float(np.mean(0.5 * np.log(2.0 * np.pi * variance) + 0.5 * squared_errors / variance))
+
+
+def _best_scale(squared_errors, parts, observations) -> tuple[float, float]:
+    low, high = np.log(BAND_SCALE_BOUNDS)
+    result = minimize_scalar(
+        lambda log_scale: _nlpd(squared_errors, parts, observations, float(np.exp(log_scale))),
+        bounds=(low, high), method="bounded", options={"xatol": 1e-3})
+    return float(np.exp(result.x)), float(result.fun)
+
+
+def _folds(skill, indices: np.ndarray, kernel, noise: float) -> list:
+    """``(index, skill without item index)`` with the given kernel and sigma_s^2."""
+    held = []
+    for index in indices:
+        fold = copy.deepcopy(skill)
+        fold.gp.set_hyperparameters(kernel=kernel, noise=noise)
+        fold.remove_demonstration(int(index))
+        held.append((int(index), fold))
+    return held
+
+
+def _score(skill, held: list):
+    """The best (nlpd, kappa, gamma) of these folds, and their squared errors."""
+    best = None
+    for pseudo_count in PSEUDO_COUNTS:
+        truths, means, parts, observations = _fold_predictions(skill, held, float(pseudo_count))
+        squared_errors = (truths - means) ** 2
+        scale, value = _best_scale(squared_errors, parts, observations)
+        if best is None or value < best[0]:
+            best = (value, float(pseudo_count), scale)
+    return best, squared_errors
+
+
+def _mean_settings(skill) -> list[tuple]:
+    """The (kernel, sigma_s^2) the held-out items choose among: the fitted ones, shorter
+    length scales and more noise (up to :data:`MAX_SEARCHED` items)."""
+    kernel, noise = skill.kernel_, skill.noise_
+    if skill.n_demonstrations > MAX_SEARCHED:
+        return [(kernel, noise)]
+    return [(_scaled_length_scales(kernel, factor), level)
+            for level in (noise, *(n for n in NOISE_LEVELS if n > noise))
+            for factor in LENGTH_SCALE_FACTORS]
+
+
+def fit_band(skill) -> BandFit:
+    """Choose the band (kappa, gamma) and, among :func:`_mean_settings`, the mean's length
+    scales and sigma_s^2 of a learned-covariance skill by exact leave-one-out; measure the
+    context's use against the context-free mean (:data:`FLAT_FACTOR`).
+
+    Parameters
+    ----------
+    skill : Skill
+        With ``weight_covariance="learned"``, at least three demonstrations and the mean's
+        hyperparameters (kernel, sigma_s^2, sigma_ProMP^2) already fitted; it is not changed.
+
+    Returns
+    -------
+    BandFit
+    """
+    m = skill.n_demonstrations
+    if m < 3:
+        raise ValueError(f"Expected at least 3 demonstrations to hold one out, got {m}")
+    indices = _held_out(m)
+    best = None
+    for kernel, noise in _mean_settings(skill):
+        (value, pseudo_count, scale), squared_errors = _score(
+            skill, _folds(skill, indices, kernel, noise))
+        if best is None or value < best[0]:
+            best = (value, pseudo_count, scale, squared_errors, kernel, noise)
+    value, pseudo_count, scale, squared_errors, kernel, noise = best
+    flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)
+    _, flat_errors = _score(skill, _folds(skill, indices, flat, skill.noise_))
+    ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
+    return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)
