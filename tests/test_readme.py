@@ -110,7 +110,7 @@ NOT_RUN = {
     ("python3", "-m", "venv"): "this test runs inside the venv the Quick start makes",
     ("source",): "the same",
     ("pip", "install"): "installs: the test runs on the installed package",
-    ("teachable", "experiment"): "minutes of simulation: test_experiments and test_arm run them",
+    ("teachable", "experiment"): "minutes of simulation: reproduction/tests runs them",
     ("teachable", "reproduce"): "the same",
 }
 
