@@ -11,8 +11,11 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
 from teachable.teaching import AcceptanceTest, acceptance_threshold, averaging_threshold
-from teachable.teaching.acceptance import SHEET_ACCEPTANCE
 from teachable.worlds import DrawingTeacher
+
+#: An acceptance test of the sheet's size (centimetres).
+SHEET_ACCEPTANCE = AcceptanceTest(end_tolerance=0.5, path_rmse_tolerance=1.0,
+                                  max_length_ratio=None, unit="cm")
 
 
 def taught_skill() -> Skill:

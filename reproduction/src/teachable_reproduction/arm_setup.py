@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..teaching import Gate
-from ..worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
+from teachable.teaching import Gate
+from teachable.worlds.arm import N_JOINTS, ArmScene, ArmWorld, KinestheticTeacher
+
 from .common import seed_rng
 
 CONTEXT_COLORS = ["C0", "C2", "C3", "0.45", "0.45", "0.45"]
