@@ -53,6 +53,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
                requires="sim"),
     Experiment("real-holdout", "teachable_reproduction.real_holdout", "run_task", "report",
                "beyond the thesis: calibration on real demonstrations"),
+    Experiment("few-demonstrations", "teachable_reproduction.few_demonstrations", "run_seed",
+               "report", "beyond the thesis: what few demonstrations can promise"),
 ]}
 
 

@@ -231,11 +231,29 @@ def _real_holdout(s: dict) -> Finding:
         figures=[("calibration.png", "coverage against the nominal level, every method")])
 
 
+def _few_demonstrations(s: dict) -> Finding:
+    parts = []
+    for m, entry in s["by_m"].items():
+        calibrated = entry["methods"]["calibrated"]
+        rate = calibrated["false_certainty"]
+        parts.append(f"m = {m}: {calibrated['certified']['mean']:.0f} of {s['n_goals']} goals "
+                     f"certified" + ("" if rate is None else f", {rate:.0%} of them failing"))
+    thesis = [e["methods"]["thesis"]["false_certainty"] for e in s["by_m"].values()]
+    worst = max((r for r in thesis if r is not None), default=None)
+    return Finding(
+        "What few demonstrations can promise (beyond the thesis)",
+        "A 3-D reach with its goal as context, taught from m demonstrations: with the README's "
+        "recipe the gate certified " + "; ".join(parts) + " (judged by the user's test against "
+        "the teacher's ideal path)"
+        + ("" if worst is None else f"; the thesis' model's gate, worst {worst:.0%}") + ".",
+        figures=[("few_demonstrations.png", "path error and the gate's certainty against m")])
+
+
 FINDINGS: dict[str, Callable[[dict], Finding]] = {
     "sine": _sine, "active-request": _active_request, "self-exploration": _self_exploration,
     "grid-exploration": _grid_exploration, "arm-refinement": _arm_refinement,
     "arm-exploration": _arm_exploration, "arm-joint-space": _arm_joint_space,
-    "real-holdout": _real_holdout,
+    "real-holdout": _real_holdout, "few-demonstrations": _few_demonstrations,
 }
 
 
