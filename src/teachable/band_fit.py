@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from .bands import spread_factor
+
 __all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS",
            "MAX_FOLDS", "CONTEXT_USE_LIMIT"]
 
@@ -132,7 +134,13 @@ def _held_out(n_items: int) -> np.ndarray:
 
 def _fold_predictions(skill, held: np.ndarray, pseudo_count: float):
     """Per held-out item: its path on the phase grid, the prediction's mean, the band's part
-    that scales with gamma, and the observation noise; shapes (n, T, D) and (n, D)."""
+    that scales with gamma, and the observation noise; shapes (n, T, D) and (n, D).
+
+    The band's part is expressed with the whole skill's spread factor instead of the fold's
+    (m instead of m - 1 demonstrations estimate B), so that gamma calibrates the band the skill
+    will give."""
+    m = skill.n_demonstrations
+    to_skill = spread_factor(m, "learned") / spread_factor(m - 1, "learned")
     truths, means, parts, observations = [], [], [], []
     for index, fold in held:
         fold._set_band(pseudo_count, 1.0)
@@ -141,7 +149,8 @@ def _fold_predictions(skill, held: np.ndarray, pseudo_count: float):
         observation = prediction.observation_noise
         truths.append(demonstration.trajectory)
         means.append(prediction.mean)
-        parts.append(np.maximum(prediction.predictive_variance - observation[None, :], 0.0))
+        parts.append(to_skill * np.maximum(prediction.predictive_variance
+                                           - observation[None, :], 0.0))
         observations.append(observation)
     return np.array(truths), np.array(means), np.array(parts), np.array(observations)
 

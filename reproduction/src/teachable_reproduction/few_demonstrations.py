@@ -318,8 +318,9 @@ def report(summary: dict, config: dict) -> str:
     seeds = summary["seeds"]
     test = _test(config)
     lines = ["## Few demonstrations: a 3-D reach with the goal as context (beyond the thesis)", "",
-             f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]}){' — quick form' if config['quick'] else ''}"
-             f"; the README's recipe (learned covariance, normalize, context_phase 1, fitted, "
+             f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
+             f"{' — quick form' if config['quick'] else ''}; the README's recipe (learned "
+             "covariance, normalize, context_phase 1, fitted, "
              f"`acceptance_threshold`); the user's test: {test.describe()}, judged against the "
              f"teacher's ideal path on {summary['n_goals']} grid goals. The teacher's own "
              f"demonstrations fail it {_ci(summary['teacher_floor'], 100)} % of the time. "
