@@ -243,8 +243,9 @@ def test_predict_gives_mean_band_and_verdict(client, store_path):
     np.testing.assert_allclose(after["std"], reference.std, rtol=0, atol=1e-12)
     # The path reaches the goal and the band is narrow there (both in cm).
     assert np.linalg.norm(np.array(after["mean"][-1]) - goal) < 0.1
-    assert max(s for row in after["std"] for s in row) < 0.1 < min(
-        s for row in before["std"] for s in row[:1])
+    # Before any data the band is wide between the start and the goal, which the shown path
+    # (the prior through the start square and the goal) pins.
+    assert max(s for row in after["std"] for s in row) < 0.1 < min(before["std"][25])
     far = client.get("/api/predict", params={"x": -900, "y": 900}).json()
     assert far["verdict"] == "ask"
 

@@ -196,6 +196,17 @@ class TeachingSession:
         ``learn`` filter rejected counts as visited too."""
         return self._visited.copy()
 
+    @visited.setter
+    def visited(self, visited) -> None:
+        """Say which candidates have data, shape (K,) of bool: for a caller that learns of
+        items recorded elsewhere (e.g. another process writing the store this session records
+        into)."""
+        visited = np.array(visited, dtype=bool)
+        if visited.shape != self._visited.shape:
+            raise ValueError(f"Expected visited with shape {self._visited.shape}, got "
+                             f"{visited.shape}")
+        self._visited = visited
+
     @property
     def available(self) -> np.ndarray:
         """Candidates not visited yet, shape (K,)."""

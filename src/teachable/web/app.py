@@ -84,7 +84,7 @@ def _check_count(value, name: str, low: int, high: int) -> int:
 def create_app(store_path, *, goals=None, n_goals: int = N_GOALS, seed: int = 0,
                unc_max: float | None = None, skill_config: dict | None = None,
                allowed_hosts: Sequence[str] | HostPolicy | None = None,
-               token: str | None = None) -> FastAPI:
+               token: str | None = None, max_goals: int = MAX_GOALS) -> FastAPI:
     """The FastAPI app of the page over the store at ``store_path``.
 
     Parameters
@@ -92,7 +92,7 @@ def create_app(store_path, *, goals=None, n_goals: int = N_GOALS, seed: int = 0,
     store_path : str or path-like
         Opened if it exists, otherwise created for ``skill_config``.
     goals : array-like, shape (K, 2), optional
-        The page's goals, K <= MAX_GOALS (default: ``n_goals`` drawn reproducibly from ``seed``
+        The page's goals, K <= ``max_goals`` (default: ``n_goals`` drawn reproducibly from ``seed``
         in the goal region of :class:`~teachable.worlds.drawing.DrawingWorkspace`).
     n_goals : int
         In [1, MAX_GOALS].
@@ -107,6 +107,10 @@ def create_app(store_path, *, goals=None, n_goals: int = N_GOALS, seed: int = 0,
         "localhost"]``, or a policy (:meth:`HostPolicy.for_binding`); default: any.
     token : str, optional
         If given, every request needs it (:class:`~teachable.web.security.TokenGuard`).
+    max_goals : int
+        Most goals on the page, >= 1 (default :data:`~teachable.web.limits.MAX_GOALS`, 100).
+        The state's cost grows as O(K m) with K goals and m items, the memory of the page's
+        session as O(K m) too.
 
     Returns
     -------
@@ -115,13 +119,14 @@ def create_app(store_path, *, goals=None, n_goals: int = N_GOALS, seed: int = 0,
     """
     seed = _check_count(seed, "seed", 0, 2**63 - 1)
     unc_max = _check_real(UNC_MAX if unc_max is None else unc_max, "unc_max")
+    max_goals = _check_count(max_goals, "max_goals", 1, 2**31)
     workspace = DrawingWorkspace()
     goal_array = check_goals(default_goals(
-        workspace, _check_count(n_goals, "n_goals", 1, MAX_GOALS), seed) if goals is None
-        else goals)
+        workspace, _check_count(n_goals, "n_goals", 1, max_goals), seed) if goals is None
+        else goals, max_goals=max_goals)
     store = open_or_create(store_path, skill_config)
     try:
-        page = TeachingPage(store, goal_array, unc_max, workspace, seed)
+        page = TeachingPage(store, goal_array, unc_max, workspace, seed, max_goals)
     except BaseException:
         store.close()
         raise

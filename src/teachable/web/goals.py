@@ -18,8 +18,8 @@ from .limits import MAX_GOALS
 __all__ = ["PageGoals", "check_goals"]
 
 
-def check_goals(goals, name: str = "goals") -> np.ndarray:
-    """A float64 copy of ``goals`` after checking it is a real (K, 2) array, K <= MAX_GOALS.
+def check_goals(goals, name: str = "goals", max_goals: int = MAX_GOALS) -> np.ndarray:
+    """A float64 copy of ``goals`` after checking it is a real (K, 2) array, K <= max_goals.
 
     Raises
     ------
@@ -35,8 +35,8 @@ def check_goals(goals, name: str = "goals") -> np.ndarray:
     if array.ndim != 2 or array.shape[1] != 2 or not np.all(np.isfinite(array)):
         raise ValueError(f"Expected {name} with shape (n_goals, 2) and finite values, got "
                          f"shape {array.shape}")
-    if len(array) > MAX_GOALS:
-        raise ValueError(f"Expected {name} with at most {MAX_GOALS} goals, got {len(array)}")
+    if len(array) > max_goals:
+        raise ValueError(f"Expected {name} with at most {max_goals} goals, got {len(array)}")
     return array
 
 
@@ -53,6 +53,8 @@ class PageGoals:
     store : SkillStore
     initial : ndarray, shape (K, 2)
         The goals while the store's goal set was never written.
+    max_goals : int
+        Most goals the set may hold.
 
     Attributes
     ----------
@@ -60,9 +62,11 @@ class PageGoals:
         The current goals, in order (a goal's index is its position).
     """
 
-    def __init__(self, store: SkillStore, initial: np.ndarray) -> None:
+    def __init__(self, store: SkillStore, initial: np.ndarray,
+                 max_goals: int = MAX_GOALS) -> None:
         self.store = store
-        self._initial = check_goals(initial)
+        self.max_goals = max_goals
+        self._initial = check_goals(initial, max_goals=max_goals)
         self.contexts = self._initial
         self._ids: list[int] | None = None   # ids in the store, once the goals live there
         self.sync()
@@ -83,15 +87,15 @@ class PageGoals:
         ------
         StoreError
             If the store's goal set is not one a page can show (a goal of another size, more
-            than :data:`MAX_GOALS` goals).
+            than :attr:`max_goals` goals).
         """
         stored = self.store.goals()
         if not stored and not self.store.goals_written:   # asked only for an empty set
             self.contexts, self._ids = self._initial, None
             return
-        if len(stored) > MAX_GOALS:
+        if len(stored) > self.max_goals:
             raise StoreError(f"{self.store.path.name}: expected a goal set of at most "
-                             f"{MAX_GOALS} goals, the store holds {len(stored)}")
+                             f"{self.max_goals} goals, the store holds {len(stored)}")
         for goal in stored:
             if goal.context.shape != (2,):
                 raise StoreError(f"{self.store.path.name}: expected 2-D goals (the page teaches "
@@ -136,8 +140,8 @@ class PageGoals:
             return
 
     def _check_addable(self, goal: np.ndarray) -> None:
-        if len(self.contexts) >= MAX_GOALS:
-            raise Conflict(f"goals: expected at most {MAX_GOALS} goals, the page has "
+        if len(self.contexts) >= self.max_goals:
+            raise Conflict(f"goals: expected at most {self.max_goals} goals, the page has "
                            f"{len(self.contexts)}: remove one first")
         if len(self.contexts) and np.min(np.linalg.norm(self.contexts - goal, axis=1)) < 1e-9:
             raise Conflict(f"context: goal {goal.tolist()} is already on the page")

@@ -19,6 +19,9 @@ COORDINATE_LIMIT = 1000.0
 TIME_LIMIT = 1e6
 #: Most goals on the page (``--goals`` included, and a store's own goal set).
 MAX_GOALS = 100
+#: Most goals for which the state lists the integrated-variance request besides the chosen
+#: strategy's (that request costs O(K^2 (m + T)), every other part of the state O(K m)).
+ALL_REQUESTS_GOALS = MAX_GOALS
 #: Most self-exploration steps one request may run.
 MAX_EXPLORE_STEPS = 50
 #: Largest heat map side (cells).

@@ -3,8 +3,10 @@
 Reading: the state (goals coloured by ``unc(c)``, thesis §3.1.1; the next request of every
 strategy, Alg. 2), a prediction with the safe-execution verdict (Alg. 1) and the heat map.
 Writing: demonstrations, refinements (Alg. 4), self-exploration (Alg. 3), undo and redo, and the
-goal set (:mod:`teachable.web.goals`). Every change goes to the store at once. Each method holds
-the page lock after at most :data:`LOCK_WAIT` seconds of waiting, or answers :class:`Busy`.
+goal set (:mod:`teachable.web.goals`). Demonstrations, corrections, requests and explorations go
+through the page's one live teaching session (:mod:`teachable.web.live`); every change goes to the
+store at once. Each method holds the page lock after at most :data:`LOCK_WAIT` seconds of
+waiting, or answers :class:`Busy`.
 """
 
 from __future__ import annotations
@@ -22,18 +24,30 @@ from ..gp.candidates import CandidateSet
 from ..skill import Skill
 from ..store import SkillStore, StoreError
 from ..teaching.gate import Gate
-from ..teaching.recorders import StoreRecorder
 from ..teaching.requests import REQUEST_STRATEGIES
 from ..teaching.session import TeachingSession
 from ..teaching.workspace import OutsideWorkspaceError
-from ..worlds.drawing import DrawingWorkspace, DrawingWorld
+from ..worlds.drawing import DrawingWorkspace
 from .cache import HeatmapGrids, LastAnswer
 from .errors import Busy, Conflict
+from .exploring import explore
 from .goals import PageGoals
-from .limits import GOAL_RADIUS, LOCK_WAIT, RETRY_AFTER, SHEET, STATE_HISTORY
+from .limits import (
+    ALL_REQUESTS_GOALS,
+    GOAL_RADIUS,
+    LOCK_WAIT,
+    MAX_GOALS,
+    RETRY_AFTER,
+    SHEET,
+    STATE_HISTORY,
+)
+from .live import ItemGone, LiveSession
 from .models import DemonstrationIn, ExploreIn, GoalIn, RefinementIn
 
 __all__ = ["TeachingPage"]
+
+#: The random stream of the page's requests (seeded with the page's seed and the event count).
+REQUEST_STREAM = 2
 
 
 def _shape_problem(store: SkillStore) -> str | None:
@@ -63,10 +77,13 @@ class TeachingPage:
     seed : int
         Seeds the random request strategy and the exploration world, per event count, so that
         the same store state gives the same answers.
+    max_goals : int
+        Most goals on the page (its goal set and ``goals``).
     """
 
     def __init__(self, store: SkillStore, goals, unc_max: float,
-                 workspace: DrawingWorkspace | None = None, seed: int = 0) -> None:
+                 workspace: DrawingWorkspace | None = None, seed: int = 0,
+                 max_goals: int = MAX_GOALS) -> None:
         self.store = store
         self.workspace = workspace or DrawingWorkspace()
         #: The page's gate: its trigger, and the sheet every executed path must stay on.
@@ -81,10 +98,13 @@ class TeachingPage:
         if config.get("n_dims") not in (None, 2):
             raise ValueError(f"the page teaches 2-D drawing skills: expected a store with 2-D "
                              f"trajectories, got n_dims = {config.get('n_dims')} in {store.path}")
-        self._empty_skill = Skill.from_config({**config, "n_dims": 2})
-        self._goals = PageGoals(store, goals)
+        empty_skill = Skill.from_config({**config, "n_dims": 2})
+        self._goals = PageGoals(store, goals, max_goals)
+        #: The page's one teaching session, kept between requests.
+        self.live = LiveSession(store, self.gate, empty_skill)
         self._heatmaps = HeatmapGrids()          # repeated heat maps and downloads: look-ups
         self._download = LastAnswer()
+        self._items = LastAnswer()
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -113,25 +133,18 @@ class TeachingPage:
     @property
     def skill(self) -> Skill:
         """The store's live skill (an empty 2-D one while the store is empty)."""
-        skill = self.store.skill
-        return skill if len(skill) else self._empty_skill
+        return self.live.skill
 
-    def _n_events(self) -> int:
+    def session(self, used: np.ndarray | None = None) -> TeachingSession:
+        """The live session, in step with the store (``used``: goals that count as visited
+        besides those with data), its random request stream seeded by the event count."""
+        self.live.reseed(REQUEST_STREAM, self.seed, self.n_events())
+        return self.live.sync(self.goals, self._goals.revision, used)
+
+    def n_events(self) -> int:
+        """The id of the store's last event (0: none)."""
         history = self.store.history()
         return history[-1].id if history else 0
-
-    def _nearest_item(self, skill: Skill, contexts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For each context: the id of the nearest active item within GOAL_RADIUS (or -1), and
-        whether there is one."""
-        ids = np.full(len(contexts), -1)
-        if len(skill) == 0 or len(contexts) == 0:
-            return ids, ids >= 0
-        item_ids = np.array(self.store.item_ids)
-        distance = np.linalg.norm(contexts[:, None, :] - skill.contexts[None, :, :], axis=2)
-        nearest = np.argmin(distance, axis=1)
-        near = distance[np.arange(len(contexts)), nearest] <= GOAL_RADIUS
-        ids[near] = item_ids[nearest[near]]
-        return ids, near
 
     def _goal_index(self, context: np.ndarray) -> int | None:
         return self._goals.index_of(context, GOAL_RADIUS)
@@ -139,46 +152,25 @@ class TeachingPage:
     def _uncertainty(self, skill: Skill, context) -> float:
         return float(skill.uncertainty(np.asarray(context, float)[None])[0])
 
-    def _session(self, skill: Skill, strategy: str, visited: np.ndarray, n_events: int,
-                 world: DrawingWorld | None = None) -> TeachingSession:
-        """A teaching session over the page's goals that records into the store; its random
-        request strategy is seeded by the event count, so the same store state gives the
-        same answers."""
-        return TeachingSession(
-            skill, self.goals, gate=self.gate, world=world, strategy=strategy,
-            random_state=np.random.default_rng([self.seed, 2, n_events]), visited=visited,
-            recorder=StoreRecorder(self.store) if skill is self.store.skill else None)
-
-    def _request(self, name: str, skill: Skill, available: np.ndarray,
-                 n_events: int) -> int | None:
-        """Alg. 2: the goal the robot asks a demonstration for (None: all certain, or none
-        left without data)."""
-        if len(self.goals) == 0:
-            return None
-        return self._session(skill, name, ~available, n_events).next_request()
-
     # ------------------------------------------------------------------ reading
     def state(self, strategy: str = "max-uncertainty") -> dict:
+        """The page's state (``StateOut``), from the live session: O(K m) after a new item
+        (its candidate set gains one row), no fresh solves."""
         with self._locked():
-            skill = self.skill
-            n_events = self._n_events()
-            uncertainties = (skill.uncertainty(self.goals) if len(self.goals)
-                             else np.zeros(0))
-            item_of_goal, has_data = self._nearest_item(skill, self.goals)
-            requests = {name: self._request(name, skill, ~has_data, n_events)
-                        for name in REQUEST_STRATEGIES}
-            certain = self._goal_verdict(skill, uncertainties).certain
+            session = self.session()
+            skill = session.skill
+            K = len(self.goals)
+            uncertainties = session.uncertainties if K else np.zeros(0)
+            item_of_goal = self.live.goal_items()
+            requests = _requests(session, strategy) if K else {
+                name: None for name in REQUEST_STRATEGIES}
+            certain = self._goal_verdict(session, uncertainties).certain
             goals = [{"index": i, "context": goal.tolist(), "uncertainty": float(u),
-                      "certain": bool(sure), "has_data": bool(has),
-                      "item_id": int(item) if has else None}
-                     for i, (goal, u, sure, has, item) in enumerate(
-                         zip(self.goals, uncertainties, certain, has_data, item_of_goal,
-                             strict=True))]
-            items = [{"id": item.id, "source": item.source, "created": item.created,
-                      "context": item.context.tolist(), "replaces": item.replaces,
-                      "n_samples": int(item.trajectory.shape[0]),
-                      "path": skill.encoder.to_phase(item.trajectory, item.times).tolist()}
-                     for item in self.store.items()]
+                      "certain": bool(sure), "has_data": bool(item >= 0),
+                      "item_id": int(item) if item >= 0 else None}
+                     for i, (goal, u, sure, item) in enumerate(
+                         zip(self.goals, uncertainties, certain, item_of_goal, strict=True))]
+            n_events = self.n_events()
             return {
                 "store": self.store.path.name,
                 "unc_max": self.unc_max,
@@ -188,21 +180,28 @@ class TeachingPage:
                 "strategies": list(REQUEST_STRATEGIES),
                 "requests": requests,
                 "next_request": requests[strategy],
-                "all_certain": bool(len(self.goals) == 0 or certain.all()),
+                "all_certain": bool(K == 0 or certain.all()),
                 "untrusted_fit": list(skill.untrusted_fit_),
-                "mean_uncertainty": float(uncertainties.mean()) if len(self.goals) else 0.0,
-                "items": items,
+                "mean_uncertainty": float(uncertainties.mean()) if K else 0.0,
+                "items": self._items.get(n_events, lambda: self._item_list(skill)),
                 "n_events": n_events,
                 "history": self._events()[-STATE_HISTORY:],
                 "undoable": self.store.undoable,
                 "redoable": self.store.redoable,
             }
 
-    def _goal_verdict(self, skill: Skill, uncertainties: np.ndarray):
+    def _item_list(self, skill: Skill) -> list[dict]:
+        return [{"id": item.id, "source": item.source, "created": item.created,
+                 "context": item.context.tolist(), "replaces": item.replaces,
+                 "n_samples": int(item.trajectory.shape[0]),
+                 "path": skill.encoder.to_phase(item.trajectory, item.times).tolist()}
+                for item in self.store.items()]
+
+    def _goal_verdict(self, session: TeachingSession, uncertainties: np.ndarray):
         """The gate's whole verdict on the goals (uncertainty, trust and the sheet: a goal
         whose predicted path leaves the sheet is not certain)."""
-        paths = skill.predict_mean(self.goals) if len(self.goals) else None
-        return self.gate.judge(uncertainties, skill=skill, paths=paths)
+        paths = session.predicted_means() if len(self.goals) else None
+        return self.gate.judge(uncertainties, skill=session.skill, paths=paths)
 
     def _workspace(self) -> dict:
         ws = self.workspace
@@ -219,6 +218,11 @@ class TeachingPage:
             return self._events()
 
     def predict(self, x: float, y: float) -> dict:
+        """The prediction for ``(x, y)`` and the gate's verdict on it. Where the skill does not
+        know the goal (``unc >= unc_max``) the path shown is its prediction conditioned on
+        starting at the start square and ending at the goal (the ProMP via-points of
+        :meth:`Prediction.condition`; its ``unc`` is unchanged): the path a demonstration is
+        asked for, not one the gate would run."""
         with self._locked():
             skill = self.skill
             context = np.array([x, y], dtype=float)
@@ -226,13 +230,30 @@ class TeachingPage:
             verdict = self.gate.judge(prediction.uncertainty, skill=skill,
                                       paths=prediction.mean[None])
             certain = bool(verdict.certain[0])
-            item, _ = self._nearest_item(skill, context[None])
             message = self._verdict_message(skill, prediction, verdict)
-            return {"context": context.tolist(), "mean": prediction.mean.tolist(),
-                    "std": prediction.std.tolist(), "uncertainty": prediction.uncertainty,
+            shown = prediction if verdict.below[0] else self._start_to_goal(skill, prediction,
+                                                                            context)
+            item = self._item_near(context)
+            return {"context": context.tolist(), "mean": shown.mean.tolist(),
+                    "std": shown.std.tolist(), "uncertainty": prediction.uncertainty,
                     "unc_max": self.unc_max, "verdict": "execute" if certain else "ask",
                     "message": message, "goal_index": self._goal_index(context),
-                    "item_id": int(item[0]) if item[0] >= 0 else None}
+                    "item_id": item}
+
+    def _start_to_goal(self, skill: Skill, prediction, context: np.ndarray):
+        """``prediction`` through the start square at phase 0 and, unless the skill already
+        passes through its context (``context_phase``), through the goal at phase 1."""
+        shown = prediction.condition(0.0, self.workspace.start)
+        return shown if skill.context_phase is not None else shown.condition(1.0, context)
+
+    def _item_near(self, context: np.ndarray) -> int | None:
+        """The id of the active item nearest ``context`` within GOAL_RADIUS, or None."""
+        skill = self.skill
+        if len(skill) == 0:
+            return None
+        distance = np.linalg.norm(skill.contexts - context[None], axis=1)
+        best = int(np.argmin(distance))
+        return int(self.store.item_ids[best]) if distance[best] <= GOAL_RADIUS else None
 
     def _verdict_message(self, skill: Skill, prediction, verdict) -> str:
         """Why the gate executes or asks first, in the gate's own terms."""
@@ -269,12 +290,12 @@ class TeachingPage:
                 return {"x": xs.tolist(), "y": ys.tolist(), "uncertainty": values.tolist(),
                         "unc_max": self.unc_max, "low": low, "high": max(high, low)}
 
-            return self._heatmaps.answer(skill, n, grid, self._n_events(), compute)
+            return self._heatmaps.answer(skill, n, grid, self.n_events(), compute)
 
     def _revision(self) -> tuple:
         """What the store's file holds, as far as the page can change it: the log (its last
         event) and the goal set (its ids)."""
-        return self._n_events(), self._goals.revision
+        return self.n_events(), self._goals.revision
 
     def download(self) -> bytes:
         """A consistent copy of the store (SQLite's backup), written to a temporary file that
@@ -297,103 +318,56 @@ class TeachingPage:
                 "n_items": len(self.store)}
 
     def demonstrate(self, body: DemonstrationIn) -> dict:
+        """A human demonstration, through the live session (a goal's context counts as that
+        goal)."""
         with self._locked():
+            session = self.session()
             context = np.array(body.context, dtype=float)
-            before = self._uncertainty(self.skill, context)
-            item_id = self.store.record_demonstration(context, body.trajectory, body.times,
-                                                      source="human")
-            return self._record_out(item_id, "human", context, None, before)
+            before = self._uncertainty(session.skill, context)
+            item = session.demonstrate(context, body.trajectory, body.times)
+            return self._record_out(item.id, "human", context, None, before)
 
     def refine(self, body: RefinementIn) -> dict:
-        """Alg. 4: the correction replaces the data of its context (``replaces``, or the item
-        within GOAL_RADIUS of the context); with no data there it is added as a demonstration."""
+        """Alg. 4 through the live session (:meth:`TeachingSession.correct`): the correction
+        replaces the item of exactly its context, or is recorded as a human demonstration when
+        the context has none. With ``replaces`` it corrects that item, at the item's own context (which
+        must lie within GOAL_RADIUS of ``context``)."""
         with self._locked():
-            skill = self.skill
+            session = self.session()
             context = np.array(body.context, dtype=float)
-            before = self._uncertainty(skill, context)
-            replaces = body.replaces
-            if replaces is None:
-                item, near = self._nearest_item(skill, context[None])
-                replaces = int(item[0]) if near[0] else None
-            elif replaces not in self.store.item_ids:
-                raise Conflict(f"replaces: expected the id of an active item (one of "
-                               f"{list(self.store.item_ids)}), got {replaces}")
-            if replaces is None:
-                item_id = self.store.record_demonstration(context, body.trajectory, body.times,
-                                                          source="human")
-                return self._record_out(item_id, "human", context, None, before)
+            before = self._uncertainty(session.skill, context)
+            if body.replaces is not None:
+                context = self._context_of(session, body.replaces, context)
             try:
-                item_id = self.store.record_refinement(replaces, body.trajectory,
-                                                       context=context, times=body.times)
-            except ValueError:
-                if replaces in self.store.item_ids:
-                    raise                           # the data, not a race
-                what = (f"replaces: item {replaces}" if body.replaces is not None else
-                        f"context: the item near {context.tolist()} (id {replaces})")
+                item = session.correct(context, body.trajectory, body.times)
+            except ItemGone as gone:
+                what = (f"replaces: item {gone.item_id}" if body.replaces is not None else
+                        f"context: the item at {context.tolist()} (id {gone.item_id})")
                 raise Conflict(f"{what} was undone or replaced meanwhile (by another server on "
-                               f"this store?); active items: {list(self.store.item_ids)}"
-                               ) from None
-            return self._record_out(item_id, "refinement", context, replaces, before)
+                               f"this store?); active items: {list(gone.active)}") from None
+            if item.replaced is None:   # no data there: recorded as a demonstration
+                return self._record_out(item.id, "human", context, None, before)
+            replaces = self.live.item_ids[item.replaced]
+            return self._record_out(item.id, "refinement", context, replaces, before)
+
+    def _context_of(self, session: TeachingSession, item_id: int,
+                    context: np.ndarray) -> np.ndarray:
+        """The context of active item ``item_id`` (as the session's skill holds it), checked to
+        lie within GOAL_RADIUS of the ``context`` the correction was drawn for."""
+        ids = self.live.item_ids
+        if item_id not in ids:
+            raise Conflict(f"replaces: expected the id of an active item (one of {list(ids)}), "
+                           f"got {item_id}")
+        own = session.skill.demonstrations[ids.index(item_id)].context
+        if np.linalg.norm(own - context) > GOAL_RADIUS:
+            raise Conflict(f"replaces: item {item_id} is at {own.tolist()}, not within "
+                           f"{GOAL_RADIUS:g} cm of context {context.tolist()}")
+        return own
 
     def explore(self, body: ExploreIn) -> dict:
-        """Alg. 3, ``steps`` iterations over the page's goals: execute the most uncertain goal
-        still below the trigger (through the safety gate) in the drawing world, and record
-        (reached end point, executed path) as an exploration item. Stops early when no goal
-        without data is left, or none is certain enough (then ``request`` is the goal the
-        robot asks a human for). A goal the gate refuses (its certain path leaves the sheet, or
-        its execution did) is skipped and listed in ``refused``; it takes no step, since
-        nothing was learned. Every item recorded is in ``added``, also when a later step fails
-        (``stopped`` then says why)."""
+        """Alg. 3 through the live session (:func:`teachable.web.exploring.explore`)."""
         with self._locked():
-            world = DrawingWorld(self.workspace,
-                                 random_state=np.random.default_rng([self.seed, 3,
-                                                                     self._n_events()]))
-            used = np.zeros(len(self.goals), dtype=bool)
-            added, refused, stopped, request = [], [], None, None
-            while len(added) < body.steps:
-                try:
-                    step = self._explore_step(world, used, body.strategy)
-                except ValueError as error:     # the items recorded so far stay, and are said
-                    if not added:
-                        raise
-                    step = (f"the next step failed ({error})", None)
-                if isinstance(step, dict):
-                    (refused if "reason" in step else added).append(step)
-                    continue
-                stopped, request = step
-                break
-            return {"steps_requested": body.steps, "added": added, "refused": refused,
-                    "stopped": stopped, "request": request}
-
-    def _explore_step(self, world: DrawingWorld, used: np.ndarray,
-                      strategy: str) -> dict | tuple[str, int | None]:
-        """One step of Alg. 3 through a teaching session: the item added (``ExploredOut``), the
-        goal the gate refused (``RefusedOut``), or why it stopped and the goal to ask for.
-        Marks the explored or refused goal in ``used``."""
-        skill = self.skill
-        if len(self.goals) == 0:
-            return "there are no goals", None
-        _, has_data = self._nearest_item(skill, self.goals)
-        session = self._session(skill, strategy, has_data | used, self._n_events(), world)
-        if not session.available.any():
-            return "every goal has data", None
-        j = session.next_exploration() if len(self.store) else None
-        if j is None:
-            request = session.next_request()
-            why = ("there are no items yet" if not len(self.store) else
-                   f"no goal without data is certain enough to explore (unc < "
-                   f"{self.unc_max:g})")
-            return f"{why}: demonstrate goal {request} first", request
-        used[j] = True
-        try:
-            gated, item = session.explore(j)        # through the gate: certain, full speed
-        except OutsideWorkspaceError as refusal:    # nothing learned: skip the goal
-            return {"goal_index": j, "goal": self.goals[j].tolist(),
-                    "uncertainty": float(session.uncertainties[j]), "reason": str(refusal)}
-        return {"id": item.id, "goal_index": j, "goal": self.goals[j].tolist(),
-                "reached": gated.execution.reached.tolist(),
-                "uncertainty_before": gated.uncertainty,
-                "uncertainty_after": self._uncertainty(self.skill, self.goals[j])}
+            return explore(self, body)
 
     def undo(self) -> dict:
         with self._locked():
@@ -412,6 +386,7 @@ class TeachingPage:
             # another server may have undone or redone in between.
             redone = next(event.redoes for event in reversed(self.store.history())
                           if event.id == item.id)
+            self.live.redone(redone, item.id)
             return {"redone": redone, "id": item.id, "source": item.source,
                     "context": item.context.tolist(), "replaces": item.replaces,
                     "n_items": len(self.store)}
@@ -425,3 +400,12 @@ class TeachingPage:
         with self._locked():
             self._goals.remove(index)
             return {"goals": self.goals.tolist()}
+
+
+def _requests(session: TeachingSession, strategy: str) -> dict[str, int | None]:
+    """Alg. 2: the goal each request strategy asks a demonstration for (None: all certain, or
+    none left without data). The integrated-variance request costs O(K^2 (m + T)): it is
+    listed for at most ALL_REQUESTS_GOALS goals, or when it is ``strategy``."""
+    K = len(session.candidates)
+    return {name: session.next_request(name) for name in REQUEST_STRATEGIES
+            if name != "integrated-variance" or K <= ALL_REQUESTS_GOALS or name == strategy}
