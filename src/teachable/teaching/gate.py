@@ -185,7 +185,8 @@ class Gate:
             if paths.ndim != 3 or len(paths) != len(unc):
                 raise ValueError(f"Expected paths of shape ({len(unc)}, n_steps, n_dims), got "
                                  f"shape {paths.shape}")
-            inside = np.array([self.bounds.contains_path(path) for path in paths], dtype=bool)
+            samples = self.bounds.contains(paths.reshape(-1, paths.shape[2]))   # O(K T), at once
+            inside = samples.reshape(paths.shape[:2]).all(axis=1)
         if len(unc) == 0:
             rule = True                         # nothing left to master
         elif self.stopping == "mean":

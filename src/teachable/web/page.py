@@ -104,7 +104,7 @@ class TeachingPage:
         self.live = LiveSession(store, self.gate, empty_skill)
         self._heatmaps = HeatmapGrids()          # repeated heat maps and downloads: look-ups
         self._download = LastAnswer()
-        self._items = LastAnswer()
+        self._item_rows: dict[int, dict] = {}    # active item id -> its ItemOut
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -183,19 +183,29 @@ class TeachingPage:
                 "all_certain": bool(K == 0 or certain.all()),
                 "untrusted_fit": list(skill.untrusted_fit_),
                 "mean_uncertainty": float(uncertainties.mean()) if K else 0.0,
-                "items": self._items.get(n_events, lambda: self._item_list(skill)),
+                "items": self._item_list(skill),
                 "n_events": n_events,
-                "history": self._events()[-STATE_HISTORY:],
+                "history": self._events(STATE_HISTORY),
                 "undoable": self.store.undoable,
                 "redoable": self.store.redoable,
             }
 
     def _item_list(self, skill: Skill) -> list[dict]:
-        return [{"id": item.id, "source": item.source, "created": item.created,
-                 "context": item.context.tolist(), "replaces": item.replaces,
-                 "n_samples": int(item.trajectory.shape[0]),
-                 "path": skill.encoder.to_phase(item.trajectory, item.times).tolist()}
-                for item in self.store.items()]
+        """The active items (``ItemOut``) in the skill's order; an item never changes, so each
+        is read from the store once and kept while it is active."""
+        ids = self.live.item_ids
+        for item_id in ids:
+            if item_id not in self._item_rows:
+                item = self.store.item(item_id)
+                self._item_rows[item_id] = {
+                    "id": item.id, "source": item.source, "created": item.created,
+                    "context": item.context.tolist(), "replaces": item.replaces,
+                    "n_samples": int(item.trajectory.shape[0]),
+                    "path": skill.encoder.to_phase(item.trajectory, item.times).tolist()}
+        active = set(ids)
+        for item_id in [i for i in self._item_rows if i not in active]:
+            del self._item_rows[item_id]
+        return [self._item_rows[item_id] for item_id in ids]
 
     def _goal_verdict(self, session: TeachingSession, uncertainties: np.ndarray):
         """The gate's whole verdict on the goals (uncertainty, trust and the sheet: a goal
@@ -208,9 +218,11 @@ class TeachingPage:
         return {"start": list(ws.start), "goal_low": list(ws.goal_low),
                 "goal_high": list(ws.goal_high), "sheet": [list(SHEET[0]), list(SHEET[1])]}
 
-    def _events(self) -> list[dict]:
+    def _events(self, last: int | None = None) -> list[dict]:
+        """The store's events (``EventOut``), oldest first; only the ``last`` ones if given."""
+        events = self.store.history()
         return [{**dataclasses.asdict(event), "text": event.describe()}
-                for event in self.store.history()]
+                for event in (events if last is None else events[-last:])]
 
     def history(self) -> list[dict]:
         """Every event of the store's log, oldest first (``EventOut``)."""
@@ -330,8 +342,8 @@ class TeachingPage:
     def refine(self, body: RefinementIn) -> dict:
         """Alg. 4 through the live session (:meth:`TeachingSession.correct`): the correction
         replaces the item of exactly its context, or is recorded as a human demonstration when
-        the context has none. With ``replaces`` it corrects that item, at the item's own context (which
-        must lie within GOAL_RADIUS of ``context``)."""
+        the context has none. With ``replaces`` it corrects that item, at the item's own
+        context (which must lie within GOAL_RADIUS of ``context``)."""
         with self._locked():
             session = self.session()
             context = np.array(body.context, dtype=float)

@@ -493,8 +493,9 @@
 
   function exploreMessage(r) {
     const n = r.added.length;
-    let text = `Self-exploration ran ${n} of the ${r.steps_requested} `
-      + `step${r.steps_requested === 1 ? "" : "s"}`;
+    let text = n === 0 ? "Self-exploration executed nothing"
+      : `Self-exploration ran ${n} of the ${r.steps_requested} `
+        + `step${r.steps_requested === 1 ? "" : "s"}`;
     if (n === 1) {
       const [a] = r.added;
       text += `: it executed goal ${a.goal_index} and learned the path where it really ended, `
@@ -504,7 +505,7 @@
         + "path where it really ended, "
         + `${r.added.map((a) => dist(a.reached, a.goal).toFixed(2)).join(", ")} cm from its goal.`;
     } else {
-      text += ": nothing was executed.";
+      text += ".";
     }
     const refused = r.refused || [];
     if (refused.length) {
