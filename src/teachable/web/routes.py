@@ -55,7 +55,10 @@ def index() -> FileResponse:
 def get_state(page: Page, strategy: StrategyName = "max-uncertainty"):
     """Goals with their uncertainty, the next request of every strategy, the active items and
     the latest events."""
-    return page.state(strategy)
+    # Checked against StateOut and written by pydantic's serializer in one pass: for thousands
+    # of goals and items a fraction of FastAPI's generic encoding.
+    body = StateOut.model_validate(page.state(strategy)).model_dump_json()
+    return Response(body, media_type="application/json")
 
 
 @router.get("/api/predict", response_model=PredictionOut)
