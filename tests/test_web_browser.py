@@ -372,19 +372,20 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     assert np.linalg.norm(np.subtract(goals[5], goals[6])) < 0.5   # close: their labels would meet
     check_labels()
 
-    # -- the band of an uncertain goal stays on the sheet ----------------------------------
-    requested = int(page.get_attribute("#request-marker .next-request", "data-goal"))
-    page.click(f"#goal-table tr[data-index='{requested}']")
-    page.wait_for_function(f"window.teachable.view.prediction && "
-                           f"window.teachable.view.prediction.goal_index === {requested}")
+    # -- the band of an uncertain point stays on the sheet ---------------------------------
+    # An uncertain path runs from the start square to its goal, its band pinched at both; near
+    # the bottom edge the band reaches below the sheet, over the tick labels.
+    page.mouse.click(*client_point(page, 0.6, 0.1))
+    page.wait_for_function("window.teachable.view.prediction && Math.abs("
+                           "window.teachable.view.prediction.context[0] - 0.6) < 0.05")
     page.wait_for_function("!document.body.dataset.busy")
     prediction = json.loads(page.evaluate("JSON.stringify(window.teachable.view.prediction)"))
     mean, std = np.asarray(prediction["mean"]), np.asarray(prediction["std"])[:, 0]
     radius = np.minimum(2 * std, 6)
     t = int(np.argmin(mean[:, 1] - radius))                    # the disc reaching lowest
-    assert mean[t, 1] - radius[t] < -0.45, "the band must reach the tick labels for this check"
+    assert mean[t, 1] - radius[t] < -0.25, "the band must leave the sheet for this check"
     hits = "(p) => document.elementsFromPoint(p.x, p.y).filter((e) => e.closest('#band')).length"
-    below = dict(zip("xy", client_point(page, mean[t, 0], -0.4), strict=True))   # tick labels
+    below = dict(zip("xy", client_point(page, mean[t, 0], -0.2), strict=True))   # off the sheet
     inside = dict(zip("xy", client_point(page, mean[t, 0], max(mean[t, 1], 0.1)), strict=True))
     assert page.evaluate(hits, inside) > 0                     # the band is there on the sheet
     assert page.evaluate(hits, below) == 0                     # and clipped at its edge
