@@ -7,8 +7,8 @@ Starts ``teachable serve`` on a new store on 127.0.0.1 (a free port) with the op
 idle again; prints and writes (``--out``) the medians, their ratio, how many probes failed and
 how often the server closed a slow socket. uvicorn's own h11 protocol, which waits for headers
 without end, lets such sockets exhaust the open files: the probe then times out (10 s) until
-they close. The target: every probe answered, the loaded median within 2x of the idle one. Not a test: nothing here runs in the
-suite.
+they close. The target: every probe answered, the loaded median within 2x of the idle one.
+Not a test: nothing here runs in the suite.
 
     nice python benchmarks/bench_web_slow_headers.py --out benchmarks/measurements/web_slow_headers
 """
