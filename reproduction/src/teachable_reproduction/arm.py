@@ -1,5 +1,5 @@
 """The robot experiments of thesis §4.2 on a simulated KUKA iiwa (PyBullet, extra ``sim``):
-the false certainty of a skill on the arm (issue 13) and ``arm-exploration``.
+the false certainty of a skill on the arm and ``arm-exploration``.
 
 * False certainty (:func:`judge_certain`, :func:`evaluation_cells`): certain predictions are
   executed through the gate in a second arm with its own random stream and judged by the arm's
@@ -73,7 +73,7 @@ def unsafe_execution(info: dict) -> bool:
 
 def judge_certain(skill: Skill, world: ArmWorld, contexts: np.ndarray, reference: np.ndarray,
                   unc_max: float) -> dict:
-    """The false certainty of ``skill`` on ``contexts`` (issue 13): every context with
+    """The false certainty of ``skill`` on ``contexts`` : every context with
     ``unc < unc_max`` is executed through the gate (full speed) in ``world`` — a world apart
     from the teaching one, so that the teaching's random streams do not move — and judged by
     :data:`~.acceptance.ARM_ACCEPTANCE` against the teacher's own paths
@@ -270,7 +270,7 @@ def run_exploration(config: dict, seed: int, settings: dict | None = None,
     learn only from executions without contacts or limit violations, :func:`clean_execution`;
     ``learn``: a learn rule spec, ``refine_worst``: a :class:`~teachable.teaching.RefineWorst`
     spec; ``request``: active request alone instead of Alg. 3; ``certainty``: measure the
-    false certainty on the config's evaluation cells in a second world, issue 13;
+    false certainty on the config's evaluation cells in a second world;
     ``first_certainty``: the seed's iteration-1 judgement, the same for every strategy of the
     config's skill and gate; ``gate``: ``"acceptance"`` for unc_max calibrated to the arm's
     acceptance test on the initial skill, a number, or None for the config's; ``averaged``:
@@ -369,7 +369,7 @@ def _evaluation_world(config: dict, scene: ArmScene, seed: int, needed: bool):
 
 def run_exploration_seed(config: dict, seed: int) -> dict:
     """``arm-exploration`` for one seed, with the length-scale sweep (shorter runs), and the
-    strategies of issue 13 (active request alone, the variants of self-exploration), each with
+    strategies compared (active request alone, the variants of self-exploration), each with
     its false certainty."""
     out = run_exploration(config, seed, certainty=True)
     scene = make_scene(config, seed)
@@ -434,7 +434,7 @@ def run_exploration_seed(config: dict, seed: int) -> dict:
 
 
 def _strategy_digest(result: dict) -> dict:
-    """What the trade-off of issue 13 needs of one strategy's run."""
+    """What the trade-off figure needs of one strategy's run."""
     s = result["series"]
     return {"series": {k: s[k] for k in ("certain_fraction", "rmse", "rmse_certain",
                                          "length_ratio_certain", "goal_error_certain",

@@ -153,7 +153,7 @@ def refinement_protocol(config: dict, seed: int, settings: dict, *, refit: bool 
                                   slow_speed=config["slow_speed"], observers=[states])
         certainty_points: list[dict] = []
 
-        def judge(when: str) -> None:      # issue 13: false certainty over the six goals
+        def judge(when: str) -> None:      # false certainty over the six goals
             certainty_points.append({"after": when, **judge_certain(
                 skill, judge_world, goals, reference, unc_max),
                 "human_items": len(config["initial"]) + session.refinements})

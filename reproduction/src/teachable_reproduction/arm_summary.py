@@ -9,7 +9,7 @@ from .common import curve_stats, floor_stats, mean_ci, refit_stats
 
 __all__ = ["summarize", "strategy_stats", "certainty_curve"]
 
-#: The thesis' Alg. 3 among the strategies of issue 13.
+#: The thesis' Alg. 3 among the strategies compared.
 THESIS = "self-exploration"
 
 
@@ -215,7 +215,7 @@ def certainty_curve(points_per_run: list[list[dict]]) -> dict:
 
 
 def strategy_stats(runs: list[dict], config: dict) -> dict:
-    """Per strategy of issue 13 (the thesis' Alg. 3 = the main run, active request alone, the
+    """Per strategy compared (the thesis' Alg. 3 = the main run, active request alone, the
     variants): the false-certainty curve and the final state (rate, pooled failures per
     criterion, human items = demonstrations + refinements, grid path RMSE, path length ratio
     of the certain cells, learned executions with contacts or limit violations)."""

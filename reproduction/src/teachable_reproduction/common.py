@@ -219,7 +219,7 @@ class Timer:
 
 
 def variant_threshold(spec: dict, skill: Skill, test) -> float | None:
-    """The gate's threshold of an issue-13 variant: ``gate: acceptance`` calibrates it to the
+    """The gate's threshold of a variant: ``gate: acceptance`` calibrates it to the
     world's acceptance ``test`` on ``skill`` as it is
     (:func:`~teachable.teaching.acceptance_threshold`, 95 %), a number is taken as it is, no
     ``gate`` keeps the config's (None). ``averaged: k`` (with ``gate: acceptance``) also asks

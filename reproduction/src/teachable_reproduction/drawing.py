@@ -195,7 +195,7 @@ def _run(config: dict, seed: int, teacher: DrawingTeacher, skill: Skill, goals: 
          refine: dict | None = None, unc_max: float | None = None,
          refitter: Refit | None = None):
     """One teaching session over ``goals``: active request (no world) or self-exploration
-    (with a learn rule spec and a :class:`~teachable.teaching.RefineWorst` spec, issue 13);
+    (with a learn rule spec and a :class:`~teachable.teaching.RefineWorst` spec);
     returns its per-iteration series and the pictures taken at every state (or None).
     ``unc_max``: the gate's threshold (default: the config's); ``refitter``: fits the
     hyperparameters after every item."""
@@ -269,7 +269,7 @@ def run_self_exploration(config: dict, seed: int) -> dict:
 
 def _run_variants(config: dict, seed: int, ws: DrawingWorkspace, initial: np.ndarray,
                   goals: np.ndarray, out: dict) -> None:
-    """The config's ``variants`` (issue 13: self-exploration that keeps quality), each a
+    """The config's ``variants`` (self-exploration that keeps quality), each a
     ``{learn: <learn rule spec>, refine: {max_cost, budget}}`` on the thesis' rule and prior;
     optionally with ``skill:`` settings over the config's, ``gate: acceptance`` (unc_max
     calibrated to the sheet's acceptance test, :func:`~teachable.teaching.acceptance_threshold`,

@@ -131,7 +131,7 @@ def _false_certainty(s: dict, what: str) -> str:
             f"{pct(thesis['final_false_certainty']['mean'])} at the end of self-exploration; "
             f"with paths through their goals and the gate calibrated to that test, "
             f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
-            "(docs/experiments.md, issue 13)." + _floor(s.get("teacher_floor"), pct)
+            "(docs/experiments.md)." + _floor(s.get("teacher_floor"), pct)
             + _averaged_floor(s.get("averaged_floor"), pct)
             + _averaging_gate(st, s["config"].get("variants") or {}, pct))
 

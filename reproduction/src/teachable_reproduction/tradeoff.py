@@ -1,4 +1,5 @@
-"""The trade-off of issue 13, one figure per grid experiment: human effort (demonstrations +
+"""The trade-off between human effort and false certainty, one figure per grid experiment:
+human effort (demonstrations +
 refinements, x) against the final false-certainty rate and the final path RMSE (y), one point per
 strategy (active request alone, the thesis' Alg. 3, each variant), with 95 % CIs over seeds; and
 the reading of which strategy dominates."""

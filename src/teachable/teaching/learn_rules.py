@@ -1,4 +1,4 @@
-"""What the robot may learn from its own execution (Alg. 3, beyond the thesis; issue 13).
+"""What the robot may learn from its own execution (Alg. 3, beyond the thesis).
 
 Self-exploration learns every execution as (reached context, executed trajectory), with the
 noise of a human demonstration: the thesis' rule, :class:`LearnAlways`. With fixed

@@ -1,7 +1,7 @@
 """The bounds of the page's API: every input size, every wait and every answer is capped here.
 
 Each limit is the answer to one way a client could make the server work, wait or send without
-end (issue 12): a body, a trajectory, a goal set, an exploration run, an error list, a lock wait.
+end: a body, a trajectory, a goal set, an exploration run, an error list, a lock wait.
 """
 
 from __future__ import annotations
