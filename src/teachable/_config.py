@@ -25,7 +25,7 @@ __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_C
 #: is also checked here, because its kernel is rebuilt). Extend this list when
 #: ``Skill.get_config`` gains a key.
 DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted",
-                   "dim_names"]
+                   "dim_names", "space", "reference_orientation"]
 
 #: Largest number of basis functions per dimension read from a file.
 MAX_N_BASIS = 1_000
@@ -120,7 +120,26 @@ _CORE = {
     "kernel": lambda v: _check_kernel(v, "kernel"),
     "fitted": _check_fitted,
     "dim_names": lambda v: _check_names(v),
+    "space": lambda v: _check_space(v),
+    "reference_orientation": lambda v: _check_reference(v),
 }
+
+
+def _check_space(value):
+    if value not in ("position", "pose", "pose+gripper"):
+        raise ValueError(f"Expected space 'position', 'pose' or 'pose+gripper', got "
+                         f"{_show(value)}")
+    return value
+
+
+def _check_reference(value):
+    if value is None:
+        return None
+    if (not isinstance(value, list) or len(value) != 4
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"Expected reference_orientation to be null or 4 numbers [qw, qx, qy, "
+                         f"qz], got {_show(value)}")
+    return [float(v) for v in value]
 
 
 def _check_names(value):

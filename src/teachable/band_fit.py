@@ -136,7 +136,7 @@ def _fold_predictions(skill, held: np.ndarray, pseudo_count: float):
     for index, fold in held:
         fold._set_band(pseudo_count, 1.0)
         demonstration = skill.demonstrations[index]
-        prediction = fold.predict(demonstration.context)
+        prediction = fold.predict_model(demonstration.context)
         observation = prediction.observation_noise
         truths.append(demonstration.trajectory)
         means.append(prediction.mean)

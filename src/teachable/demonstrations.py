@@ -66,11 +66,13 @@ class DemonstrationsMixin:
     def _make_demonstration(self, context, trajectory, times,
                             noise_scale: float = 1.0) -> Demonstration:
         context = check_context(context, self.n_context_dims)
+        trajectory = self._encode_space(trajectory)
         trajectory = check_trajectory(trajectory, self._n_dims if self._demonstrations else None)
         if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
             raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
                              f"got {trajectory.shape}")
-        if self.dim_names is not None and trajectory.shape[1] != len(self.dim_names):
+        if (self.dim_names is not None
+                and self._n_columns(trajectory.shape[1]) != len(self.dim_names)):
             raise ValueError(f"Expected trajectory with {len(self.dim_names)} dims (dim_names "
                              f"{list(self.dim_names)}), got {trajectory.shape}")
         if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:

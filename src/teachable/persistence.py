@@ -41,6 +41,10 @@ def skill_config(skill) -> dict:
     }
     if skill.dim_names is not None:
         config["dim_names"] = list(skill.dim_names)
+    if skill.space != "position":
+        config["space"] = skill.space
+        reference = skill.reference_orientation_
+        config["reference_orientation"] = None if reference is None else reference.tolist()
     if skill.fitted_:
         noise = skill.fitted_promp_noise_
         config["fitted"] = {
@@ -76,14 +80,16 @@ def skill_from_config(cls, config: dict):
 
 def save_skill(skill, path: str | Path) -> None:
     """Write ``skill`` to a ``.npz`` file: its settings and its demonstrations on the phase
-    grid (with their noise scales when any is not 1, so older readers still read the rest)."""
+    grid, in the skill's space (a pose skill's as poses), with their noise scales when any is
+    not 1 (so older readers still read the rest)."""
     demonstrations = skill.demonstrations
+    trajectories = (skill._frame.decode(np.array([d.trajectory for d in demonstrations]))
+                    if demonstrations else np.zeros((0, skill.n_steps, 0)))
     arrays = {
         "config": np.array(json.dumps({"format_version": FORMAT_VERSION,
                                        **skill_config(skill)})),
         "contexts": skill.contexts,
-        "trajectories": (np.array([d.trajectory for d in demonstrations])
-                         if demonstrations else np.zeros((0, skill.n_steps, 0))),
+        "trajectories": trajectories,
     }
     scales = np.array([d.noise_scale for d in demonstrations])
     if np.any(scales != 1.0):

@@ -31,16 +31,18 @@ from ._validation import (
     check_random_state,
     check_unit_interval,
 )
+from .band_fit import fit_band, minimum_evidence
 from .bands import Bands, compute_bands
 from .basis import default_width
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
-from .band_fit import fit_band, minimum_evidence
 from .hyperparameters import fit_skill, warn_untrusted
 from .many_contexts import ManyContextsMixin
 from .normalization import Standardization
 from .persistence import load_skill, save_skill, skill_config, skill_from_config
+from .pose import PoseFrame, check_space
+from .pose_space import PoseSpaceMixin
 from .prediction import Prediction
 from .promp import ProMPEncoder
 
@@ -53,7 +55,7 @@ WeightCovariance = Literal["isotropic", "learned"]
 DEFAULT_PSEUDO_COUNT = 2.0
 
 
-class Skill(DemonstrationsMixin, ManyContextsMixin):
+class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     """Learn trajectories as a function of a context, and know how uncertain they are.
 
     Parameters
@@ -107,6 +109,16 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
     dim_names : sequence of str, optional
         Names of the trajectory dimensions (e.g. ``("px", "py", "pz")``), kept with the skill
         for exports.
+    space : {"position", "pose", "pose+gripper"}
+        "position": trajectories of any D Euclidean columns. "pose": (T, 7) ``[px, py, pz, qw,
+        qx, qy, qz]`` with scalar-first unit quaternions; "pose+gripper": (T, 8), the
+        gripper's opening last. Poses are learned in the tangent space of a reference
+        orientation (:mod:`teachable.pose`; the model's D, :attr:`n_dims`, is then 6 or 7),
+        predictions are :class:`~teachable.pose_prediction.PosePrediction` and the gripper a
+        step (:mod:`teachable.gripper`).
+    reference_orientation : array-like, shape (4,), optional
+        q_ref of a pose skill; default: the chordal mean orientation of its first
+        demonstration, kept while the skill has data.
 
     Notes
     -----
@@ -122,7 +134,14 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
                  n_dims: int | None = None, weight_covariance: WeightCovariance = "isotropic",
                  normalize: bool = False, context_phase: float | None = None,
                  pseudo_count: float = DEFAULT_PSEUDO_COUNT,
-                 dim_names: tuple[str, ...] | list[str] | None = None) -> None:
+                 dim_names: tuple[str, ...] | list[str] | None = None,
+                 space: str = "position", reference_orientation=None) -> None:
+        self._frame = PoseFrame(check_space(space), reference_orientation)
+        if self._frame.is_pose:
+            if n_dims is not None and n_dims != self._frame.n_tangent:
+                raise ValueError(f"Expected n_dims {self._frame.n_tangent} (the tangent "
+                                 f"dimensions of space {space!r}) or None, got {n_dims!r}")
+            n_dims = self._frame.n_tangent
         self.encoder = ProMPEncoder(n_basis=n_basis, n_steps=n_steps, ridge=ridge, width=width)
         if prior_mean is None:
             prior_mean = ("mean" if normalize is True or weight_covariance == "learned"
@@ -140,7 +159,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         self.context_phase = (None if context_phase is None
                               else check_unit_interval(context_phase, "context_phase"))
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
-        self.dim_names = check_dim_names(dim_names, self._n_dims)
+        self.dim_names = check_dim_names(dim_names, self._frame.n_columns or self._n_dims)
         self._pseudo_count = self.pseudo_count
         self._band_scale = 1.0                           # fitted calibration of the band
         self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
@@ -319,7 +338,8 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
 
     # ------------------------------------------------------------------ prediction
     def predict(self, context) -> Prediction:
-        """The predicted trajectory distribution for one context, in data units.
+        """The predicted trajectory distribution for one context, in data units (a pose
+        skill's: a :class:`~teachable.pose_prediction.PosePrediction`).
 
         With no demonstration yet this is the prior (as scikit-learn's unfitted GP answers).
         With ``context_phase`` set it is conditioned to pass through the context there.
@@ -335,6 +355,12 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
             use), ``predictive_variance`` (where a new demonstration is expected), the weight
             covariances and :meth:`Prediction.condition`.
         """
+        context = check_context(context, self.n_context_dims)
+        return self._in_space(self.predict_model(context), context)
+
+    def predict_model(self, context) -> Prediction:
+        """:meth:`predict` in the model's coordinates (a pose skill's tangent space; the same
+        as :meth:`predict` for ``space="position"``)."""
         context = check_context(context, self.n_context_dims)
         prediction = self._unconditioned_prediction(context)
         if self.context_phase is not None and self._demonstrations:
@@ -378,7 +404,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         """Posterior of the weights: mean, shape (n_basis, n_dims), and the scalar variance
         ``s^2`` (the covariance of the flattened weights is ``s^2 B``, see
         :meth:`weight_scale_matrix`)."""
-        prediction = self.predict(context)
+        prediction = self.predict_model(context)
         return prediction.weight_mean, prediction.weight_variance
 
     def sample(self, context, n_samples: int = 1,
@@ -390,10 +416,11 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
         Returns
         -------
         samples : ndarray, shape (n_samples, n_steps, n_dims)
+            (a pose skill's: its 7 or 8 columns, the gripper a step at a sampled phase)
         """
         n_samples = check_int(n_samples, "n_samples", 1)
         rng = check_random_state(random_state)
-        prediction = self.predict(context)
+        prediction = self.predict_model(context)
         if self._thesis_model() and self.context_phase is None and not predictive:
             weights = (prediction.weight_mean[None]
                        + np.sqrt(prediction.weight_variance)
@@ -408,7 +435,8 @@ class Skill(DemonstrationsMixin, ManyContextsMixin):
                 n_samples, *prediction.weight_mean.shape)
         noise = np.sqrt(prediction.observation_noise) * rng.standard_normal(
             (n_samples, *prediction.mean.shape))
-        return np.einsum("tn,knd->ktd", self.encoder.basis, weights) + noise
+        samples = np.einsum("tn,knd->ktd", self.encoder.basis, weights) + noise
+        return self._samples_in_space(samples, prediction.context, rng)
 
     def _basis_width(self) -> float:
         return (default_width(self.n_basis) if self.encoder.width is None

@@ -1,0 +1,242 @@
+"""Pose trajectories in the tangent space of a reference orientation.
+
+A pose trajectory has the columns ``[px, py, pz, qw, qx, qy, qz]`` (scalar-first unit
+quaternions), with the gripper's opening as an eighth column in the ``"pose+gripper"`` space.
+The skill's ProMP and GP are Euclidean, so the orientations are mapped to the tangent space of
+one reference orientation ``q_ref`` (the Riemannian ProMP of Rozo & Dave, CoRL 2021):
+
+    x_t = Log_{q_ref}(q_t) = theta_t u_t,   q_ref^-1 q_t = (cos(theta_t / 2), sin(theta_t / 2) u_t)
+
+the logarithmic map of the unit-quaternion sphere S^3 at ``q_ref`` (a rotation vector, radians),
+and back by ``q_t = q_ref Exp(x_t)``. The rotation algebra is scipy's
+(:class:`scipy.spatial.transform.Rotation`).
+
+q and -q are one orientation. Every demonstration is first sign-aligned: sample to sample
+(consecutive quaternions on one hemisphere), then as a whole towards ``q_ref``
+(``sum_t <q_ref, q_t> >= 0``), so the tangent path does not depend on the signs it was given.
+The log is taken on S^3, not on SO(3): a rotation that passes pi away from the reference keeps
+going (theta up to 2 pi) instead of wrapping to the opposite rotation vector.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = ["SPACES", "PoseFrame", "check_space", "sign_align", "mean_orientation",
+           "to_tangent", "from_tangent", "geodesic_angle"]
+
+#: Trajectory spaces of a skill and their columns (None: any number of Euclidean columns).
+SPACES = {"position": None, "pose": 7, "pose+gripper": 8}
+
+#: Quaternion norms accepted as unit (recorded data are often stored to 3-4 digits).
+_NORM_TOLERANCE = 0.01
+
+
+def check_space(space) -> str:
+    """``space`` if it is one of :data:`SPACES`, else a ValueError."""
+    if not isinstance(space, str) or space not in SPACES:
+        raise ValueError(f"Expected space among {list(SPACES)}, got {space!r}")
+    return space
+
+
+def _check_quaternions(quaternions: np.ndarray) -> np.ndarray:
+    """Unit quaternions (n, 4), renormalized; a norm off 1 by more than 1 % is an error."""
+    norms = np.linalg.norm(quaternions, axis=1)
+    if quaternions.size and np.any(np.abs(norms - 1.0) > _NORM_TOLERANCE):
+        worst = float(norms[np.argmax(np.abs(norms - 1.0))])
+        raise ValueError(f"Expected unit quaternions [qw, qx, qy, qz] (norm within "
+                         f"{_NORM_TOLERANCE} of 1), got one of norm {worst:.6g}")
+    return quaternions / norms[:, None]
+
+
+def sign_align(quaternions, reference=None) -> np.ndarray:
+    """Choose the sign of every quaternion of a path so the path is continuous on S^3.
+
+    Parameters
+    ----------
+    quaternions : array-like, shape (T, 4)
+        Scalar-first.
+    reference : array-like, shape (4,), optional
+        The whole path is then turned towards it (``sum_t <reference, q_t> >= 0``); default:
+        towards its own first sample.
+
+    Returns
+    -------
+    aligned : ndarray, shape (T, 4)
+        Unit norm; ``aligned[t] = +-quaternions[t] / |quaternions[t]|``.
+    """
+    q = _check_quaternions(np.array(quaternions, dtype=float).reshape(-1, 4))
+    if len(q) == 0:
+        return q
+    flips = np.sign(np.einsum("ti,ti->t", q[1:], q[:-1]))
+    flips[flips == 0] = 1.0
+    signs = np.concatenate([[1.0], np.cumprod(flips)])
+    q = q * signs[:, None]
+    toward = q[0] if reference is None else np.asarray(reference, dtype=float)
+    if float(np.sum(q @ toward)) < 0:
+        q = -q
+    return q
+
+
+def mean_orientation(quaternions) -> np.ndarray:
+    """The chordal L2 mean orientation (scipy's ``Rotation.mean``, sign-free), scalar-first
+    with ``qw >= 0``, shape (4,)."""
+    q = _check_quaternions(np.asarray(quaternions, dtype=float).reshape(-1, 4))
+    mean = Rotation.from_quat(q, scalar_first=True).mean().as_quat(scalar_first=True)
+    return mean if mean[0] >= 0 else -mean
+
+
+def _log(relative: np.ndarray) -> np.ndarray:
+    """Log map of S^3 at the identity, as rotation vectors (n, 3), theta in [0, 2 pi]: scipy's
+    rotation vector for ``qw >= 0``; for ``qw < 0`` the same rotation the long way round."""
+    rotvec = Rotation.from_quat(relative, scalar_first=True).as_rotvec()
+    angle = np.linalg.norm(rotvec, axis=1)
+    far = (relative[:, 0] < 0) & (angle > 0)
+    rotvec[far] *= (1.0 - 2.0 * np.pi / angle[far])[:, None]
+    return rotvec
+
+
+def to_tangent(trajectory, reference) -> np.ndarray:
+    """A pose trajectory in the tangent space of ``reference``.
+
+    Parameters
+    ----------
+    trajectory : array-like, shape (T, 7) or (T, 8)
+        ``[px, py, pz, qw, qx, qy, qz]`` (+ gripper opening).
+    reference : array-like, shape (4,)
+        Scalar-first unit quaternion q_ref.
+
+    Returns
+    -------
+    tangent : ndarray, shape (T, 6) or (T, 7)
+        ``[px, py, pz, x1, x2, x3]`` (+ gripper), x = Log_{q_ref}(q_t) in radians, after
+        :func:`sign_align` towards the reference.
+    """
+    trajectory = np.asarray(trajectory, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    q = sign_align(trajectory[:, 3:7], reference)
+    relative = (Rotation.from_quat(reference, scalar_first=True).inv()
+                * Rotation.from_quat(q, scalar_first=True)).as_quat(scalar_first=True)
+    return np.concatenate([trajectory[:, :3], _log(relative), trajectory[:, 7:]], axis=1)
+
+
+def from_tangent(tangent, reference) -> np.ndarray:
+    """The inverse of :func:`to_tangent`: ``q_t = q_ref Exp(x_t)``, unit norm to rounding.
+
+    Parameters
+    ----------
+    tangent : array-like, shape (..., T, 6) or (..., T, 7)
+    reference : array-like, shape (4,)
+
+    Returns
+    -------
+    trajectory : ndarray, shape (..., T, 7) or (..., T, 8)
+        Quaternions continuous along T (they may have ``qw < 0``).
+    """
+    tangent = np.asarray(tangent, dtype=float)
+    flat = tangent.reshape(-1, tangent.shape[-1])
+    rotation = (Rotation.from_quat(np.asarray(reference, dtype=float), scalar_first=True)
+                * Rotation.from_rotvec(flat[:, 3:6]))
+    q = rotation.as_quat(scalar_first=True)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    out = np.concatenate([flat[:, :3], q, flat[:, 6:]], axis=1)
+    return out.reshape(*tangent.shape[:-1], out.shape[-1])
+
+
+def geodesic_angle(q1, q2) -> np.ndarray:
+    """The angle (radians, in [0, pi]) of the rotation between orientations, sign-free:
+    ``2 arccos |<q1, q2>|``; shapes (..., 4) broadcast."""
+    q1 = np.asarray(q1, dtype=float)
+    q2 = np.asarray(q2, dtype=float)
+    dot = np.abs(np.sum(q1 * q2, axis=-1)) / (np.linalg.norm(q1, axis=-1)
+                                               * np.linalg.norm(q2, axis=-1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+@dataclass
+class PoseFrame:
+    """A skill's trajectory space and, once it has data, its reference orientation.
+
+    Attributes
+    ----------
+    space : {"position", "pose", "pose+gripper"}
+    reference : ndarray, shape (4,), or None
+        q_ref; fixed by the first demonstration (the chordal mean of its orientations) unless
+        given, and kept while the skill has data.
+    """
+
+    space: str = "position"
+    reference: np.ndarray | None = None
+    derived: bool = field(default=False, repr=False)   # reference from the data, not given
+
+    def __post_init__(self) -> None:
+        check_space(self.space)
+        if self.reference is not None:
+            reference = np.asarray(self.reference, dtype=float)
+            if reference.shape != (4,) or not np.all(np.isfinite(reference)):
+                raise ValueError(f"Expected reference_orientation as 4 finite numbers [qw, "
+                                 f"qx, qy, qz], got {self.reference!r}")
+            unit = _check_quaternions(reference[None, :])[0]
+            # a stored reference is kept bit for bit when it is unit to rounding
+            exact = abs(float(np.linalg.norm(reference)) - 1.0) <= 4 * np.finfo(float).eps
+            self.reference = reference if exact else unit
+
+    @property
+    def is_pose(self) -> bool:
+        return self.space != "position"
+
+    @property
+    def n_columns(self) -> int | None:
+        """Columns of the trajectories the skill takes and predicts (None: any)."""
+        return SPACES[self.space]
+
+    @property
+    def n_tangent(self) -> int | None:
+        """Euclidean dimensions the model sees (None: as many as the columns)."""
+        return None if self.n_columns is None else self.n_columns - 1
+
+    @property
+    def has_gripper(self) -> bool:
+        return self.space == "pose+gripper"
+
+    def check(self, trajectory) -> np.ndarray:
+        """A pose trajectory (T, n_columns) as float64; a ValueError for the wrong shape."""
+        array = np.asarray(trajectory)
+        if (array.ndim != 2 or array.shape[1] != self.n_columns or array.dtype.kind not in "iuf"
+                or not np.all(np.isfinite(array))):
+            raise ValueError(f"Expected a {self.space} trajectory with shape (n_samples, "
+                             f"{self.n_columns}) of finite numbers [px, py, pz, qw, qx, qy, qz"
+                             f"{', gripper' if self.has_gripper else ''}], got "
+                             f"{getattr(array, 'shape', None)} of {array.dtype}")
+        return array.astype(float)
+
+    def encode(self, trajectory, first: bool) -> np.ndarray:
+        """The model's coordinates of a trajectory: as it is for ``"position"``, else
+        :func:`to_tangent` (``first``: the skill has no data, the reference may be set)."""
+        if not self.is_pose:
+            return trajectory
+        trajectory = self.check(trajectory)
+        if self.reference is None or (first and self.derived):
+            self.reference = mean_orientation(trajectory[:, 3:7])
+            self.derived = True
+        return to_tangent(trajectory, self.reference)
+
+    def decode(self, tangent: np.ndarray) -> np.ndarray:
+        """The trajectories' own columns of the model's coordinates (..., T, n_tangent)."""
+        if not self.is_pose:
+            return tangent
+        return from_tangent(tangent, self._reference_or_identity())
+
+    def orientation_tangent(self, quaternion, near: np.ndarray) -> np.ndarray:
+        """Log_{q_ref} of one orientation (4,), on the branch of S^3 nearest ``near`` (3,)."""
+        q = _check_quaternions(np.asarray(quaternion, dtype=float).reshape(1, 4))
+        reference = Rotation.from_quat(self._reference_or_identity(), scalar_first=True)
+        options = [_log((reference.inv() * Rotation.from_quat(sign * q, scalar_first=True))
+                        .as_quat(scalar_first=True))[0] for sign in (1.0, -1.0)]
+        return min(options, key=lambda x: float(np.linalg.norm(x - near)))
+
+    def _reference_or_identity(self) -> np.ndarray:
+        return np.array([1.0, 0, 0, 0]) if self.reference is None else self.reference
