@@ -479,8 +479,17 @@ def real_tasks() -> list[str]:
     return names
 
 
-def load_real_task(name: str, *, context: str = "start",
-                   positions_only: bool = False) -> list[RawDemonstration]:
+def _aligned_pose(trajectory: np.ndarray) -> np.ndarray:
+    """A pose path with unit quaternions, sign-aligned along it and towards its mean."""
+    from .pose import mean_orientation, sign_align
+
+    aligned = trajectory.copy()
+    aligned[:, 3:7] = sign_align(trajectory[:, 3:7], mean_orientation(trajectory[:, 3:7]))
+    return aligned
+
+
+def load_real_task(name: str, *, context: str = "start", positions_only: bool = False,
+                   space: str | None = None) -> list[RawDemonstration]:
     """Demonstrations of a vendored real task (kinesthetic teaching on a Franka Panda).
 
     Parameters
@@ -493,6 +502,11 @@ def load_real_task(name: str, *, context: str = "start",
         between the demonstrations of a task (they all end at the same point).
     positions_only : bool
         Keep only the position dimensions (drop the quaternion of ``robottasks9``).
+    space : {"position", "pose"}, optional
+        "position": as ``positions_only``; "pose" (``robottasks9``): the quaternions
+        renormalized and sign-aligned per demonstration (:func:`teachable.pose.sign_align`:
+        continuous along the path, ``qw`` of the path's mean orientation >= 0), for
+        ``Skill(space="pose")``. Default: the stored columns as they are.
 
     Returns
     -------
@@ -514,7 +528,14 @@ def load_real_task(name: str, *, context: str = "start",
     dim_names, n_position = _REAL_DATASETS[dataset]
     with (_data_root() / dataset / f"{task}.npy").open("rb") as handle:
         data = np.load(handle, allow_pickle=False)
-    if positions_only:
+    if space not in (None, "position", "pose"):
+        raise ValueError(f"Expected space None, 'position' or 'pose', got {space!r}")
+    if space == "pose":
+        if len(dim_names) != 7:
+            raise ValueError(f"Expected a task with orientations for space='pose', got "
+                             f"{name!r} with dims {list(dim_names)}")
+        data = np.array([_aligned_pose(trajectory) for trajectory in data])
+    if positions_only or space == "position":
         data, dim_names = data[..., :n_position], dim_names[:n_position]
     return [RawDemonstration(trajectory=trajectory, label=f"{task}-{i}", dim_names=dim_names,
                              context=trajectory[0, :n_position] if context == "start" else None)
