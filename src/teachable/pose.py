@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 __all__ = ["SPACES", "PoseFrame", "check_space", "sign_align", "mean_orientation",
-           "to_tangent", "from_tangent", "geodesic_angle"]
+           "log_map", "to_tangent", "from_tangent", "geodesic_angle"]
 
 #: Trajectory spaces of a skill and their columns (None: any number of Euclidean columns).
 SPACES = {"position": None, "pose": 7, "pose+gripper": 8}
@@ -89,8 +89,9 @@ def mean_orientation(quaternions) -> np.ndarray:
     return mean if mean[0] >= 0 else -mean
 
 
-def _log(relative: np.ndarray) -> np.ndarray:
-    """Log map of S^3 at the identity, as rotation vectors (n, 3), theta in [0, 2 pi]: scipy's
+def log_map(relative: np.ndarray) -> np.ndarray:
+    """Log map of S^3 at the identity of quaternions ``relative`` (n, 4), scalar-first, as
+    rotation vectors (n, 3), theta in [0, 2 pi]: scipy's
     rotation vector for ``qw >= 0``; for ``qw < 0`` the same rotation the long way round."""
     rotvec = Rotation.from_quat(relative, scalar_first=True).as_rotvec()
     angle = np.linalg.norm(rotvec, axis=1)
@@ -120,7 +121,7 @@ def to_tangent(trajectory, reference) -> np.ndarray:
     q = sign_align(trajectory[:, 3:7], reference)
     relative = (Rotation.from_quat(reference, scalar_first=True).inv()
                 * Rotation.from_quat(q, scalar_first=True)).as_quat(scalar_first=True)
-    return np.concatenate([trajectory[:, :3], _log(relative), trajectory[:, 7:]], axis=1)
+    return np.concatenate([trajectory[:, :3], log_map(relative), trajectory[:, 7:]], axis=1)
 
 
 def from_tangent(tangent, reference) -> np.ndarray:
@@ -228,15 +229,17 @@ class PoseFrame:
         """The trajectories' own columns of the model's coordinates (..., T, n_tangent)."""
         if not self.is_pose:
             return tangent
-        return from_tangent(tangent, self._reference_or_identity())
+        return from_tangent(tangent, self.active_reference)
 
     def orientation_tangent(self, quaternion, near: np.ndarray) -> np.ndarray:
         """Log_{q_ref} of one orientation (4,), on the branch of S^3 nearest ``near`` (3,)."""
         q = _check_quaternions(np.asarray(quaternion, dtype=float).reshape(1, 4))
-        reference = Rotation.from_quat(self._reference_or_identity(), scalar_first=True)
-        options = [_log((reference.inv() * Rotation.from_quat(sign * q, scalar_first=True))
+        reference = Rotation.from_quat(self.active_reference, scalar_first=True)
+        options = [log_map((reference.inv() * Rotation.from_quat(sign * q, scalar_first=True))
                         .as_quat(scalar_first=True))[0] for sign in (1.0, -1.0)]
         return min(options, key=lambda x: float(np.linalg.norm(x - near)))
 
-    def _reference_or_identity(self) -> np.ndarray:
+    @property
+    def active_reference(self) -> np.ndarray:
+        """q_ref in use: the reference, or the identity before any data."""
         return np.array([1.0, 0, 0, 0]) if self.reference is None else self.reference

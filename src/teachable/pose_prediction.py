@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .gripper import GripperPrediction
-from .pose import PoseFrame, from_tangent, to_tangent
+from .pose import PoseFrame, from_tangent, log_map
 from .prediction import Prediction
 
 __all__ = ["PosePrediction"]
@@ -42,7 +42,7 @@ def _step_blocks(prediction: Prediction, predictive: bool) -> np.ndarray:
 def _local_jacobians(frame: PoseFrame, tangent_mean: np.ndarray, step: float = 1e-6
                      ) -> np.ndarray:
     """``J_t`` (T, 3, 3) by central differences of the tangent of ``q_mean,t Exp(delta)``."""
-    pose = from_tangent(tangent_mean, frame.reference)
+    pose = from_tangent(tangent_mean, frame.active_reference)
     mean = Rotation.from_quat(pose[:, 3:7], scalar_first=True)
     columns = []
     for axis in np.eye(3):
@@ -53,7 +53,8 @@ def _local_jacobians(frame: PoseFrame, tangent_mean: np.ndarray, step: float = 1
             same = np.sign(np.sum(turned * pose[:, 3:7], axis=1))
             shifted = pose.copy()
             shifted[:, 3:7] = turned * same[:, None]
-            moved.append(_tangent_keeping_branch(shifted, frame.reference, tangent_mean))
+            moved.append(_tangent_keeping_branch(shifted, frame.active_reference,
+                                                 tangent_mean))
         columns.append((moved[0] - moved[1]) / (2.0 * step))
     return np.stack(columns, axis=2)
 
@@ -61,12 +62,11 @@ def _local_jacobians(frame: PoseFrame, tangent_mean: np.ndarray, step: float = 1
 def _tangent_keeping_branch(pose: np.ndarray, reference: np.ndarray, near: np.ndarray
                             ) -> np.ndarray:
     """Orientation tangents (T, 3) of ``pose`` per sample, on the branch nearest ``near``."""
-    out = np.empty((len(pose), 3))
-    for t, row in enumerate(pose):
-        options = [to_tangent(np.concatenate([row[:3], sign * row[3:7]])[None],
-                              reference)[0, 3:6] for sign in (1.0, -1.0)]
-        out[t] = min(options, key=lambda x: float(np.linalg.norm(x - near[t, 3:6])))
-    return out
+    relative = (Rotation.from_quat(reference, scalar_first=True).inv()
+                * Rotation.from_quat(pose[:, 3:7], scalar_first=True)).as_quat(scalar_first=True)
+    options = np.stack([log_map(relative), log_map(-relative)])             # (2, T, 3)
+    distance = np.linalg.norm(options - near[None, :, 3:6], axis=2)
+    return options[np.argmin(distance, axis=0), np.arange(len(pose))]
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ class PosePrediction:
     def mean(self) -> np.ndarray:
         """The mean pose path, shape (n_steps, 7) or (n_steps, 8): unit quaternions (sign
         continuous along the path), the gripper a step."""
-        pose = from_tangent(self.tangent.mean, self.frame.reference)
+        pose = from_tangent(self.tangent.mean, self.frame.active_reference)
         if self.gripper is not None:
             pose[:, 7] = self.gripper.opening(self.phase)
         return pose
