@@ -197,3 +197,23 @@ def test_sign_align_turns_a_path_towards_the_reference():
     mixed = quaternion * np.where(np.arange(T) % 2, -1.0, 1.0)[:, None]
     aligned = sign_align(mixed, [1.0, 0, 0, 0])
     assert np.abs(aligned - quaternion).max() < 1e-12
+
+
+def test_a_store_records_and_rebuilds_a_pose_skill(tmp_path):
+    from teachable.store import SkillStore
+
+    contexts = [[0.1, 0.2], [0.5, -0.3], [-0.4, 0.6]]
+    direct = Skill(8, 50, space="pose")
+    store = SkillStore.create(tmp_path / "pose.db", Skill(8, 50, space="pose"))
+    for context in contexts:
+        demo = pose_demo(context)
+        direct.add_demonstration(context, demo)
+        flipped = demo.copy()
+        flipped[:, 3:7] *= -1
+        store.record_demonstration(context, flipped)
+    store.close()
+    reopened = SkillStore.open(tmp_path / "pose.db")
+    skill = reopened.skill
+    assert skill.space == "pose" and len(skill) == 3 and reopened.n_dims == 7
+    assert same_up_to_sign(skill.predict([0.0, 0.0]).mean, direct.predict([0.0, 0.0]).mean) < 1e-9
+    reopened.close()
