@@ -1,8 +1,10 @@
 """Beyond the thesis: is the skill's uncertainty calibrated on real human demonstrations?
 
-Every vendored Franka task (the HelloWorld letters, RoboTasks9's openbox and scoop; the context
-is the start position) is learned with one demonstration held out, for each demonstration in
-turn. For every method (:mod:`.holdout_methods`) and held-out demonstration, on the skill's phase
+Every vendored Franka task of ``tasks`` (the HelloWorld letters, RoboTasks9's openbox and
+scoop; the context is the start position) is learned with one demonstration held out, for each
+demonstration in turn. The tasks of ``context_tasks`` take contexts that determine the path
+(the demonstration's point at phase 0.5, or its start and that point) and run a learning curve
+over m demonstrations (:mod:`.holdout_curve`). For every method (:mod:`.holdout_methods`) and held-out demonstration, on the skill's phase
 grid: per-coordinate coverage of the central band of ``predictive_variance`` at nominal levels
 50-99 % (95 % is the headline), per-step coverage, the negative log predictive density per
 coordinate (Gaussian), the mean path error over the position dimensions, and the scalar
@@ -22,7 +24,8 @@ from teachable.plotting import plt, save
 from teachable.promp import ProMPEncoder
 
 from .common import mean_ci, write_csv
-from .holdout_methods import METHODS, TEACHABLE, Fold, method_names
+from .holdout_curve import report_curve, run_unit, summarize_curve
+from .holdout_methods import METHODS, TEACHABLE, Fold, method_names, scores
 
 __all__ = ["run_task", "summarize", "write_outputs", "report"]
 
@@ -30,20 +33,12 @@ __all__ = ["run_task", "summarize", "write_outputs", "report"]
 POSITION_DIMS = {"helloworld_kinesthetic": 2, "robottasks9": 3}
 
 
-def _scores(truth: np.ndarray, mean: np.ndarray, variance: np.ndarray, levels,
-            n_position: int) -> dict:
-    z = np.abs(truth - mean) / np.sqrt(variance)
-    critical = stats.norm.ppf(0.5 + np.asarray(levels) / 2)
-    nlpd = 0.5 * np.log(2 * np.pi * variance) + 0.5 * z ** 2
-    error = np.linalg.norm((truth - mean)[:, :n_position], axis=1)
-    return {"coverage": [float(np.mean(z <= c)) for c in critical],
-            "coverage_per_step": np.mean(z <= stats.norm.ppf(0.975), axis=1).tolist(),
-            "coverage_per_dim": np.mean(z <= stats.norm.ppf(0.975), axis=0).tolist(),
-            "nlpd": float(np.mean(nlpd)), "error": float(np.sqrt(np.mean(error ** 2)))}
-
-
 def run_task(config: dict, seed: int) -> dict:
-    """Leave-one-out over the demonstrations of task ``config["tasks"][seed]``."""
+    """Leave-one-out over the demonstrations of task ``config["tasks"][seed]``; seeds past
+    those are the entries of ``config["context_tasks"]``, each a learning curve."""
+    if seed >= len(config["tasks"]):
+        entry = config["context_tasks"][seed - len(config["tasks"])]
+        return {"seed": seed, **run_unit(config, entry["task"], entry["context"])}
     task = config["tasks"][seed]
     demonstrations = load_real_task(task)
     n_position = POSITION_DIMS[task.split("/")[0]]
@@ -60,7 +55,7 @@ def run_task(config: dict, seed: int) -> dict:
                     contexts[held], settings)
         for name in results:
             answer = METHODS[name](fold)
-            row = _scores(on_phase[held], answer.mean, answer.variance, config["levels"],
+            row = scores(on_phase[held], answer.mean, answer.variance, config["levels"],
                           n_position)
             row.update(held_out=held, uncertainty=answer.uncertainty, warnings=answer.warnings)
             results[name].append(row)
@@ -84,6 +79,14 @@ def _task_summary(rows: list[dict]) -> dict:
 
 
 def summarize(runs: list[dict], config: dict) -> dict:
+    curve_runs = [run for run in runs if "curve" in run]
+    summary = _summarize_start([run for run in runs if "curve" not in run], config)
+    summary["curve_seeds"] = [r["seed"] for r in curve_runs]
+    summary["learning_curve"] = summarize_curve(curve_runs, config["levels"])
+    return summary
+
+
+def _summarize_start(runs: list[dict], config: dict) -> dict:
     levels = config["levels"]
     at95 = levels.index(0.95)
     names = list(runs[0]["methods"])
@@ -115,14 +118,25 @@ def summarize(runs: list[dict], config: dict) -> dict:
             "methods": names}
 
 
+def _fold_row(r: dict, at95: int) -> dict:
+    return {"held_out": r["held_out"], "coverage95": r["coverage"][at95], "nlpd": r["nlpd"],
+            "error": r["error"], "uncertainty": r["uncertainty"], "warnings": r["warnings"]}
+
+
 def write_outputs(summary, runs, config, out: Path) -> list[Path]:
-    rows = [{"task": run["task"], "method": name, "held_out": r["held_out"],
-             "coverage95": r["coverage"][config["levels"].index(0.95)], "nlpd": r["nlpd"],
-             "error": r["error"], "uncertainty": r["uncertainty"], "warnings": r["warnings"]}
-            for run in runs for name, results in run["methods"].items() for r in results]
+    at95 = config["levels"].index(0.95)
+    start = [run for run in runs if "curve" not in run]
+    rows = [{"task": run["task"], "method": name, **_fold_row(r, at95)}
+            for run in start for name, results in run["methods"].items() for r in results]
     files = [write_csv(rows, out / "folds.csv")]
+    curve_rows = [{"task": run["task"], "context": run["mode"], "m": m, "method": name,
+                   **_fold_row(r, at95), "train": " ".join(map(str, r["train"]))}
+                  for run in runs if "curve" in run for m, methods in run["curve"].items()
+                  for name, results in methods.items() for r in results]
+    if curve_rows:
+        files.append(write_csv(curve_rows, out / "curve_folds.csv"))
     files.append(save(_calibration_figure(summary), out / "calibration.png"))
-    files.append(save(_error_figure(runs), out / "error_vs_uncertainty.png"))
+    files.append(save(_error_figure(start), out / "error_vs_uncertainty.png"))
     return files
 
 
@@ -195,6 +209,8 @@ def report(summary: dict, config: dict) -> str:
               + "; ".join(f"{key.replace('_', ' ')}: {value}" for key, value in met.items())
               + ".", "", "Figures: `calibration.png` (coverage against the nominal level), "
               "`error_vs_uncertainty.png`.", ""]
+    if summary["learning_curve"]["tasks"]:
+        lines.append(report_curve(summary["learning_curve"]))
     return "\n".join(lines)
 
 
