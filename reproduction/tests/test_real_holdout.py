@@ -1,6 +1,7 @@
 """The real-holdout experiment's quick form: it runs end to end on the vendored real data and its
 numbers are the ones its per-fold rows give."""
 
+import csv
 import json
 
 import numpy as np
@@ -156,11 +157,11 @@ def test_quick_learning_curve_is_shared_by_every_method(result):
     entry = curve["tasks"]["mid"]["helloworld_kinesthetic/h"]
     assert list(entry["m"]) == ["3", "all"]
     assert len(entry["context_r2"]["r2"]) == 3
-    rows = (out / "real-holdout" / "curve_folds.csv").read_text().splitlines()
-    header = rows[0].split(",")
+    with (out / "real-holdout" / "curve_folds.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert {r["method"] for r in rows} == set(curve["methods"])
     by_fold = {}
-    for line in rows[1:]:
-        cells = dict(zip(header, line.split(","), strict=True))
+    for cells in rows:
         by_fold.setdefault((cells["m"], cells["held_out"]), set()).add(cells["train"])
         n_train = len(cells["train"].split())
         assert n_train == (3 if cells["m"] == "3" else 7)

@@ -4,12 +4,12 @@ Every vendored Franka task of ``tasks`` (the HelloWorld letters, RoboTasks9's op
 scoop; the context is the start position) is learned with one demonstration held out, for each
 demonstration in turn. The tasks of ``context_tasks`` take contexts that determine the path
 (the demonstration's point at phase 0.5, or its start and that point) and run a learning curve
-over m demonstrations (:mod:`.holdout_curve`). For every method (:mod:`.holdout_methods`) and held-out demonstration, on the skill's phase
-grid: per-coordinate coverage of the central band of ``predictive_variance`` at nominal levels
-50-99 % (95 % is the headline), per-step coverage, the negative log predictive density per
-coordinate (Gaussian), the mean path error over the position dimensions, and the scalar
-uncertainty, whose Spearman rank correlation with the error over the folds says whether the
-skill knows when it is wrong.
+over m demonstrations (:mod:`.holdout_curve`). For every method (:mod:`.holdout_methods`) and
+held-out demonstration, on the skill's phase grid: per-coordinate coverage of the central band
+of ``predictive_variance`` at nominal levels 50-99 % (95 % is the headline), per-step coverage,
+the negative log predictive density per coordinate (Gaussian), the mean path error over the
+position dimensions, and the scalar uncertainty, whose Spearman rank correlation with the error
+over the folds says whether the skill knows when it is wrong.
 """
 
 from __future__ import annotations
@@ -88,6 +88,9 @@ def summarize(runs: list[dict], config: dict) -> dict:
 
 def _summarize_start(runs: list[dict], config: dict) -> dict:
     levels = config["levels"]
+    if not runs:                        # only context tasks (``tasks: []``)
+        return {"experiment": config["name"], "seeds": [], "tasks": {}, "overall": {},
+                "targets": {}, "levels": levels, "methods": []}
     at95 = levels.index(0.95)
     names = list(runs[0]["methods"])
     tasks = {run["task"]: {name: _task_summary(run["methods"][name]) for name in names}
@@ -135,8 +138,9 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
                   for name, results in methods.items() for r in results]
     if curve_rows:
         files.append(write_csv(curve_rows, out / "curve_folds.csv"))
-    files.append(save(_calibration_figure(summary), out / "calibration.png"))
-    files.append(save(_error_figure(start), out / "error_vs_uncertainty.png"))
+    if start:
+        files.append(save(_calibration_figure(summary), out / "calibration.png"))
+        files.append(save(_error_figure(start), out / "error_vs_uncertainty.png"))
     return files
 
 
@@ -180,6 +184,8 @@ def _error_figure(runs: list[dict]):
 
 def report(summary: dict, config: dict) -> str:
     """Markdown: coverage, NLPD, error and rank correlation per method; the targets."""
+    if not summary["tasks"]:
+        return report_curve(summary["learning_curve"])
     at95 = summary["levels"].index(0.95)
     names = summary["methods"]
     lines = ["## Calibration on real demonstrations (beyond the thesis)", "",
