@@ -23,10 +23,11 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from teachable.io import load_real_task
 from teachable.promp import ProMPEncoder
 
+from .common import mean_ci
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
-           "m_labels"]
+           "m_labels", "clipped_ci", "summarize_curve", "report_curve"]
 
 #: The phases whose points make up each context mode.
 CONTEXT_MODES = {"start": (0.0,), "mid": (0.5,), "start+mid": (0.0, 0.5)}
@@ -170,8 +171,6 @@ PATH_BASELINES = ("GPR, flat trajectories", "ProMP, through the context")
 
 def clipped_ci(values, quantity: str) -> dict:
     """:func:`.common.mean_ci` with its bounds clipped to the quantity's range."""
-    from .common import mean_ci
-
     low, high = RANGES[quantity]
     entry = mean_ci(values)
     entry.update(low=float(np.clip(entry["low"], low, high)),
