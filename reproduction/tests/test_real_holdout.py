@@ -174,3 +174,4 @@ def test_quick_learning_curve_is_shared_by_every_method(result):
     assert set(entry["targets"]["3"]) == {"coverage95_in_0.90_0.98", "nlpd_below_every_baseline",
                                           "error_within_1.05_of_gpr_and_promp"}
     assert "learning curve" in result["report"]
+    assert (out / "real-holdout" / "learning_curve.png").exists()

@@ -27,7 +27,7 @@ from .common import mean_ci
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
-           "m_labels", "clipped_ci", "summarize_curve", "report_curve"]
+           "m_labels", "clipped_ci", "summarize_curve", "report_curve", "curve_figure"]
 
 #: The phases whose points make up each context mode.
 CONTEXT_MODES = {"start": (0.0,), "mid": (0.5,), "start+mid": (0.0, 0.5)}
@@ -291,5 +291,33 @@ def report_curve(summary: dict) -> str:
             for m, targets in entry["targets"].items():
                 counts.setdefault(m, []).append(all(targets.values()))
     lines += ["Tasks (and modes) meeting all three targets: " + "; ".join(
-        f"m = {m}: {sum(v)} of {len(v)}" for m, v in counts.items()) + ".", ""]
+        f"m = {m}: {sum(v)} of {len(v)}" for m, v in counts.items()) + ".", "",
+              "Figure: `learning_curve.png` (every method against m, per context mode).", ""]
     return "\n".join(lines)
+
+
+def curve_figure(summary: dict):
+    """Coverage, NLPD and path error against m, per context mode, every method (pooled)."""
+    from teachable.plotting import plt
+
+    modes = list(summary["by_mode"])
+    quantities = [("coverage95", "coverage 95 %"), ("nlpd_mean", "mean NLPD"),
+                  ("error", "path error")]
+    figure, axes = plt.subplots(len(modes), 3, figsize=(11, 3.0 * len(modes)), squeeze=False)
+    for row, mode in zip(axes, modes, strict=True):
+        curve = summary["by_mode"][mode]
+        labels = list(curve)
+        for ax, (quantity, title) in zip(row, quantities, strict=True):
+            for i, name in enumerate(summary["methods"]):
+                means = [curve[m][name][quantity]["mean"] for m in labels]
+                ax.plot(labels, means, marker="o", ms=3, color=f"C{i}", label=name,
+                        lw=2 if name == "calibrated" else 1)
+            if quantity == "coverage95":
+                ax.axhspan(0.90, 0.98, color="0.9")
+            else:
+                ax.set_yscale("symlog" if quantity == "nlpd_mean" else "log")
+            ax.set_title(f"{title}, context {mode}", fontsize=9)
+            ax.set_xlabel("m (training demonstrations)", fontsize=8)
+    axes[0, 0].legend(fontsize=6)
+    figure.tight_layout()
+    return figure

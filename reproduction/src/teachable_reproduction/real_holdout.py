@@ -24,7 +24,7 @@ from teachable.plotting import plt, save
 from teachable.promp import ProMPEncoder
 
 from .common import mean_ci, write_csv
-from .holdout_curve import report_curve, run_unit, summarize_curve
+from .holdout_curve import curve_figure, report_curve, run_unit, summarize_curve
 from .holdout_methods import METHODS, TEACHABLE, Fold, method_names, scores
 
 __all__ = ["run_task", "summarize", "write_outputs", "report"]
@@ -138,6 +138,7 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
                   for name, results in methods.items() for r in results]
     if curve_rows:
         files.append(write_csv(curve_rows, out / "curve_folds.csv"))
+        files.append(save(curve_figure(summary["learning_curve"]), out / "learning_curve.png"))
     if start:
         files.append(save(_calibration_figure(summary), out / "calibration.png"))
         files.append(save(_error_figure(start), out / "error_vs_uncertainty.png"))
