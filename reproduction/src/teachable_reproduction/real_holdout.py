@@ -131,7 +131,7 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
     start = [run for run in runs if "curve" not in run]
     rows = [{"task": run["task"], "method": name, **_fold_row(r, at95)}
             for run in start for name, results in run["methods"].items() for r in results]
-    files = [write_csv(rows, out / "folds.csv")]
+    files = [write_csv(rows, out / "folds.csv")] if rows else []
     curve_rows = [{"task": run["task"], "context": run["mode"], "m": m, "method": name,
                    **_fold_row(r, at95), "train": " ".join(map(str, r["train"]))}
                   for run in runs if "curve" in run for m, methods in run["curve"].items()
