@@ -1,20 +1,22 @@
 """Fitting a skill's hyperparameters so that the fit does not collapse, and saying when it does.
 
-:meth:`teachable.Skill.fit_hyperparameters` maximises the log marginal likelihood of the weights
-(thesis §3.1; the matrix-t likelihood with a learned weight covariance). Two things make that fit
-trustworthy on real data, whatever the units:
+:meth:`teachable.Skill.fit_hyperparameters` maximises the isotropic log marginal likelihood of
+the weights (thesis §3.1; the learned covariance's band is then fitted by leave-one-out,
+:mod:`teachable.band_fit`). Two things make that fit trustworthy on real data, whatever the
+units:
 
 * **bounds and starts relative to the data.** A kernel whose bounds are scikit-learn's defaults,
   (1e-5, 1e5) in any units, gets instead length scales within ``[1e-2, 1e2]`` times the spread
   of the contexts, an amplitude within ``[1e-3, 1e3]`` times the weights' variance, the noise
   sigma_s^2 within ``[1e-8, 10]`` times it, and one more start at those data-scaled values
   (spread, variance, a tenth of it for the noise) beside the current hyperparameters. With the
-  learned weight covariance the kernel's amplitude is fixed at one instead: ``B`` carries the
-  scale. Bounds a user chose are kept as they are.
-* **a warning for every hyperparameter that ends at a bound**
-  (:class:`HyperparameterBoundWarning`, naming it): a length scale at its lower bound means the
-  contexts explain nothing and the skill predicts the context-free mean; at its upper bound, that
-  the context is ignored.
+  learned weight covariance the fitted amplitude is then set to one (``B`` carries the scale).
+  Bounds a user chose are kept as they are.
+* **warnings a user can act on** (:class:`HyperparameterBoundWarning`): the thesis' model warns
+  for every hyperparameter that ends at a bound (a length scale at its lower bound: the contexts
+  explain nothing; at its upper bound: the context is ignored); the learned covariance warns once
+  for everything that makes the gate distrust the fit (:func:`warn_untrusted`); both say what to
+  change in Python and on the command line (:data:`ADVICE`).
 
 The observation noise sigma_ProMP^2 is fitted per dimension from the ridge residuals of the
 demonstrations, ``sum |tau_d - Phi w_d|^2 / (m (T - tr H))`` with ``H`` the ridge hat matrix.

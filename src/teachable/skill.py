@@ -446,17 +446,23 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
                             random_state: int | np.random.Generator | None = None, *,
                             fit_promp_noise: bool = True) -> Skill:
-        """Fit the hyperparameters by maximising the log marginal likelihood of all weights
-        (O(m^3) per optimiser step); see :mod:`teachable.hyperparameters`. Returns ``self``.
+        """Fit the hyperparameters by maximising the isotropic log marginal likelihood of all
+        weights (O(m^3) per optimiser step; :mod:`teachable.hyperparameters`), and with the
+        learned covariance the band by exact leave-one-out (:mod:`teachable.band_fit`). Returns
+        ``self``.
 
         The kernel's hyperparameters, and with ``fit_noise`` sigma_s^2 (:attr:`kernel_`,
-        :attr:`noise_`); with ``weight_covariance="learned"`` the matrix-t likelihood and the
-        prior's pseudo-count (:attr:`pseudo_count_`); with ``fit_promp_noise`` sigma_ProMP^2 per
-        dimension from the ridge residuals (:attr:`promp_noise_`). Kernels with scikit-learn's
-        default bounds get bounds and a start relative to the data. Every hyperparameter that
-        ends at a bound raises a :class:`~teachable.hyperparameters.HyperparameterBoundWarning`;
-        one that makes the band untrustworthy is also named in :attr:`untrusted_fit_`, and the
-        safety gate runs nothing at full speed until a fit ends inside its bounds.
+        :attr:`noise_`); with ``fit_promp_noise`` sigma_ProMP^2 per dimension from the ridge
+        residuals (:attr:`promp_noise_`). With ``weight_covariance="learned"`` the amplitude is
+        then one, and the demonstrations held out one at a time choose the prior's pseudo-count
+        (:attr:`pseudo_count_`), the band's scale (:attr:`band_scale_`) and a last choice of the
+        length scales and sigma_s^2. Kernels with scikit-learn's default bounds get bounds and a
+        start relative to the data. What makes the fit untrustworthy is named in
+        :attr:`untrusted_fit_` (a bound that shrinks the band or unties it from the context;
+        with the learned covariance also fewer than ``2 (d + 1)`` demonstrations, or held-out
+        paths that show no use of the context), with a
+        :class:`~teachable.hyperparameters.HyperparameterBoundWarning` that says what to do;
+        the safety gate runs nothing at full speed until a new fit is trusted.
 
         Parameters
         ----------
