@@ -141,3 +141,12 @@ def test_a_learned_band_from_few_items_gives_a_stricter_gate_than_a_gaussian(mon
     monkeypatch.setattr(acceptance, "_degrees_of_freedom", lambda skill: None)
     gaussian = acceptance_threshold(skill, test)
     assert student < gaussian
+
+
+def test_a_fit_that_keeps_the_noise_keeps_it():
+    skill, _ = goal_skill(10)
+    skill.gp.set_hyperparameters(noise=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        skill.fit_hyperparameters(fit_noise=False)
+    assert skill.noise_ == 0.05

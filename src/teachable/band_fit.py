@@ -197,18 +197,19 @@ def _score(skill, held: list):
     return best, squared_errors
 
 
-def _mean_settings(skill) -> list[tuple]:
+def _mean_settings(skill, search_noise: bool) -> list[tuple]:
     """The (kernel, sigma_s^2) the held-out items choose among: the fitted ones, shorter
     length scales and more noise (up to :data:`MAX_SEARCHED` items)."""
     kernel, noise = skill.kernel_, skill.noise_
     if skill.n_demonstrations > MAX_SEARCHED:
         return [(kernel, noise)]
-    levels = (noise, *(level for level in NOISE_LEVELS if not np.isclose(level, noise)))
+    levels = (noise, *(level for level in NOISE_LEVELS
+                       if search_noise and not np.isclose(level, noise)))
     return [(_scaled_length_scales(kernel, factor), level)
             for level in levels for factor in LENGTH_SCALE_FACTORS]
 
 
-def fit_band(skill) -> BandFit:
+def fit_band(skill, search_noise: bool = True) -> BandFit:
     """Choose the band (kappa, gamma) and, among :func:`_mean_settings`, the mean's length
     scales and sigma_s^2 of a learned-covariance skill by exact leave-one-out; measure the
     context's use against the context-free mean (:data:`FLAT_FACTOR`).
@@ -218,6 +219,8 @@ def fit_band(skill) -> BandFit:
     skill : Skill
         With ``weight_covariance="learned"``, at least three demonstrations and the mean's
         hyperparameters (kernel, sigma_s^2, sigma_ProMP^2) already fitted; it is not changed.
+    search_noise : bool
+        Also choose sigma_s^2 (False keeps the skill's, as ``fit_noise=False`` asks).
 
     Returns
     -------
@@ -229,7 +232,7 @@ def fit_band(skill) -> BandFit:
     indices = _held_out(m)
     held = _folds(skill, indices)
     best = None
-    for kernel, noise in _mean_settings(skill):
+    for kernel, noise in _mean_settings(skill, search_noise):
         (value, pseudo_count, scale), squared_errors = _score(skill, _with(held, kernel, noise))
         if best is None or value < best[0]:
             best = (value, pseudo_count, scale, squared_errors, kernel, noise)

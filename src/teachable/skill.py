@@ -482,12 +482,12 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         self._fitted = True
         untrusted = fitted.untrusted
         if self.weight_covariance == "learned":        # the thesis' model warned per bound
-            untrusted += self._fit_band()
+            untrusted += self._fit_band(fit_noise)
             warn_untrusted(untrusted, "Skill.fit_hyperparameters")
         self._untrusted = untrusted
         return self
 
-    def _fit_band(self) -> tuple[str, ...]:
+    def _fit_band(self, fit_noise: bool) -> tuple[str, ...]:
         """kappa and gamma by leave-one-out (:func:`~teachable.band_fit.fit_band`); the
         reasons the gate must not trust the result."""
         m, needed = len(self._demonstrations), minimum_evidence(self.n_context_dims)
@@ -497,7 +497,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         if m < 3:
             self._set_band(self.pseudo_count, 1.0)
             return too_few
-        band = fit_band(self)
+        band = fit_band(self, search_noise=fit_noise)
         self._gp_call(self.gp.set_hyperparameters, band.kernel, band.noise)
         self._set_band(band.pseudo_count, band.band_scale)
         if band.uses_context:
