@@ -390,7 +390,7 @@ def test_the_fit_plan_is_relative_to_the_data_only_for_default_bounds(rng):
     from teachable.hyperparameters import plan_fit
 
     contexts = rng.uniform(0, 300, (10, 2))
-    default = plan_fit(ConstantKernel(1.0) * RBF(np.ones(2)), 1e-4, contexts, 50.0, True, None)
+    default = plan_fit(ConstantKernel(1.0) * RBF(np.ones(2)), 1e-4, contexts, 50.0, True)
     spread = contexts.std(axis=0)
     np.testing.assert_allclose(np.exp(default.bounds[1:3]), np.column_stack(
         [1e-2 * spread, 1e2 * spread]))                       # length scales: the data's scale
@@ -398,7 +398,7 @@ def test_the_fit_plan_is_relative_to_the_data_only_for_default_bounds(rng):
     value, gradient = default.log_prior(np.log([50.0, *spread, 5.0]))
     assert value == 0.0 and np.all(gradient == 0.0)           # centred on the spread
     chosen = plan_fit(ConstantKernel(1.0, (1e-3, 1e3)) * RBF(1.0, (1e-3, 1e3)), 1e-4, contexts,
-                      50.0, True, None)
+                      50.0, True)
     assert chosen.bounds is None and chosen.log_prior is None and chosen.starts == []
 
 

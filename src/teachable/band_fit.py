@@ -185,12 +185,17 @@ def _with(held: list, kernel, noise: float) -> list:
     return held
 
 
+def _squared_errors(truths, means) -> np.ndarray:
+    return (truths - means) ** 2
+
+
 def _score(skill, held: list):
-    """The best (nlpd, kappa, gamma) of these folds, and their squared errors."""
+    """The best (nlpd, kappa, gamma) of these folds, and their squared errors (the mean does
+    not depend on kappa or gamma)."""
     best = None
     for pseudo_count in PSEUDO_COUNTS:
         truths, means, parts, observations = _fold_predictions(skill, held, float(pseudo_count))
-        squared_errors = (truths - means) ** 2
+        squared_errors = _squared_errors(truths, means)
         scale, value = _best_scale(squared_errors, parts, observations)
         if best is None or value < best[0]:
             best = (value, float(pseudo_count), scale)
@@ -198,8 +203,9 @@ def _score(skill, held: list):
 
 
 def _mean_settings(skill, search_noise: bool) -> list[tuple]:
-    """The (kernel, sigma_s^2) the held-out items choose among: the fitted ones, shorter
-    length scales and more noise (up to :data:`MAX_SEARCHED` items)."""
+    """The (kernel, sigma_s^2) the held-out items choose among: the fitted length scales times
+    each of :data:`LENGTH_SCALE_FACTORS`, with the fitted sigma_s^2 and (``search_noise``) each
+    of :data:`NOISE_LEVELS`; only the fitted pair beyond :data:`MAX_SEARCHED` items."""
     kernel, noise = skill.kernel_, skill.noise_
     if skill.n_demonstrations > MAX_SEARCHED:
         return [(kernel, noise)]
@@ -238,6 +244,8 @@ def fit_band(skill, search_noise: bool = True) -> BandFit:
             best = (value, pseudo_count, scale, squared_errors, kernel, noise)
     value, pseudo_count, scale, squared_errors, kernel, noise = best
     flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)     # sigma_s^2 = 1: well posed,
-    _, flat_errors = _score(skill, _with(held, flat, 1.0))      # the mean is exact
+    truths, flat_means, _, _ = _fold_predictions(                 # the mean is exact
+        skill, _with(held, flat, 1.0), pseudo_count)
+    flat_errors = _squared_errors(truths, flat_means)
     ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
     return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)

@@ -31,8 +31,6 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Product
 
-from .gp.regressor import PSEUDO_COUNT_BOUNDS
-
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
            "warn_at_bounds", "warn_untrusted", "untrusted_at_bounds", "SkillFit", "fit_skill"]
 
@@ -105,8 +103,7 @@ def _relative(kernel: Kernel, spread: np.ndarray, variance: float | None) -> tup
 
 
 def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance: float,
-             fit_noise: bool, pseudo_count: float | None, *,
-             fixed_amplitude: bool = False) -> FitPlan:
+             fit_noise: bool, *, fixed_amplitude: bool = False) -> FitPlan:
     """Bounds and starts for a fit (see the module docstring).
 
     Parameters
@@ -120,10 +117,8 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     output_variance : float
         The scale of the weights' variance in the model's units.
     fit_noise : bool
-    pseudo_count : float or None
-        The weight prior's pseudo-count if it is fitted too.
     fixed_amplitude : bool
-        Keep the kernel's amplitude at one (as with the pseudo-count).
+        Keep the kernel's amplitude at one.
     """
     if not _has_default_bounds(kernel):
         return FitPlan(kernel, None, [])
@@ -131,16 +126,12 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     top = float(spread.max()) if spread.size and spread.max() > 0 else 1.0
     spread = np.where(spread > 1e-3 * top, spread, top)
     variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
-    free_amplitude = pseudo_count is None and not fixed_amplitude
-    relative, values = _relative(kernel, spread, variance if free_amplitude else None)
+    relative, values = _relative(kernel, spread, None if fixed_amplitude else variance)
     start = clone(relative).set_params(**values).theta
     bounds = [relative.bounds.reshape(-1, 2)]
     if fit_noise:
         bounds.append(np.log([[NOISE_RANGE[0] * variance, NOISE_RANGE[1] * variance]]))
         start = np.append(start, np.log(0.1 * variance))
-    if pseudo_count is not None:
-        bounds.append(np.log([PSEUDO_COUNT_BOUNDS]))
-        start = np.append(start, np.log(pseudo_count))
     return FitPlan(relative, np.vstack(bounds), [start],
                    _length_scale_prior(relative, spread, len(start)))
 
@@ -247,8 +238,6 @@ class SkillFit:
 
     Attributes
     ----------
-    pseudo_count : float or None
-        The learned covariance's kappa (None for the thesis' model).
     promp_noise : ndarray of shape (n_dims,), or None
         sigma_ProMP,d^2 in the model's units (None if not fitted).
     warnings : list of str
@@ -257,7 +246,6 @@ class SkillFit:
         Why the gate must not trust this fit (:func:`untrusted_at_bounds`; empty: it may).
     """
 
-    pseudo_count: float | None
     promp_noise: np.ndarray | None
     warnings: list
     untrusted: tuple = ()
@@ -282,7 +270,7 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
     X = gp.X_ if gp.input_scale_ is None else gp.X_ / gp.input_scale_
     variance = float(np.mean(gp.centred_outputs() ** 2))
     fixed_amplitude = learned and not fit_noise
-    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise, None,
+    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise,
                     fixed_amplitude=fixed_amplitude)
     if plan.kernel is not gp.kernel_:   # data-relative bounds: the GP must fit with them
         gp.set_hyperparameters(kernel=plan.kernel)
@@ -302,7 +290,7 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
             skill.ridge) / scale ** 2, 1e-12)
     at_bounds = result.at_bounds()
     messages = [] if learned else warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
-    return SkillFit(None, promp_noise, messages, untrusted_at_bounds(at_bounds))
+    return SkillFit(promp_noise, messages, untrusted_at_bounds(at_bounds))
 
 
 def _unit_amplitude(gp) -> None:
