@@ -154,6 +154,15 @@ def mean_ci(values, confidence: float = 0.95) -> dict[str, float]:
     return {"mean": mean, "low": mean - half, "high": mean + half, "n": n}
 
 
+def clipped_mean_ci(values, low: float = -np.inf, high: float = np.inf) -> dict[str, float]:
+    """:func:`mean_ci` with its interval clipped to the quantity's range ``[low, high]`` (a
+    t-interval over few seeds can reach past what a rate or an error can be)."""
+    entry = mean_ci(values)
+    entry.update(low=float(np.clip(entry["low"], low, high)),
+                 high=float(np.clip(entry["high"], low, high)))
+    return entry
+
+
 def pad(series: Sequence[float], length: int) -> list[float]:
     """Extend a per-iteration series to ``length`` with its last value (a run that stopped keeps
     its final model)."""

@@ -32,7 +32,7 @@ from teachable.skill import Skill
 from teachable.teaching import AcceptanceTest, acceptance_threshold
 from teachable.teaching.gate import Gate
 
-from .common import mean_ci, seed_rng, write_csv
+from .common import clipped_mean_ci, seed_rng, write_csv
 
 __all__ = ["ReachTeacher", "run_seed", "summarize", "write_outputs", "report"]
 
@@ -206,34 +206,21 @@ def run_seed(config: dict, seed: int) -> dict:
             "runs": [_one_m(config, seed, m, grid, ideal) for m in config["ms"]]}
 
 
-def _rate_ci(values) -> dict:
-    """:func:`mean_ci` of a rate, its interval clipped to [0, 1]."""
-    ci = mean_ci(values)
-    return {**ci, "low": max(0.0, ci["low"]), "high": min(1.0, ci["high"])}
-
-
-def _positive_ci(values) -> dict:
-    """:func:`mean_ci` of a quantity that cannot be negative, its interval clipped at 0."""
-    ci = mean_ci(values)
-    return {**ci, "low": max(0.0, ci["low"])}
-
-
 def _method_summary(entries: list[dict], gated: bool) -> dict:
     rmse = [float(np.median(e["rmse"])) for e in entries]
-    out = {"path_rmse": _positive_ci(rmse)}
+    out = {"path_rmse": clipped_mean_ci(rmse, 0.0)}
     if gated:
         certain = [np.asarray(e["certain"]) for e in entries]
         failed = [np.asarray(e["failed"]) for e in entries]
         n_certain = int(sum(c.sum() for c in certain))
         n_false = int(sum((c & f).sum() for c, f in zip(certain, failed, strict=True)))
-        certified = _positive_ci([c.sum() for c in certain])
-        certified["high"] = min(certified["high"], float(len(certain[0])))
+        certified = clipped_mean_ci([c.sum() for c in certain], 0.0, float(len(certain[0])))
         out.update(certified=certified, n_certain=n_certain,
                    n_false=n_false,
                    false_certainty=n_false / n_certain if n_certain else None,
-                   false_certainty_per_seed=_rate_ci(
+                   false_certainty_per_seed=clipped_mean_ci(
                        [(c & f).sum() / c.sum() if c.sum() else np.nan
-                        for c, f in zip(certain, failed, strict=True)]),
+                        for c, f in zip(certain, failed, strict=True)], 0.0, 1.0),
                    untrusted=int(sum(e["untrusted"] for e in entries)),
                    fits_warned=int(sum(e["warnings"] > 0 for e in entries)))
     return out
@@ -242,7 +229,8 @@ def _method_summary(entries: list[dict], gated: bool) -> dict:
 def summarize(runs: list[dict], config: dict) -> dict:
     summary = {"experiment": config["name"], "seeds": [r["seed"] for r in runs],
                "n_goals": len(grid_goals(config)),
-               "teacher_floor": _rate_ci([r["teacher_floor"] for r in runs]), "by_m": {}}
+               "teacher_floor": clipped_mean_ci([r["teacher_floor"] for r in runs], 0.0, 1.0),
+               "by_m": {}}
     for index, m in enumerate(config["ms"]):
         entries = [r["runs"][index] for r in runs]
         methods = {}

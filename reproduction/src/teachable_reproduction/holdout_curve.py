@@ -23,7 +23,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from teachable.io import load_real_task
 from teachable.promp import ProMPEncoder
 
-from .common import mean_ci
+from .common import clipped_mean_ci
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
@@ -170,12 +170,8 @@ PATH_BASELINES = ("GPR, flat trajectories", "ProMP, through the context")
 
 
 def clipped_ci(values, quantity: str) -> dict:
-    """:func:`.common.mean_ci` with its bounds clipped to the quantity's range."""
-    low, high = RANGES[quantity]
-    entry = mean_ci(values)
-    entry.update(low=float(np.clip(entry["low"], low, high)),
-                 high=float(np.clip(entry["high"], low, high)))
-    return entry
+    """:func:`.common.clipped_mean_ci` within the quantity's range (:data:`RANGES`)."""
+    return clipped_mean_ci(values, *RANGES[quantity])
 
 
 def _fold_values(rows: list[dict], at95: int) -> dict[str, list[float]]:
