@@ -41,6 +41,7 @@ import time
 from pathlib import Path
 
 import httpx
+from _results import publish
 
 BODY_BYTES = 1 << 20
 N_KEYS = 90_000
@@ -181,12 +182,7 @@ def report(result: dict, out: Path | None) -> None:
         f"{result['attack_statuses']}.", "",
         f"Machine: {result['machine']}, Python {result['python']}.",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
-        (out / "results.md").write_text(text + "\n")
+    publish(result, lines, out)
 
 
 if __name__ == "__main__":

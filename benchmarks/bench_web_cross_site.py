@@ -6,7 +6,6 @@ Run it through ``bench_web_amplification.py`` (which starts the server); see its
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import statistics
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from _results import publish
 
 #: What a browser sends with an ``<img src=...>`` of another site.
 CROSS_SITE = {"Sec-Fetch-Site": "cross-site", "Sec-Fetch-Mode": "no-cors",
@@ -150,9 +150,4 @@ def report_cross_site(result: dict, out: Path | None) -> None:
                   f"unmarked / idle: {result['ratio_unmarked']:.2f}. 5xx: "
                   f"{result['server_errors']}.", "",
               f"Machine: {result['machine']}, Python {result['python']}."]
-    text = "\n".join(lines)
-    print(text)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "cross_site.json").write_text(json.dumps(result, indent=2) + "\n")
-        (out / "cross_site.md").write_text(text + "\n")
+    publish(result, lines, out, stem="cross_site")

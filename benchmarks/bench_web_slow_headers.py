@@ -16,7 +16,6 @@ Not a test: nothing here runs in the suite.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
@@ -31,6 +30,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
+from _results import publish
 
 OPEN_FILES = 128
 
@@ -159,12 +159,7 @@ def report(result: dict, out: Path | None) -> None:
         f"{result['slow_sockets_refused']} could not be opened.", "",
         f"Machine: {result['machine']}, Python {result['python']}.",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
-        (out / "results.md").write_text(text + "\n")
+    publish(result, lines, out)
 
 
 if __name__ == "__main__":
