@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validation import check_context, check_index, check_noise_scale, check_trajectory
+from .context_points import check_context_fits
 from .gp.candidates import CandidateSet
 from .gp.solver import NotPositiveDefiniteError
 from .normalization import estimate_standardization
@@ -75,9 +76,7 @@ class DemonstrationsMixin:
                 and self._n_columns(trajectory.shape[1]) != len(self.dim_names)):
             raise ValueError(f"Expected trajectory with {len(self.dim_names)} dims (dim_names "
                              f"{list(self.dim_names)}), got {trajectory.shape}")
-        if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
-            raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
-                             f"(context_phase: it is a position), got {context.shape}")
+        check_context_fits(self.context_phase, context.shape[0], trajectory.shape[1])
         with np.errstate(over="ignore", invalid="ignore"):
             on_phase = self.encoder.to_phase(trajectory, times)
             weights = self.encoder.encode_on_phase(on_phase)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import check_contexts
+from .context_points import exact_gain
 from .gp.candidates import CandidateSet
 from .promp import mean_step_std
 
@@ -56,7 +57,8 @@ class ManyContextsMixin:
 
     def through_contexts(self, contexts, weights: np.ndarray) -> np.ndarray:
         """Mean weights moved to pass through their contexts at ``context_phase`` (the exact
-        via-point of :meth:`Prediction.condition`; unchanged without ``context_phase``).
+        via-points of :meth:`Prediction.condition`, :mod:`teachable.context_points`;
+        unchanged without ``context_phase``).
 
         The weight covariance of every context is ``s^2(c) B`` with one ``B``, so the via-point's
         gain ``B H^T (H B H^T)^-1`` is the same for every context: K contexts cost one gain and
@@ -77,7 +79,7 @@ class ManyContextsMixin:
         contexts = check_contexts(contexts, self.n_context_dims)
         K, n_basis, D = weights.shape
         reference = self._unconditioned_prediction(self._demonstrations[0].context)
-        H, gain = reference.exact_via_point_gain(self.context_phase, range(contexts.shape[1]))
+        H, gain = exact_gain(reference, self.context_phase, contexts.shape[1])
         flat = weights.reshape(K, n_basis * D)
         flat = flat + (contexts - flat @ H.T) @ gain.T
         return flat.reshape(K, n_basis, D)

@@ -213,16 +213,21 @@ class Prediction:
         return self._with_weights(weight_mean, covariance,
                                   self.via_points + ((phase, tuple(dims), position, noise),))
 
-    def exact_via_point_gain(self, phase: float, dims) -> tuple[np.ndarray, np.ndarray]:
+    def exact_via_point_gain(self, phase, dims) -> tuple[np.ndarray, np.ndarray]:
         """``H`` (d, P) and the gain ``Sigma_p H^T (H Sigma_p H^T)^+`` (P, d) of an exact
         via-point of dimensions ``dims`` at ``phase``: :meth:`condition` moves the weights by
         ``gain (position - H w)``. ``Sigma_p`` is ``(s^2 + sigma_s^2) B``, so the gain depends
-        on ``B`` alone and serves every context of a skill (:meth:`Skill.through_contexts`)."""
-        phase = check_unit_interval(phase, "phase")
+        on ``B`` alone and serves every context of a skill (:meth:`Skill.through_contexts`).
+
+        ``phase`` may be a sequence of phases: the joint gain of exact via-points of ``dims``
+        at each (the rows of ``H`` phase after phase, ``d = len(phases) len(dims)``), which
+        equals conditioning on them one after the other."""
+        phases = [check_unit_interval(p, "phase") for p in np.atleast_1d(phase).tolist()]
         dims = _check_dims(dims, self.n_dims)
-        H = self._via_point_rows(phase, dims)
-        zeros = np.zeros(len(dims))
-        gain, _ = _gaussian_update(self.predictive_weight_covariance, H, zeros, zeros, phase)
+        H = np.vstack([self._via_point_rows(p, dims) for p in phases])
+        zeros = np.zeros(H.shape[0])
+        gain, _ = _gaussian_update(self.predictive_weight_covariance, H, zeros, zeros,
+                                   phases[0])
         return H, gain
 
     def _via_point_rows(self, phase: float, dims: list[int]) -> np.ndarray:

@@ -29,11 +29,11 @@ from ._validation import (
     check_nonnegative,
     check_positive,
     check_random_state,
-    check_unit_interval,
 )
 from .band_fit import fit_band, minimum_evidence
 from .bands import Bands, compute_bands
 from .basis import default_width
+from .context_points import check_context_phase, condition_on_context
 from .demonstrations import Demonstration, DemonstrationsMixin
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
@@ -100,10 +100,12 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         Standardize contexts and trajectories internally (:mod:`teachable.normalization`), so
         that the defaults serve any units; predictions, bands and uncertainty stay in data
         units. Every edit then refactors (O(m^3)): the standardization follows the data.
-    context_phase : float, optional
+    context_phase : float or sequence of float, optional
         The context is the position at this phase (1: the goal, 0: the start) of the first
         ``n_context_dims`` trajectory dimensions: predictions are conditioned to pass through
         it (:meth:`Prediction.condition`), so they head for their goal however uncertain.
+        Several phases: the context is the points at those phases one after the other
+        (:mod:`teachable.context_points`), e.g. ``(0.0, 0.5)`` for a start and a via-point.
     pseudo_count : float
         kappa of the learned covariance's prior until :meth:`fit_hyperparameters` fits it.
     dim_names : sequence of str, optional
@@ -156,8 +158,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         if not isinstance(normalize, (bool, np.bool_)):
             raise ValueError(f"Expected normalize to be True or False, got {normalize!r}")
         self.normalize = bool(normalize)
-        self.context_phase = (None if context_phase is None
-                              else check_unit_interval(context_phase, "context_phase"))
+        self.context_phase = check_context_phase(context_phase)
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
         self.dim_names = check_dim_names(dim_names, self._frame.n_columns or self._n_dims)
         self._pseudo_count = self.pseudo_count
@@ -364,8 +365,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         context = check_context(context, self.n_context_dims)
         prediction = self._unconditioned_prediction(context)
         if self.context_phase is not None and self._demonstrations:
-            prediction = prediction.condition(self.context_phase, context,
-                                              dims=list(range(context.shape[0])))
+            prediction = condition_on_context(prediction, self.context_phase, context)
         return prediction
 
     def _unconditioned_prediction(self, context: np.ndarray) -> Prediction:

@@ -145,12 +145,11 @@ def calibrated_start(fold: Fold) -> Answer:
 
 
 def calibrated_through_context(fold: Fold) -> Answer:
-    """The calibrated skill whose prediction passes through its context's points: one point is
-    the skill's ``context_phase``, several are conditioned on one after the other."""
-    if len(fold.via_phases) == 1:
-        return _skill_answer(fold, weight_covariance="learned", normalize=True,
-                             context_phase=fold.via_phases[0])
-    return calibrated_start(fold)
+    """The calibrated skill whose prediction passes through its context's points: the skill's
+    ``context_phase`` is their phases, so its leave-one-out fit scores the band it gives."""
+    phases = fold.via_phases
+    return _skill_answer(fold, weight_covariance="learned", normalize=True,
+                         context_phase=phases[0] if len(phases) == 1 else tuple(phases))
 
 
 def context_free_mean(fold: Fold) -> Answer:
