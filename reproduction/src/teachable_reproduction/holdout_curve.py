@@ -272,7 +272,7 @@ def report_curve(summary: dict) -> str:
              "its start and that point (`start+mid`); positions only. For m below all, each "
              "fold trains on a seeded random subset of m of the other demonstrations, the "
              "same for every method. The calibrated skill passes through the context's points "
-             "(`context_phase=0.5`, or `Prediction.condition` at both), the ProMP of "
+             "(`context_phase=0.5`, or `(0.0, 0.5)`: its fit scores the band it gives), the ProMP of "
              "`movement_primitives` is conditioned on them, scikit-learn's GPR on flattened "
              "trajectories starts its length scales at the contexts' spread. R^2: leave-one-"
              "out, of the scores on the first three principal directions of the ProMP weights "
