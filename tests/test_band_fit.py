@@ -150,3 +150,30 @@ def test_a_fit_that_keeps_the_noise_keeps_it():
         warnings.simplefilter("ignore", HyperparameterBoundWarning)
         skill.fit_hyperparameters(fit_noise=False)
     assert skill.noise_ == 0.05
+
+
+def test_the_context_use_ratio_is_the_held_out_error_of_the_chosen_band_recomputed():
+    """Recomputed fold by fold from scratch (a copy without the item, the chosen kernel,
+    sigma_s^2 and kappa; through the goal with context_phase, whose gain depends on kappa):
+    the ratio fit_band reports is the one of the band it chose."""
+    import copy
+
+    from teachable.band_fit import FLAT_FACTOR, _scaled_length_scales
+
+    skill, _ = goal_skill(9, seed=3, context_phase=1.0)
+    skill, _ = fitted(skill)
+    band = fit_band(skill)
+
+    def held_out_error(kernel, noise) -> float:
+        total = 0.0
+        for index, item in enumerate(skill.demonstrations):
+            fold = copy.deepcopy(skill)
+            fold.remove_demonstration(index)
+            fold.gp.set_hyperparameters(kernel=kernel, noise=noise)
+            fold._set_band(band.pseudo_count, 1.0)
+            total += np.sum((fold.predict_model(item.context).mean - item.trajectory) ** 2)
+        return total
+
+    flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)
+    expected = held_out_error(band.kernel, band.noise) / held_out_error(flat, 1.0)
+    assert band.error_ratio == pytest.approx(expected, rel=1e-9)

@@ -190,16 +190,16 @@ def _squared_errors(truths, means) -> np.ndarray:
 
 
 def _score(skill, held: list):
-    """The best (nlpd, kappa, gamma) of these folds, and their squared errors (the mean does
-    not depend on kappa or gamma)."""
+    """The best (nlpd, kappa, gamma) of these folds, and their squared errors there (with
+    ``context_phase`` the mean depends on kappa: the via-point's gain follows E[B | Y])."""
     best = None
     for pseudo_count in PSEUDO_COUNTS:
         truths, means, parts, observations = _fold_predictions(skill, held, float(pseudo_count))
         squared_errors = _squared_errors(truths, means)
         scale, value = _best_scale(squared_errors, parts, observations)
-        if best is None or value < best[0]:
-            best = (value, float(pseudo_count), scale)
-    return best, squared_errors
+        if best is None or value < best[0][0]:
+            best = ((value, float(pseudo_count), scale), squared_errors)
+    return best
 
 
 def _mean_settings(skill, search_noise: bool) -> list[tuple]:
