@@ -50,7 +50,7 @@ class Bands:
         The weights' covariance per unit of ``s^2`` in data units.
     quadratic : ndarray, shape (n_steps, n_dims)
         ``phi_t^T scaled_dd phi_t``.
-    observation : ndarray, shape (n_dims,)
+    promp_noise : ndarray, shape (n_dims,)
         sigma_ProMP,d^2 in data units.
     levels, level_weights : ndarray, shape (L,)
         The distinct ``a_t`` and their shares of the steps.
@@ -61,7 +61,7 @@ class Bands:
     B: np.ndarray
     scaled: np.ndarray
     quadratic: np.ndarray
-    observation: np.ndarray
+    promp_noise: np.ndarray
     levels: np.ndarray
     level_weights: np.ndarray
     constant: float
@@ -97,10 +97,10 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
     factor = band_scale * spread_factor(m, weight_covariance)
     scaled = factor * B * scale[:, None] * scale[None, :]
     quadratic = np.maximum(_step_quadratic(basis, scaled, n_dims), 0.0)
-    observation = promp_noise * data_scale ** 2
+    promp_noise_data = promp_noise * data_scale ** 2
     totals = quadratic.sum(axis=1)
     # Steps with equal a_t (to 1e-12) are scored once, weighted by how many they are.
     _, group, counts = np.unique(np.round(totals, 12), return_inverse=True, return_counts=True)
     levels = np.bincount(group, weights=totals) / counts
-    return Bands(B, scaled, quadratic, observation, levels, counts / n_steps,
-                 float(observation.sum()))
+    return Bands(B, scaled, quadratic, promp_noise_data, levels, counts / n_steps,
+                 float(promp_noise_data.sum()))

@@ -1,9 +1,12 @@
 """A skill's training items and their exact edits (thesis §3.1 and §3.4, refinement).
 
-:class:`DemonstrationsMixin` holds the part of :class:`teachable.Skill` that adds, replaces and
-removes demonstrations: each one is resampled onto the phase, encoded as ridge weights and handed
-to the GP, in O(m^2) (O(m) when a candidate set holds the context's solve); with
-``normalize=True`` the standardization follows the data and the GP is refitted.
+:class:`TrainingSet` is the collaborator of :class:`teachable.Skill` that owns its items
+(:class:`Demonstration`: context, path on the phase grid, ProMP weights, noise scale), the
+trajectories' dimensions and the standardization: it encodes a path as ridge weights and adds,
+replaces and removes items in the GP exactly, in O(m^2) (O(m) when a candidate set holds the
+context's solve); with ``normalize=True`` the standardization follows the data and the GP is
+refitted. The skill checks a path against its own settings (space, dimension names,
+``context_phase``) before it hands it over.
 """
 
 from __future__ import annotations
@@ -14,10 +17,12 @@ import numpy as np
 
 from ._validation import check_context, check_index, check_noise_scale, check_trajectory
 from .gp.candidates import CandidateSet
+from .gp.regressor import SharedKernelGP
 from .gp.solver import NotPositiveDefiniteError
-from .normalization import estimate_standardization
+from .normalization import Standardization, estimate_standardization
+from .promp import ProMPEncoder
 
-__all__ = ["Demonstration", "DemonstrationsMixin", "MAX_WEIGHT"]
+__all__ = ["Demonstration", "TrainingSet", "MAX_WEIGHT", "call_gp"]
 
 #: Largest magnitude of a ProMP weight (data units) a skill accepts: the GP and the learned
 #: weight covariance form sums of the weights' squares, which must stay finite.
@@ -58,24 +63,90 @@ def _check_encodable(on_phase: np.ndarray, weights: np.ndarray) -> None:
                      f"|sample| {float(np.max(np.abs(on_phase))):g})")
 
 
-class DemonstrationsMixin:
-    """Adding, replacing and removing a :class:`teachable.Skill`'s demonstrations (the skill
-    provides ``encoder``, ``gp``, ``normalize``, ``context_phase``, ``dim_names``,
-    ``_n_dims``, ``_demonstrations`` and ``_standardization``)."""
+def call_gp(gp: SharedKernelGP, method, *args) -> None:
+    """``method(*args)`` of ``gp``; a kernel matrix that is not positive definite is re-raised
+    with the hyperparameters in use (the GP is unchanged: its edits roll back)."""
+    try:
+        method(*args)
+    except NotPositiveDefiniteError as error:
+        raise NotPositiveDefiniteError(
+            f"{error}. The skill is unchanged (noise_={gp.noise_:g}, "
+            f"kernel_={gp.kernel_}).") from None
 
-    def _make_demonstration(self, context, trajectory, times,
-                            noise_scale: float = 1.0) -> Demonstration:
-        context = check_context(context, self.n_context_dims)
-        trajectory = self._encode_space(trajectory)
-        trajectory = check_trajectory(trajectory, self._n_dims if self._demonstrations else None)
-        if self._n_dims is not None and trajectory.shape[1] != self._n_dims:
-            raise ValueError(f"Expected trajectory with shape (n_steps, {self._n_dims}), "
+
+class TrainingSet:
+    """A skill's training items, in index order, and their exact edits of its GP.
+
+    Parameters
+    ----------
+    encoder : ProMPEncoder
+        Resamples paths onto the phase grid and encodes them as weights (n_basis, n_dims).
+    gp : SharedKernelGP
+        The GP whose data the items are (contexts -> flattened weights, model units).
+    normalize : bool
+        Standardize contexts and weights (:mod:`teachable.normalization`); every edit then
+        refits the GP.
+    n_dims : int, optional
+        The trajectories' dimensions D if known before the first item.
+    n_columns : int or None
+        Columns of a path in the skill's space (a pose skill's 7 or 8; None: the model's D).
+    dim_names : tuple of str, optional
+        The names of those columns, if given.
+    context_phase : float, optional
+        Where the path passes through its context (which must then fit in its dimensions).
+
+    Attributes
+    ----------
+    n_dims : int or None
+        D (None until known); set by the first item.
+    standardization : Standardization or None
+        The standardization in use (``normalize=True`` with items), else None.
+    """
+
+    def __init__(self, encoder: ProMPEncoder, gp: SharedKernelGP, normalize: bool,
+                 n_dims: int | None = None, n_columns: int | None = None,
+                 dim_names: tuple[str, ...] | None = None,
+                 context_phase: float | None = None) -> None:
+        self.encoder, self.gp, self.normalize = encoder, gp, normalize
+        self.n_dims = n_dims
+        self._n_columns, self._dim_names = n_columns, dim_names
+        self._context_phase = context_phase
+        self.standardization: Standardization | None = None
+        self._items: list[Demonstration] = []
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, index: int) -> Demonstration:
+        return self._items[index]
+
+    @property
+    def items(self) -> tuple[Demonstration, ...]:
+        """The items, in index order."""
+        return tuple(self._items)
+
+    @property
+    def contexts(self) -> np.ndarray:
+        """Their contexts, shape (m, n_context_dims) (empty (0, 0) before any)."""
+        if not self._items:
+            return np.zeros((0, 0))
+        return np.array([d.context for d in self._items])
+
+    def make(self, context: np.ndarray, trajectory, times,
+             noise_scale: float = 1.0) -> Demonstration:
+        """The item of a checked context and a path in model coordinates (checked here against
+        D, the dimension names and ``context_phase``): the path resampled onto the phase grid
+        and its ridge weights, all read-only."""
+        n_dims = self.n_dims
+        trajectory = check_trajectory(trajectory, n_dims if self._items else None)
+        if n_dims is not None and trajectory.shape[1] != n_dims:
+            raise ValueError(f"Expected trajectory with shape (n_steps, {n_dims}), "
                              f"got {trajectory.shape}")
-        if (self.dim_names is not None
-                and self._n_columns(trajectory.shape[1]) != len(self.dim_names)):
-            raise ValueError(f"Expected trajectory with {len(self.dim_names)} dims (dim_names "
-                             f"{list(self.dim_names)}), got {trajectory.shape}")
-        if self.context_phase is not None and context.shape[0] > trajectory.shape[1]:
+        names = self._dim_names
+        if names is not None and (self._n_columns or trajectory.shape[1]) != len(names):
+            raise ValueError(f"Expected trajectory with {len(names)} dims (dim_names "
+                             f"{list(names)}), got {trajectory.shape}")
+        if self._context_phase is not None and context.shape[0] > trajectory.shape[1]:
             raise ValueError(f"Expected a context of at most {trajectory.shape[1]} dimensions "
                              f"(context_phase: it is a position), got {context.shape}")
         with np.errstate(over="ignore", invalid="ignore"):
@@ -86,17 +157,54 @@ class DemonstrationsMixin:
             array.flags.writeable = False
         return Demonstration(context, on_phase, weights, check_noise_scale(noise_scale))
 
-    def _outputs(self, weights: np.ndarray) -> np.ndarray:
-        """The GP's outputs of data-unit weights (n_basis, n_dims): flattened model units."""
-        if self._standardization is None:
-            return weights.ravel()
-        return self._standardization.to_model(weights).ravel()
+    def add(self, demonstration: Demonstration, candidates: CandidateSet | None = None) -> int:
+        """Append ``demonstration`` (O(m^2); O(m) with a ``candidates`` set that holds its
+        context); returns its index."""
+        if self.normalize:
+            self._restandardize([*self._items, demonstration])
+        else:
+            call_gp(self.gp, self.gp.add, demonstration.context,
+                    demonstration.weights.ravel(),
+                    self._held_factor_row(demonstration.context, candidates),
+                    demonstration.noise_scale)
+        self._items.append(demonstration)
+        self.n_dims = demonstration.trajectory.shape[1]
+        return len(self._items) - 1
+
+    def replace(self, index: int, demonstration: Demonstration) -> None:
+        """Put ``demonstration`` in place of item ``index`` (checked), exactly, in O(m^2)."""
+        if self.normalize:
+            updated = list(self._items)
+            updated[index] = demonstration
+            self._restandardize(updated)
+        else:
+            call_gp(self.gp, self.gp.replace, index, demonstration.context,
+                    demonstration.weights.ravel(), demonstration.noise_scale)
+        self._items[index] = demonstration
+
+    def remove(self, index: int) -> Demonstration:
+        """Remove item ``index`` and return it; later indices shift down by one."""
+        index = check_index(index, len(self._items))
+        if self.normalize:
+            self._restandardize(self._items[:index] + self._items[index + 1:])
+        else:
+            self.gp.remove(index)
+        return self._items.pop(index)
+
+    def find(self, context, tolerance: float = 1e-9) -> int | None:
+        """Index of the item whose context is within ``tolerance``, or None."""
+        if not self._items:
+            return None
+        context = check_context(context, self.gp.X_.shape[1])
+        distances = np.linalg.norm(self.contexts - context[None, :], axis=1)
+        best = int(np.argmin(distances))
+        return best if distances[best] <= tolerance else None
 
     def _restandardize(self, demonstrations: list[Demonstration]) -> None:
         """Refit the GP on ``demonstrations`` with their standardization (normalize=True);
-        the skill is unchanged if the kernel matrix is not positive definite."""
+        nothing changes if the kernel matrix is not positive definite."""
         if not demonstrations:
-            self._standardization = None
+            self.standardization = None
             self.gp.set_hyperparameters(input_scale=None)
             self.gp.fit(np.zeros((0, 1)), np.zeros((0, 1)))
             return
@@ -104,124 +212,28 @@ class DemonstrationsMixin:
         with np.errstate(over="ignore", invalid="ignore"):
             standardization = estimate_standardization(
                 contexts, np.array([d.trajectory for d in demonstrations]),
-                self.encoder.encode_on_phase(np.ones((self.n_steps, 1)))[:, 0])
+                self.encoder.encode_on_phase(np.ones((self.encoder.n_steps, 1)))[:, 0])
             Y = np.array([standardization.to_model(d.weights).ravel() for d in demonstrations])
         if not (np.all(np.isfinite(Y)) and np.all(np.isfinite(standardization.context_scale))
                 and np.all(np.abs(Y) <= MAX_WEIGHT)):
             raise ValueError("Expected demonstrations the skill can standardize with finite "
                              "values (normalize=True), got contexts or trajectories so large "
                              "that their spread overflows; the skill is unchanged")
-        old_standardization, old_scale = self._standardization, self.gp.input_scale_
-        self._standardization = standardization
+        old_standardization, old_scale = self.standardization, self.gp.input_scale_
+        self.standardization = standardization
         scales = np.array([d.noise_scale for d in demonstrations])
         try:
             self.gp.set_hyperparameters(input_scale=standardization.context_scale)
-            self._gp_call(self.gp.fit, contexts, Y, scales)
+            call_gp(self.gp, self.gp.fit, contexts, Y, scales)
         except NotPositiveDefiniteError:
-            self._standardization = old_standardization
+            self.standardization = old_standardization
             self.gp.set_hyperparameters(input_scale=old_scale)
             raise
 
-    def add_demonstration(self, context, trajectory, times=None, *,
-                          candidates: CandidateSet | None = None,
-                          noise_scale: float = 1.0) -> int:
-        """Add a demonstration; O(m^2) (one new row of the Cholesky factor).
-
-        Parameters
-        ----------
-        context : array-like, shape (n_context_dims,)
-            E.g. the goal position the demonstration reaches.
-        trajectory : array-like, shape (n_samples, n_dims)
-            The recorded samples, any number >= 2; resampled onto ``n_steps`` phase values.
-        times : array-like, shape (n_samples,), optional
-            Time stamps of the samples (default: equally spaced).
-        candidates : CandidateSet, optional
-            A candidate set of this skill (from :meth:`candidate_set`) that holds ``context``
-            among its candidates, e.g. the set a request was chosen from: the new factor row
-            is then read from its solves, O(m) instead of O(m^2). Ignored if it does not hold
-            the context.
-        noise_scale : float
-            This item's multiplier of sigma_s^2 (> 0): a self-explored sample can be given a
-            larger noise than a human demonstration so that it counts for less (exact; only
-            its diagonal entry of the kernel matrix changes, still O(m^2)).
-
-        Returns
-        -------
-        index : int
-            Position of the demonstration (indices shift down when an earlier one is removed).
-        """
-        demonstration = self._make_demonstration(context, trajectory, times, noise_scale)
-        if self.normalize:
-            self._restandardize([*self._demonstrations, demonstration])
-        else:
-            self._gp_call(self.gp.add, demonstration.context, demonstration.weights.ravel(),
-                          self._held_factor_row(demonstration.context, candidates),
-                          demonstration.noise_scale)
-        self._demonstrations.append(demonstration)
-        self._n_dims = demonstration.trajectory.shape[1]
-        return len(self._demonstrations) - 1
-
-    def replace_demonstration(self, index: int, trajectory, context=None, times=None, *,
-                              noise_scale: float | None = None) -> None:
-        """Replace demonstration ``index`` (thesis §3.4, refinement), exactly, in O(m^2).
-
-        Parameters
-        ----------
-        index : int
-        trajectory : array-like, shape (n_samples, n_dims)
-            The corrected trajectory.
-        context : array-like, shape (n_context_dims,), optional
-            A new context (e.g. where the corrected movement really ended); default: keep it.
-        times : array-like, shape (n_samples,), optional
-        noise_scale : float, optional
-            The item's new multiplier of sigma_s^2 (a human correction of an explored sample:
-            1); default: keep it.
-        """
-        index = check_index(index, len(self._demonstrations))
-        old = self._demonstrations[index]
-        if context is None:
-            context = old.context
-        demonstration = self._make_demonstration(
-            context, trajectory, times, old.noise_scale if noise_scale is None else noise_scale)
-        if self.normalize:
-            updated = list(self._demonstrations)
-            updated[index] = demonstration
-            self._restandardize(updated)
-        else:
-            self._gp_call(self.gp.replace, index, demonstration.context,
-                          demonstration.weights.ravel(), demonstration.noise_scale)
-        self._demonstrations[index] = demonstration
-
-    def remove_demonstration(self, index: int) -> Demonstration:
-        """Remove demonstration ``index`` and return it; later indices shift down by one."""
-        index = check_index(index, len(self._demonstrations))
-        if self.normalize:
-            self._restandardize(self._demonstrations[:index] + self._demonstrations[index + 1:])
-        else:
-            self.gp.remove(index)
-        return self._demonstrations.pop(index)
-
-    def find_demonstration(self, context, tolerance: float = 1e-9) -> int | None:
-        """Index of the demonstration whose context is within ``tolerance``, or None."""
-        if not self._demonstrations:
-            return None
-        context = check_context(context, self.n_context_dims)
-        distances = np.linalg.norm(self.contexts - context[None, :], axis=1)
-        best = int(np.argmin(distances))
-        return best if distances[best] <= tolerance else None
-
-    def _gp_call(self, method, *args) -> None:
-        try:
-            method(*args)
-        except NotPositiveDefiniteError as error:
-            raise NotPositiveDefiniteError(
-                f"{error}. The skill is unchanged (noise_={self.noise_:g}, "
-                f"kernel_={self.kernel_}).") from None
-
     def _held_factor_row(self, context: np.ndarray,
                          candidates: CandidateSet | None) -> np.ndarray | None:
-        """``L^-1 k(C, context)`` if ``candidates`` follows this skill's GP and holds
-        ``context``: the GP then appends its factor row in O(m) instead of O(m^2)."""
+        """``L^-1 k(C, context)`` if ``candidates`` follows this GP and holds ``context``: the
+        GP then appends its factor row in O(m) instead of O(m^2)."""
         if candidates is None or self.gp.n_samples == 0:
             return None
         if not isinstance(candidates, CandidateSet):

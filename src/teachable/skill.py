@@ -25,20 +25,19 @@ from sklearn.gaussian_process.kernels import Kernel
 from ._validation import (
     check_context,
     check_dim_names,
+    check_index,
     check_int,
     check_nonnegative,
     check_positive,
     check_random_state,
     check_unit_interval,
 )
-from .band_fit import fit_band, minimum_evidence
-from .bands import Bands, compute_bands
-from .basis import default_width
-from .demonstrations import Demonstration, DemonstrationsMixin
+from .demonstrations import Demonstration, TrainingSet, call_gp
+from .gp.candidates import CandidateSet
 from .gp.coregionalization import WeightCovariancePrior
 from .gp.regressor import PriorMean, SharedKernelGP
 from .hyperparameters import fit_skill, warn_untrusted
-from .many_contexts import ManyContextsMixin
+from .many_contexts import ContextPredictor, ManyContextQueries
 from .normalization import Standardization
 from .persistence import load_skill, save_skill, skill_config, skill_from_config
 from .pose import PoseFrame, check_space
@@ -55,7 +54,7 @@ WeightCovariance = Literal["isotropic", "learned"]
 DEFAULT_PSEUDO_COUNT = 2.0
 
 
-class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
+class Skill(ManyContextQueries, PoseSpaceMixin):
     """Learn trajectories as a function of a context, and know how uncertain they are.
 
     Parameters
@@ -126,6 +125,11 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     trajectories in units of order one; for other units pass ``normalize=True``, a kernel with a
     matching length scale, or call :meth:`fit_hyperparameters`. The experiments set them in their
     configs and keep the thesis' model.
+
+    A skill composes two collaborators with their own state: its
+    :class:`~teachable.demonstrations.TrainingSet` (the items, their weights and the
+    standardization) and its :class:`~teachable.many_contexts.ContextPredictor` (the band in
+    use and what the model answers for contexts).
     """
 
     def __init__(self, n_basis: int = 5, n_steps: int = 50, ridge: float = 1e-4, *,
@@ -148,7 +152,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
                           else "zero")
         self.gp = SharedKernelGP(kernel=kernel, noise=noise, prior_mean=prior_mean)
         self.promp_noise = check_nonnegative(promp_noise, "promp_noise")
-        self._n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
+        n_dims = None if n_dims is None else check_int(n_dims, "n_dims", 1)
         if weight_covariance not in ("isotropic", "learned"):
             raise ValueError(f"Expected weight_covariance 'isotropic' or 'learned', got "
                              f"{weight_covariance!r}")
@@ -159,13 +163,11 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         self.context_phase = (None if context_phase is None
                               else check_unit_interval(context_phase, "context_phase"))
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
-        self.dim_names = check_dim_names(dim_names, self._frame.n_columns or self._n_dims)
-        self._pseudo_count = self.pseudo_count
-        self._band_scale = 1.0                           # fitted calibration of the band
-        self._promp_noise: np.ndarray | None = None     # fitted, per dimension, model units
-        self._standardization: Standardization | None = None
-        self._demonstrations: list[Demonstration] = []
-        self._cache: tuple | None = None                 # (key, Bands)
+        self.dim_names = check_dim_names(dim_names, self._frame.n_columns or n_dims)
+        self._training = TrainingSet(self.encoder, self.gp, self.normalize, n_dims,
+                                     self._frame.n_columns, self.dim_names, self.context_phase)
+        self._predictor = ContextPredictor(self._training, weight_covariance, self.promp_noise,
+                                           self.context_phase, self.pseudo_count)
         self._fitted = False
         self._untrusted: tuple[str, ...] = ()            # why the gate must not trust the fit
 
@@ -205,24 +207,21 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     @property
     def promp_noise_(self) -> np.ndarray:
         """sigma_ProMP^2 in use per dimension, shape (n_dims,) (model units)."""
-        if self._promp_noise is not None and len(self._promp_noise) == self._output_dims():
-            return self._promp_noise.copy()
-        return np.full(self._output_dims(), self.promp_noise)
+        return self._predictor.promp_noise_in_use()
 
     @property
     def pseudo_count_(self) -> float:
         """kappa in use (the learned covariance's prior strength)."""
-        return self._pseudo_count
+        return self._predictor.pseudo_count
 
     @property
     def band_scale_(self) -> float:
         """gamma, the learned band's scale (1 until :meth:`fit_hyperparameters` fits it by
         leave-one-out, :mod:`teachable.band_fit`; always 1 for the thesis' model)."""
-        return self._band_scale
+        return self._predictor.band_scale
 
     def _set_band(self, pseudo_count: float, band_scale: float) -> None:
-        self._pseudo_count = check_positive(pseudo_count, "pseudo_count")
-        self._band_scale = check_positive(band_scale, "band_scale")
+        self._predictor.set_band(pseudo_count, band_scale)
 
     @property
     def fitted_(self) -> bool:
@@ -242,27 +241,23 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     @property
     def fitted_promp_noise_(self) -> np.ndarray | None:
         """The fitted sigma_ProMP,d^2 (model units), or None if it was never fitted."""
-        return None if self._promp_noise is None else self._promp_noise.copy()
+        fitted = self._predictor.fitted_promp_noise
+        return None if fitted is None else fitted.copy()
 
     def set_fitted(self, kernel: Kernel, noise: float, promp_noise: np.ndarray | None = None,
                    pseudo_count: float | None = None, untrusted=(),
                    band_scale: float | None = None) -> None:
         """Use fitted hyperparameters (as a stored config restores them, ``untrusted``: the
         fit's :attr:`untrusted_fit_`); refactors."""
-        self._gp_call(self.gp.set_hyperparameters, kernel, noise)
+        call_gp(self.gp, self.gp.set_hyperparameters, kernel, noise)
         self._untrusted = tuple(str(reason) for reason in untrusted)
-        if promp_noise is not None:
-            self._promp_noise = np.array(promp_noise, dtype=float)
-        if pseudo_count is not None:
-            self._pseudo_count = check_positive(pseudo_count, "pseudo_count")
-        if band_scale is not None:
-            self._band_scale = check_positive(band_scale, "band_scale")
+        self._predictor.restore_band(promp_noise, pseudo_count, band_scale)
         self._fitted = True
 
     @property
     def standardization_(self) -> Standardization | None:
         """The standardization in use (``normalize=True``, with data), else None."""
-        return self._standardization
+        return self._training.standardization
 
     @property
     def prior_mean(self) -> str:
@@ -271,7 +266,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
     @property
     def n_dims(self) -> int | None:
         """Trajectory dimensions D (None until known)."""
-        return self._n_dims
+        return self._training.n_dims
 
     @property
     def n_context_dims(self) -> int | None:
@@ -280,22 +275,25 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
 
     @property
     def n_demonstrations(self) -> int:
-        return len(self._demonstrations)
+        return len(self._training)
 
     def __len__(self) -> int:
-        return len(self._demonstrations)
+        return len(self._training)
 
     @property
     def demonstrations(self) -> tuple[Demonstration, ...]:
         """The training items, in index order."""
-        return tuple(self._demonstrations)
+        return self._training.items
+
+    @property
+    def _demonstrations(self) -> TrainingSet:
+        """The training set, for the space hooks (:class:`PoseSpaceMixin`)."""
+        return self._training
 
     @property
     def contexts(self) -> np.ndarray:
         """Training contexts, shape (m, n_context_dims) (empty (0, 0) before any)."""
-        if not self._demonstrations:
-            return np.zeros((0, 0))
-        return np.array([d.context for d in self._demonstrations])
+        return self._training.contexts
 
     def __repr__(self) -> str:
         return (f"Skill(n_basis={self.n_basis}, n_steps={self.n_steps}, ridge={self.ridge:g}, "
@@ -303,38 +301,74 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
                 f"weight_covariance={self.weight_covariance!r}, normalize={self.normalize}, "
                 f"prior_mean={self.prior_mean!r}, n_demonstrations={self.n_demonstrations})")
 
-    # ------------------------------------------------------------------ the model's bands
-    def _output_dims(self) -> int:
-        return self._n_dims if self._n_dims is not None else 1
+    # ------------------------------------------------------------------ demonstrations
+    def add_demonstration(self, context, trajectory, times=None, *,
+                          candidates: CandidateSet | None = None,
+                          noise_scale: float = 1.0) -> int:
+        """Add a demonstration; O(m^2) (one new row of the Cholesky factor).
 
-    def _data_scale(self) -> np.ndarray:
-        """sigma_d per dimension (ones unless normalized), shape (n_dims,)."""
-        if self._standardization is None:
-            return np.ones(self._output_dims())
-        return self._standardization.scale
+        Parameters
+        ----------
+        context : array-like, shape (n_context_dims,)
+            E.g. the goal position the demonstration reaches.
+        trajectory : array-like, shape (n_samples, n_dims)
+            The recorded samples, any number >= 2; resampled onto ``n_steps`` phase values.
+        times : array-like, shape (n_samples,), optional
+            Time stamps of the samples (default: equally spaced).
+        candidates : CandidateSet, optional
+            A candidate set of this skill (from :meth:`candidate_set`) that holds ``context``
+            among its candidates, e.g. the set a request was chosen from: the new factor row
+            is then read from its solves, O(m) instead of O(m^2). Ignored if it does not hold
+            the context.
+        noise_scale : float
+            This item's multiplier of sigma_s^2 (> 0): a self-explored sample can be given a
+            larger noise than a human demonstration so that it counts for less (exact; only
+            its diagonal entry of the kernel matrix changes, still O(m^2)).
 
-    def _thesis_model(self) -> bool:
-        """The thesis' isotropic model in data units with one sigma_ProMP^2: the scores then
-        take the fast path of :func:`mean_step_std` over the basis-norm levels."""
-        return (self.weight_covariance == "isotropic" and self._standardization is None
-                and self._promp_noise is None)
+        Returns
+        -------
+        index : int
+            Position of the demonstration (indices shift down when an earlier one is removed).
+        """
+        demonstration = self._make_demonstration(context, trajectory, times, noise_scale)
+        return self._training.add(demonstration, candidates)
 
-    def weight_scale_matrix(self) -> np.ndarray:
-        """``B`` in the model's units, shape (P, P): the identity for "isotropic", else the
-        posterior mean ``E[B | Y]`` (recomputed when the data change)."""
-        return self._bands().B
+    def replace_demonstration(self, index: int, trajectory, context=None, times=None, *,
+                              noise_scale: float | None = None) -> None:
+        """Replace demonstration ``index`` (thesis §3.4, refinement), exactly, in O(m^2).
 
-    def _bands(self) -> Bands:
-        """The covariance structure of the current data (cached per change)."""
-        key = (self.gp.revision, id(self._standardization), self._pseudo_count,
-               None if self._promp_noise is None else self._promp_noise.tobytes(),
-               self._output_dims(), self._band_scale)
-        if self._cache is None or self._cache[0] != key:
-            self._cache = (key, compute_bands(
-                self.gp, self.encoder.basis, self._output_dims(), self.weight_covariance,
-                self._pseudo_count, self._data_scale(), self.promp_noise_,
-                self._band_scale))
-        return self._cache[1]
+        Parameters
+        ----------
+        index : int
+        trajectory : array-like, shape (n_samples, n_dims)
+            The corrected trajectory.
+        context : array-like, shape (n_context_dims,), optional
+            A new context (e.g. where the corrected movement really ended); default: keep it.
+        times : array-like, shape (n_samples,), optional
+        noise_scale : float, optional
+            The item's new multiplier of sigma_s^2 (a human correction of an explored sample:
+            1); default: keep it.
+        """
+        index = check_index(index, len(self._training))
+        old = self._training[index]
+        demonstration = self._make_demonstration(
+            old.context if context is None else context, trajectory, times,
+            old.noise_scale if noise_scale is None else noise_scale)
+        self._training.replace(index, demonstration)
+
+    def remove_demonstration(self, index: int) -> Demonstration:
+        """Remove demonstration ``index`` and return it; later indices shift down by one."""
+        return self._training.remove(index)
+
+    def find_demonstration(self, context, tolerance: float = 1e-9) -> int | None:
+        """Index of the demonstration whose context is within ``tolerance``, or None."""
+        return self._training.find(context, tolerance)
+
+    def _make_demonstration(self, context, trajectory, times,
+                            noise_scale: float = 1.0) -> Demonstration:
+        """The item of a demonstration given in the skill's space."""
+        context = check_context(context, self.n_context_dims)
+        return self._training.make(context, self._encode_space(trajectory), times, noise_scale)
 
     # ------------------------------------------------------------------ prediction
     def predict(self, context) -> Prediction:
@@ -362,42 +396,10 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         """:meth:`predict` in the model's coordinates (a pose skill's tangent space; the same
         as :meth:`predict` for ``space="position"``)."""
         context = check_context(context, self.n_context_dims)
-        prediction = self._unconditioned_prediction(context)
-        if self.context_phase is not None and self._demonstrations:
+        prediction = self._predictor.predict(context)
+        if self.context_phase is not None and len(self._training):
             prediction = prediction.condition(self.context_phase, context,
                                               dims=list(range(context.shape[0])))
-        return prediction
-
-    def _unconditioned_prediction(self, context: np.ndarray) -> Prediction:
-        D = self._output_dims()
-        mean, variance = self.gp.predict(context[None, :], n_outputs=self.n_basis * D)
-        s2 = float(variance[0])
-        weight_mean = mean[0].reshape(self.n_basis, D)
-        if self._standardization is not None:
-            weight_mean = self._standardization.to_data(weight_mean)
-        noise = self.noise_
-        total = s2 + noise
-        ratio = s2 / total if total > 0 else 1.0
-        if self._thesis_model():
-            norms = self.encoder.basis_sq_norms
-            band = np.repeat((self.promp_noise + s2 * norms)[:, None], D, axis=1)
-            predictive = np.repeat((self.promp_noise + total * norms)[:, None], D, axis=1)
-            covariance = total * np.eye(self.n_basis * D)
-            observation = np.full(D, self.promp_noise)
-        else:
-            bands = self._bands()
-            observation = bands.observation
-            band = s2 * bands.quadratic + observation[None, :]
-            predictive = total * bands.quadratic + observation[None, :]
-            covariance = total * bands.scaled
-        covariance.flags.writeable = False
-        prediction = Prediction(
-            context=context, mean=self.encoder.decode(weight_mean), variance=band,
-            predictive_variance=predictive,
-            uncertainty=float(self._uncertainty_from_variance(variance)[0]),
-            weight_mean=weight_mean, weight_variance=s2, basis=self.encoder.basis,
-            predictive_weight_covariance=covariance, epistemic_ratio=ratio,
-            observation_noise=observation, basis_width=self._basis_width())
         return prediction
 
     def weight_posterior(self, context) -> tuple[np.ndarray, float]:
@@ -421,26 +423,11 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         n_samples = check_int(n_samples, "n_samples", 1)
         rng = check_random_state(random_state)
         prediction = self.predict_model(context)
-        if self._thesis_model() and self.context_phase is None and not predictive:
-            weights = (prediction.weight_mean[None]
-                       + np.sqrt(prediction.weight_variance)
-                       * rng.standard_normal((n_samples, *prediction.weight_mean.shape)))
-        else:
-            covariance = (prediction.predictive_weight_covariance if predictive
-                          else prediction.weight_covariance)
-            values, vectors = np.linalg.eigh(covariance)
-            root = vectors * np.sqrt(np.maximum(values, 0.0))[None, :]
-            draws = rng.standard_normal((n_samples, root.shape[0])) @ root.T
-            weights = prediction.weight_mean[None] + draws.reshape(
-                n_samples, *prediction.weight_mean.shape)
+        weights = self._predictor.sample_weights(prediction, n_samples, rng, predictive)
         noise = np.sqrt(prediction.observation_noise) * rng.standard_normal(
             (n_samples, *prediction.mean.shape))
         samples = np.einsum("tn,knd->ktd", self.encoder.basis, weights) + noise
         return self._samples_in_space(samples, prediction.context, rng)
-
-    def _basis_width(self) -> float:
-        return (default_width(self.n_basis) if self.encoder.width is None
-                else float(self.encoder.width))
 
     # ------------------------------------------------------------------ hyperparameters
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
@@ -473,37 +460,19 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
             Seeds the restarts.
         fit_promp_noise : bool
         """
-        if not self._demonstrations:
+        if not len(self._training):
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
         fitted = fit_skill(self, fit_noise, check_int(n_restarts, "n_restarts", 0),
                            random_state, fit_promp_noise)
         if fitted.promp_noise is not None:
-            self._promp_noise = fitted.promp_noise
+            self._predictor.fitted_promp_noise = fitted.promp_noise
         self._fitted = True
         untrusted = fitted.untrusted
         if self.weight_covariance == "learned":        # the thesis' model warned per bound
-            untrusted += self._fit_band(fit_noise)
+            untrusted += self._predictor.fit_learned_band(self, fit_noise)
             warn_untrusted(untrusted, "Skill.fit_hyperparameters")
         self._untrusted = untrusted
         return self
-
-    def _fit_band(self, fit_noise: bool) -> tuple[str, ...]:
-        """kappa and gamma by leave-one-out (:func:`~teachable.band_fit.fit_band`); the
-        reasons the gate must not trust the result."""
-        m, needed = len(self._demonstrations), minimum_evidence(self.n_context_dims)
-        too_few = () if m >= needed else (
-            f"{m} demonstrations: fewer than {needed} cannot show how the paths change with a "
-            f"{self.n_context_dims}-dimensional context",)
-        if m < 3:
-            self._set_band(self.pseudo_count, 1.0)
-            return too_few
-        band = fit_band(self, search_noise=fit_noise)
-        self._gp_call(self.gp.set_hyperparameters, band.kernel, band.noise)
-        self._set_band(band.pseudo_count, band.band_scale)
-        if band.uses_context:
-            return too_few
-        return too_few + (f"the context does not predict the paths (leave-one-out path error "
-                          f"{band.error_ratio:.2f}x the context-free mean's)",)
 
     def log_marginal_likelihood(self) -> float:
         """Log marginal likelihood of the weights under the current hyperparameters (the
@@ -511,7 +480,7 @@ class Skill(DemonstrationsMixin, ManyContextsMixin, PoseSpaceMixin):
         prior = None
         if self.weight_covariance == "learned" and self.gp.n_samples:
             prior = WeightCovariancePrior.from_outputs(self.gp.centred_outputs(),
-                                                       self._pseudo_count)
+                                                       self.pseudo_count_)
         return self.gp.log_marginal_likelihood(weight_prior=prior)
 
     # ------------------------------------------------------------------ persistence
