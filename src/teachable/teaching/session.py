@@ -27,9 +27,10 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from .._validation import check_context, check_contexts, check_int, check_random_state
+from .._validation import check_context, check_int, check_random_state
 from ..gp.candidates import CandidateSet
 from ..skill import Skill
+from .candidate_pool import CandidatePool
 from .choosers import CandidateChooser
 from .exploration import ExplorationRule, make_exploration_rule
 from .gate import Gate, GatedExecution, Stopping, gate_of
@@ -106,7 +107,7 @@ class TeachingSession:
         self._observers: list[SessionObserver] = []
         for observer in observers:
             self.add_observer(observer)
-        self._set_candidates(candidates, visited)
+        self._pool = CandidatePool(skill, candidates, visited)
         self._records: list[IterationRecord] = []
         self._items: list[SessionItem] = []
         self.human_demonstrations = (skill.n_demonstrations if human_demonstrations is None
@@ -118,24 +119,6 @@ class TeachingSession:
         #: executed) or by the session (the executed path, not learned).
         self.refused_explorations = 0
 
-    def _set_candidates(self, candidates, visited) -> None:
-        if candidates is None:
-            self._candidates, self._set = None, None
-            self._visited = np.zeros(0, dtype=bool)
-            return
-        self._candidates = check_contexts(candidates, self._skill.n_context_dims, "candidates")
-        self._candidates.flags.writeable = False
-        # V = L^-1 K(C, X*) kept between steps: O(K m) per new item instead of O(K m^2)
-        self._set = self._skill.candidate_set(self._candidates)
-        K = len(self._candidates)
-        if visited is None:
-            self._visited = np.zeros(K, dtype=bool)
-        else:
-            self._visited = np.array(visited, dtype=bool)
-            if self._visited.shape != (K,):
-                raise ValueError(f"Expected visited with shape ({K},), got "
-                                 f"{self._visited.shape}")
-
     # ------------------------------------------------------------------ state (SessionView)
     @property
     def skill(self) -> Skill:
@@ -145,14 +128,12 @@ class TeachingSession:
     @property
     def candidates(self) -> np.ndarray:
         """The candidate contexts, shape (K, n_context_dims) (read-only)."""
-        self._need_candidates("candidates")
-        return self._candidates
+        return self._pool.contexts
 
     @property
     def candidate_set(self) -> CandidateSet:
         """The session's candidate set of :attr:`candidates`, in step with the skill."""
-        self._need_candidates("candidate_set")
-        return self._set
+        return self._pool.candidate_set
 
     @property
     def uncertainties(self) -> np.ndarray:
@@ -194,23 +175,19 @@ class TeachingSession:
     def visited(self) -> np.ndarray:
         """Candidates demonstrated or explored, shape (K,) (a copy); an exploration the
         ``learn`` filter rejected counts as visited too."""
-        return self._visited.copy()
+        return self._pool.visited
 
     @visited.setter
     def visited(self, visited) -> None:
         """Say which candidates have data, shape (K,) of bool: for a caller that learns of
         items recorded elsewhere (e.g. another process writing the store this session records
         into)."""
-        visited = np.array(visited, dtype=bool)
-        if visited.shape != self._visited.shape:
-            raise ValueError(f"Expected visited with shape {self._visited.shape}, got "
-                             f"{visited.shape}")
-        self._visited = visited
+        self._pool.visited = visited
 
     @property
     def available(self) -> np.ndarray:
         """Candidates not visited yet, shape (K,)."""
-        return ~self._visited
+        return self._pool.available
 
     @property
     def records(self) -> tuple[IterationRecord, ...]:
@@ -290,16 +267,17 @@ class TeachingSession:
             For a candidate the factor row was read from the candidate set (O(m)).
         """
         if isinstance(target, (int, np.integer)) and not isinstance(target, bool):
-            j: int | None = self._candidate_index(target)
-            context = self._candidates[j]
+            j: int | None = self._pool.index(target)
+            context = self._pool.contexts[j]
         else:
             context = check_context(target, self._skill.n_context_dims)
-            j = None if self._set is None else self._set.index_of(context)
+            j = self._pool.index_of(context)
         self._check_inside(trajectory, "the demonstration")
-        item_id = self._recorder.add(context, trajectory, "human", times, candidates=self._set)
+        item_id = self._recorder.add(context, trajectory, "human", times,
+                                     candidates=self._pool.set_or_none())
         self.human_demonstrations += 1
         if j is not None:
-            self._visited[j] = True
+            self._pool.mark(j)
             self._mark("request", j)
         return self._added(SessionItem("human", context, np.asarray(trajectory), item_id,
                                        candidate=j))
@@ -310,7 +288,7 @@ class TeachingSession:
         j = self.next_request()
         if j is None:
             return None
-        return self.demonstrate(j, teacher.demonstrate(self._candidates[j]))
+        return self.demonstrate(j, teacher.demonstrate(self._pool.contexts[j]))
 
     def iterate(self, step: Callable[[TeachingSession], object],
                 max_iterations: int) -> list[IterationRecord]:
@@ -384,18 +362,18 @@ class TeachingSession:
             executed), or the executed path left it (nothing is learned); the candidate counts
             as visited, ``refused_explorations`` as one more.
         """
-        j = self._candidate_index(candidate)
+        j = self._pool.index(candidate)
         try:
-            gated = self.execute_prediction(self._candidates[j], require_certain=True,
+            gated = self.execute_prediction(self._pool.contexts[j], require_certain=True,
                                             candidate=j)
         except OutsideWorkspaceError:
             # refused by the gate (nothing executed): the candidate is done with, as in Alg. 3
             # after an execution, and the caller decides what follows
-            self._visited[j] = True
+            self._pool.mark(j)
             self._mark("explore", j)
             self.refused_explorations += 1
             raise
-        self._visited[j] = True
+        self._pool.mark(j)
         self._mark("explore", j)
         execution: Execution = gated.execution
         if isinstance(learn, LearnRule):
@@ -430,7 +408,7 @@ class TeachingSession:
             item_id = self._recorder.replace(index, trajectory, context, times,
                                              noise_scale=scale)
         self.refinements += 1
-        candidate = None if self._set is None else self._set.index_of(context)
+        candidate = self._pool.index_of(context)
         self._mark("refine", candidate)
         return self._added(SessionItem("refinement", context, np.asarray(trajectory), item_id,
                                        candidate=candidate, replaced=index))
@@ -451,7 +429,7 @@ class TeachingSession:
         else:
             self.refinements -= 1
         if item.candidate is not None and item.source != "refinement":
-            self._visited[item.candidate] = False
+            self._pool.mark(item.candidate, visited=False)
         for observer in self._observers:
             observer.on_undo(self, item)
         return item
@@ -460,19 +438,6 @@ class TeachingSession:
     def _check_inside(self, trajectory, what: str) -> None:
         """Refuse an item that leaves the world's workspace (nothing is recorded)."""
         self._gate.check_inside(trajectory, what, self.world)
-
-    def _need_candidates(self, what: str) -> None:
-        if self._candidates is None:
-            raise ValueError(f"this session has no candidates ({what} needs them): pass "
-                             "candidates=")
-
-    def _candidate_index(self, candidate) -> int:
-        self._need_candidates("this step")
-        K = len(self._candidates)
-        if isinstance(candidate, bool) or not isinstance(candidate, (int, np.integer)) \
-                or not 0 <= candidate < K:
-            raise ValueError(f"Expected candidate to be an index in [0, {K}), got {candidate!r}")
-        return int(candidate)
 
     def _mark(self, action: str, chosen: int | None) -> None:
         """Mark the latest state record, if still open, with the step that followed it."""
@@ -486,8 +451,8 @@ class TeachingSession:
         return item
 
     def __repr__(self) -> str:
-        K = 0 if self._candidates is None else len(self._candidates)
-        return (f"TeachingSession(n_candidates={K}, visited={int(self._visited.sum())}, "
+        return (f"TeachingSession(n_candidates={len(self._pool)}, "
+                f"visited={int(self._pool.visited.sum())}, "
                 f"unc_max={self.unc_max:g}, human_demonstrations={self.human_demonstrations}, "
                 f"explorations={self.explorations}, refinements={self.refinements}, "
                 f"records={len(self._records)})")
