@@ -89,11 +89,8 @@ class LikelihoodMixin:
             raise ValueError("fit_pseudo_count needs a weight_prior")
         theta = (self._theta(fit_noise, weight_prior, fit_pseudo_count) if theta is None
                  else np.asarray(theta, dtype=float))
-        n_kernel = len(self._kernel.theta)
-        kernel = self._kernel.clone_with_theta(theta[:n_kernel])
-        noise = float(np.exp(theta[n_kernel])) if fit_noise else self._noise
-        if fit_pseudo_count:
-            weight_prior = WeightCovariancePrior(weight_prior.base, float(np.exp(theta[-1])))
+        kernel, noise, weight_prior = self._unpack(theta, fit_noise, weight_prior,
+                                                   fit_pseudo_count)
         X = self.X_ if self._input_scale is None else self.X_ / self._input_scale
         Y = self.centred_outputs()
         m, P = Y.shape
@@ -120,6 +117,16 @@ class LikelihoodMixin:
                 return failed
         return _isotropic_log_likelihood(L, Y, K_gradient if eval_gradient else None,
                                          (noise, scale) if fit_noise else None)
+
+    def _unpack(self, theta: np.ndarray, fit_noise: bool,
+                weight_prior: WeightCovariancePrior | None, fit_pseudo_count: bool):
+        """The kernel, sigma_s^2 and weight prior that ``theta`` stands for."""
+        n_kernel = len(self._kernel.theta)
+        kernel = self._kernel.clone_with_theta(theta[:n_kernel])
+        noise = float(np.exp(theta[n_kernel])) if fit_noise else self._noise
+        if fit_pseudo_count:
+            weight_prior = WeightCovariancePrior(weight_prior.base, float(np.exp(theta[-1])))
+        return kernel, noise, weight_prior
 
     def _default_bounds(self, fit_noise: bool, fit_pseudo_count: bool) -> np.ndarray:
         """The kernel's own bounds, then :data:`NOISE_BOUNDS` and :data:`PSEUDO_COUNT_BOUNDS`
@@ -180,14 +187,8 @@ class LikelihoodMixin:
             return HyperparameterFit(value, current, bounds, names)
 
         def objective(theta):
-            value, gradient = self.log_marginal_likelihood(theta, True, fit_noise, weight_prior,
-                                                           fit_pseudo_count)
-            if not np.isfinite(value):
-                return 1e25, np.zeros_like(theta)
-            if log_prior is not None:
-                prior, prior_gradient = log_prior(theta)
-                value, gradient = value + prior, gradient + prior_gradient
-            return -value, -gradient
+            return self._negative_log_posterior(theta, fit_noise, weight_prior,
+                                                fit_pseudo_count, log_prior)
 
         candidates = [current, *[np.asarray(start, dtype=float) for start in starts]]
         candidates = [np.clip(start, bounds[:, 0], bounds[:, 1]) for start in candidates]
@@ -199,6 +200,19 @@ class LikelihoodMixin:
         noise = float(np.exp(best.x[n_kernel])) if fit_noise else None
         self.set_hyperparameters(kernel=kernel, noise=noise)
         return HyperparameterFit(float(-best.fun), best.x.copy(), bounds, names)
+
+    def _negative_log_posterior(self, theta, fit_noise, weight_prior, fit_pseudo_count,
+                                log_prior):
+        """The optimiser's objective and its gradient: minus the LML (plus ``log_prior``);
+        1e25 where the kernel matrix fails."""
+        value, gradient = self.log_marginal_likelihood(theta, True, fit_noise, weight_prior,
+                                                       fit_pseudo_count)
+        if not np.isfinite(value):
+            return 1e25, np.zeros_like(theta)
+        if log_prior is not None:
+            prior, prior_gradient = log_prior(theta)
+            value, gradient = value + prior, gradient + prior_gradient
+        return -value, -gradient
 
 
 def _isotropic_log_likelihood(L: np.ndarray, Y: np.ndarray, K_gradient: np.ndarray | None,

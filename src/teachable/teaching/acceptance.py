@@ -218,6 +218,22 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     float
         ``unc_max`` for :class:`~teachable.teaching.TeachingSession` and the gate.
     """
+    confidence, n_samples, random_state, tol_end, tol_rmse = _checked_calibration(
+        test, confidence, margin, n_samples, random_state)
+    if not skill.demonstrations:
+        raise ValueError("acceptance_threshold needs a fitted skill (at least one item)")
+    draws = _unit_path_errors(skill, skill.demonstrations[0].context if context is None
+                              else context, n_samples, random_state)
+    end = np.linalg.norm(draws[:, -1], axis=1)
+    rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
+    s_star = np.minimum(tol_end / np.maximum(end, 1e-300), tol_rmse / np.maximum(rmse, 1e-300))
+    s_max = float(np.quantile(s_star, 1.0 - confidence))
+    return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
+
+
+def _checked_calibration(test, confidence, margin, n_samples, random_state):
+    """The checked arguments of :func:`acceptance_threshold`: ``(confidence, n_samples,
+    random_state, end tolerance, RMSE tolerance)``, the tolerances less ``margin``."""
     if not isinstance(test, AcceptanceTest):
         raise ValueError(f"Expected test to be an AcceptanceTest, got {type(test).__name__}")
     confidence = _scalar(confidence, "confidence")
@@ -230,10 +246,13 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     if not (tol_end > 0.0 and tol_rmse > 0.0):
         raise ValueError(f"Expected margin >= 0 and below both tolerances ({test.end_tolerance}, "
                          f"{test.path_rmse_tolerance}), got {margin!r}")
-    if not skill.demonstrations:
-        raise ValueError("acceptance_threshold needs a fitted skill (at least one item)")
-    if context is None:
-        context = skill.demonstrations[0].context
+    return confidence, n_samples, random_state, tol_end, tol_rmse
+
+
+def _unit_path_errors(skill, context, n_samples: int, random_state: int) -> np.ndarray:
+    """``n_samples`` fixed draws of the mean path's error per unit of ``s``, shape
+    (n_samples, T, D): Gaussian with covariance ``Phi B Phi^T``, or with a learned ``B`` a
+    Student-t with m - 1 degrees of freedom and the same variance."""
     p = skill.predict(np.asarray(context, dtype=float))
     if p.weight_variance <= 0.0:
         raise ValueError(f"Expected a positive posterior variance at context {context!r}, got "
@@ -251,12 +270,7 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     if dof is not None:      # B and its scale estimated from m items: a Student-t, m - 1 dof
         z = z * np.sqrt(dof / rng.chisquare(dof, int(n_samples)))[:, None] / np.sqrt(
             spread_factor(skill.n_demonstrations, "learned"))
-    draws = (z @ root.T).reshape(-1, T, D)
-    end = np.linalg.norm(draws[:, -1], axis=1)
-    rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
-    s_star = np.minimum(tol_end / np.maximum(end, 1e-300), tol_rmse / np.maximum(rmse, 1e-300))
-    s_max = float(np.quantile(s_star, 1.0 - confidence))
-    return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
+    return (z @ root.T).reshape(-1, T, D)
 
 
 def _degrees_of_freedom(skill) -> int | None:
