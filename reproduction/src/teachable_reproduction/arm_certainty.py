@@ -10,8 +10,14 @@ import numpy as np
 from teachable.plotting import plt, save
 
 from .acceptance import ARM_ACCEPTANCE
-from .drawing_report import floor_lines, fmt, refit_lines
-from .tradeoff import dominating, tradeoff_figure, tradeoff_points
+from .drawing_report import floor_lines, fmt, rate, refit_lines
+from .tradeoff import (
+    OTHERS_COLOR,
+    dominating,
+    labelled_strategies,
+    tradeoff_figure,
+    tradeoff_points,
+)
 
 __all__ = ["certainty_report", "certainty_figures", "targets", "refinement_certainty_report",
            "averaged_floor_lines", "floor_at", "target_budget"]
@@ -30,7 +36,7 @@ def refinement_certainty_report(summary: dict) -> list[str]:
              "| after | false certainty | failed/certain (end, path, length, unsafe) | "
              "human items |", "|---|---|---|---|"]
     for when, e in fc.items():
-        lines.append(f"| {when} | {fmt(e['rate'], 2)} | {e['failed']}/{e['tested']} "
+        lines.append(f"| {when} | {rate(e['rate'], 2)} | {e['failed']}/{e['tested']} "
                      f"({e['end']}, {e['path']}, {e['length']}, {e['unsafe']}) | "
                      f"{fmt(e['human_items'], 1)} |")
     return [*lines, ""]
@@ -102,7 +108,7 @@ def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[st
     stands against it."""
     if not averaged:
         return []
-    rates = ", ".join(f"k = {k}: {fmt(f['rate'], 3)} ({f['pooled']['failed']}/"
+    rates = ", ".join(f"k = {k}: {rate(f['rate'], 3)} ({f['pooled']['failed']}/"
                       f"{f['pooled']['tested']}, path RMSE {100 * f['path_rmse']:.1f} cm)"
                       for k, f in averaged.items())
     lines = ["", "**The floor of a model that averages.** At the same cells, the plain average "
@@ -115,7 +121,7 @@ def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[st
              "items can be expected below this rate at any cell."]
     near = floor_at(averaged, budget) if budget is not None else {}
     if near:
-        at = " and ".join(f"{fmt(f['rate'], 3)} at k = {k}" for k, f in near.items())
+        at = " and ".join(f"{rate(f['rate'], 3)} at k = {k}" for k, f in near.items())
         ks = sorted(near)
         rate = near[ks[0]]["rate"]["mean"]
         if len(ks) == 2:   # seeds with k1 or k2 items, in the proportion that makes the budget
@@ -166,12 +172,12 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
                            for it, m in zip(curve["iteration"], curve["mean"], strict=True))
         p = e["final_pooled"]
         lines.append(f"| {name} | {gate:.3g} | {points} | "
-                     f"{fmt(e['final_false_certainty'], 2)} "
+                     f"{rate(e['final_false_certainty'], 2)} "
                      f"({p['failed']}/{p['tested']}; {p['end']}, {p['path']}, {p['length']}, "
                      f"{p['unsafe']}) | {fmt(e['final_human_items'], 1)} | "
                      f"{fmt(_cm(e['final_rmse']), 1)} | "
                      f"{fmt(e['final_length_ratio_certain'], 2)} | "
-                     f"{fmt(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
+                     f"{rate(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
                      f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
     lines += refit_lines(s, ARM_ACCEPTANCE.unit)
     lines += floor_lines(summary.get("teacher_floor"), ARM_ACCEPTANCE.unit)
@@ -198,17 +204,22 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
     s = summary.get("strategies") or {}
     if not s:
         return []
-    # the legend goes below the axes: with 19 strategies it would hide the curves
-    figure, ax = plt.subplots(figsize=(9, 4.5 + 0.14 * len(s)), layout="constrained")
-    for k, (name, e) in enumerate(s.items()):
+    figure, ax = plt.subplots(figsize=(9, 5.2), layout="constrained")
+    named = labelled_strategies(s, dominating(tradeoff_points(s, "final_rmse")))
+    others = [n for n in s if n not in named]
+    for name, e in s.items():
         c = e["false_certainty"]
-        mean = np.array([np.nan if v is None else v for v in c["mean"]], float)
-        low = np.array([np.nan if v is None else v for v in c["low"]], float)
-        high = np.array([np.nan if v is None else v for v in c["high"]], float)
-        color = plt.get_cmap("tab20")(k % 20)
-        ax.plot(c["iteration"], mean, marker="o", color=color, label=name)
+        mean, low, high = (np.array([np.nan if v is None else v for v in c[key]], float)
+                           for key in ("mean", "low", "high"))
+        if name not in named:
+            ax.plot(c["iteration"], mean, color=OTHERS_COLOR, lw=0.8, alpha=0.7, zorder=1,
+                    label=(f"{len(others)} other strategies (the table)"
+                           if name == others[0] else None))
+            continue
+        color = plt.get_cmap("tab10")(named.index(name))
+        ax.plot(c["iteration"], mean, marker="o", color=color, label=name, zorder=3)
         ax.fill_between(c["iteration"], np.clip(low, 0, 1), np.clip(high, 0, 1), color=color,
-                        alpha=0.08, lw=0)
+                        alpha=0.12, lw=0)
     ax.set_xlabel("iteration")
     ax.set_ylabel("false-certainty rate")
     ax.set_title(f"arm-exploration: certain cells failing the acceptance test (mean, 95% CI, "
@@ -216,7 +227,7 @@ def certainty_figures(summary: dict, config: dict, out: Path) -> list[Path]:
     ax.set_ylim(-0.02, 1.02)          # a rate: a t-interval over few seeds may leave [0, 1]
     ax.grid(alpha=0.3)
     figure.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2,
-                  fontsize=7)
+                  fontsize=8)
     files = [save(figure, out / "false_certainty.png")]
     points = tradeoff_points(s, "final_rmse")
     for p in points.values():

@@ -180,10 +180,14 @@ def _refinement_figure(run, config):
     return figure
 
 
-def _band(ax, curve, color, label, ls="-"):
+def _band(ax, curve, color, label, ls="-", high: float = np.inf):
+    """A mean curve with its 95 % interval clipped to the quantity's range ``[0, high]``
+    (every curve of these figures is non-negative)."""
     x = np.asarray(curve["iteration"])
     ax.plot(x, curve["mean"], color=color, marker="o", ms=3, label=label, ls=ls)
-    ax.fill_between(x, curve["low"], curve["high"], color=color, alpha=0.15, lw=0)
+    ax.fill_between(x, np.clip(np.asarray(curve["low"], float), 0.0, high),
+                    np.clip(np.asarray(curve["high"], float), 0.0, high), color=color,
+                    alpha=0.15, lw=0)
 
 
 def _per_context_figure(summary, config):
@@ -267,7 +271,7 @@ def _outputs_exploration(summary, runs, config, out):
 def _exploration_curves(summary, config):
     c = summary["curves"]
     figure, axes = plt.subplots(1, 4, figsize=(18, 3.8))
-    _band(axes[0], c["certain_fraction"], "C0", "certain area")
+    _band(axes[0], c["certain_fraction"], "C0", "certain area", high=1.0)
     axes[0].set_title(f"(a) certain area (unc < {summary['unc_max']})")
     _band(axes[1], c["rmse"], "C3", "all cells")
     if "rmse_certain" in c:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm_certainty import certainty_report, refinement_certainty_report
-from .drawing_report import fmt
+from .drawing_report import fmt, rate
 
 #: Thesis §4.2.1 / Fig. 4.6: refinements given per context (one run on Darias).
 THESIS_REFINEMENTS = {"1": 0, "2": 2, "3": 5}
@@ -18,9 +18,10 @@ def _cm(stat: dict | None, digits: int = 1) -> str:
     return fmt({k: 100 * stat[k] for k in ("mean", "low", "high")}, digits)
 
 
-def _at(curve: dict, i: int, scale: float = 1.0, digits: int = 3) -> str:
+def _at(curve: dict, i: int, scale: float = 1.0, digits: int = 3,
+        high: float = np.inf) -> str:
     i = min(i, len(curve["mean"]) - 1)
-    return fmt({k: scale * curve[k][i] for k in ("mean", "low", "high")}, digits)
+    return fmt({k: scale * curve[k][i] for k in ("mean", "low", "high")}, digits, high)
 
 
 def _seeds(summary: dict, config: dict) -> str:
@@ -229,8 +230,8 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"{'every' if config['stopping'] == 'all' else 'the mean'} cell is below unc_max. "
         + _skill_line(config) + " No pole in this scene.", "",
         "| checked | measured |", "|---|---|",
-        f"| certain area after the initial demos → at the end | {fmt(summary['initial_area'])} "
-        f"→ {fmt(summary['final_area'])} |",
+        f"| certain area after the initial demos → at the end | {rate(summary['initial_area'])} "
+        f"→ {rate(summary['final_area'])} |",
         f"| seeds whose certain area never fell / grew at every iteration | "
         f"{summary['area_never_fell']}/{len(summary['seeds'])} / "
         f"{summary['area_grew_every_iteration']}/{len(summary['seeds'])} |",
@@ -239,8 +240,8 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"{summary['grew_first_5']}/{len(summary['seeds'])} seeds |",
         "| certain *area* (fraction of the grid region below unc_max, on a "
         f"{summary['fine_grid']} x {summary['fine_grid']} grid): after the initial demos → at "
-        f"the end | {fmt(summary['fine_area']['initial'])} → "
-        f"{fmt(summary['fine_area']['final'])} |",
+        f"the end | {rate(summary['fine_area']['initial'])} → "
+        f"{rate(summary['fine_area']['final'])} |",
         "| the certain area grew at every iteration from the start for this many iterations "
         "(per seed) | " + ", ".join(str(k) for k in summary["fine_growth_streak"]) + " |",
         f"| iterations after which the certain area grew; seeds in which it never fell | "
@@ -259,7 +260,7 @@ def report_exploration(summary: dict, config: dict) -> str:
     for i in sorted({0, 1, 2, 3, 4, 5, 9, 14, 19, 29, 39, length - 1} & set(range(length))):
         certain = (_at(c["goal_error_certain"], i, 100, 1) if "goal_error_certain" in c
                    else "–")
-        lines.append(f"| {i + 1} | {_at(c['certain_fraction'], i)} | "
+        lines.append(f"| {i + 1} | {_at(c['certain_fraction'], i, high=1.0)} | "
                      f"{_at(c['rmse'], i, 100, 1)} | {_at(c['goal_error'], i, 100, 1)} | "
                      f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
     if summary["sensitivity"]:
@@ -279,7 +280,7 @@ def report_exploration(summary: dict, config: dict) -> str:
             growth = (f"{fmt(s['growth_fraction'], 2)} (area: "
                       f"{fmt(s['fine_growth_fraction'], 2)})" if "fine_growth_fraction" in s
                       else "–")
-            lines.append(f"| {key} | {fmt(s['initial_area'])} | {fmt(s['final_area'])} | "
+            lines.append(f"| {key} | {rate(s['initial_area'])} | {rate(s['final_area'])} | "
                          f"{growth} | {fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
                          f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
                          f"{s['table_contacts']['mean']:.1f} per run | "
@@ -332,7 +333,7 @@ def _degenerate_text(summary: dict, config: dict) -> str:
         text += (" Learning only from executions without contacts or limit violations (beyond "
                  f"the thesis; same {config['max_iterations']} iterations) gave a final path "
                  f"length ratio of {fmt(clean['length_ratio_certain'], 2)}, a grid path RMSE of "
-                 f"{_cm(clean['rmse'])} cm and a certain area of {fmt(clean['final_area'])} "
+                 f"{_cm(clean['rmse'])} cm and a certain area of {rate(clean['final_area'])} "
                  "(sensitivity table).")
     return text
 

@@ -13,7 +13,13 @@ import numpy as np
 from teachable.plotting import plt, save
 
 from .common import write_csv
-from .tradeoff import tradeoff_figure, tradeoff_points
+from .tradeoff import (
+    OTHERS_COLOR,
+    dominating,
+    labelled_strategies,
+    tradeoff_figure,
+    tradeoff_points,
+)
 
 STRATEGY_COLORS = {"max-uncertainty": "C3", "random": "C0", "integrated-variance": "C2",
                    "self-exploration": "C1", "active-request": "C3",
@@ -25,7 +31,7 @@ def write_outputs(summary: dict, runs: list[dict], config: dict, out: Path) -> l
     files = [write_csv(_long_rows(runs), out / "runs.csv"),
              write_csv(_summary_rows(summary), out / "curves.csv")]
     files.append(save(_curves_figure(summary, config), out / "curves.png"))
-    files.append(save(_certainty_figure(summary), out / "false_certainty.png"))
+    files.append(save(_certainty_figure(summary, config), out / "false_certainty.png"))
     if config["name"] != "active-request":
         rmse_key = ("final_rmse_certain" if config["name"] == "grid-exploration"
                     else "final_rmse")
@@ -110,10 +116,35 @@ def _summary_rows(summary):
     return rows
 
 
-def _band(ax, curve, color, label):
+def _band(ax, curve, style, low: float = 0.0, high: float = np.inf):
+    """A strategy's mean curve with its 95 % interval clipped to ``[low, high]``; a strategy
+    the legend does not name as one thin grey line."""
+    color, label, named = style
     x = np.asarray(curve["iteration"])
-    ax.plot(x, curve["mean"], color=color, marker="o", ms=3, label=label)
-    ax.fill_between(x, curve["low"], curve["high"], color=color, alpha=0.2, lw=0)
+    mean = np.array([np.nan if v is None else v for v in curve["mean"]], float)
+    if not named:
+        ax.plot(x, mean, color=color, lw=0.8, alpha=0.7, zorder=1, label=label)
+        return
+    ax.plot(x, mean, color=color, marker="o", ms=3, label=label, zorder=3)
+    bounds = [np.clip(np.array([np.nan if v is None else v for v in curve[k]], float),
+                      low, high) for k in ("low", "high")]
+    ax.fill_between(x, *bounds, color=color, alpha=0.2, lw=0)
+
+
+def _styles(summary: dict, config: dict) -> dict[str, tuple]:
+    """``name -> (colour, legend label or None, named)``: the strategies of
+    :func:`~.tradeoff.labelled_strategies` in colour, the others grey under one entry."""
+    strategies = summary["strategies"]
+    key = "final_rmse_certain" if config["name"] == "grid-exploration" else "final_rmse"
+    named = labelled_strategies(strategies, dominating(tradeoff_points(strategies, key)))
+    others = [n for n in strategies if n not in named]
+    spare = iter(c for c in ("C5", "C6", "C8", "C9", "C2", "C4", "C0")
+                 if c not in {STRATEGY_COLORS.get(n) for n in named})
+    styles = {name: (STRATEGY_COLORS.get(name) or next(spare), name, True) for name in named}
+    for name in others:
+        styles[name] = (OTHERS_COLOR, f"{len(others)} other strategies (the report's table)"
+                        if name == others[0] else None, False)
+    return styles
 
 
 def _curves_figure(summary, config):
@@ -128,9 +159,10 @@ def _curves_figure(summary, config):
               "human_demonstrations": "human demonstrations used"}
     figure, axes = plt.subplots(1, 4, figsize=(17, 3.8))
     n = len(summary["seeds"])
+    styles = _styles(summary, config)
     for ax, key in zip(axes, keys, strict=True):
         for name, entry in summary["strategies"].items():
-            _band(ax, entry[key], STRATEGY_COLORS.get(name, "k"), name)
+            _band(ax, entry[key], styles[name], high=1.0 if key == "certain_fraction" else np.inf)
         ax.set_title(titles[key])
         ax.set_xlabel("iteration")
         if key in ("rmse", "rmse_certain", "goal_error"):
@@ -141,13 +173,13 @@ def _curves_figure(summary, config):
     return figure
 
 
-def _certainty_figure(summary):
+def _certainty_figure(summary, config):
     """False certainty and human items per iteration, every strategy."""
     figure, axes = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained")
-    for k, (name, entry) in enumerate(summary["strategies"].items()):
-        color = plt.get_cmap("tab20")(k % 20)       # one colour per strategy (up to 20)
-        _band(axes[0], entry["false_certainty"], color, name)
-        _band(axes[1], entry["human_items"], color, name)
+    styles = _styles(summary, config)
+    for name, entry in summary["strategies"].items():
+        _band(axes[0], entry["false_certainty"], styles[name], high=1.0)
+        _band(axes[1], entry["human_items"], styles[name])
     axes[0].set_title(f"false certainty: certain goals (unc < {summary['unc_max']}) failing "
                       "the acceptance test", fontsize=9)
     axes[1].set_title("human items (demonstrations + refinements)", fontsize=9)

@@ -16,11 +16,26 @@ THESIS_ITERATIONS = {"max-uncertainty": 3, "random": 6}
 THESIS_TABLE_4_4 = [1.943, 0.1163, 0.0004]
 
 
-def fmt(stat: dict | None, digits: int = 3) -> str:
-    """``mean [low, high]`` of a :func:`mean_ci` dictionary."""
+def fmt(stat: dict | None, digits: int = 3, high: float = np.inf) -> str:
+    """``mean [low, high]`` of a :func:`mean_ci` dictionary, the interval clipped to the
+    quantity's range ``[0, high]`` (every quantity these reports print is non-negative; a
+    rate or a fraction passes ``high=1``); "–" when there is no mean."""
     if stat is None or stat.get("mean") is None or not np.isfinite(stat["mean"]):
         return "–"
-    return f"{stat['mean']:.{digits}f} [{stat['low']:.{digits}f}, {stat['high']:.{digits}f}]"
+    low, up = (float(np.clip(stat[k], 0.0, high)) for k in ("low", "high"))
+    return f"{stat['mean']:.{digits}f} [{low:.{digits}f}, {up:.{digits}f}]"
+
+
+def rate(stat: dict | None, digits: int = 3) -> str:
+    """:func:`fmt` of a rate or a fraction (its interval within [0, 1])."""
+    return fmt(stat, digits, high=1.0)
+
+
+def _number(value, digits: int | None = None) -> str:
+    """A number for prose: "–" for None or NaN."""
+    if value is None or not np.isfinite(value):
+        return "–"
+    return f"{value:g}" if digits is None else f"{value:.{digits}f}"
 
 
 def refit_lines(strategies: dict, unit: str) -> list[str]:
@@ -50,14 +65,14 @@ def floor_lines(floor: dict | None, unit: str) -> list[str]:
                "only a model that averages several demonstrations can be certain and right "
                "more often")
     return ["", f"**The teacher's own demonstrations** at the same goals (a teacher with its own "
-            f"random stream) fail the test at a rate of {fmt(floor['rate'], 2)} ({p['failed']}/"
+            f"random stream) fail the test at a rate of {rate(floor['rate'], 2)} ({p['failed']}/"
             f"{p['tested']} pooled; end {p['end']}, path {p['path']}, length {p['length']}, "
             f"unsafe {p['unsafe']}; path RMSE {floor['path_rmse']:.3g} {unit} against the "
             f"teacher's own noise-free path): {reading}."]
 
 
-def _at(curve: dict, i: int, digits: int = 3) -> str:
-    return fmt({k: curve[k][i] for k in ("mean", "low", "high")}, digits)
+def _at(curve: dict, i: int, digits: int = 3, high: float = np.inf) -> str:
+    return fmt({k: curve[k][i] for k in ("mean", "low", "high")}, digits, high)
 
 
 def _header(summary: dict, config: dict, title: str, thesis: str) -> list[str]:
@@ -78,7 +93,8 @@ def _header(summary: dict, config: dict, title: str, thesis: str) -> list[str]:
 
 def _iterations_row(name: str, entry: dict, thesis: str) -> str:
     it = entry["iterations_to_certain"]
-    return (f"| {name} | {thesis} | {fmt(it, 2)} | {it['median']} | {it['reached']}/{it['runs']} "
+    return (f"| {name} | {thesis} | {fmt(it, 2)} | {_number(it['median'])} | "
+            f"{it['reached']}/{it['runs']} "
             f"| {fmt(entry['final_human_demonstrations'], 2)} | {fmt(entry['final_rmse'])} "
             f"| {fmt(entry['final_goal_error'])} |")
 
@@ -191,7 +207,7 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
                   "| iteration | certain area | path RMSE, certain goals [cm] | path RMSE, all "
                   "goals [cm] | goal error [cm] | human demos |", "|---|---|---|---|---|---|"]
         for i in picks:
-            lines.append(f"| {i + 1} | {_at(entry['certain_fraction'], i)} | "
+            lines.append(f"| {i + 1} | {_at(entry['certain_fraction'], i, high=1.0)} | "
                          f"{_at(entry['rmse_certain'], i, 2)} | {_at(entry['rmse'], i, 2)} | "
                          f"{_at(entry['goal_error'], i, 2)} | "
                          f"{_at(entry['human_demonstrations'], i, 2)} |")
@@ -216,7 +232,8 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
                   f"(runs certain: {gain['iterations_to_certain']['reached']} vs "
                   f"{e['iterations_to_certain']['reached']} of {e['iterations_to_certain']['runs']}"
                   f"); certain area after {at + 1} iterations "
-                  f"{_at(gain['certain_fraction'], at)} vs {_at(area, at)}.", ""]
+                  f"{_at(gain['certain_fraction'], at, high=1.0)} vs "
+                  f"{_at(area, at, high=1.0)}.", ""]
     zero = summary["strategies"].get("self-exploration, zero prior")
     if zero is not None:
         def last(curve):
@@ -261,11 +278,11 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
         first = {k: e["false_certainty"][k][0] for k in ("mean", "low", "high")}
         pooled = e["final_pooled"]
         gate = e["unc_max"]["mean"] if "unc_max" in e else summary["unc_max"]
-        lines.append(f"| {name} | {gate:.3g} | {fmt(first)} | "
-                     f"{fmt(e['final_false_certainty'])} | "
+        lines.append(f"| {name} | {gate:.3g} | {rate(first)} | "
+                     f"{rate(e['final_false_certainty'])} | "
                      f"{pooled['failed']}/{pooled['tested']} | "
                      f"{fmt(e['final_human_items'], 2)} | "
-                     f"{fmt(e['final_certain_fraction'])} | {e['all_certain']}/"
+                     f"{rate(e['final_certain_fraction'])} | {e['all_certain']}/"
                      f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
                      f"{e['rmse_certain_rise']:+.2f} | {e['refused_explorations']} |")
     lines += refit_lines(s, SHEET_ACCEPTANCE.unit)

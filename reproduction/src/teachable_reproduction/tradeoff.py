@@ -10,7 +10,37 @@ import numpy as np
 
 from teachable.plotting import plt
 
-__all__ = ["tradeoff_points", "tradeoff_figure", "dominating"]
+__all__ = ["tradeoff_points", "tradeoff_figure", "dominating", "labelled_strategies",
+           "MAX_LABELLED", "OTHERS_COLOR"]
+
+#: Strategies a figure names in its legend at the most; the others are drawn in grey under one
+#: entry (the report's table names them all).
+MAX_LABELLED = 6
+#: The references every figure names when they were run: active request alone, the thesis'
+#: Alg. 3, and Alg. 3 with paths through their goals and the calibrated gate.
+REFERENCES = ("active-request", "self-exploration", "self-exploration, through-goal")
+OTHERS_COLOR = "0.65"
+
+
+def labelled_strategies(names, front=()) -> list[str]:
+    """The strategies a figure names: all of them up to :data:`MAX_LABELLED`, else the
+    references that were run, then the Pareto front's, at most :data:`MAX_LABELLED`, in the
+    order of ``names``."""
+    names = list(names)
+    if len(names) <= MAX_LABELLED:
+        return names
+    chosen = [n for n in REFERENCES if n in names]
+    chosen += [n for n in front if n in names and n not in chosen]
+    chosen = chosen[:MAX_LABELLED]
+    return [n for n in names if n in chosen]
+
+
+def clipped_errors(stat: dict, low: float = 0.0, high: float = np.inf) -> list[list[float]]:
+    """Matplotlib's ``[[below], [above]]`` error bar of a mean/low/high dict, its interval
+    clipped to the quantity's range ``[low, high]``."""
+    mean = stat["mean"]
+    return [[mean - float(np.clip(stat["low"], low, high))],
+            [float(np.clip(stat["high"], low, high)) - mean]]
 
 
 def tradeoff_points(strategies: dict, rmse_key: str) -> dict[str, dict]:
@@ -51,21 +81,29 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
     ``floor`` (k -> mean/low/high rate), when given, is drawn on the first panel as the false
     certainty of the average of k of the teacher's demonstrations at the goal itself, and
     ``target`` (most human items, largest false certainty) as a hatched box."""
-    # the legend goes below both panels: with 15-19 strategies it would hide the points
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.6 + 0.14 * len(points)),
-                                layout="constrained")
-    for k, (name, p) in enumerate(points.items()):
-        color = plt.get_cmap("tab20")(k % 20)
-        marker = "os^Dv"[k % 5]
+    figure, axes = plt.subplots(1, 2, figsize=(12, 5.2), layout="constrained")
+    named = labelled_strategies(points, dominating(points))
+    others = [n for n in points if n not in named]
+    ranges = {"false_certainty": (0.0, 1.0), "rmse": (0.0, np.inf)}
+    others_shown = set()
+    for name, p in points.items():
+        labelled = name in named
+        color = plt.get_cmap("tab10")(named.index(name)) if labelled else OTHERS_COLOR
         for ax, key in zip(axes, ("false_certainty", "rmse"), strict=True):
             x, y = p["humans"], p[key]
             if y["mean"] is None or not np.isfinite(y["mean"]):
                 continue
-            ax.errorbar([x["mean"]], [y["mean"]],
-                        xerr=[[x["mean"] - x["low"]], [x["high"] - x["mean"]]],
-                        yerr=[[y["mean"] - y["low"]], [y["high"] - y["mean"]]],
-                        fmt=marker, color=color, capsize=3,
-                        label=f"{name} (certain at the end {p['certain']['mean']:.0%})")
+            if labelled:
+                label = f"{name} (certain at the end {p['certain']['mean']:.0%})"
+            else:
+                label = (None if key in others_shown
+                         else f"{len(others)} other strategies (the report's table)")
+                others_shown.add(key)
+            ax.errorbar([x["mean"]], [y["mean"]], xerr=clipped_errors(x),
+                        yerr=clipped_errors(y, *ranges[key]),
+                        fmt="os^Dv"[named.index(name)] if labelled else ".", color=color,
+                        capsize=3 if labelled else 0, alpha=1.0 if labelled else 0.6,
+                        zorder=3 if labelled else 2, label=label)
     if floor:
         k = sorted(floor)
         band = {key: [np.nan if floor[i][key] is None else floor[i][key] for i in k]
@@ -88,6 +126,6 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
         ax.set_xlabel("human items (demonstrations + refinements)")
         ax.grid(alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7)
+    figure.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8)
     figure.suptitle(title, fontsize=10)
     return figure
