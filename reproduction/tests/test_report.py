@@ -21,6 +21,11 @@ def check_report(out, names):
     assert report.startswith("# teachable: reproduction of the thesis' experiments\n")
     opening = report.split("## The experiments", 1)[0]
     assert "## In one minute" in opening
+    # the findings a user must know come first: within the first screen's opening lines
+    first = report.splitlines()[:12]
+    assert "**What to know first.**" in first
+    assert sum(line.startswith("- **") for line in first) >= 1
+    assert "None" not in report                          # no Python None in prose or tables
     for header in ("**What was reproduced.**", "**Where we differ from the thesis, and why.**",
                    "**The figures that show it.**"):
         assert header in opening
@@ -49,6 +54,10 @@ def test_reproduce_opens_with_the_overview(tmp_path, monkeypatch):
     area = grid["strategies"]["self-exploration"]["certain_fraction"]["mean"]
     assert f"grow from {area[0]:.0%} to {area[-1]:.0%}" in opening
     assert "safety gate" not in opening                   # no arm experiment ran
+    # the 2-D grid's gate is the first finding when the arm did not run, from its summary
+    rates = grid["strategies"]["self-exploration"]["false_certainty"]["mean"][0]
+    assert report.splitlines()[6].startswith("- **The thesis' gate on the 2-D grid.**")
+    assert f"{rates:.0%}" in report.splitlines()[6] or f"{rates:.1%}" in report.splitlines()[6]
 
 
 @pytest.mark.slow
@@ -65,3 +74,28 @@ def test_reproduce_quick_with_the_arm(quick_reproduction):
     total, above = (sum(s[k] for s in speeds) for k in ("executions", "above"))
     assert (f"Of the {total} executions of the simulated arm, {above} had an uncertainty at "
             "or above unc_max, and 0 of those ran at full speed.") in opening
+
+
+def test_report_intervals_stay_in_the_quantitys_range():
+    from teachable_reproduction.common import format_interval
+    from teachable_reproduction.drawing_report import fmt, fmt_rate
+
+    rate = {"mean": 0.05, "low": -0.038, "high": 1.138}
+    assert fmt(rate) == "0.050 [0.000, 1.138]"           # non-negative
+    assert fmt_rate(rate) == "0.050 [0.000, 1.000]"      # a rate: within [0, 1]
+    assert format_interval({"mean": -0.25, "low": -9.78, "high": 9.28}, 2, -1.0, 1.0) \
+        == "-0.25 [-1.00, 1.00]"                          # a correlation
+    assert fmt(None) == fmt({"mean": None}) == "–"
+
+
+def test_figures_name_at_most_six_strategies():
+    from teachable_reproduction.tradeoff import MAX_LABELLED, labelled_strategies
+
+    names = ["self-exploration", "active-request", "self-exploration, through-goal",
+             *[f"variant {k}" for k in range(16)]]
+    named = labelled_strategies(names, front=["variant 3", "variant 7", "variant 9",
+                                              "variant 11"])
+    assert len(named) == MAX_LABELLED == 6
+    assert named[:3] == ["self-exploration", "active-request",
+                         "self-exploration, through-goal"]
+    assert labelled_strategies(names[:4]) == names[:4]   # few strategies: all named

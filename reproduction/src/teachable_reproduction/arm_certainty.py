@@ -10,7 +10,16 @@ import numpy as np
 from teachable.plotting import plt, save
 
 from .acceptance import ARM_ACCEPTANCE
-from .drawing_report import floor_lines, fmt, rate, refit_lines
+from .drawing_report import (
+    CERTAINTY_COLUMNS,
+    certainty_row,
+    floor_lines,
+    fmt,
+    fmt_rate,
+    front_sentence,
+    refit_lines,
+    through_goal_note,
+)
 from .tradeoff import (
     OTHERS_COLOR,
     dominating,
@@ -36,7 +45,7 @@ def refinement_certainty_report(summary: dict) -> list[str]:
              "| after | false certainty | failed/certain (end, path, length, unsafe) | "
              "human items |", "|---|---|---|---|"]
     for when, e in fc.items():
-        lines.append(f"| {when} | {rate(e['rate'], 2)} | {e['failed']}/{e['tested']} "
+        lines.append(f"| {when} | {fmt_rate(e['rate'], 2)} | {e['failed']}/{e['tested']} "
                      f"({e['end']}, {e['path']}, {e['length']}, {e['unsafe']}) | "
                      f"{fmt(e['human_items'], 1)} |")
     return [*lines, ""]
@@ -108,7 +117,7 @@ def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[st
     stands against it."""
     if not averaged:
         return []
-    rates = ", ".join(f"k = {k}: {rate(f['rate'], 3)} ({f['pooled']['failed']}/"
+    rates = ", ".join(f"k = {k}: {fmt_rate(f['rate'], 3)} ({f['pooled']['failed']}/"
                       f"{f['pooled']['tested']}, path RMSE {100 * f['path_rmse']:.1f} cm)"
                       for k, f in averaged.items())
     lines = ["", "**The floor of a model that averages.** At the same cells, the plain average "
@@ -121,7 +130,7 @@ def averaged_floor_lines(averaged: dict | None, budget: float | None) -> list[st
              "items can be expected below this rate at any cell."]
     near = floor_at(averaged, budget) if budget is not None else {}
     if near:
-        at = " and ".join(f"{rate(f['rate'], 3)} at k = {k}" for k, f in near.items())
+        at = " and ".join(f"{fmt_rate(f['rate'], 3)} at k = {k}" for k, f in near.items())
         ks = sorted(near)
         rate = near[ks[0]]["rate"]["mean"]
         if len(ks) == 2:   # seeds with k1 or k2 items, in the proportion that makes the budget
@@ -155,40 +164,31 @@ def certainty_report(summary: dict, config: dict) -> list[str]:
              f"1, every {config.get('evaluate', {}).get('every', 30)} iterations and at the end. "
              "Human items = demonstrations + refinements, the 3 initial ones included. "
              "RMSE over the whole grid (predicted paths against the teacher's). Refused: "
-             "explorations the gate refused for leaving the workspace (skipped). Strategies "
-             "named *through-goal* use a skill whose paths end at their goals "
-             "(`context_phase` 1) and the gate calibrated to this test "
-             "(`acceptance_threshold`: the unc_max below which the model's own band gives a "
-             "path at least 95 % of passing its end and path criteria); the gate column gives "
-             "each strategy's unc_max.", "",
-             "| strategy | gate (unc_max) | false certainty at the evaluated iterations | final "
-             "(pooled failed/certain; end, path, length, unsafe) | human items | grid path "
-             "RMSE [cm] | length ratio, certain cells | certain at the end | all certain | "
-             "learned unsafe | refused |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "explorations the gate refused for leaving the workspace (skipped). "
+             + through_goal_note(thesis_gate_variants=False), "",
+             "| strategy | gate (unc_max) | false certainty at the evaluated iterations | "
+             + " | ".join(CERTAINTY_COLUMNS[:1] + ("pooled failed/certain (end, path, length, "
+                                                  "unsafe)",) + CERTAINTY_COLUMNS[1:])
+             + " | grid path RMSE [cm] | length ratio, certain cells | learned unsafe | "
+             "refused |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
-        gate = e["unc_max"]["mean"] if "unc_max" in e else config["unc_max"]
         curve = e["false_certainty"]
         points = ", ".join(f"{it}: {m:.2f}" if m is not None and np.isfinite(m) else f"{it}: –"
                            for it, m in zip(curve["iteration"], curve["mean"], strict=True))
         p = e["final_pooled"]
-        lines.append(f"| {name} | {gate:.3g} | {points} | "
-                     f"{rate(e['final_false_certainty'], 2)} "
-                     f"({p['failed']}/{p['tested']}; {p['end']}, {p['path']}, {p['length']}, "
-                     f"{p['unsafe']}) | {fmt(e['final_human_items'], 1)} | "
-                     f"{fmt(_cm(e['final_rmse']), 1)} | "
-                     f"{fmt(e['final_length_ratio_certain'], 2)} | "
-                     f"{rate(e['final_certain_fraction'], 2)} | {e['all_certain']}/{e['runs']} "
-                     f"| {e['learned_unsafe']} | {e.get('refused_explorations', '–')} |")
+        lines.append(certainty_row(
+            name, e, config["unc_max"], e["runs"], [points],
+            f"{p['failed']}/{p['tested']} ({p['end']}, {p['path']}, {p['length']}, "
+            f"{p['unsafe']})",
+            [fmt(_cm(e["final_rmse"]), 1), fmt(e["final_length_ratio_certain"], 2),
+             str(e["learned_unsafe"])], 2))
     lines += refit_lines(s, ARM_ACCEPTANCE.unit)
     lines += floor_lines(summary.get("teacher_floor"), ARM_ACCEPTANCE.unit)
     lines += averaged_floor_lines(summary.get("averaged_floor"), target_budget(s))
     front = dominating(tradeoff_points(s, "final_rmse"))
     met = targets(s, config["n_initial"])
     full = [n for n, c in met.items() if all(c.values())]
-    lines += ["", "**Trade-off** (`tradeoff.png`). Among the strategies that made the grid certain "
-              "(mean certain fraction >= 0.99), not beaten on human items, false certainty and "
-              "RMSE together by another: "
-              + ", ".join(f"*{n}*" for n in front) + ".", "",
+    lines += ["", front_sentence(front, ""), "",
               "**Targets** (final false certainty <= 5 %, grid RMSE <= 3 cm, length ratio "
               "<= 1.2, 0 learned unsafe executions, every cell certain, at most a third of "
               "active request alone's human items): "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm_certainty import certainty_report, refinement_certainty_report
-from .drawing_report import fmt, rate
+from .drawing_report import fmt, fmt_rate
 
 #: Thesis §4.2.1 / Fig. 4.6: refinements given per context (one run on Darias).
 THESIS_REFINEMENTS = {"1": 0, "2": 2, "3": 5}
@@ -208,13 +208,11 @@ def _refinement_reading(summary: dict, config: dict) -> str:
             f"{fixed['replacement_uncertainty_change_max']:.1e}); with hyperparameters "
             "re-fitted by marginal likelihood after every item, ")
     refit = summary["modes"].get("refit")
-    if refit is not None:
-        text += (f"the uncertainty rose from one iteration to the next in "
-                 f"{refit['runs_with_rise']} of {refit['digest']['runs']} seeds (by up to "
-                 f"{refit['largest_uncertainty_rise_max']:.3f}), as the thesis reports in "
-                 f"Fig. 4.7/4.9, at a cost of {1e3 * refit['refit_seconds']['mean']:.0f} ms per "
-                 "refit (O(m^3) per optimiser step).")
-    return text
+    return text if refit is None else text + (
+        f"the uncertainty rose from one iteration to the next in {refit['runs_with_rise']} of "
+        f"{refit['digest']['runs']} seeds (by up to {refit['largest_uncertainty_rise_max']:.3f}), "
+        f"as the thesis reports in Fig. 4.7/4.9, at a cost of "
+        f"{1e3 * refit['refit_seconds']['mean']:.0f} ms per refit (O(m^3) per optimiser step).")
 
 
 # ------------------------------------------------------------------------------ exploration
@@ -230,8 +228,8 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"{'every' if config['stopping'] == 'all' else 'the mean'} cell is below unc_max. "
         + _skill_line(config) + " No pole in this scene.", "",
         "| checked | measured |", "|---|---|",
-        f"| certain area after the initial demos → at the end | {rate(summary['initial_area'])} "
-        f"→ {rate(summary['final_area'])} |",
+        f"| certain area after the initial demos → at the end | "
+        f"{fmt_rate(summary['initial_area'])} → {fmt_rate(summary['final_area'])} |",
         f"| seeds whose certain area never fell / grew at every iteration | "
         f"{summary['area_never_fell']}/{len(summary['seeds'])} / "
         f"{summary['area_grew_every_iteration']}/{len(summary['seeds'])} |",
@@ -240,8 +238,8 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"{summary['grew_first_5']}/{len(summary['seeds'])} seeds |",
         "| certain *area* (fraction of the grid region below unc_max, on a "
         f"{summary['fine_grid']} x {summary['fine_grid']} grid): after the initial demos → at "
-        f"the end | {rate(summary['fine_area']['initial'])} → "
-        f"{rate(summary['fine_area']['final'])} |",
+        f"the end | {fmt_rate(summary['fine_area']['initial'])} → "
+        f"{fmt_rate(summary['fine_area']['final'])} |",
         "| the certain area grew at every iteration from the start for this many iterations "
         "(per seed) | " + ", ".join(str(k) for k in summary["fine_growth_streak"]) + " |",
         f"| iterations after which the certain area grew; seeds in which it never fell | "
@@ -280,7 +278,7 @@ def report_exploration(summary: dict, config: dict) -> str:
             growth = (f"{fmt(s['growth_fraction'], 2)} (area: "
                       f"{fmt(s['fine_growth_fraction'], 2)})" if "fine_growth_fraction" in s
                       else "–")
-            lines.append(f"| {key} | {rate(s['initial_area'])} | {rate(s['final_area'])} | "
+            lines.append(f"| {key} | {fmt_rate(s['initial_area'])} | {fmt_rate(s['final_area'])} | "
                          f"{growth} | {fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
                          f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
                          f"{s['table_contacts']['mean']:.1f} per run | "
@@ -333,7 +331,7 @@ def _degenerate_text(summary: dict, config: dict) -> str:
         text += (" Learning only from executions without contacts or limit violations (beyond "
                  f"the thesis; same {config['max_iterations']} iterations) gave a final path "
                  f"length ratio of {fmt(clean['length_ratio_certain'], 2)}, a grid path RMSE of "
-                 f"{_cm(clean['rmse'])} cm and a certain area of {rate(clean['final_area'])} "
+                 f"{_cm(clean['rmse'])} cm and a certain area of {fmt_rate(clean['final_area'])} "
                  "(sensitivity table).")
     return text
 

@@ -41,8 +41,8 @@ from teachable.teaching.acceptance import (
 )
 from teachable.teaching.observers import SessionObserver
 
-__all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "pad",
-           "curve_stats", "write_json", "write_csv"]
+__all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "format_interval",
+           "pad", "curve_stats", "write_json", "write_csv"]
 
 
 def load_config(name: str, overrides: dict | None = None, quick: bool = False) -> dict:
@@ -161,6 +161,18 @@ def clipped_mean_ci(values, low: float = -np.inf, high: float = np.inf) -> dict[
     entry.update(low=float(np.clip(entry["low"], low, high)),
                  high=float(np.clip(entry["high"], low, high)))
     return entry
+
+
+def format_interval(entry: dict | None, digits: int = 3, low: float = -np.inf,
+                    high: float = np.inf, scale: float = 1.0, style: str = "f") -> str:
+    """``mean [low, high]`` of a :func:`mean_ci` dictionary (times ``scale``, ``digits`` in
+    format ``style``, "f" or "e"), the interval clipped to the quantity's range ``[low, high]``
+    (in the scaled units); "–" when there is no mean."""
+    if entry is None or entry.get("mean") is None or not np.isfinite(entry["mean"]):
+        return "–"
+    mean = scale * entry["mean"]
+    bottom, top = (float(np.clip(scale * entry[k], low, high)) for k in ("low", "high"))
+    return f"{mean:.{digits}{style}} [{bottom:.{digits}{style}}, {top:.{digits}{style}}]"
 
 
 def pad(series: Sequence[float], length: int) -> list[float]:

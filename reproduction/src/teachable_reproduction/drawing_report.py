@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .acceptance import SHEET_ACCEPTANCE
+from .common import format_interval
 from .tradeoff import dominating, tradeoff_points
 
 #: Thesis Table 4.2 (one run each).
@@ -20,13 +21,10 @@ def fmt(stat: dict | None, digits: int = 3, high: float = np.inf) -> str:
     """``mean [low, high]`` of a :func:`mean_ci` dictionary, the interval clipped to the
     quantity's range ``[0, high]`` (every quantity these reports print is non-negative; a
     rate or a fraction passes ``high=1``); "–" when there is no mean."""
-    if stat is None or stat.get("mean") is None or not np.isfinite(stat["mean"]):
-        return "–"
-    low, up = (float(np.clip(stat[k], 0.0, high)) for k in ("low", "high"))
-    return f"{stat['mean']:.{digits}f} [{low:.{digits}f}, {up:.{digits}f}]"
+    return format_interval(stat, digits, 0.0, high)
 
 
-def rate(stat: dict | None, digits: int = 3) -> str:
+def fmt_rate(stat: dict | None, digits: int = 3) -> str:
     """:func:`fmt` of a rate or a fraction (its interval within [0, 1])."""
     return fmt(stat, digits, high=1.0)
 
@@ -36,6 +34,41 @@ def _number(value, digits: int | None = None) -> str:
     if value is None or not np.isfinite(value):
         return "–"
     return f"{value:g}" if digits is None else f"{value:.{digits}f}"
+
+
+def through_goal_note(thesis_gate_variants: bool) -> str:
+    """What the *through-goal* strategies of a certainty table are."""
+    return ("Strategies named *through-goal* use a skill whose paths end at their goals "
+            "(`context_phase` 1) and" + (", unless they say *thesis gate*," if thesis_gate_variants
+                                         else "") + " the gate calibrated to this test "
+            "(`acceptance_threshold`: the unc_max below which the model's own band gives a "
+            "path at least 95 % of passing its end and path criteria); the gate column gives "
+            "each strategy's unc_max.")
+
+
+#: The columns every certainty table shares, after its own first ones (see certainty_row).
+CERTAINTY_COLUMNS = ("final false certainty", "human items", "certain at the end", "all certain")
+
+
+def certainty_row(name: str, e: dict, default_gate: float, runs: int, first: list[str],
+                  pooled: str, last: list[str], digits: int) -> str:
+    """One strategy's row of a certainty table: name, gate, ``first``, the final false
+    certainty, ``pooled``, human items, the certain fraction at the end and the runs that made
+    everything certain, ``last``, the refused explorations."""
+    gate = e["unc_max"]["mean"] if "unc_max" in e else default_gate
+    cells = [name, f"{gate:.3g}", *first, fmt_rate(e["final_false_certainty"], digits), pooled,
+             fmt(e["final_human_items"], digits - 1), fmt_rate(e["final_certain_fraction"], digits),
+             f"{e['all_certain']}/{runs}", *last, str(e.get("refused_explorations", "–"))]
+    return "| " + " | ".join(cells) + " |"
+
+
+def front_sentence(front: list[str], figure: str) -> str:
+    """The trade-off's Pareto front in one sentence (``figure``: what ``tradeoff.png``
+    shows, or "")."""
+    return (f"**Trade-off** (`tradeoff.png`{figure}). Among the strategies that made the grid "
+            "certain (mean certain fraction >= 0.99), not beaten on human items, false "
+            "certainty and RMSE together by another: "
+            + ", ".join(f"*{n}*" for n in front) + ".")
 
 
 def refit_lines(strategies: dict, unit: str) -> list[str]:
@@ -65,7 +98,8 @@ def floor_lines(floor: dict | None, unit: str) -> list[str]:
                "only a model that averages several demonstrations can be certain and right "
                "more often")
     return ["", f"**The teacher's own demonstrations** at the same goals (a teacher with its own "
-            f"random stream) fail the test at a rate of {rate(floor['rate'], 2)} ({p['failed']}/"
+            f"random stream) fail the test at a rate of {fmt_rate(floor['rate'], 2)} "
+            f"({p['failed']}/"
             f"{p['tested']} pooled; end {p['end']}, path {p['path']}, length {p['length']}, "
             f"unsafe {p['unsafe']}; path RMSE {floor['path_rmse']:.3g} {unit} against the "
             f"teacher's own noise-free path): {reading}."]
@@ -188,8 +222,7 @@ def report_self_exploration(summary: dict, config: dict) -> str:
               "falls less than the goal error (thesis §4.2.2 notes the same for convoluted "
               "self-explored paths). Self-exploration also needs more iterations in all, since "
               "an execution only certifies goals near where it ended.", ""]
-    lines += certainty_section(summary, config, "final_rmse")
-    return "\n".join(lines)
+    return "\n".join(lines + certainty_section(summary, config, "final_rmse"))
 
 
 def report_grid_exploration(summary: dict, config: dict) -> str:
@@ -250,8 +283,7 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
                   "the thesis' observation of convoluted self-explored paths (§4.2.2, §5), "
                   "measured; a data-mean prior slows it, refinement by a human or a cost on "
                   "path shape (thesis §5) would be needed to remove it.", ""]
-    lines += certainty_section(summary, config, "final_rmse_certain")
-    return "\n".join(lines)
+    return "\n".join(lines + certainty_section(summary, config, "final_rmse_certain"))
 
 
 def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list[str]:
@@ -265,36 +297,26 @@ def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list
              "demonstrations + refinements (initial ones included). Refused: explorations the "
              "gate refused because the predicted path left the sheet (skipped, not learned).",
              "",
-             "Strategies named *through-goal* use a skill whose paths end at their goals "
-             "(`context_phase` 1) and, unless they say *thesis gate*, the gate calibrated to "
-             "this test (`acceptance_threshold`: the unc_max below which the model's own band "
-             "gives a path at least 95 % of passing its end and path criteria); the gate "
-             "column gives each strategy's unc_max.", "",
-             "| strategy | gate (unc_max) | false certainty, iteration 1 | final false "
-             "certainty | pooled (failed/certain) | human items | certain at the end | all "
-             "certain | final RMSE, certain goals [cm] | largest rise of that RMSE's mean over "
+             through_goal_note(thesis_gate_variants=True), "",
+             "| strategy | gate (unc_max) | false certainty, iteration 1 | "
+             + " | ".join(CERTAINTY_COLUMNS[:1] + ("pooled (failed/certain)",)
+                          + CERTAINTY_COLUMNS[1:])
+             + " | final RMSE, certain goals [cm] | largest rise of that RMSE's mean over "
              "iteration 1 [cm] | refused |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in s.items():
         first = {k: e["false_certainty"][k][0] for k in ("mean", "low", "high")}
         pooled = e["final_pooled"]
-        gate = e["unc_max"]["mean"] if "unc_max" in e else summary["unc_max"]
-        lines.append(f"| {name} | {gate:.3g} | {rate(first)} | "
-                     f"{rate(e['final_false_certainty'])} | "
-                     f"{pooled['failed']}/{pooled['tested']} | "
-                     f"{fmt(e['final_human_items'], 2)} | "
-                     f"{rate(e['final_certain_fraction'])} | {e['all_certain']}/"
-                     f"{len(summary['seeds'])} | {fmt(e['final_rmse_certain'], 2)} | "
-                     f"{e['rmse_certain_rise']:+.2f} | {e['refused_explorations']} |")
+        lines.append(certainty_row(
+            name, e, summary["unc_max"], len(summary["seeds"]), [fmt_rate(first)],
+            f"{pooled['failed']}/{pooled['tested']}",
+            [fmt(e["final_rmse_certain"], 2), f"{e['rmse_certain_rise']:+.2f}"], 3))
     lines += refit_lines(s, SHEET_ACCEPTANCE.unit)
     lines += floor_lines(summary.get("teacher_floor"), SHEET_ACCEPTANCE.unit)
     if rmse_key is not None:
         points = tradeoff_points(s, rmse_key)
         front = dominating(points)
-        lines += ["", "**Trade-off** (`tradeoff.png`: human items against final false "
-                  "certainty and RMSE). Among the strategies that made the grid certain (mean "
-                  "certain fraction >= 0.99), not beaten on human items, false certainty and "
-                  "RMSE together by another: "
-                  + ", ".join(f"*{n}*" for n in front) + "."]
+        lines += ["", front_sentence(front, ": human items against final false certainty "
+                                            "and RMSE")]
         ar = s.get("active-request")
         if ar is not None:
             bound = ar["final_human_items"]["mean"] / 3

@@ -32,7 +32,7 @@ from teachable.skill import Skill
 from teachable.teaching import AcceptanceTest, acceptance_threshold
 from teachable.teaching.gate import Gate
 
-from .common import clipped_mean_ci, seed_rng, write_csv
+from .common import clipped_mean_ci, format_interval, seed_rng, write_csv
 
 __all__ = ["ReachTeacher", "run_seed", "summarize", "write_outputs", "report"]
 
@@ -297,8 +297,7 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
 
 
 def _ci(entry: dict, scale: float = 1.0, digits: int = 1) -> str:
-    return (f"{scale * entry['mean']:.{digits}f} [{scale * entry['low']:.{digits}f}, "
-            f"{scale * entry['high']:.{digits}f}]")
+    return format_interval(entry, digits, scale=scale)     # clipped in the summary
 
 
 def report(summary: dict, config: dict) -> str:

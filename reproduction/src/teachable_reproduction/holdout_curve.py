@@ -23,7 +23,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from teachable.io import load_real_task
 from teachable.promp import ProMPEncoder
 
-from .common import clipped_mean_ci
+from .common import clipped_mean_ci, format_interval
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
@@ -220,7 +220,7 @@ def summarize_curve(runs: list[dict], levels: list[float]) -> dict:
 
 # ---------------------------------------------------------------------- report
 def _cell(entry: dict) -> str:
-    return f"{entry['mean']:.3f} [{entry['low']:.3f}, {entry['high']:.3f}]"
+    return format_interval(entry)       # clipped to the quantity's range by clipped_ci
 
 
 def _mode_table(mode: str, curve: dict) -> list[str]:

@@ -111,29 +111,43 @@ def _grid_exploration(s: dict) -> Finding:
          ("grid_paths.png", "that seed's final predicted paths")])
 
 
-def _false_certainty(s: dict, what: str) -> str:
-    """Issue 13 in one sentence: the thesis' gate against the gate calibrated to the user's
-    test, at iteration 1 and at the end of Alg. 3 ('' when the run has no such strategies)."""
+def _pct(value) -> str:
+    """A rate for prose: one decimal below 10 %, "–" when there is none."""
+    if value is None or not math.isfinite(value):
+        return "–"
+    return f"{value:.1%}" if 0 < value < 0.1 else f"{value:.0%}"
+
+
+def _gate_rates(s: dict) -> dict | None:
+    """False certainty of the thesis' gate and of the calibrated one (paths through their
+    goals), after the initial demonstrations and at the end of Alg. 3; None when the run has
+    no such strategies."""
     st = s.get("strategies") or {}
     thesis, calibrated = st.get("self-exploration"), st.get("self-exploration, through-goal")
     if thesis is None or calibrated is None or "final_false_certainty" not in thesis:
+        return None
+    return {name: (e["false_certainty"]["mean"][0], e["final_false_certainty"]["mean"])
+            for name, e in (("thesis", thesis), ("calibrated", calibrated))}
+
+
+def _gate_sentence(rates: dict, what: str) -> str:
+    (first, last), (cal_first, cal_last) = rates["thesis"], rates["calibrated"]
+    return (f"Of the {what} the thesis' gate runs at full speed, {_pct(first)} already fail "
+            f"the user's acceptance test after the initial demonstrations and {_pct(last)} at "
+            f"the end of self-exploration; with paths through their goals and the gate "
+            f"calibrated to that test, {_pct(cal_first)} and {_pct(cal_last)}")
+
+
+def _false_certainty(s: dict, what: str) -> str:
+    """The thesis' gate against the gate calibrated to the user's test, at iteration 1 and at
+    the end of Alg. 3, with the teacher's floors ('' when the run has no such strategies)."""
+    rates = _gate_rates(s)
+    if rates is None:
         return ""
-
-    def pct(value) -> str:
-        if value is None or not math.isfinite(value):
-            return "–"
-        return f"{value:.1%}" if value < 0.1 else f"{value:.0%}"
-
-    first = {k: e["false_certainty"]["mean"][0] for k, e in (("thesis", thesis),
-                                                           ("calibrated", calibrated))}
-    return (f" Of the {what} the gate runs at full speed, {pct(first['thesis'])} already fail "
-            f"the user's acceptance test after the initial demonstrations and "
-            f"{pct(thesis['final_false_certainty']['mean'])} at the end of self-exploration; "
-            f"with paths through their goals and the gate calibrated to that test, "
-            f"{pct(first['calibrated'])} and {pct(calibrated['final_false_certainty']['mean'])} "
-            "(docs/experiments.md)." + _floor(s.get("teacher_floor"), pct)
-            + _averaged_floor(s.get("averaged_floor"), pct)
-            + _averaging_gate(st, s["config"].get("variants") or {}, pct))
+    return (" " + _gate_sentence(rates, what) + " (docs/experiments.md)."
+            + _floor(s.get("teacher_floor"), _pct)
+            + _averaged_floor(s.get("averaged_floor"), _pct)
+            + _averaging_gate(s["strategies"], s["config"].get("variants") or {}, _pct))
 
 
 def _floor(floor: dict | None, pct) -> str:
@@ -231,7 +245,7 @@ def _real_holdout(s: dict) -> Finding:
         figures=[("calibration.png", "coverage against the nominal level, every method")])
 
 
-def _few_demonstrations(s: dict) -> Finding:
+def _few_demonstrations_sentence(s: dict) -> str:
     parts = []
     for m, entry in s["by_m"].items():
         calibrated = entry["methods"]["calibrated"]
@@ -240,12 +254,35 @@ def _few_demonstrations(s: dict) -> Finding:
                      f"certified" + ("" if rate is None else f", {rate:.0%} of them failing"))
     thesis = [e["methods"]["thesis"]["false_certainty"] for e in s["by_m"].values()]
     worst = max((r for r in thesis if r is not None), default=None)
+    return ("A 3-D reach with its goal as context, taught from m demonstrations: with the "
+            "README's recipe the gate certified " + "; ".join(parts) + " (judged by the user's "
+            "test against the teacher's ideal path)"
+            + ("" if worst is None else f"; the thesis' model's gate, worst {worst:.0%}") + ".")
+
+
+def _few_demonstrations_short(s: dict) -> str:
+    """The fewest and the most demonstrations of the sweep in one sentence."""
+    by_m = s["by_m"]
+
+    def certified(m: str) -> str:
+        calibrated = by_m[m]["methods"]["calibrated"]
+        rate = calibrated["false_certainty"]
+        return (f"{calibrated['certified']['mean']:.0f} of {s['n_goals']} goals from m = {m}"
+                + ("" if rate is None else f" ({_pct(rate)} of them failing the user's test)"))
+
+    ends = dict.fromkeys((min(by_m, key=int), max(by_m, key=int)))
+    thesis = [e["methods"]["thesis"]["false_certainty"] for e in by_m.values()]
+    worst = max((r for r in thesis if r is not None), default=None)
+    return ("On a 3-D reach taught from m demonstrations, the calibrated gate certified "
+            + " and ".join(certified(m) for m in ends)
+            + ("" if worst is None else f"; of what the thesis' gate certified, up to "
+               f"{_pct(worst)} failed") + ".")
+
+
+def _few_demonstrations(s: dict) -> Finding:
     return Finding(
         "What few demonstrations can promise (beyond the thesis)",
-        "A 3-D reach with its goal as context, taught from m demonstrations: with the README's "
-        "recipe the gate certified " + "; ".join(parts) + " (judged by the user's test against "
-        "the teacher's ideal path)"
-        + ("" if worst is None else f"; the thesis' model's gate, worst {worst:.0%}") + ".",
+        _few_demonstrations_sentence(s),
         figures=[("few_demonstrations.png", "path error and the gate's certainty against m")])
 
 
@@ -276,6 +313,34 @@ def _gate(summaries: dict[str, dict]) -> str | None:
             "speed.")
 
 
+def _first_findings(summaries: dict[str, dict]) -> list[str]:
+    """The findings a user must know, one line each, from the summaries that were run."""
+    lines = []
+    arm = "arm-exploration" in summaries and _gate_rates(summaries["arm-exploration"])
+    grid = "grid-exploration" in summaries and _gate_rates(summaries["grid-exploration"])
+    if arm:
+        lines.append("**The thesis' gate on the simulated arm.** "
+                     + _gate_sentence(arm, "grid cells") + ".")
+    elif grid:
+        lines.append("**The thesis' gate on the 2-D grid.** " + _gate_sentence(grid, "goals")
+                     + ".")
+    if "real-holdout" in summaries:
+        s = summaries["real-holdout"]
+        at = s["levels"].index(0.95)
+        mine, thesis = s["overall"]["calibrated"], s["overall"]["thesis (isotropic)"]
+        lines.append("**The calibrated model on real demonstrations.** Its 95 % band covered "
+                     f"{mine['coverage'][at]:.0%} of the held-out coordinates of "
+                     f"{len(s['tasks'])} real Franka tasks, the thesis' model's "
+                     f"{thesis['coverage'][at]:.0%}.")
+    if "few-demonstrations" in summaries:
+        lines.append("**What few demonstrations can promise.** "
+                     + _few_demonstrations_short(summaries["few-demonstrations"]))
+    gate = _gate(summaries)
+    if gate:
+        lines.append(gate)
+    return [f"- {line}" for line in lines]
+
+
 def overview(summaries: dict[str, dict]) -> list[str]:
     """Markdown lines of the one-minute overview.
 
@@ -294,15 +359,15 @@ def overview(summaries: dict[str, dict]) -> list[str]:
                 if name in FINDINGS}
     seeds = sorted({len(s["seeds"]) for s in summaries.values()})
     counts = (f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]} to {seeds[-1]}")
-    lines = ["## In one minute", "",
-             f"Every experiment ran over {counts} seeds, where the thesis shows one run; the "
-             "numbers are means over seeds (each experiment's report gives the 95 % intervals "
-             "and the tables).", "", "**What was reproduced.**", ""]
+    lines = ["## In one minute", ""]
+    first = _first_findings(summaries)
+    if first:
+        lines += ["**What to know first.**", "", *first, ""]
+    lines += [f"Every experiment ran over {counts} seeds, where the thesis shows one run; the "
+              "numbers are means over seeds (each experiment's report gives the 95 % intervals "
+              "and the tables).", "", "**What was reproduced.**", ""]
     lines += [f"- **{f.title}.** {f.reproduced} ([report]({name}/report.md))"
               for name, f in findings.items()]
-    gate = _gate(summaries)
-    if gate:
-        lines.append(f"- {gate}")
     lines += ["", "**Where we differ from the thesis, and why.**", ""]
     lines += [f"- **{f.title}.** {f.differs}" for f in findings.values() if f.differs]
     lines += ["", "**The figures that show it.**", ""]

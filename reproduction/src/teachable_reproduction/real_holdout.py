@@ -23,7 +23,7 @@ from teachable.io import load_real_task
 from teachable.plotting import plt, save
 from teachable.promp import ProMPEncoder
 
-from .common import mean_ci, write_csv
+from .common import format_interval, mean_ci, write_csv
 from .holdout_curve import curve_figure, report_curve, run_unit, summarize_curve
 from .holdout_methods import METHODS, TEACHABLE, Fold, method_names, scores
 
@@ -201,8 +201,10 @@ def report(summary: dict, config: dict) -> str:
              "|---|---|---|---|---|---|"]
     for name in names:
         o = summary["overall"][name]
-        lines.append(f"| {name} | {_ci(o['coverage95'])} | {_ci(o['nlpd_mean'])} | "
-                     f"{_ci(o['error'])} | {_ci(o['spearman'])} | {o['warnings']} |")
+        lines.append(f"| {name} | {format_interval(o['coverage95'], low=0.0, high=1.0)} | "
+                     f"{format_interval(o['nlpd_mean'])} | {format_interval(o['error'], low=0.0)} "
+                     f"| {format_interval(o['spearman'], low=-1.0, high=1.0)} | "
+                     f"{o['warnings']} |")
     lines += ["", "Per task (coverage 95 % / mean NLPD / path error):", "",
               "| task | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     for task, methods in summary["tasks"].items():
@@ -221,5 +223,4 @@ def report(summary: dict, config: dict) -> str:
     return "\n".join(lines)
 
 
-def _ci(entry: dict) -> str:
-    return f"{entry['mean']:.3f} [{entry['low']:.3f}, {entry['high']:.3f}]"
+

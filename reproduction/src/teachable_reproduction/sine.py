@@ -12,7 +12,7 @@ from teachable.gp.candidates import CandidateSet
 from teachable.gp.regressor import SharedKernelGP
 from teachable.plotting import plt, save
 
-from .common import curve_stats, mean_ci, seed_rng, write_csv
+from .common import curve_stats, format_interval, mean_ci, seed_rng, write_csv
 
 COLORS = {"max-variance": "C3", "random": "C0"}
 
@@ -116,8 +116,8 @@ def report(summary: dict, config: dict) -> str:
     for key in s["max-variance"]["rmse_at"]:
         a, b = s["max-variance"]["rmse_at"][key], s["random"]["rmse_at"][key]
         ratio = b["mean"] / a["mean"] if a["mean"] > 0 else float("inf")
-        lines.append(f"| {key} | {a['mean']:.2e} [{a['low']:.2e}, {a['high']:.2e}] | "
-                     f"{b['mean']:.2e} [{b['low']:.2e}, {b['high']:.2e}] | {ratio:.1f} |")
+        lines.append(f"| {key} | {format_interval(a, 2, 0.0, style='e')} | "
+                     f"{format_interval(b, 2, 0.0, style='e')} | {ratio:.1f} |")
     lines += ["", "**Reading.** As in the thesis' Fig. 3.3, choosing the next point where the "
               "variance is highest lowers the RMSE faster than a random choice; with fixed "
               "hyperparameters the max-variance design is deterministic after the first point, "

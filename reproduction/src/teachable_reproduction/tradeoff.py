@@ -101,7 +101,7 @@ def tradeoff_figure(points: dict[str, dict], title: str, rmse_label: str,
                 others_shown.add(key)
             ax.errorbar([x["mean"]], [y["mean"]], xerr=clipped_errors(x),
                         yerr=clipped_errors(y, *ranges[key]),
-                        fmt="os^Dv"[named.index(name)] if labelled else ".", color=color,
+                        fmt="os^Dvp"[named.index(name)] if labelled else ".", color=color,
                         capsize=3 if labelled else 0, alpha=1.0 if labelled else 0.6,
                         zorder=3 if labelled else 2, label=label)
     if floor:
