@@ -15,8 +15,8 @@ from teachable.teaching import TeachingSession
 from teachable.worlds.arm import ArmScene, ArmWorld, KinestheticTeacher
 
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
+from .arm_joint_space_report import report_joint_space  # noqa: F401  (the registry finds it)
 from .arm_refinement import _protocol_digest, refinement_protocol
-from .arm_report import report_joint_space  # noqa: F401  (the registry finds it here)
 from .arm_setup import (
     execution_row,
     joint_settings,

@@ -11,7 +11,7 @@ from .drawing_report import fmt, fmt_rate
 THESIS_REFINEMENTS = {"1": 0, "2": 2, "3": 5}
 
 
-def _cm(stat: dict | None, digits: int = 1) -> str:
+def cm_text(stat: dict | None, digits: int = 1) -> str:
     """A :func:`mean_ci` dictionary in metres, shown in centimetres."""
     if stat is None or stat.get("mean") is None:
         return "–"
@@ -24,13 +24,13 @@ def _at(curve: dict, i: int, scale: float = 1.0, digits: int = 3,
     return fmt({k: scale * curve[k][i] for k in ("mean", "low", "high")}, digits, high)
 
 
-def _seeds(summary: dict, config: dict) -> str:
+def seeds_text(summary: dict, config: dict) -> str:
     seeds = summary["seeds"]
     return (f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
             + (" — quick form" if config.get("quick") else ""))
 
 
-def _skill_line(config: dict) -> str:
+def skill_text(config: dict) -> str:
     s = config["skill"]
     return (f"Skill: {s['n_basis']} basis, {s['n_steps']} steps, ridge {s['ridge']:g}; "
             f"sigma_k^2 = {s['signal_variance']:g} m^2, l = {s['length_scale']:g} m, "
@@ -49,18 +49,16 @@ def _speed_line(speed: dict, what: str = "robot executions") -> str:
 
 
 # ------------------------------------------------------------------------------ refinement
-def report_refinement(summary: dict, config: dict) -> str:
-    fixed = summary["modes"]["fixed"]
-    d = fixed["digest"]
+def _refinement_checks(summary: dict, config: dict, d: dict, executed: list[str],
+                       c3: str) -> list[str]:
+    """The header and the table of what was checked."""
     runs = d["runs"]
-    executed = [str(c + 1) for c in config["execute"]]
-    c3 = executed[-1]
     lines = [
         "## Refinement around a pole on the simulated KUKA iiwa (thesis §4.2.1, Table 4.6, "
         "Fig. 4.6-4.10)", "",
-        f"{_seeds(summary, config)}; unc_max = {config['unc_max']}, slow speed "
+        f"{seeds_text(summary, config)}; unc_max = {config['unc_max']}, slow speed "
         f"{config['slow_speed']}, at most {config['max_refinements']} refinements per context. "
-        + _skill_line(config) + f" Kinesthetic teacher: imperfection "
+        + skill_text(config) + f" Kinesthetic teacher: imperfection "
         f"{config['teacher'].get('imperfection')}, correction gain "
         f"{config['teacher'].get('correction_gain')}; goal marks jittered by "
         f"{config.get('goal_jitter', 0)} m per seed. Demonstrated first: goals "
@@ -80,10 +78,15 @@ def report_refinement(summary: dict, config: dict) -> str:
     for c in executed:
         worst = 100 * d["final_goal_error_max"][c]
         lines.append(f"| final execution of context {c}: goal error [cm] | "
-                     f"{_cm(d['final_goal_error'][c])} (max {worst:.1f}) |")
+                     f"{cm_text(d['final_goal_error'][c])} (max {worst:.1f}) |")
     lines += [f"| executions with unc >= unc_max / of those at full speed | "
               f"{d['speed']['above']} / **{d['speed']['above_full_speed']}** |", ""]
-    lines += ["Refinements given per context (thesis: one run on Darias):", "",
+    return lines
+
+
+def _refinement_tables(config: dict, fixed: dict, d: dict, executed: list[str]) -> list[str]:
+    """Refinements per context against the thesis, and RMSE and unc per iteration."""
+    lines = ["Refinements given per context (thesis: one run on Darias):", "",
               "| context | thesis | ours: mean [95% CI] |", "|---|---|---|"]
     for c in executed:
         lines.append(f"| {c} | {THESIS_REFINEMENTS.get(c, '–')} | "
@@ -100,7 +103,12 @@ def report_refinement(summary: dict, config: dict) -> str:
         lines.append(f"| {i + 1} | " + " | ".join(
             _at(fixed["rmse"][c], i, 100, 1) for c in executed) + " | " + " | ".join(
             _at(fixed["uncertainty"][c], i, 1, 3) for c in executed) + " |")
-    lines += ["", "**How refining one context moves the others** (goal error of the predicted "
+    return lines
+
+
+def _refinement_moves(fixed: dict, executed: list[str]) -> list[str]:
+    """How refining one context moved the others' goal errors."""
+    lines = ["", "**How refining one context moves the others** (goal error of the predicted "
               "end point [cm], before the first and after the last refinement of a context):",
               "", "| refined | " + " | ".join(f"context {c}" for c in executed) + " |",
               "|---" * (1 + len(executed)) + "|"]
@@ -108,7 +116,13 @@ def report_refinement(summary: dict, config: dict) -> str:
         cells = [f"{100 * m['goal_error_before'][int(o) - 1]['mean']:.1f} → "
                  f"{100 * m['goal_error_after'][int(o) - 1]['mean']:.1f}" for o in executed]
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    lines += ["", "**Fixed vs re-fitted hyperparameters** (with fixed hyperparameters a GP's "
+    return lines
+
+
+def _refit_comparison(summary: dict, fixed: dict, d: dict, executed: list[str],
+                      c3: str) -> list[str]:
+    """Fixed against re-fitted hyperparameters."""
+    lines = ["", "**Fixed vs re-fitted hyperparameters** (with fixed hyperparameters a GP's "
               "posterior variance depends only on the contexts, never on the trajectories; "
               "the thesis' Fig. 4.9 shows it rising after refinements):", "",
               "| | fixed | re-fitted after every item |", "|---|---|---|"]
@@ -130,8 +144,8 @@ def report_refinement(summary: dict, config: dict) -> str:
             f"| executions above unc_max / at full speed | {d['speed']['above']} / "
             f"{d['speed']['above_full_speed']} | {r['speed']['above']} / "
             f"{r['speed']['above_full_speed']} |",
-            f"| final goal error, context {c3} [cm] | {_cm(d['final_goal_error'][c3])} | "
-            f"{_cm(r['final_goal_error'][c3])} |",
+            f"| final goal error, context {c3} [cm] | {cm_text(d['final_goal_error'][c3])} | "
+            f"{cm_text(r['final_goal_error'][c3])} |",
             "| final kernel: sigma_k^2, l [m], sigma_s^2 | "
             + ", ".join(f"{fixed['final_kernel'][k]['mean']:.3g}"
                         for k in ("signal_variance", "length_scale", "noise")) + " | "
@@ -143,6 +157,12 @@ def report_refinement(summary: dict, config: dict) -> str:
             f"{refit['refit_total_seconds']['mean']:.2f} s per run) |",
             f"| wall time per run (simulation included) | {fixed['seconds']['mean']:.1f} s | "
             f"{refit['seconds']['mean']:.1f} s |"]
+    return lines
+
+
+def _refinement_sensitivity(summary: dict, executed: list[str], c3: str) -> list[str]:
+    """The sensitivity table (empty without sensitivity runs)."""
+    lines = []
     if summary["sensitivity"]:
         lines += ["", "**Sensitivity** (the thresholds mean what they mean only for the chosen "
                   "sigma_k, l, sigma_ProMP; l in m):", "",
@@ -155,8 +175,21 @@ def report_refinement(summary: dict, config: dict) -> str:
                 f"| {key} | {fmt(s['initially_uncertain'], 1)} | "
                 + ", ".join(f"{s['refinements'][c]['mean']:.1f}" for c in executed)
                 + f" | {s['c3_first_contact']}/{s['runs']} | {s['c3_last_contact']}/{s['runs']} "
-                f"| {_cm(s['final_goal_error'][c3])} | {s['speed']['above']} / "
+                f"| {cm_text(s['final_goal_error'][c3])} | {s['speed']['above']} / "
                 f"{s['speed']['above_full_speed']} |")
+    return lines
+
+
+def report_refinement(summary: dict, config: dict) -> str:
+    fixed = summary["modes"]["fixed"]
+    d = fixed["digest"]
+    executed = [str(c + 1) for c in config["execute"]]
+    c3 = executed[-1]
+    lines = _refinement_checks(summary, config, d, executed, c3)
+    lines += _refinement_tables(config, fixed, d, executed)
+    lines += _refinement_moves(fixed, executed)
+    lines += _refit_comparison(summary, fixed, d, executed, c3)
+    lines += _refinement_sensitivity(summary, executed, c3)
     lines += ["", "Speed gate: " + _speed_line(d["speed"], "robot executions (refinement loop "
               "and the final checks, fixed hyperparameters)") + " Pole contacts while the "
               f"teacher moved the arm (demonstrations and refinements): "
@@ -197,7 +230,7 @@ def _refinement_reading(summary: dict, config: dict) -> str:
             "the nearest demonstration (seed 0), and the simulated teacher accepts only paths "
             f"within {100 * config['teacher']['tolerance']:.1f} cm RMSE of its own. Contexts "
             f"{', '.join(executed[:-1])} still reach their goals at the end (final goal errors "
-            + ", ".join(f"{_cm(d['final_goal_error'][c])} cm" for c in executed[:-1])
+            + ", ".join(f"{cm_text(d['final_goal_error'][c])} cm" for c in executed[:-1])
             + "). The goal error of a refined context levels off near 1 cm rather than 0: the "
             "thesis' ridge factor 0.01 on absolute positions pulls the encoded end point towards "
             "the robot base (by 5 mm for the teacher's own paths, measured in arm-joint-space), "
@@ -216,17 +249,17 @@ def _refinement_reading(summary: dict, config: dict) -> str:
 
 
 # ------------------------------------------------------------------------------ exploration
-def report_exploration(summary: dict, config: dict) -> str:
-    c = summary["curves"]
+def _exploration_checks(summary: dict, config: dict) -> list[str]:
+    """The header and the table of what was checked."""
     n = config["grid_size"]
     lines = [
         f"## Self-exploration of a {n} x {n} table grid on the simulated KUKA iiwa (thesis "
         "§4.2.2, Table 4.7, Fig. 4.11-4.13)", "",
-        f"{_seeds(summary, config)}; unc_max = {config['unc_max']}, {config['n_initial']} "
+        f"{seeds_text(summary, config)}; unc_max = {config['unc_max']}, {config['n_initial']} "
         f"initial kinesthetic demonstrations at random table positions, at most "
         f"{config['max_iterations']} iterations, stopping when "
         f"{'every' if config['stopping'] == 'all' else 'the mean'} cell is below unc_max. "
-        + _skill_line(config) + " No pole in this scene.", "",
+        + skill_text(config) + " No pole in this scene.", "",
         "| checked | measured |", "|---|---|",
         f"| certain area after the initial demos → at the end | "
         f"{fmt_rate(summary['initial_area'])} → {fmt_rate(summary['final_area'])} |",
@@ -251,9 +284,15 @@ def report_exploration(summary: dict, config: dict) -> str:
         f"| executions with unc >= unc_max / of those at full speed | "
         f"{summary['speed']['above']} / **{summary['speed']['above_full_speed']}** |",
         f"| distance from an explored cell to where its execution ended [cm] | "
-        f"{_cm(summary['reach_error'])} |", "",
-        "| iteration | certain area | grid path RMSE [cm] | end point error, all cells [cm] | "
-        "end point error, certain cells [cm] | human demos |", "|---|---|---|---|---|---|"]
+        f"{cm_text(summary['reach_error'])} |"]
+    return lines
+
+
+def _exploration_curves(c: dict) -> list[str]:
+    """Certain area, errors and human demonstrations at chosen iterations."""
+    lines = ["", "| iteration | certain area | grid path RMSE [cm] | end point error, all "
+             "cells [cm] | end point error, certain cells [cm] | human demos |",
+             "|---|---|---|---|---|---|"]
     length = len(c["certain_fraction"]["mean"])
     for i in sorted({0, 1, 2, 3, 4, 5, 9, 14, 19, 29, 39, length - 1} & set(range(length))):
         certain = (_at(c["goal_error_certain"], i, 100, 1) if "goal_error_certain" in c
@@ -261,6 +300,12 @@ def report_exploration(summary: dict, config: dict) -> str:
         lines.append(f"| {i + 1} | {_at(c['certain_fraction'], i, high=1.0)} | "
                      f"{_at(c['rmse'], i, 100, 1)} | {_at(c['goal_error'], i, 100, 1)} | "
                      f"{certain} | {_at(c['human_demonstrations'], i, 1, 2)} |")
+    return lines
+
+
+def _exploration_sensitivity(summary: dict, config: dict) -> list[str]:
+    """The sensitivity table (empty without sensitivity runs)."""
+    lines = []
     if summary["sensitivity"]:
         lines += ["", "**Sensitivity** (runs of at most "
                   f"{config['sensitivity'].get('max_iterations')} iterations, the clean and "
@@ -279,15 +324,21 @@ def report_exploration(summary: dict, config: dict) -> str:
                       f"{fmt(s['fine_growth_fraction'], 2)})" if "fine_growth_fraction" in s
                       else "–")
             lines.append(f"| {key} | {fmt_rate(s['initial_area'])} | {fmt_rate(s['final_area'])} | "
-                         f"{growth} | {fmt(s['humans'], 2)} | {_cm(s['goal_error_certain'])} | "
-                         f"{_cm(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
+                         f"{growth} | {fmt(s['humans'], 2)} | {cm_text(s['goal_error_certain'])} | "
+                         f"{cm_text(s['rmse'])} | {fmt(s['length_ratio_certain'], 2)} | "
                          f"{s['table_contacts']['mean']:.1f} per run | "
                          f"{s['joint_limit_violations']['mean']:.1f} per run |")
+    return lines
+
+
+def _exploration_reading(summary: dict, config: dict) -> list[str]:
+    """The speed gate, the reading and the figures."""
+    c = summary["curves"]
     ratio = c.get("length_ratio_certain")
     error = c["goal_error"]["mean"]
     certain_error = c.get("goal_error_certain", {}).get("mean")
     rmse = c["rmse"]["mean"]
-    lines += ["", "Speed gate: " + _speed_line(summary["speed"], "self-exploration "
+    return ["", "Speed gate: " + _speed_line(summary["speed"], "self-exploration "
                                                "executions"), "",
               f"**Reading.** Every execution is the mean prediction of the most uncertain cell "
               f"still below the trigger (Alg. 3), so nothing at or above unc_max ran. The "
@@ -315,6 +366,15 @@ def report_exploration(summary: dict, config: dict) -> str:
               "Figures: `curves.png`, `certainty_maps.png` (Fig. 4.13), `grid_rmse.png` "
               "(Fig. 4.12), `predictions_3d.png`, `camera_explored.png`; `runs.csv`, "
               "`executions.csv`, `grid_cells.csv`.", ""]
+
+
+
+
+def report_exploration(summary: dict, config: dict) -> str:
+    lines = _exploration_checks(summary, config)
+    lines += _exploration_curves(summary["curves"])
+    lines += _exploration_sensitivity(summary, config)
+    lines += _exploration_reading(summary, config)
     lines += certainty_report(summary, config)
     return "\n".join(lines)
 
@@ -331,105 +391,7 @@ def _degenerate_text(summary: dict, config: dict) -> str:
         text += (" Learning only from executions without contacts or limit violations (beyond "
                  f"the thesis; same {config['max_iterations']} iterations) gave a final path "
                  f"length ratio of {fmt(clean['length_ratio_certain'], 2)}, a grid path RMSE of "
-                 f"{_cm(clean['rmse'])} cm and a certain area of {fmt_rate(clean['final_area'])} "
+                 f"{cm_text(clean['rmse'])} cm and a certain area of "
+                 f"{fmt_rate(clean['final_area'])} "
                  "(sensitivity table).")
     return text
-
-
-# ------------------------------------------------------------------------------ joint space
-def report_joint_space(summary: dict, config: dict) -> str:
-    cart, joint = summary["spaces"]["cartesian"], summary["spaces"]["joint"]
-    executed = [str(c + 1) for c in config["execute"]]
-    c3 = executed[-1]
-    cc, jc = cart["certain"], joint["certain"]
-    rows = [("goal error, all tests [cm]", _cm(cart["goal_error"]), _cm(joint["goal_error"])),
-            (f"goal error, certain tests [cm] ({cart['n_certain']} / {joint['n_certain']} "
-             "tests)", _cm(cc["goal_error"]), _cm(jc["goal_error"])),
-            ("goal error, worst [cm]", f"{100 * cart['goal_error_max']:.1f}",
-             f"{100 * joint['goal_error_max']:.1f}"),
-            ("EE path RMSE vs the teacher, certain tests [cm]", _cm(cc["path_rmse"]),
-             _cm(jc["path_rmse"])),
-            ("joint path length, certain tests [rad]", fmt(cc["joint_path_length"], 2),
-             fmt(jc["joint_path_length"], 2)),
-            ("joint path length / teacher's (IK of its own path), certain tests",
-             fmt(cc["joint_length_ratio"], 2), fmt(jc["joint_length_ratio"], 2)),
-            ("joint direction reversals per execution, certain tests (teacher's: "
-             f"{summary['reference_reversals']['mean']:.1f})", fmt(cc["joint_reversals"], 1),
-             fmt(jc["joint_reversals"], 1)),
-            (f"pole contacts (the teacher's own paths: {summary['reference_contacts']})",
-             f"{cart['pole_contacts']}/{cart['executions']}",
-             f"{joint['pole_contacts']}/{joint['executions']}"),
-            ("table contacts", f"{cart['table_contacts']}/{cart['executions']}",
-             f"{joint['table_contacts']}/{joint['executions']}"),
-            ("executions with joint-limit violations", str(cart["joint_limit_violations"]),
-             str(joint["joint_limit_violations"])),
-            ("unc, all tests (own units, own unc_max)", f"{fmt(cart['uncertainty'])} (unc_max "
-             f"{cart['unc_max']:.3f})", f"{fmt(joint['uncertainty'])} (unc_max "
-             f"{joint['unc_max']:.3f})"),
-            ("s^2(c) / sigma_k^2", fmt(cart["weight_variance_ratio"]),
-             fmt(joint["weight_variance_ratio"])),
-            ("above unc_max / at full speed", f"{cart['speed']['above']} / "
-             f"{cart['speed']['above_full_speed']}", f"{joint['speed']['above']} / "
-             f"{joint['speed']['above_full_speed']}")]
-    rc, rj = summary["refinement"]["cartesian"], summary["refinement"]["joint"]
-    rows += [(f"refinement protocol: refinements for contexts {', '.join(executed)}",
-              ", ".join(f"{rc['refinements'][c]['mean']:.1f}" for c in executed),
-              ", ".join(f"{rj['refinements'][c]['mean']:.1f}" for c in executed)),
-             (f"refinement: context {c3} first / last execution touches the pole",
-              f"{rc['c3_first_contact']}/{rc['runs']} / {rc['c3_last_contact']}/{rc['runs']}",
-              f"{rj['c3_first_contact']}/{rj['runs']} / {rj['c3_last_contact']}/{rj['runs']}"),
-             (f"refinement: final goal error, context {c3} [cm]",
-              _cm(rc["final_goal_error"][c3]), _cm(rj["final_goal_error"][c3])),
-             ("refinement: joint path length of the final executions [rad]",
-              fmt(rc["final_joint_path_length"], 2), fmt(rj["final_joint_path_length"], 2)),
-             ("refinement: above unc_max / at full speed",
-              f"{rc['speed']['above']} / {rc['speed']['above_full_speed']}",
-              f"{rj['speed']['above']} / {rj['speed']['above_full_speed']}")]
-    lines = [
-        "## Learning in joint space vs Cartesian space (beyond the thesis: its §5)", "",
-        f"{_seeds(summary, config)}. The same kinesthetic demonstrations (goals "
-        f"{', '.join(str(i + 1) for i in config['initial'])} and {config['n_train_extra']} "
-        "random table positions) are recorded by the arm as EE paths and as joint paths; one "
-        "skill learns each. Test: contexts "
-        f"{', '.join(executed)} and {config['n_test']} random table positions per seed, each "
-        "executed once (Cartesian: IK + position control; joint: position control directly; "
-        "slowly where unc >= unc_max). " + _skill_line(config) + " Joint space: sigma_k, "
-        f"sigma_s, sigma_ProMP scaled by {config.get('joint_scale', 2.0)} rad/m and unc_max by "
-        f"{config.get('joint_scale', 2.0)} * sqrt(7/3), so both spaces gate alike.", "",
-        "| | Cartesian (EE, IK) | joint space (7-D) |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
-    def compare(key: str, what: str) -> str:
-        a, b = cc[key]["mean"], jc[key]["mean"]
-        if abs(a - b) <= 0.1 * max(abs(a), abs(b)):
-            return f"both skills {what} about equally"
-        return f"the {'Cartesian' if a < b else 'joint-space'} skill {what} less"
-
-    lines += ["", f"**Reading.** The normalised posterior variances were identical in "
-              f"{summary['same_normalised_variance']} test executions: with fixed "
-              "hyperparameters and one length scale the uncertainty depends only on the "
-              "contexts, so the two representations differ in what they predict, not in how "
-              "certain they are, and the gate treats both alike. On the certain tests "
-              f"{compare('goal_error', 'missed the goals')} (Cartesian "
-              f"{_cm(cc['goal_error'])} vs joint {_cm(jc['goal_error'])} cm) and "
-              f"{compare('joint_path_length', 'moved the joints')} "
-              f"({cc['joint_path_length']['mean']:.2f} vs {jc['joint_path_length']['mean']:.2f} "
-              "rad; the teacher's own path through IK is the reference of the ratio row). In "
-              "joint space the GP averages joint angles, so between demonstrations the end "
-              "point follows forward kinematics of an average rather than an average of end "
-              f"points. In the refinement protocol the joint-space skill needed "
-              + ", ".join(f"{rj['refinements'][c]['mean']:.1f}" for c in executed)
-              + " refinements (Cartesian: "
-              + ", ".join(f"{rc['refinements'][c]['mean']:.1f}" for c in executed)
-              + f", at most {config['max_refinements']}): the ridge factor 0.01 shrinks the "
-              "encoded values towards zero, which moves the end point of the teacher's own "
-              f"paths by {_cm(summary['encoding_end_error']['joint'])} cm when joint angles "
-              f"are encoded and by {_cm(summary['encoding_end_error']['cartesian'])} cm when "
-              "EE positions are; a correction that goes 60 % of the way leaves about 1/0.6 of "
-              "that bias, against the teacher's tolerance of "
-              f"{100 * config['teacher']['goal_tolerance']:.1f} cm. "
-              "PyBullet's null-space IK (rest poses) keeps the Cartesian skill's joint "
-              "paths close to the teacher's, so this simulation shows less of the convoluted "
-              "joint motion the thesis saw on Darias.",
-              "", "Figures: `comparison.png`, `joints.png`, `paths_3d.png`; `executions.csv`.",
-              ""]
-    return "\n".join(lines)
