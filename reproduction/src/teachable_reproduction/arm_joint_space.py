@@ -14,18 +14,10 @@ import numpy as np
 from teachable.teaching import TeachingSession
 from teachable.worlds.arm import ArmScene, ArmWorld, KinestheticTeacher
 
+from . import arm_setup
 from .arm_figures import write_outputs  # noqa: F401  (the registry finds it here)
 from .arm_joint_space_report import report_joint_space  # noqa: F401  (the registry finds it)
 from .arm_refinement import _protocol_digest, refinement_protocol
-from .arm_setup import (
-    execution_row,
-    joint_settings,
-    make_scene,
-    make_teacher,
-    make_world,
-    path_rmse,
-    speed_counts,
-)
 from .arm_summary import summarize  # noqa: F401  (the registry finds it here)
 from .common import kernel_parameters, make_skill, seed_rng
 
@@ -47,11 +39,12 @@ def _test_rows(session: TeachingSession, test: np.ndarray, reference: np.ndarray
         gated = session.execute_prediction(g)
         executions.append(gated.execution)
         info = gated.execution.info
-        row = execution_row(gated.execution, g, gated.uncertainty, session.unc_max)
+        row = arm_setup.execution_row(gated.execution, g, gated.uncertainty, session.unc_max)
         row.update(test=k, certain=gated.certain,
                    weight_variance_ratio=gated.prediction.weight_variance / signal_variance,
                    joint_length_ratio=info["joint_path_length"] / reference_joint_length[k],
-                   path_rmse=float(path_rmse(info["ee_path"][None], reference[k][None])[0]),
+                   path_rmse=float(arm_setup.path_rmse(info["ee_path"][None],
+                                                       reference[k][None])[0]),
                    joint_reversals=_reversals(info["joint_path"]))
         rows.append(row)
     return rows, executions
@@ -76,19 +69,19 @@ def run_joint_space(config: dict, seed: int) -> dict:
     """One seed of ``arm-joint-space``: the same kinesthetic demonstrations learned in Cartesian
     and in joint space, evaluated on the same test goals; then the refinement protocol in both
     spaces."""
-    scene = make_scene(config, seed)
+    scene = arm_setup.make_scene(config, seed)
     goals = scene.goal_contexts()
     rng = seed_rng(seed, 0)
     train = np.vstack([goals[config["initial"]],
                        _free_contexts(scene, config["n_train_extra"], rng)])
     test = np.vstack([goals[config["execute"]], _free_contexts(scene, config["n_test"], rng)])
-    settings_j, unc_max_j = joint_settings(config)
+    settings_j, unc_max_j = arm_setup.joint_settings(config)
     settings_c, unc_max_c = config["skill"], config["unc_max"]
     snap, k_shown = seed == config["snapshot_seed"], config["execute"][-1]
     out: dict = {"seed": seed, "spaces": {}, "refinement": {}}
-    with make_world(config, scene, seed) as world_c, \
-            make_world(config, scene, seed, "joint") as world_j:
-        teacher = make_teacher(config, world_c, seed)
+    with arm_setup.make_world(config, scene, seed) as world_c, \
+            arm_setup.make_world(config, scene, seed, "joint") as world_j:
+        teacher = arm_setup.make_teacher(config, world_c, seed)
         recordings = [teacher.record_demonstration(g) for g in train]
         skills = {"cartesian": make_skill(settings_c), "joint": make_skill(settings_j)}
         for g, r in zip(train, recordings, strict=True):
@@ -108,7 +101,7 @@ def run_joint_space(config: dict, seed: int) -> dict:
             rows, executions = _test_rows(session, test, reference, reference_joint_length)
             if snap:
                 examples[space] = _paths_of(executions[k_shown])
-            out["spaces"][space] = {"rows": rows, "speed": speed_counts(rows),
+            out["spaces"][space] = {"rows": rows, "speed": arm_setup.speed_counts(rows),
                                     "unc_max": unc_max}
         if snap:
             examples["reference"] = _paths_of(reference_runs[k_shown])
