@@ -25,14 +25,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-__all__ = ["SPACES", "PoseFrame", "check_space", "sign_align", "mean_orientation",
-           "log_map", "to_tangent", "from_tangent", "geodesic_angle"]
+__all__ = ["SPACES", "NORM_TOLERANCE", "PoseFrame", "check_space", "sign_align",
+           "mean_orientation", "log_map", "to_tangent", "from_tangent", "geodesic_angle"]
 
 #: Trajectory spaces of a skill and their columns (None: any number of Euclidean columns).
 SPACES = {"position": None, "pose": 7, "pose+gripper": 8}
 
 #: Quaternion norms accepted as unit (recorded data are often stored to 3-4 digits).
-_NORM_TOLERANCE = 0.01
+NORM_TOLERANCE = 0.01
 
 
 def check_space(space) -> str:
@@ -45,10 +45,11 @@ def check_space(space) -> str:
 def _check_quaternions(quaternions: np.ndarray) -> np.ndarray:
     """Unit quaternions (n, 4), renormalized; a norm off 1 by more than 1 % is an error."""
     norms = np.linalg.norm(quaternions, axis=1)
-    if quaternions.size and np.any(np.abs(norms - 1.0) > _NORM_TOLERANCE):
-        worst = float(norms[np.argmax(np.abs(norms - 1.0))])
+    if quaternions.size and np.any(np.abs(norms - 1.0) > NORM_TOLERANCE):
+        worst = int(np.argmax(np.abs(norms - 1.0)))
         raise ValueError(f"Expected unit quaternions [qw, qx, qy, qz] (norm within "
-                         f"{_NORM_TOLERANCE} of 1), got one of norm {worst:.6g}")
+                         f"{NORM_TOLERANCE} of 1), got one of norm {norms[worst]:.6g} at "
+                         f"sample {worst}")
     return quaternions / norms[:, None]
 
 
