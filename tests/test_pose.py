@@ -217,3 +217,9 @@ def test_a_store_records_and_rebuilds_a_pose_skill(tmp_path):
     assert skill.space == "pose" and len(skill) == 3 and reopened.n_dims == 7
     assert same_up_to_sign(skill.predict([0.0, 0.0]).mean, direct.predict([0.0, 0.0]).mean) < 1e-9
     reopened.close()
+
+
+def test_from_tangent_reads_a_read_only_array():
+    tangent = to_tangent(pose_demo([0.3, 0.1]), [1.0, 0, 0, 0])
+    tangent.flags.writeable = False                 # as a skill holds its demonstrations
+    assert same_up_to_sign(from_tangent(tangent, [1.0, 0, 0, 0]), pose_demo([0.3, 0.1])) < 1e-12

@@ -140,8 +140,9 @@ def from_tangent(tangent, reference) -> np.ndarray:
     """
     tangent = np.asarray(tangent, dtype=float)
     flat = tangent.reshape(-1, tangent.shape[-1])
+    rotvec = np.array(flat[:, 3:6])         # a copy: scipy refuses a read-only buffer
     rotation = (Rotation.from_quat(np.asarray(reference, dtype=float), scalar_first=True)
-                * Rotation.from_rotvec(flat[:, 3:6]))
+                * Rotation.from_rotvec(rotvec))
     q = rotation.as_quat(scalar_first=True)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     out = np.concatenate([flat[:, :3], q, flat[:, 6:]], axis=1)

@@ -29,6 +29,7 @@ from .io import (
     load_demonstrations,
     load_real_task,
 )
+from .pose_io import space_of_columns
 from .robot_io import cli as robot_cli
 from .skill import Skill
 from .store import SkillStore, StoreError
@@ -110,6 +111,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
     names = {demo.dim_names for _, demo, _ in items}
     dim_names = names.pop() if len(names) == 1 else None
+    given["space"] = space_of_columns(dim_names) or "position"    # px..qz: a pose skill
     if args.model == "thesis":
         return Skill(kernel=squared_exponential(signal, length), dim_names=dim_names,
                      **given).get_config()
@@ -313,7 +315,8 @@ def run_info(args) -> int:
         print(f"kernel       {store.skill.kernel_}" + (
             f" (fitted; noise_ {store.skill.noise_:.3g})" if "fitted" in config
             else " (as given, never fitted)"))
-        print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}")
+        print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}"
+              + (f" ({config['space']})" if "space" in config else ""))
         print(f"items        {len(active)} active of {len(records)} recorded; "
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
                           for source in ("human", "refinement", "exploration")))
