@@ -36,7 +36,9 @@ class ManyContextsMixin:
 
     def predict_mean(self, contexts) -> np.ndarray:
         """Mean trajectories for many contexts, shape (K, n_steps, n_dims), each equal to
-        ``predict(c).mean`` (with ``context_phase``, through its context)."""
+        ``predict_model(c).mean`` (with ``context_phase``, through its context): a position
+        skill's ``predict(c).mean``, a pose skill's tangent coordinates (its poses:
+        :meth:`tangent_to_poses`)."""
         contexts = check_contexts(contexts, self.n_context_dims)
         D = self._output_dims()
         mean, _ = self.gp.predict(contexts, n_outputs=self.n_basis * D)

@@ -57,6 +57,34 @@ class PoseSpaceMixin:
         """Columns of the trajectories in the skill's space, for ``model_dims`` model ones."""
         return self._frame.n_columns or model_dims
 
+    def tangent_to_poses(self, paths, contexts=None) -> np.ndarray:
+        """Paths in the model's coordinates (e.g. :meth:`predict_mean` of K contexts) in the
+        skill's space: a pose skill's decoded from its tangent space, each as
+        ``predict(c).mean`` answers it; a position skill's as they are.
+
+        Parameters
+        ----------
+        paths : array-like, shape (K, n_steps, n_dims)
+            Tangent coordinates ``[px, py, pz, x1, x2, x3 (, gripper)]``.
+        contexts : array-like, shape (K, n_context_dims), optional
+            Their contexts: a ``"pose+gripper"`` skill's opening is then the predicted step of
+            each (else the model's smooth coordinate).
+
+        Returns
+        -------
+        ndarray, shape (K, n_steps, n_columns)
+            Unit quaternions, continuous along each path.
+        """
+        paths = np.asarray(paths, dtype=float)
+        if not self._frame.is_pose:
+            return paths
+        poses = self._frame.decode(paths)
+        model = self.gripper_model()
+        if contexts is not None and model is not None:
+            for k, context in enumerate(np.asarray(contexts, dtype=float)):
+                poses[k, :, 7] = model.predict(context).opening(self.encoder.phase)
+        return poses
+
     def gripper_model(self) -> GripperModel | None:
         """The switches and levels learned from the demonstrations (``"pose+gripper"`` with
         data), else None; cached until the data change."""

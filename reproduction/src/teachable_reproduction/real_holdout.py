@@ -9,7 +9,8 @@ held-out demonstration, on the skill's phase grid: per-coordinate coverage of th
 of ``predictive_variance`` at nominal levels 50-99 % (95 % is the headline), per-step coverage,
 the negative log predictive density per coordinate (Gaussian), the mean path error over the
 position dimensions, and the scalar uncertainty, whose Spearman rank correlation with the error
-over the folds says whether the skill knows when it is wrong.
+over the folds says whether the skill knows when it is wrong. The tasks of ``pose_tasks`` (the
+nine RoboTasks9 tasks) compare full poses, orientation and position (:mod:`.holdout_pose`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from teachable.promp import ProMPEncoder
 from .common import mean_ci, write_csv
 from .holdout_curve import curve_figure, report_curve, run_unit, summarize_curve
 from .holdout_methods import METHODS, TEACHABLE, Fold, method_names, scores
+from .holdout_pose import pose_rows, report_pose, run_pose_unit, summarize_pose
 
 __all__ = ["run_task", "summarize", "write_outputs", "report"]
 
@@ -35,9 +37,14 @@ POSITION_DIMS = {"helloworld_kinesthetic": 2, "robottasks9": 3}
 
 def run_task(config: dict, seed: int) -> dict:
     """Leave-one-out over the demonstrations of task ``config["tasks"][seed]``; seeds past
-    those are the entries of ``config["context_tasks"]``, each a learning curve."""
-    if seed >= len(config["tasks"]):
-        entry = config["context_tasks"][seed - len(config["tasks"])]
+    those are the entries of ``config["context_tasks"]``, each a learning curve, then those of
+    ``config["pose_tasks"]``, each a pose comparison."""
+    n_start, n_curve = len(config["tasks"]), len(config["context_tasks"])
+    if seed >= n_start + n_curve:
+        task = config.get("pose_tasks", [])[seed - n_start - n_curve]
+        return {"seed": seed, **run_pose_unit(config, task)}
+    if seed >= n_start:
+        entry = config["context_tasks"][seed - n_start]
         return {"seed": seed, **run_unit(config, entry["task"], entry["context"])}
     task = config["tasks"][seed]
     demonstrations = load_real_task(task)
@@ -78,11 +85,19 @@ def _task_summary(rows: list[dict]) -> dict:
             "warnings": int(sum(r["warnings"] for r in rows)), "folds": len(rows)}
 
 
+def _start_runs(runs: list[dict]) -> list[dict]:
+    """The runs of ``tasks`` (neither a learning curve nor a pose comparison)."""
+    return [run for run in runs if "curve" not in run and "pose" not in run]
+
+
 def summarize(runs: list[dict], config: dict) -> dict:
     curve_runs = [run for run in runs if "curve" in run]
-    summary = _summarize_start([run for run in runs if "curve" not in run], config)
+    pose_runs = [run for run in runs if "pose" in run]
+    summary = _summarize_start(_start_runs(runs), config)
     summary["curve_seeds"] = [r["seed"] for r in curve_runs]
     summary["learning_curve"] = summarize_curve(curve_runs, config["levels"])
+    summary["pose_seeds"] = [r["seed"] for r in pose_runs]
+    summary["pose"] = summarize_pose(pose_runs)
     return summary
 
 
@@ -128,7 +143,7 @@ def _fold_row(r: dict, at95: int) -> dict:
 
 def write_outputs(summary, runs, config, out: Path) -> list[Path]:
     at95 = config["levels"].index(0.95)
-    start = [run for run in runs if "curve" not in run]
+    start = _start_runs(runs)
     rows = [{"task": run["task"], "method": name, **_fold_row(r, at95)}
             for run in start for name, results in run["methods"].items() for r in results]
     files = [write_csv(rows, out / "folds.csv")] if rows else []
@@ -139,6 +154,9 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
     if curve_rows:
         files.append(write_csv(curve_rows, out / "curve_folds.csv"))
         files.append(save(curve_figure(summary["learning_curve"]), out / "learning_curve.png"))
+    pose = [run for run in runs if "pose" in run]
+    if pose:
+        files.append(write_csv(pose_rows(pose), out / "pose_folds.csv"))
     if start:
         files.append(save(_calibration_figure(summary), out / "calibration.png"))
         files.append(save(_error_figure(start), out / "error_vs_uncertainty.png"))
@@ -184,9 +202,14 @@ def _error_figure(runs: list[dict]):
 
 
 def report(summary: dict, config: dict) -> str:
-    """Markdown: coverage, NLPD, error and rank correlation per method; the targets."""
+    """Markdown: coverage, NLPD, error and rank correlation per method; the targets; the
+    learning curve and the pose comparison where they ran."""
+    pose = (report_pose(summary["pose"], config["quick"])
+            if summary.get("pose", {}).get("tasks") else "")
     if not summary["tasks"]:
-        return report_curve(summary["learning_curve"])
+        curve = report_curve(summary["learning_curve"]) if summary["learning_curve"][
+            "tasks"] or not pose else ""
+        return "\n".join(part for part in (curve, pose) if part)
     at95 = summary["levels"].index(0.95)
     names = summary["methods"]
     lines = ["## Calibration on real demonstrations (beyond the thesis)", "",
@@ -218,6 +241,8 @@ def report(summary: dict, config: dict) -> str:
               "`error_vs_uncertainty.png`.", ""]
     if summary["learning_curve"]["tasks"]:
         lines.append(report_curve(summary["learning_curve"]))
+    if pose:
+        lines.append(pose)
     return "\n".join(lines)
 
 
