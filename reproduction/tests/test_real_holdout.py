@@ -175,3 +175,35 @@ def test_quick_learning_curve_is_shared_by_every_method(result):
                                           "error_within_1.05_of_gpr_and_promp"}
     assert "learning curve" in result["report"]
     assert (out / "real-holdout" / "learning_curve.png").exists()
+
+
+# ---------------------------------------------------------------------- full poses
+def test_quick_pose_comparison_follows_its_folds(result):
+    result, out = result
+    summary = result["summary"]
+    pose = summary["pose"]
+    assert summary["pose_seeds"] == [3] and set(pose["tasks"]) == {"robottasks9/scoop"}
+    assert summary["seeds"] == [0, 1] and summary["curve_seeds"] == [2]   # as before
+    with (out / "real-holdout" / "pose_folds.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert {r["method"] for r in rows} == set(pose["methods"])
+    assert {"GPR, flat [position, quaternion]", "teachable pose (calibrated)"} <= set(
+        pose["methods"])
+    entry = pose["tasks"]["robottasks9/scoop"]
+    for name, scores in entry["methods"].items():
+        mine = [r for r in rows if r["method"] == name]
+        assert [int(r["held_out"]) for r in mine] == [0, 1, 2]
+        for key, value in scores.items():
+            assert value == pytest.approx(np.mean([float(r[key]) for r in mine]), rel=1e-12)
+        assert scores["max_norm_error"] < 1e-9 and 0 < scores["orientation_error_deg"] < 30
+    coverage = entry["methods"]["teachable pose (calibrated)"]["orientation_coverage"]
+    assert 0.0 <= coverage <= 1.0
+    ratio = entry["ratio_to_gpr"]["orientation"]
+    assert ratio == pytest.approx(
+        entry["methods"]["teachable pose (calibrated)"]["orientation_error_deg"]
+        / entry["methods"]["GPR, flat [position, quaternion]"]["orientation_error_deg"])
+    assert pose["targets"]["robottasks9/scoop"]["orientation_error_within_1.05_of_gpr"] == (
+        ratio <= 1.05)
+    assert entry["sign_flip_change"] <= 1e-6
+    assert pose["targets"]["robottasks9/scoop"]["sign_flips_change_nothing_1e-6"]
+    assert "Full poses on real demonstrations" in result["report"]
