@@ -44,7 +44,8 @@ Predictions, JSON
     ``{"format": "teachable.prediction", "format_version": 1, "context": [K], "uncertainty": u,
     "weight_variance": s2, "n_steps": T, "n_dims": D, "dims": [D names], "duration": float or
     null, "phase": [T], "time": [T] or null, "mean": [T][D], "std": [T][D]}``; a pose skill's
-    adds ``"space"`` and ``"std_dims"``, and its ``"std"`` is [T][D - 1] (``tangent_std``).
+    adds ``"space"`` and ``"std_dims"``, and its ``"std"`` has D - 1 numbers per step
+    (``tangent_std``).
 """
 
 from __future__ import annotations
