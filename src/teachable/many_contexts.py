@@ -258,7 +258,9 @@ class ManyContextQueries:
     # ------------------------------------------------------------------ many contexts
     def predict_mean(self, contexts) -> np.ndarray:
         """Mean trajectories for many contexts, shape (K, n_steps, n_dims), each equal to
-        ``predict(c).mean`` (with ``context_phase``, through its context)."""
+        ``predict_model(c).mean`` (with ``context_phase``, through its context): a position
+        skill's ``predict(c).mean``, a pose skill's tangent coordinates (its poses:
+        :meth:`tangent_to_poses`)."""
         contexts = check_contexts(contexts, self._predictor.n_context_dims())
         mean, _ = self._predictor.gp.predict(contexts, n_outputs=self._predictor.n_outputs())
         return self._predictor.mean_paths(contexts, mean)
