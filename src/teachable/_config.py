@@ -17,7 +17,8 @@ import zipfile
 import numpy as np
 
 __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_CONFIG_BYTES",
-           "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config",
+           "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config", "check_fitted",
+           "parse_fitted",
            "array_header", "npz_headers", "check_skill_headers", "check_skill_arrays"]
 
 #: Keys of a skill's settings beyond the core ones checked below, documented by
@@ -76,7 +77,7 @@ def _check_kernel(value, name: str):
     return value
 
 
-def _check_fitted(value) -> dict:
+def check_fitted(value) -> dict:
     """The fitted hyperparameters of :meth:`Skill.get_config` (``"fitted"``): their types."""
     keys = ("kernel_", "noise_", "promp_noise_", "pseudo_count_", "band_scale_", "untrusted_")
     if not isinstance(value, dict) or "kernel_" not in value or "noise_" not in value:
@@ -118,7 +119,7 @@ _CORE = {
     "prior_mean": lambda v: v if v in ("zero", "mean") else _bad_choice(v),
     "n_dims": lambda v: None if v is None else _integer(v, "n_dims", 1, MAX_N_DIMS),
     "kernel": lambda v: _check_kernel(v, "kernel"),
-    "fitted": _check_fitted,
+    "fitted": check_fitted,
     "dim_names": lambda v: _check_names(v),
     "space": lambda v: _check_space(v),
     "reference_orientation": lambda v: _check_reference(v),
@@ -199,6 +200,28 @@ def check_skill_config(config, extra: tuple[str, ...] = ()) -> dict:
     return checked
 
 
+def _parse_json(text, what: str):
+    if not isinstance(text, str):
+        raise ValueError(f"Expected the {what} as JSON text, got {_show(text)}")
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ValueError(f"Expected {what} of at most {MAX_CONFIG_BYTES} characters, "
+                         f"got {len(text)}")
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError(f"Expected {what} as JSON, got text nested too deeply to "
+                         f"parse") from None
+    except ValueError as error:
+        raise ValueError(f"Expected {what} as JSON, got text that is not: "
+                         f"{error}") from None
+
+
+def parse_fitted(text) -> dict:
+    """Parse and check the JSON text of fitted hyperparameters (:func:`check_fitted`), as a
+    store's fit event holds them."""
+    return check_fitted(_parse_json(text, "fitted hyperparameters"))
+
+
 def parse_skill_config(text, extra: tuple[str, ...] = ()) -> dict:
     """Parse and check the JSON text of a skill's settings (:func:`check_skill_config`, which
     gets ``extra``).
@@ -209,19 +232,7 @@ def parse_skill_config(text, extra: tuple[str, ...] = ()) -> dict:
         For text that is too long (:data:`MAX_CONFIG_BYTES`), not JSON, nested too deeply for
         the parser, or settings that fail :func:`check_skill_config`.
     """
-    if not isinstance(text, str):
-        raise ValueError(f"Expected the skill settings as JSON text, got {_show(text)}")
-    if len(text) > MAX_CONFIG_BYTES:
-        raise ValueError(f"Expected skill settings of at most {MAX_CONFIG_BYTES} characters, "
-                         f"got {len(text)}")
-    try:
-        config = json.loads(text)
-    except RecursionError:
-        raise ValueError("Expected skill settings as JSON, got text nested too deeply to "
-                         "parse") from None
-    except ValueError as error:
-        raise ValueError(f"Expected skill settings as JSON, got text that is not: "
-                         f"{error}") from None
+    config = _parse_json(text, "skill settings")
     return check_skill_config(config, extra)
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ._config import (
+    check_fitted,
     check_skill_arrays,
     check_skill_config,
     check_skill_headers,
@@ -23,7 +24,8 @@ from ._config import (
 from ._validation import check_positive
 from .gp.kernels import kernel_from_dict, kernel_to_dict
 
-__all__ = ["FORMAT_VERSION", "skill_config", "skill_from_config", "save_skill", "load_skill"]
+__all__ = ["FORMAT_VERSION", "skill_config", "skill_from_config", "fitted_settings",
+           "restore_fitted", "save_skill", "load_skill"]
 
 #: Version of the ``.npz`` skill file.
 FORMAT_VERSION = 1
@@ -45,15 +47,43 @@ def skill_config(skill) -> dict:
         config["space"] = skill.space
         reference = skill.reference_orientation_
         config["reference_orientation"] = None if reference is None else reference.tolist()
-    if skill.fitted_:
-        noise = skill.fitted_promp_noise_
-        config["fitted"] = {
-            "kernel_": kernel_to_dict(skill.kernel_), "noise_": skill.noise_,
-            "promp_noise_": None if noise is None else noise.tolist(),
-            "pseudo_count_": skill.pseudo_count_, "band_scale_": skill.band_scale_}
-        if skill.untrusted_fit_:
-            config["fitted"]["untrusted_"] = list(skill.untrusted_fit_)
+    fitted = fitted_settings(skill)
+    if fitted is not None:
+        config["fitted"] = fitted
     return config
+
+
+def fitted_settings(skill) -> dict | None:
+    """The fitted hyperparameters in use (the ``"fitted"`` part of :func:`skill_config`:
+    ``kernel_``, ``noise_``, ``promp_noise_``, ``pseudo_count_``, ``band_scale_`` and, when
+    the fit is not trusted, ``untrusted_``), or None for a skill never fitted."""
+    if not skill.fitted_:
+        return None
+    noise = skill.fitted_promp_noise_
+    fitted = {"kernel_": kernel_to_dict(skill.kernel_), "noise_": skill.noise_,
+              "promp_noise_": None if noise is None else noise.tolist(),
+              "pseudo_count_": skill.pseudo_count_, "band_scale_": skill.band_scale_}
+    if skill.untrusted_fit_:
+        fitted["untrusted_"] = list(skill.untrusted_fit_)
+    return fitted
+
+
+def restore_fitted(skill, fitted: dict) -> None:
+    """Use the fitted hyperparameters of :func:`fitted_settings` (checked, or ValueError naming
+    the key) on ``skill`` and refactor it (a kernel matrix that is not positive definite is a
+    ValueError and leaves the skill as it was)."""
+    fitted = check_fitted(fitted)
+    promp_noise = None
+    if fitted.get("promp_noise_") is not None:
+        promp_noise = np.array(fitted["promp_noise_"], dtype=float)
+        if (promp_noise.ndim != 1 or not np.all(np.isfinite(promp_noise))
+                or np.any(promp_noise < 0)):
+            raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, got "
+                             f"{fitted['promp_noise_']!r}")
+    skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
+                     check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
+                                    "pseudo_count_"), fitted.get("untrusted_", ()),
+                     check_positive(fitted.get("band_scale_", 1.0), "band_scale_"))
 
 
 def skill_from_config(cls, config: dict):
@@ -64,17 +94,7 @@ def skill_from_config(cls, config: dict):
     fitted = config.pop("fitted", None)
     skill = cls(kernel=kernel, **config)
     if fitted is not None:
-        promp_noise = None
-        if fitted.get("promp_noise_") is not None:
-            promp_noise = np.array(fitted["promp_noise_"], dtype=float)
-            if (promp_noise.ndim != 1 or not np.all(np.isfinite(promp_noise))
-                    or np.any(promp_noise < 0)):
-                raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, got "
-                                 f"{fitted['promp_noise_']!r}")
-        skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
-                         check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
-                                        "pseudo_count_"), fitted.get("untrusted_", ()),
-                         check_positive(fitted.get("band_scale_", 1.0), "band_scale_"))
+        restore_fitted(skill, fitted)
     return skill
 
 

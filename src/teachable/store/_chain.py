@@ -7,8 +7,11 @@ same transaction, in commit order::
     digest_k = SHA-256(digest_{k-1} || table || encoded row k)
 
 where the encoding gives every column a type tag and a length, so that no two different rows
-encode alike. A changed byte in a row, in its checksum, a row added or removed without its
-checksum, or rows put in another order, make :func:`verify` report the rows concerned by id.
+encode alike. The columns format 3 added to ``events`` (``noise_scale``, ``fitted``) are hashed
+only when one of them is not NULL, so the rows of a format-2 store keep their checksums when it
+is migrated (and changing one of them from or to NULL still changes the digest). A changed
+byte in a row, in its checksum, a row added or removed without its checksum, or rows put in
+another order, make :func:`verify` report the rows concerned by id.
 (SQLite's own page checksums do not exist: ``PRAGMA integrity_check`` sees a broken B-tree,
 not a changed value.)
 """
@@ -20,13 +23,20 @@ import sqlite3
 import struct
 from dataclasses import dataclass, field
 
-from ._schema import CHECKSUMS_SCHEMA, EVENT_COLUMNS, GOAL_COLUMNS, META_COLUMNS
+from ._schema import (
+    CHECKSUMS_SCHEMA,
+    EVENT_COLUMNS,
+    FORMAT_3_EVENT_COLUMNS,
+    GOAL_COLUMNS,
+    LEGACY_EVENT_COLUMNS,
+    META_COLUMNS,
+)
 
 __all__ = ["GENESIS", "Damage", "Verification", "row_digest", "append", "verify", "chain_all",
-           "has_table"]
+           "has_table", "event_columns"]
 
 GENESIS = hashlib.sha256(b"teachable skill store checksum chain 1").digest()
-_COLUMNS = {"meta": META_COLUMNS, "events": EVENT_COLUMNS, "goals": GOAL_COLUMNS}
+_COLUMNS = {"meta": META_COLUMNS, "goals": GOAL_COLUMNS}
 _NAMES = {"meta": "setting", "events": "event", "goals": "goal event"}
 
 
@@ -46,7 +56,11 @@ def _encode(value) -> bytes:
 
 
 def row_digest(previous: bytes, table: str, row: tuple) -> bytes:
-    """SHA-256 of the previous checksum, the table name and the row's typed columns."""
+    """SHA-256 of the previous checksum, the table name and the row's typed columns (an event's
+    format-3 columns only when one of them is not NULL)."""
+    n_new = len(FORMAT_3_EVENT_COLUMNS)
+    if table == "events" and all(value is None for value in row[-n_new:]):
+        row = row[:-n_new]
     h = hashlib.sha256(previous)
     h.update(_encode(table))
     for value in row:
@@ -60,9 +74,20 @@ def has_table(connection: sqlite3.Connection, name: str) -> bool:
                               "AND name = ?)", (name,)).fetchone()[0] == 1
 
 
+def event_columns(connection: sqlite3.Connection) -> str:
+    """The columns to select from ``events``: format 3's, or format 1 and 2's with NULL for the
+    columns they lack (a store opened read-only is not migrated)."""
+    names = {row[1] for row in connection.execute("PRAGMA table_info(events)")}
+    return EVENT_COLUMNS if set(FORMAT_3_EVENT_COLUMNS) <= names else LEGACY_EVENT_COLUMNS
+
+
+def _columns(connection: sqlite3.Connection, table: str) -> str:
+    return event_columns(connection) if table == "events" else _COLUMNS[table]
+
+
 def append(connection: sqlite3.Connection, table: str, row_id: int) -> None:
     """Chain the row ``row_id`` of ``table`` (just inserted, in the open transaction)."""
-    row = connection.execute(f"SELECT {_COLUMNS[table]} FROM {table} WHERE rowid = ?",
+    row = connection.execute(f"SELECT {_columns(connection, table)} FROM {table} WHERE rowid = ?",
                              (row_id,)).fetchone()
     last = connection.execute("SELECT digest FROM checksums ORDER BY seq DESC LIMIT 1"
                               ).fetchone()
@@ -169,7 +194,8 @@ def verify(connection: sqlite3.Connection) -> Verification:
         if not has_table(connection, table):
             continue
         last_k = -1
-        for row in connection.execute(f"SELECT {_COLUMNS[table]} FROM {table} ORDER BY rowid"):
+        columns = _columns(connection, table)
+        for row in connection.execute(f"SELECT {columns} FROM {table} ORDER BY rowid"):
             k = position.pop((table, row[0]), None)
             if k is None:
                 damaged(None, table, row[0], "it has no checksum (added outside teachable)")

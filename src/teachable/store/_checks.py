@@ -6,11 +6,14 @@ import json
 
 import numpy as np
 
-from .._validation import check_context, check_times, check_trajectory
+from .._config import check_fitted
+from .._validation import check_context, check_noise_scale, check_times, check_trajectory
+from ..persistence import fitted_settings
 from ..skill import Skill
 from ._log import LogState
 
-__all__ = ["check_config", "check_item", "check_shapes", "at_position"]
+__all__ = ["check_config", "check_item", "check_new_item", "check_fit", "check_shapes",
+           "at_position"]
 
 
 def check_shapes(state: LogState, context: np.ndarray, trajectory: np.ndarray) -> None:
@@ -52,6 +55,54 @@ def check_item(context, trajectory, times, context_optional: bool = False):
     if times is not None:
         times = check_times(times, trajectory.shape[0])
     return context, trajectory, times
+
+
+def check_new_item(item) -> tuple:
+    """A validated (context, trajectory, times, noise_scale) of an item given as (context,
+    trajectory, times) or (context, trajectory, times, noise_scale)."""
+    if not isinstance(item, (tuple, list)) or len(item) not in (3, 4):
+        raise ValueError(f"Expected an item (context, trajectory, times[, noise_scale]), got "
+                         f"{type(item).__name__} {str(item)[:60]}")
+    noise_scale = check_noise_scale(item[3]) if len(item) == 4 else 1.0
+    return (*check_item(*item[:3]), noise_scale)
+
+
+def check_fit(fitted: Skill | dict, skill: Skill) -> dict:
+    """The fitted hyperparameters of ``fitted`` (a fitted skill of the settings of the store's
+    ``skill``, its settings, or their ``"fitted"`` part), checked; ValueError otherwise."""
+    config, n_dims = skill.get_config(), skill.n_dims
+    if fitted is skill:
+        fitted = fitted_settings(skill)
+        if fitted is None:
+            raise ValueError("Expected the store's skill to be fitted in place (or a fitted "
+                             "skill to record), got a skill that was never fitted")
+    elif isinstance(fitted, Skill):
+        settings = fitted.get_config()
+        if not fitted.fitted_:
+            raise ValueError("Expected a fitted skill (after fit_hyperparameters), got one "
+                             "that was never fitted")
+        own = {k: v for k, v in settings.items() if k != "fitted"}
+        if own != {k: v for k, v in config.items() if k != "fitted"}:
+            different = sorted(k for k in own.keys() | config.keys() - {"fitted"}
+                               if own.get(k) != config.get(k))
+            raise ValueError(f"Expected a skill of the store's settings, got one whose "
+                             f"{', '.join(different)} differ")
+        fitted = fitted_settings(fitted)
+    elif isinstance(fitted, dict) and "kernel_" not in fitted:
+        if "fitted" not in fitted:
+            raise ValueError("Expected fitted hyperparameters (a fitted Skill, its "
+                             "get_config() or that config's 'fitted'), got settings without "
+                             "a fit")
+        fitted = fitted["fitted"]
+    if not isinstance(fitted, dict):
+        raise ValueError(f"Expected a fitted Skill or a dict of fitted hyperparameters, got "
+                         f"{type(fitted).__name__}")
+    fitted = check_fitted(json.loads(json.dumps(fitted, allow_nan=False)))
+    noise = fitted.get("promp_noise_")
+    if noise is not None and n_dims is not None and len(noise) != n_dims:
+        raise ValueError(f"Expected fitted promp_noise_ with {n_dims} values (the store's "
+                         f"dimensions), got {len(noise)}")
+    return fitted
 
 
 def at_position(n_items: int, index: int, function, *args):

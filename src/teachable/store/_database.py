@@ -271,26 +271,3 @@ def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]
         for suffix in ("", "-wal", "-shm"):
             Path(f"{path}{suffix}").unlink(missing_ok=True)
         raise StoreError(f"cannot create a skill store at {shown}: {error}") from None
-
-
-def migrate(connection: sqlite3.Connection, path: Path) -> bool:
-    """Bring a format-1 store to format 2 (chain every row, in one transaction); False if
-    another process did it first."""
-    from . import _chain
-    from ._schema import now
-
-    connection.execute("BEGIN IMMEDIATE")
-    try:
-        if connection.execute("PRAGMA user_version").fetchone()[0] != 1:
-            connection.execute("ROLLBACK")
-            return False
-        connection.execute("INSERT INTO meta (key, value) VALUES ('format_2_since', ?)",
-                           (now(),))
-        _chain.chain_all(connection)
-        connection.execute(f"PRAGMA user_version = {FORMAT_VERSION}")
-        connection.execute("COMMIT")
-    except BaseException:
-        if connection.in_transaction:
-            connection.execute("ROLLBACK")
-        raise
-    return True

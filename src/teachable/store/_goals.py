@@ -13,10 +13,11 @@ import numpy as np
 
 from .._validation import check_contexts, describe_value
 from . import _chain
+from ._event_log import EventLog
 from ._records import Goal, StoreError
 from ._schema import GOAL_COLUMNS, GOALS_SCHEMA, from_blob, now, to_blob
 
-__all__ = ["GoalSetMixin", "active_goals", "goals_written", "check_new_goals", "insert_goals",
+__all__ = ["GoalSet", "active_goals", "goals_written", "check_new_goals", "insert_goals",
            "insert_removal", "goal_rows", "copy_goal_rows"]
 
 
@@ -108,42 +109,44 @@ def copy_goal_rows(connection: sqlite3.Connection, rows: list[tuple]) -> None:
         _chain.append(connection, "goals", row[0])
 
 
-class GoalSetMixin:
-    """The goal-set methods of :class:`SkillStore` (which provides ``lock``, ``path``,
-    ``_database``, ``_db()``, ``_write()`` and ``_limits``)."""
+class GoalSet:
+    """The goal set of a store's log (the facade's ``goals``, ``add_goals``, ...).
+
+    Parameters
+    ----------
+    log : EventLog
+    """
+
+    def __init__(self, log: EventLog) -> None:
+        self.log = log
 
     def goals(self) -> list[Goal]:
-        """The goal set: goals added and not removed, in the order they were added ([] for a
-        store whose goals were never written)."""
-        with self.lock, self._database.read(), self._database.errors():
-            return active_goals(self._db(), self.path, self._limits["goals"])
+        """The goals added and not removed, in the order they were added."""
+        log = self.log
+        with log.lock, log.database.read(), log.database.errors():
+            return active_goals(log.connection(), log.path, log.limits["goals"])
 
-    @property
-    def goals_written(self) -> bool:
-        """Whether a goal was ever written (a page then takes its goals from the store)."""
-        with self.lock, self._database.read():
-            return goals_written(self._db(), self._limits["goals"])
+    def written(self) -> bool:
+        """Whether a goal was ever written."""
+        log = self.log
+        with log.lock, log.database.read():
+            return goals_written(log.connection(), log.limits["goals"])
 
-    def add_goals(self, contexts) -> list[int]:
-        """Add goals, all in one transaction, and return their ids (after the commit).
-
-        Parameters
-        ----------
-        contexts : array-like, shape (n_goals, n_context_dims)
-            Finite, of the store's context size; not equal to a goal in the set or to each
-            other.
-        """
+    def add(self, contexts) -> list[int]:
+        """Add goals in one transaction; their ids."""
         check_new_goals(contexts, [], None)      # the shape, before taking the lock
-        with self.lock, self._write() as state:
+        log = self.log
+        with log.lock, log.write() as state:
             contexts = check_new_goals(
-                contexts, active_goals(self._db(), self.path), state.n_context_dims)
-            return insert_goals(self._db(), contexts)
+                contexts, active_goals(log.connection(), log.path), state.n_context_dims)
+            return insert_goals(log.connection(), contexts)
 
-    def remove_goal(self, goal_id: int) -> None:
-        """Remove a goal of the set (by appending a 'remove' event; the goal stays in the log)."""
-        with self.lock, self._write():
-            active = [g.id for g in active_goals(self._db(), self.path)]
+    def remove(self, goal_id: int) -> None:
+        """Append the 'remove' event of a goal in the set."""
+        log = self.log
+        with log.lock, log.write():
+            active = [g.id for g in active_goals(log.connection(), log.path)]
             if isinstance(goal_id, bool) or goal_id not in active:
                 raise ValueError(f"Expected goal_id to be the id of a goal in the set, got "
                                  f"{goal_id!r} (goals: {active})")
-            insert_removal(self._db(), int(goal_id))
+            insert_removal(log.connection(), int(goal_id))

@@ -1,9 +1,10 @@
-"""The event log's state machine: what replaying records and undos does to a skill.
+"""The event log's state machine: what replaying records, undos and fits does to a skill.
 
-A record adds a demonstration (or, with ``replaces``, replaces one in place); an undo reverts
-the latest record not yet undone; a record that repeats the latest undone item while only undos
-and redos followed it is a redo (read from the log, not stored). See docs/store.md, "What the
-log means".
+A record adds a demonstration with its noise scale (or, with ``replaces``, replaces one in
+place); an undo reverts the latest record not yet undone; a fit sets the skill's fitted
+hyperparameters (refactoring it); a record that repeats the latest undone item while only
+undos, redos and fits followed it is a redo (read from the log, not stored). See docs/store.md,
+"What the log means".
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._config import parse_fitted
+from ..persistence import restore_fitted
 from ..skill import Skill
 from ._records import Event, Item, StoreError
 from ._schema import from_blob
@@ -23,24 +26,28 @@ __all__ = ["Row", "LogState"]
 
 @dataclass(frozen=True)
 class Row(Event):
-    """A decoded event row: the event and, for a record, its arrays."""
+    """A decoded event row: the event and, for a record, its arrays and noise scale."""
 
     context: np.ndarray | None = None
     trajectory: np.ndarray | None = None
     times: np.ndarray | None = None
+    noise_scale: float = 1.0
 
     @classmethod
     def from_sql(cls, row: tuple, path: Path) -> Row:
         """Decode a row of ``SELECT EVENT_COLUMNS FROM events``."""
         (id_, kind, created, source, replaces, undoes, n_context_dims, context, n_samples, n_dims,
-         trajectory, times) = row
-        if kind == "undo":
-            return cls(id_, kind, created, None, None, undoes)
+         trajectory, times, noise_scale, fitted) = row
         try:
+            if kind == "undo":
+                return cls(id_, kind, created, None, None, undoes)
+            if kind == "fit":
+                return cls(id_, kind, created, fitted=parse_fitted(fitted))
             return cls(id_, kind, created, source, replaces, None,
                        context=from_blob(context, (n_context_dims,)),
                        trajectory=from_blob(trajectory, (n_samples, n_dims)),
-                       times=None if times is None else from_blob(times, (n_samples,)))
+                       times=None if times is None else from_blob(times, (n_samples,)),
+                       noise_scale=1.0 if noise_scale is None else float(noise_scale))
         except (TypeError, ValueError) as error:
             raise StoreError(f"{path}: event {id_} is unreadable ({error}); the store is "
                              f"damaged") from None
@@ -48,7 +55,7 @@ class Row(Event):
     def event(self, redoes: int | None = None) -> Event:
         """The event without its arrays (``redoes`` as the log's replay found it)."""
         return Event(self.id, self.kind, self.created, self.source, self.replaces, self.undoes,
-                     redoes)
+                     redoes, self.fitted)
 
 
 @dataclass
@@ -72,6 +79,7 @@ class LogState:
     n_context_dims: int | None = None
     n_dims: int | None = None
     last_id: int = 0
+    last_fit: int | None = None     # the latest fit event
 
     def index_of(self, item_id: int) -> int:
         return self.heads.index(item_id)
@@ -87,6 +95,7 @@ class LogState:
         and it replaces what ``earlier`` replaced (or that item's re-recorded copy)."""
         replaces = None if earlier.replaces is None else self.current_id(earlier.replaces)
         return (row.source == earlier.source and row.replaces == replaces
+                and row.noise_scale == earlier.noise_scale
                 and np.array_equal(row.context, earlier.context)
                 and np.array_equal(row.trajectory, earlier.trajectory)
                 and (row.times is None) == (earlier.times is None)
@@ -103,6 +112,9 @@ class LogState:
             if self.redo and self.repeats(row, fetch(self.redo[-1])):
                 redoes = self.redo[-1]
             self._apply_record(row, redoes)
+        elif row.kind == "fit":
+            restore_fitted(self.skill, row.fitted)
+            self.last_fit = row.id
         else:
             self._apply_undo(row, fetch)
         self.events[row.id] = row.event(redoes)
@@ -110,12 +122,13 @@ class LogState:
 
     def _apply_record(self, row: Row, redoes: int | None) -> None:
         if row.replaces is None:
-            self.skill.add_demonstration(row.context, row.trajectory, row.times)
+            self.skill.add_demonstration(row.context, row.trajectory, row.times,
+                                         noise_scale=row.noise_scale)
             self.heads.append(row.id)
         else:
             index = self.index_of(row.replaces)
             self.skill.replace_demonstration(index, row.trajectory, context=row.context,
-                                             times=row.times)
+                                             times=row.times, noise_scale=row.noise_scale)
             self.heads[index] = row.id
             self.replaced_by[row.replaces] = row.id
         self.stack.append(row.id)
@@ -139,7 +152,8 @@ class LogState:
         else:
             previous = fetch(target.replaces)
             self.skill.replace_demonstration(index, previous.trajectory,
-                                             context=previous.context, times=previous.times)
+                                             context=previous.context, times=previous.times,
+                                             noise_scale=previous.noise_scale)
             self.heads[index] = previous.id
             del self.replaced_by[previous.id]
         self.stack.pop()
@@ -163,6 +177,7 @@ class LogState:
     def make_item(self, row: Row) -> Item:
         """The public :class:`Item` of a record row, with its bookkeeping."""
         return Item(id=row.id, source=row.source, created=row.created, context=row.context,
-                    trajectory=row.trajectory, times=row.times, replaces=row.replaces,
+                    trajectory=row.trajectory, times=row.times,
+                    noise_scale=row.noise_scale, replaces=row.replaces,
                     replaced_by=self.replaced_by.get(row.id),
                     undone_by=self.undone_by.get(row.id))

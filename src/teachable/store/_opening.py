@@ -1,10 +1,10 @@
-"""Opening a store: identify the file, check it, migrate an old format, verify the checksums."""
+"""Opening a store: identify the file, check it, migrate an old format, verify the checksums,
+replay the log."""
 
 from __future__ import annotations
 
 import sqlite3
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from . import _chain
 from ._database import (
@@ -12,28 +12,26 @@ from ._database import (
     check_identity,
     connect,
     describe_open_error,
-    migrate,
     read_header,
     set_pragmas,
 )
+from ._event_log import EventLog
+from ._migration import migrate
 from ._records import StoreError
 from ._schema import FORMAT_VERSION
 
-if TYPE_CHECKING:
-    from ._store import SkillStore
-
-__all__ = ["open_store"]
+__all__ = ["open_log"]
 
 
-def open_store(cls: type[SkillStore], path: Path, *, check: bool, recover: bool) -> SkillStore:
-    """:meth:`SkillStore.open`."""
+def open_log(path: Path, *, check: bool, recover: bool, busy_timeout: float) -> EventLog:
+    """The checked, replayed log of the store at ``path`` (:meth:`SkillStore.open`)."""
     read_header(path)
     try:
-        connection = connect(path, cls.busy_timeout)
+        connection = connect(path, busy_timeout)
     except sqlite3.Error as error:
         raise StoreError(f"cannot open {path}: {error}") from None
     try:
-        return _open_connection(cls, connection, path, check, recover)
+        return _open_connection(connection, path, check, recover, busy_timeout)
     except StoreError:
         connection.close()
         raise
@@ -42,10 +40,8 @@ def open_store(cls: type[SkillStore], path: Path, *, check: bool, recover: bool)
         raise StoreError(describe_open_error(path, error)) from None
 
 
-def _open_connection(cls, connection: sqlite3.Connection, path: Path, check: bool,
-                     recover: bool) -> SkillStore:
-    from ._store import _CONSTRUCT
-
+def _open_connection(connection: sqlite3.Connection, path: Path, check: bool, recover: bool,
+                     busy_timeout: float) -> EventLog:
     meta, version = check_identity(connection, path)
     problems = []
     if check:
@@ -54,18 +50,26 @@ def _open_connection(cls, connection: sqlite3.Connection, path: Path, check: boo
             raise StoreError(f"{path} is damaged (SQLite quick_check: "
                              f"{'; '.join(problems[:3])})")
     set_pragmas(connection)
-    if version < FORMAT_VERSION and not recover and migrate(connection, path):
+    database = Database(connection, path, busy_timeout)
+    if version < FORMAT_VERSION and not recover and _intact(database, version):
+        migrate(connection, path)
         meta, version = check_identity(connection, path)
-    store = cls(Database(connection, path, cls.busy_timeout), meta, _token=_CONSTRUCT)
-    store.read_only = recover
-    with store._database.read():
-        store.verification = _chain.verify(connection)
-    limits = _readable_part(store.verification, [p for p in problems if p != "ok"], path,
-                            recover)
-    if limits is not None:
-        store._limits = limits
-    store._state = store._replay()
-    return store
+    with database.read():
+        verification = _chain.verify(connection)
+    limits = _readable_part(verification, [p for p in problems if p != "ok"], path, recover)
+    log = EventLog(database, meta, read_only=recover, verification=verification,
+                   limits=limits)
+    log.open_replay()
+    return log
+
+
+def _intact(database: Database, version: int) -> bool:
+    """Whether an old store may be migrated: a format-2 store only with every checksum
+    matching (a damaged one is reported as it is, not rebuilt)."""
+    if version < 2:
+        return True
+    with database.read():
+        return _chain.verify(database.connection()).ok
 
 
 def _readable_part(report: _chain.Verification, problems: list[str], path: Path,

@@ -9,18 +9,19 @@ delete), so running the command again works.
 
 from __future__ import annotations
 
+import json
 import os
 import secrets
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from ._database import BUSY_TIMEOUT, create_file
+from ._event_log import EventLog
+from ._opening import open_log
 from ._records import StoreError
+from ._schema import FORMAT_VERSION, SCHEMA, now
 
-if TYPE_CHECKING:
-    from ._store import SkillStore
-
-__all__ = ["refuse_existing", "build_and_publish", "PARTIAL_SUFFIX"]
+__all__ = ["refuse_existing", "publish_store", "build_and_publish", "PARTIAL_SUFFIX"]
 
 #: Suffix of the temporary file a store is built in (``.NAME.XXXXXXXX.partial``).
 PARTIAL_SUFFIX = ".partial"
@@ -37,10 +38,21 @@ def refuse_existing(path: Path) -> None:
                          f"store?): move it away before creating a store at {path}")
 
 
-def build_and_publish(cls: type[SkillStore], path: Path, create: Callable[[Path], None],
-                      fill: Callable[[SkillStore], None] | None) -> SkillStore:
-    """Create a store with ``create(temporary)``, let ``fill`` write its first contents, move
-    everything into the main file and give the file its name ``path``; return it opened.
+def publish_store(path: Path, config: dict, fill: Callable[[EventLog], None] | None) -> None:
+    """A new store at ``path`` with the (checked) skill settings ``config``, its first contents
+    written by ``fill(log)``, built as :func:`build_and_publish` does."""
+    from .. import __version__
+
+    meta = [("format_version", str(FORMAT_VERSION)),
+            ("skill_config", json.dumps(config, sort_keys=True)),
+            ("created", now()), ("created_by", f"teachable {__version__}")]
+    build_and_publish(path, lambda at: create_file(at, meta, SCHEMA, path), fill)
+
+
+def build_and_publish(path: Path, create: Callable[[Path], None],
+                      fill: Callable[[EventLog], None] | None) -> None:
+    """Create a store with ``create(temporary)``, let ``fill`` write its first contents into its
+    log, move everything into the main file and give the file its name ``path``.
 
     Raises
     ------
@@ -53,17 +65,17 @@ def build_and_publish(cls: type[SkillStore], path: Path, create: Callable[[Path]
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}{PARTIAL_SUFFIX}")
     create(temporary)
     try:
-        store = cls.open(temporary)
+        log = open_log(temporary, check=True, recover=False, busy_timeout=BUSY_TIMEOUT)
         try:
             if fill is not None:
-                fill(store)
-            _checkpoint_all(store, path)
+                fill(log)
+            _checkpoint_all(log, path)
         except StoreError as error:     # name the store being created, not its temporary file
             text = str(error).removeprefix(f"{temporary}: ").replace(str(temporary), str(path))
             raise StoreError(text if str(path) in text
                              else f"cannot create the skill store {path}: {text}") from None
         finally:
-            store.close()
+            log.database.close()
         if Path(f"{temporary}-wal").exists() and os.path.getsize(f"{temporary}-wal"):
             raise StoreError(f"cannot create {path}: SQLite kept part of it in the WAL of "
                              f"{temporary.name} (is the disk full?)")
@@ -72,13 +84,12 @@ def build_and_publish(cls: type[SkillStore], path: Path, create: Callable[[Path]
         for suffix in ("", "-wal", "-shm"):
             Path(f"{temporary}{suffix}").unlink(missing_ok=True)
     _sync_folder(path.parent)
-    return cls.open(path)
 
 
-def _checkpoint_all(store: SkillStore, path: Path) -> None:
+def _checkpoint_all(log: EventLog, path: Path) -> None:
     """Copy every commit of the WAL into the main file (the file is moved without its WAL)."""
-    with store.lock, store._database.errors():
-        busy, _, _ = store._db().execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+    with log.lock, log.database.errors():
+        busy, _, _ = log.connection().execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
     if busy:
         raise StoreError(f"cannot create {path}: another connection kept its temporary file "
                          f"busy")

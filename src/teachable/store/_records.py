@@ -20,11 +20,11 @@ class Event:
     Attributes
     ----------
     id : int
-    kind : {"record", "undo"}
+    kind : {"record", "undo", "fit"}
     created : str
         UTC time, ISO 8601.
     source : {"human", "refinement", "exploration"} or None
-        For a record; None for an undo.
+        For a record; None for an undo or a fit.
     replaces : int or None
         For a refinement: the item it supersedes.
     undoes : int or None
@@ -32,6 +32,9 @@ class Event:
     redoes : int or None
         For a record made by :meth:`SkillStore.redo`: the undone item it records again (read
         from the log, not stored in the row).
+    fitted : dict or None
+        For a fit: the fitted hyperparameters in use from this event on (the ``"fitted"`` part
+        of :meth:`Skill.get_config`).
     """
 
     id: int
@@ -41,11 +44,15 @@ class Event:
     replaces: int | None = None
     undoes: int | None = None
     redoes: int | None = None
+    fitted: dict | None = field(default=None, hash=False, repr=False)
 
     def describe(self) -> str:
         """One line for people, e.g. ``"7 refinement (replaces 3)"``."""
         if self.kind == "undo":
             return f"{self.id} undo of {self.undoes}"
+        if self.kind == "fit":
+            noise = self.fitted["noise_"] if self.fitted else float("nan")
+            return f"{self.id} fit (noise_ {noise:.4g})"
         notes = ([f"replaces {self.replaces}"] if self.replaces is not None else []) + (
             [f"redo of {self.redoes}"] if self.redoes is not None else [])
         return f"{self.id} {self.source}" + (f" ({', '.join(notes)})" if notes else "")
@@ -65,6 +72,9 @@ class Item:
     trajectory : ndarray, shape (n_samples, n_dims)
         As recorded, before resampling onto the skill's phase.
     times : ndarray, shape (n_samples,), or None
+    noise_scale : float
+        The item's multiplier of sigma_s^2 (1 for a demonstration; a learn rule may make a
+        self-explored sample count for less).
     replaces : int or None
         The item this one superseded (refinements).
     replaced_by : int or None
@@ -79,6 +89,7 @@ class Item:
     context: np.ndarray
     trajectory: np.ndarray = field(repr=False)
     times: np.ndarray | None = field(repr=False)
+    noise_scale: float = 1.0
     replaces: int | None = None
     replaced_by: int | None = None
     undone_by: int | None = None

@@ -2,31 +2,32 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sqlite3
-from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_noise_scale
 from ..skill import Skill
-from . import _chain, _goals
-from ._checks import at_position, check_config, check_item, check_shapes
-from ._copy import CopiesMixin
-from ._database import BUSY_TIMEOUT, Database, create_file
-from ._log import LogState, Row
-from ._records import Event, Item, StoreError
-from ._schema import EVENT_COLUMNS, FORMAT_VERSION, SCHEMA, SOURCES, now, to_blob
+from . import _chain
+from ._checks import at_position, check_config, check_fit, check_item, check_new_item
+from ._copy import backup_log, copy_log
+from ._database import BUSY_TIMEOUT
+from ._event_log import EventLog
+from ._goals import GoalSet
+from ._opening import open_log
+from ._publish import publish_store
+from ._records import Event, Goal, Item
+from ._schema import SOURCES
 
 __all__ = ["SkillStore"]
 
 _CONSTRUCT = object()
-_NO_LIMIT = 2**62
 
 
-class SkillStore(_goals.GoalSetMixin, CopiesMixin):
+class SkillStore:
     """An append-only SQLite log of a skill's demonstrations, refinements and exploration samples.
 
     Do not call the constructor: use :meth:`create` for a new file and :meth:`open` for an
@@ -45,19 +46,22 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
     #: Seconds a writer waits for another process's transaction before giving up.
     busy_timeout: float = BUSY_TIMEOUT
 
-    def __init__(self, database: Database, meta: dict, *, _token: object = None) -> None:
+    def __init__(self, log: EventLog, *, _token: object = None) -> None:
         if _token is not _CONSTRUCT:
             raise TypeError("use SkillStore.create(path, skill_config) or SkillStore.open(path)")
-        self._database = database
-        self.path = database.path
-        self._meta = meta
-        self._config = json.loads(meta["skill_config"])
-        self._state: LogState | None = None
-        self._limits = {"events": _NO_LIMIT, "goals": _NO_LIMIT}
-        #: Whether writes are refused (opened with ``recover=True``).
-        self.read_only = False
-        #: What checking the checksums found on open (:class:`Verification`).
-        self.verification = _chain.Verification(chained=False)
+        self._log = log
+        self._goals = GoalSet(log)
+        self.path = log.path
+
+    @property
+    def read_only(self) -> bool:
+        """Whether writes are refused (opened with ``recover=True``)."""
+        return self._log.read_only
+
+    @property
+    def verification(self) -> _chain.Verification:
+        """What checking the checksums found on open (:class:`Verification`)."""
+        return self._log.verification
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -88,14 +92,9 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
         """
         path = Path(path)
         config = check_config(skill_config)
-        from .. import __version__
-        from ._publish import build_and_publish
-
-        meta = [("format_version", str(FORMAT_VERSION)),
-                ("skill_config", json.dumps(config, sort_keys=True)),
-                ("created", now()), ("created_by", f"teachable {__version__}")]
-        return build_and_publish(cls, path, lambda at: create_file(at, meta, SCHEMA, path),
-                                 fill)
+        publish_store(path, config, None if fill is None
+                      else lambda log: fill(cls(log, _token=_CONSTRUCT)))
+        return cls.open(path)
 
     @classmethod
     def open(cls, path: str | os.PathLike, *, check: bool = True,
@@ -118,26 +117,26 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
             If the file is missing, is not an SQLite database, is an SQLite database of another
             application, has another format version, or is damaged.
         """
-        from ._opening import open_store
-
-        return open_store(cls, Path(path), check=check, recover=recover)
+        return cls(open_log(Path(path), check=check, recover=recover,
+                            busy_timeout=cls.busy_timeout), _token=_CONSTRUCT)
 
     # ------------------------------------------------------------------ properties
     @property
     def config(self) -> dict:
-        """The skill's settings (a copy of what :meth:`Skill.get_config` gave at creation)."""
-        return json.loads(json.dumps(self._config))
+        """The skill's settings (a copy of what :meth:`Skill.get_config` gave at creation; the
+        fits recorded since are events of the log, :meth:`history`)."""
+        return self._log.config
 
     @property
     def lock(self):
         """The (re-entrant) lock every method of this store holds while it runs."""
-        return self._database.lock
+        return self._log.lock
 
     @property
     def meta(self) -> dict:
         """The ``meta`` table: ``format_version``, ``created`` (UTC), ``created_by``,
         ``skill_config`` (JSON text)."""
-        return dict(self._meta)
+        return dict(self._log.meta)
 
     @property
     def skill(self) -> Skill:
@@ -149,19 +148,19 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
         (``with store.lock: store.skill.predict(c)``) so that it does not change meanwhile.
         """
         with self.lock:
-            return self._current().skill
+            return self._log.current().skill
 
     @property
     def item_ids(self) -> tuple[int, ...]:
         """Ids of the active items, in the skill's index order (``skill.demonstrations[i]`` is
         item ``item_ids[i]``)."""
         with self.lock:
-            return tuple(self._current().heads)
+            return tuple(self._log.current().heads)
 
     def skill_index(self, item_id: int) -> int:
         """Index in :attr:`skill` of an active item."""
         with self.lock:
-            state = self._current()
+            state = self._log.current()
             state.check_active(item_id, "item_id")
             return state.index_of(item_id)
 
@@ -169,29 +168,29 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
     def n_context_dims(self) -> int | None:
         """Context size, fixed by the first item ever recorded (None before)."""
         with self.lock:
-            return self._current().n_context_dims
+            return self._log.current().n_context_dims
 
     @property
     def n_dims(self) -> int | None:
         """Trajectory dimensions, fixed by the first item ever recorded (None before)."""
         with self.lock:
-            return self._current().n_dims
+            return self._log.current().n_dims
 
     def __len__(self) -> int:
         """Number of active items."""
         with self.lock:
-            return len(self._current().heads)
+            return len(self._log.current().heads)
 
     def __repr__(self) -> str:
-        if self._database.closed:
+        if self._log.database.closed:
             return f"SkillStore({str(self.path)!r}, closed)"
-        state = self._current()
+        state = self._log.current()
         return (f"SkillStore({str(self.path)!r}, {len(state.heads)} active items, "
                 f"{len(state.events)} events)")
 
     # ------------------------------------------------------------------ recording
-    def record_demonstration(self, context, trajectory, times=None,
-                             source: str = "human") -> int:
+    def record_demonstration(self, context, trajectory, times=None, source: str = "human",
+                             noise_scale: float = 1.0) -> int:
         """Record a new item (a demonstration or a self-explored sample) and return its id.
 
         Returns only after the item was committed to disk ("acknowledged"). The input is
@@ -206,12 +205,16 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
             Strictly increasing time stamps of the samples.
         source : {"human", "exploration"}
             Who produced it (a refinement goes through :meth:`record_refinement`).
+        noise_scale : float
+            The item's multiplier of sigma_s^2 (> 0; a learn rule may make a self-explored
+            sample count for less, :mod:`teachable.teaching.learn_rules`).
 
         Returns
         -------
         item_id : int
         """
-        return self.record_demonstrations([(context, trajectory, times)], source)[0]
+        return self.record_demonstrations([(context, trajectory, times, noise_scale)],
+                                          source)[0]
 
     def record_demonstrations(self, items: Iterable[tuple], source: str = "human"
                               ) -> list[int]:
@@ -219,7 +222,8 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
 
         Parameters
         ----------
-        items : iterable of (context, trajectory, times)
+        items : iterable of (context, trajectory, times) or (context, trajectory, times,
+                noise_scale)
             Each as :meth:`record_demonstration` takes them (``times`` may be None).
         source : {"human", "exploration"}
 
@@ -240,14 +244,14 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
                              + ("; record a refinement with record_refinement(replaces, ...)"
                                 if source == "refinement" else ""))
         items = list(items)
-        checked = [at_position(len(items), index, check_item, *item)
+        checked = [at_position(len(items), index, check_new_item, item)
                    for index, item in enumerate(items)]
-        with self.lock, self._write() as state:
-            return [at_position(len(items), index, self._insert, state, source, None, *item)
-                    for index, item in enumerate(checked)]
+        with self.lock, self._log.write() as state:
+            return [at_position(len(items), index, self._log.insert_record, state, source,
+                                None, *item) for index, item in enumerate(checked)]
 
     def record_refinement(self, replaces: int, trajectory, context=None, times=None,
-                          source: str = "refinement") -> int:
+                          source: str = "refinement", noise_scale: float | None = None) -> int:
         """Record an item that supersedes the active item ``replaces`` (thesis §3.4).
 
         The replaced item stays in the log (``Item.replaced_by`` points at the new one); the skill
@@ -264,6 +268,8 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
             Default: the replaced item's context (stored with the new item).
         times : array-like, shape (n_samples,), optional
         source : {"refinement", "human", "exploration"}
+        noise_scale : float, optional
+            Default: the replaced item's (stored with the new item).
 
         Returns
         -------
@@ -275,108 +281,118 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
             raise ValueError(f"Expected replaces to be an item id (int), got {replaces!r}")
         context, trajectory, times = check_item(context, trajectory, times,
                                                  context_optional=True)
-        with self.lock, self._write() as state:
-            return self._insert(state, source, int(replaces), context, trajectory, times)
+        noise_scale = None if noise_scale is None else check_noise_scale(noise_scale)
+        with self.lock, self._log.write() as state:
+            return self._log.insert_record(state, source, int(replaces), context, trajectory,
+                                           times, noise_scale)
 
     def undo(self) -> Item | None:
         """Revert the latest record not yet undone, by appending an undo event.
 
         An undone demonstration leaves the skill; an undone refinement puts the item it had
         replaced back. Repeated calls walk further back. History is kept: the undone item stays
-        in the log with ``undone_by`` set.
+        in the log with ``undone_by`` set. A fit is not undone (record another fit instead).
 
         Returns
         -------
         Item or None
             The item that was undone, or None if there was nothing to undo (nothing is written).
         """
-        with self.lock, self._write() as state:
+        with self.lock, self._log.write() as state:
             if not state.stack:
                 return None
             target = state.stack[-1]
-            self._insert_undo(state)
+            self._log.insert_undo(state)
         return self.item(target)
 
     def redo(self) -> Item | None:
         """Record again the item the latest undo reverted (walking forward through a run of
         undos); possible until a new item is recorded.
 
-        The item comes back as a new record with its data, source and what it replaced (or
-        that item's own redone copy): the log stays append-only and readers that do not know
-        about redo replay it as an ordinary record.
+        The item comes back as a new record with its data, source, noise scale and what it
+        replaced (or that item's own redone copy): the log stays append-only and readers that
+        do not know about redo replay it as an ordinary record.
 
         Returns
         -------
         Item or None
             The new item, or None if there is nothing to redo (nothing is written).
         """
-        with self.lock, self._write() as state:
+        with self.lock, self._log.write() as state:
             if not state.redo:
                 return None
-            earlier = self._fetch(state.redo[-1])
+            earlier = self._log.fetch(state.redo[-1])
             replaces = None if earlier.replaces is None else state.current_id(earlier.replaces)
-            item_id = self._insert(state, earlier.source, replaces, earlier.context,
-                                   earlier.trajectory, earlier.times)
+            item_id = self._log.insert_record(state, earlier.source, replaces, earlier.context,
+                                              earlier.trajectory, earlier.times,
+                                              earlier.noise_scale)
         return self.item(item_id)
 
     @property
     def undoable(self) -> int | None:
         """The item :meth:`undo` would revert, or None."""
         with self.lock:
-            stack = self._current().stack
+            stack = self._log.current().stack
             return stack[-1] if stack else None
 
     @property
     def redoable(self) -> int | None:
         """The item :meth:`redo` would record again, or None."""
         with self.lock:
-            redo = self._current().redo
+            redo = self._log.current().redo
             return redo[-1] if redo else None
 
-    def _insert(self, state: LogState, source, replaces, context, trajectory, times,
-                created: str | None = None) -> int:
-        """Write one record event in the open write transaction and apply it."""
-        if replaces is not None:
-            state.check_active(replaces, "replaces")
-            if context is None:
-                context = self._fetch(replaces).context
-        check_shapes(state, context, trajectory)
-        created = created or now()
-        cursor = self._db().execute(
-            "INSERT INTO events (kind, created, source, replaces, n_context_dims, context, "
-            "n_samples, n_dims, trajectory, times) "
-            "VALUES ('record', ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (created, source, replaces, context.shape[0], to_blob(context),
-             trajectory.shape[0], trajectory.shape[1], to_blob(trajectory),
-             None if times is None else to_blob(times)))
-        _chain.append(self._db(), "events", cursor.lastrowid)
-        row = Row(cursor.lastrowid, "record", created, source, replaces, None,
-                  context=context, trajectory=trajectory, times=times)
-        # The skill may still refuse (e.g. a kernel matrix that is not positive definite):
-        # then it is unchanged and the transaction rolls back, so nothing is written.
-        self._apply(state, row)
-        return row.id
+    # ------------------------------------------------------------------ fits
+    def record_fit(self, fitted: Skill | dict | None = None) -> int:
+        """Record fitted hyperparameters as a fit event and use them in :attr:`skill`; returns
+        the event's id after the commit.
 
-    def _insert_undo(self, state: LogState, created: str | None = None) -> int:
-        """Write one undo event of the latest record not yet undone, in the open write
-        transaction, and apply it."""
-        target, created = state.stack[-1], created or now()
-        cursor = self._db().execute(
-            "INSERT INTO events (kind, created, undoes) VALUES ('undo', ?, ?)",
-            (created, target))
-        _chain.append(self._db(), "events", cursor.lastrowid)
-        self._apply(state, Row(cursor.lastrowid, "undo", created, None, None, target))
-        return cursor.lastrowid
+        From this event on the log is replayed with them (a reopened store's skill predicts
+        as the fitted one did), until a later fit. One transaction: the store holds the old
+        fit or the new one, never part of it.
+
+        Parameters
+        ----------
+        fitted : Skill or dict, optional
+            A skill of this store's settings after :meth:`Skill.fit_hyperparameters` (e.g.
+            ``store.build_skill()`` fitted), its :meth:`Skill.get_config`, or that config's
+            ``"fitted"`` part. Default: :attr:`skill` itself, fitted in place.
+
+        Raises
+        ------
+        ValueError
+            If ``fitted`` holds no fit, is a skill of other settings, or the skill refuses the
+            hyperparameters (a kernel matrix that is not positive definite); nothing is
+            written then.
+        """
+        with self.lock:
+            live = self._log.current().skill
+            settings = check_fit(live if fitted is None else fitted, live)
+            with self._log.write() as state:
+                return self._log.insert_fit(state, settings)
+
+    def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
+                            random_state: int | np.random.Generator | None = None, *,
+                            fit_promp_noise: bool = True) -> int:
+        """Fit the hyperparameters to the active items (:meth:`Skill.fit_hyperparameters` on
+        :meth:`build_skill`, with these arguments) and record the fit (:meth:`record_fit`);
+        returns the fit event's id. Items other processes record during the fit are not in it.
+        """
+        with self.lock:
+            skill = self.build_skill()
+            skill.fit_hyperparameters(fit_noise, n_restarts, random_state,
+                                      fit_promp_noise=fit_promp_noise)
+            return self.record_fit(skill)
 
     # ------------------------------------------------------------------ reading
     def item(self, item_id: int) -> Item:
         """One item (active or not), with its arrays."""
-        with self.lock, self._database.read():
-            state = self._current()
+        with self.lock, self._log.database.read():
+            state = self._log.current()
             event = state.events.get(item_id) if isinstance(item_id, (int, np.integer)) else None
             if event is None or event.kind != "record":
                 raise KeyError(f"no item {item_id!r} in {self.path}")
-            return state.make_item(self._fetch(int(item_id)))
+            return state.make_item(self._log.fetch(int(item_id)))
 
     def items(self, active_only: bool = True) -> list[Item]:
         """The items with their arrays.
@@ -387,33 +403,107 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
             True (default): the items the skill holds now, in skill index order. False: every
             item ever recorded (replaced and undone ones included), in id order.
         """
-        with self.lock, self._database.read():
-            state = self._current()
+        with self.lock, self._log.database.read():
+            state = self._log.current()
             if active_only:
-                return [state.make_item(self._fetch(item_id)) for item_id in state.heads]
-            return [state.make_item(row) for row in self._rows(0, state.last_id, records=True)]
+                return [state.make_item(self._log.fetch(item_id)) for item_id in state.heads]
+            return [state.make_item(row)
+                    for row in self._log.rows(0, state.last_id, records=True)]
 
     def history(self) -> list[Event]:
-        """Every event (records and undos), in the order they were committed."""
+        """Every event (records, undos and fits), in the order they were committed."""
         with self.lock:
-            return list(self._current().events.values())
+            return list(self._log.current().events.values())
 
     def build_skill(self) -> Skill:
         """A fresh skill rebuilt by replaying the whole log (equal to :attr:`skill`)."""
-        with self.lock, self._database.read():
-            return self._replay().skill
+        with self.lock, self._log.database.read():
+            return self._log.replay().skill
 
     def refresh(self) -> int:
         """Catch up with events other processes committed; returns how many were applied."""
         with self.lock:
-            self._db()
-            before = 0 if self._state is None else self._state.last_id
-            state = self._current()
+            self._log.connection()
+            before = self._log.known_events()
+            state = self._log.current()
             return sum(1 for event_id in state.events if event_id > before)
+
+    # ------------------------------------------------------------------ goals
+    def goals(self) -> list[Goal]:
+        """The goal set: goals added and not removed, in the order they were added ([] for a
+        store whose goals were never written)."""
+        return self._goals.goals()
+
+    @property
+    def goals_written(self) -> bool:
+        """Whether a goal was ever written (a page then takes its goals from the store)."""
+        return self._goals.written()
+
+    def add_goals(self, contexts) -> list[int]:
+        """Add goals, all in one transaction, and return their ids (after the commit).
+
+        Parameters
+        ----------
+        contexts : array-like, shape (n_goals, n_context_dims)
+            Finite, of the store's context size; not equal to a goal in the set or to each
+            other.
+        """
+        return self._goals.add(contexts)
+
+    def remove_goal(self, goal_id: int) -> None:
+        """Remove a goal of the set (by appending a 'remove' event; the goal stays in the log)."""
+        self._goals.remove(goal_id)
+
+    # ------------------------------------------------------------------ copies and checks
+    def copy_to(self, path: str | os.PathLike, skill_config: dict | Skill | None = None, *,
+                fit: Skill | dict | None = None) -> SkillStore:
+        """A new store at ``path`` with this one's whole log, replayed with other settings.
+
+        Every event (records, refinements, undos, fits) and every goal edit is copied in order,
+        with the same ids and creation times, in one transaction; only the skill's settings
+        differ (e.g. hyperparameters fitted to the data: ``teachable store-fit --out``). This
+        store is only read.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Must not exist yet, and not be this store.
+        skill_config : dict or Skill, optional
+            Default: this store's settings (a plain copy).
+        fit : Skill or dict, optional
+            Fitted hyperparameters (as :meth:`record_fit` takes them) recorded as the copy's
+            last event, in the same transaction.
+
+        Raises
+        ------
+        StoreError
+            If ``path`` exists, or the log cannot be replayed with the new settings (e.g. a
+            kernel matrix that is not positive definite); then no file is left at ``path``.
+        """
+        config = self.config if skill_config is None else check_config(skill_config)
+        with self.lock:
+            settings = None if fit is None else check_fit(fit, self._log.current().skill)
+        copy_log(self._log, Path(path), config, settings)
+        return type(self).open(path)
+
+    def integrity_check(self) -> str:
+        """SQLite's ``PRAGMA integrity_check``: ``"ok"`` or the problems found."""
+        with self.lock, self._log.database.errors():
+            return "; ".join(row[0] for row in self._db().execute("PRAGMA integrity_check"))
+
+    def verify(self) -> _chain.Verification:
+        """Check every record against its checksum now (as :meth:`open` did): what is damaged."""
+        with self.lock, self._log.database.read():
+            return _chain.verify(self._db())
+
+    def backup(self, path: str | os.PathLike) -> Path:
+        """Write a consistent copy of the store to ``path`` (a single file, safe while other
+        processes write; for downloads and backups). Returns the path."""
+        return backup_log(self._log, Path(path))
 
     def close(self) -> None:
         """Close the database connection (idempotent)."""
-        self._database.close()
+        self._log.database.close()
 
     def __enter__(self) -> SkillStore:
         return self
@@ -421,83 +511,7 @@ class SkillStore(_goals.GoalSetMixin, CopiesMixin):
     def __exit__(self, *exc_info) -> None:
         self.close()
 
-    # ------------------------------------------------------------------ internals
     def _db(self) -> sqlite3.Connection:
-        return self._database.connection()
+        """The SQLite connection (for tools that set its pragmas or read it directly)."""
+        return self._log.connection()
 
-    def _current(self) -> LogState:
-        """The state, caught up with what other connections committed (rebuilt if a failed
-        write left it unknown)."""
-        with self._database.read():
-            return self._catch_up()
-
-    @contextmanager
-    def _write(self) -> Iterator[LogState]:
-        """One write transaction: take the write lock, catch up with other writers, yield the
-        state; commit if the body returns, roll back (and forget the state) if it raises."""
-        if self.read_only:
-            raise StoreError(f"{self.path} was opened read-only (recover=True): nothing can "
-                             f"be recorded through this SkillStore")
-        committed = None
-        try:
-            with self._database.write():
-                state = self._catch_up()
-                committed = state.last_id
-                yield state
-        except BaseException:
-            if self._state is not None and self._state.last_id != committed:
-                self._state = None  # applied to the skill but not committed: rebuild later
-            raise
-
-    def _rows(self, after: int, upto: int = _NO_LIMIT, records: bool = False) -> list[Row]:
-        """The event rows with ids in (after, upto], within the readable part of the log
-        (only records if ``records``)."""
-        upto = min(upto, self._limits["events"])
-        kind = "AND kind = 'record'" if records else ""
-        with self._database.errors():
-            rows = self._db().execute(f"SELECT {EVENT_COLUMNS} FROM events WHERE id > ? AND "
-                                      f"id <= ? {kind} ORDER BY id", (after, upto)).fetchall()
-        return [Row.from_sql(row, self.path) for row in rows]
-
-    def _catch_up(self) -> LogState:
-        state = self._state
-        if state is None:
-            state = self._state = self._replay()
-            return state
-        for row in self._rows(state.last_id):
-            try:
-                self._apply(state, row, replaying=True)
-            except BaseException:
-                self._state = None
-                raise
-        return state
-
-    def _replay(self) -> LogState:
-        from .._config import parse_skill_config
-
-        state = LogState(Skill.from_config(parse_skill_config(self._meta["skill_config"])))
-        for row in self._rows(0):
-            self._apply(state, row, replaying=True)
-        return state
-
-    def _apply(self, state: LogState, row: Row, replaying: bool = False) -> None:
-        try:
-            if not replaying:
-                # From here on the state holds an event that is not committed yet: if anything
-                # fails before COMMIT, _write forgets the state (it is rebuilt from the log).
-                state.last_id = -1
-            state.apply(row, self._fetch)
-        except StoreError as error:
-            raise StoreError(f"{self.path}: the log is inconsistent: {error}") from None
-        except (ValueError, IndexError, KeyError, np.linalg.LinAlgError) as error:
-            if not replaying:
-                raise
-            raise StoreError(f"{self.path}: event {row.id} cannot be replayed into the skill "
-                             f"({type(error).__name__}: {error})") from None
-
-    def _fetch(self, item_id: int) -> Row:
-        row = self._db().execute(f"SELECT {EVENT_COLUMNS} FROM events WHERE id = ?",
-                                 (item_id,)).fetchone()
-        if row is None or row[1] != "record" or item_id > self._limits["events"]:
-            raise StoreError(f"{self.path}: item {item_id} is missing from the log")
-        return Row.from_sql(row, self.path)
