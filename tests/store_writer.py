@@ -7,6 +7,12 @@ two writers start together). Each recorded item's id is printed *after* ``record
 returned, i.e. after its commit: a printed id is an acknowledged item. ``--count 0`` writes until
 killed. ``--hold`` instead opens a write transaction, inserts an item without committing, prints
 ``holding`` and sleeps (to be killed inside the transaction). Ends with ``done <n_demos>``.
+
+    python tests/store_writer.py PATH --fit-pause "COMMIT"
+
+fits the store's skill (``build_skill().fit_hyperparameters()``) and records the fit; when
+SQLite is about to run the first statement of that recording that starts with the given text,
+prints ``paused <statement>`` and sleeps (to be killed at that point of the transaction).
 """
 
 from __future__ import annotations
@@ -32,9 +38,13 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=0)
     parser.add_argument("--wait", action="store_true")
     parser.add_argument("--hold", action="store_true")
+    parser.add_argument("--fit-pause", default=None)
     args = parser.parse_args()
     store = SkillStore.open(args.path)
     print("ready", flush=True)
+    if args.fit_pause is not None:
+        pause_in_fit_recording(store, args.fit_pause)
+        return
     if args.wait:
         sys.stdin.readline()
     if args.hold:
@@ -55,6 +65,27 @@ def main() -> None:
         i += 1
     print("done", len(store.skill), flush=True)
     store.close()
+
+
+def pause_in_fit_recording(store: SkillStore, prefix: str) -> None:
+    """Record a fit, sleeping when SQLite starts the first statement beginning with
+    ``prefix`` from the fit event's INSERT on (SQLite's trace callback runs before the
+    statement executes)."""
+    skill = store.build_skill().fit_hyperparameters()
+    inserted = []
+
+    def pause(statement: str) -> None:
+        statement = statement.lstrip()
+        if statement.startswith("INSERT INTO events"):
+            inserted.append(statement)
+        if inserted and statement.startswith(prefix):
+            print("paused", statement.split()[0], flush=True)
+            time.sleep(60)
+
+    store._db().set_trace_callback(pause)
+    event = store.record_fit(skill)
+    store._db().set_trace_callback(None)
+    print("recorded", event, flush=True)
 
 
 if __name__ == "__main__":

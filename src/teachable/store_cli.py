@@ -5,13 +5,14 @@ the skill store from the command line.
     teachable import real:scoop --store scoop.db                # fitted, calibrated model
     teachable export --store reach.db --context 0.5 0.2 --out plan.json --duration 4
     teachable store-info --store reach.db
-    teachable store-fit --store reach.db --out reach-fitted.db    # hyperparameters, a new store
+    teachable store-fit --store reach.db --in-place               # a fit, recorded in the log
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -299,9 +300,7 @@ def run_info(args) -> int:
         records = [event for event in history if event.kind == "record"]
         active = set(store.item_ids)
         meta = store.meta
-        migrated = (f", chained since {meta['format_2_since']}" if "format_2_since" in meta
-                    else "")
-        print(f"store        {store.path} (format {meta['format_version']}{migrated}, created "
+        print(f"store        {store.path} ({_format_line(meta)}, created "
               f"{meta['created']} by {meta['created_by']}, integrity "
               f"{store.integrity_check()})")
         print(f"checksums    {_checksums_line(store.verification)}")
@@ -310,14 +309,17 @@ def run_info(args) -> int:
               f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
               f"weight_covariance={config.get('weight_covariance', 'isotropic')} "
               f"normalize={config.get('normalize', False)}")
+        fits = [event.id for event in history if event.kind == "fit"]
         print(f"kernel       {store.skill.kernel_}" + (
-            f" (fitted; noise_ {store.skill.noise_:.3g})" if "fitted" in config
+            f" (fitted; noise_ {store.skill.noise_:.3g}"
+            + (f"; by event {fits[-1]})" if fits else ")") if store.skill.fitted_
             else " (as given, never fitted)"))
         print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}")
         print(f"items        {len(active)} active of {len(records)} recorded; "
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
                           for source in ("human", "refinement", "exploration")))
-        print(f"events       {len(history)} ({len(history) - len(records)} undo); next undo: "
+        print(f"events       {len(history)} ({len(history) - len(records) - len(fits)} undo, "
+              f"{len(fits)} fit); next undo: "
               f"{_item_or_none(store.undoable)}, next redo: {_item_or_none(store.redoable)}")
         goals = store.goals()
         print(f"goals        {len(goals)} (a teaching page's goal set)" if store.goals_written
@@ -333,6 +335,16 @@ def run_info(args) -> int:
               f"match their checksums; what is shown above is the log before the first "
               f"damaged record", file=sys.stderr)
     return 1 if damage else 0
+
+
+def _format_line(meta: dict) -> str:
+    """The store's format, and since when, if it was migrated to it."""
+    since = [(version, meta[f"format_{version}_since"]) for version in (3, 2)
+             if f"format_{version}_since" in meta]
+    if not since:
+        return f"format {meta['format_version']}"
+    return (f"format {since[0][0]}, migrated from format {meta['format_version']} on "
+            f"{since[0][1]}")
 
 
 def _checksums_line(report) -> str:
@@ -351,15 +363,10 @@ def _item_or_none(item_id: int | None) -> str:
 
 @_store_errors
 def run_fit(args) -> int:
-    """Fit the kernel hyperparameters (and the noise) to a store's active items and write the
-    whole log into a new store with them."""
-    out = Path(args.out)
-    if out.exists():
-        same = out.resolve() == Path(args.store).resolve()
-        raise StoreError(f"--out {out} is the store to fit itself: choose a new file (the fitted "
-                         f"store is a copy; {args.store} is left as it is)" if same else
-                         f"--out {out} already exists: choose a new file (a store is never "
-                         f"overwritten)")
+    """Fit the kernel hyperparameters (and the noise) to a store's active items, and record the
+    fit in the store itself (``--in-place``) or write the whole log into a new store with it
+    (``--out``)."""
+    _check_fit_target(args)
     with SkillStore.open(args.store) as store:
         skill = store.build_skill()
         if len(skill) < 2:
@@ -372,17 +379,45 @@ def run_fit(args) -> int:
             skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
                                       random_state=args.seed)
         after = skill.log_marginal_likelihood()
-        config = skill.get_config()
-        with store.copy_to(args.out, config) as fitted:
-            n_events = len(fitted.history())
+        if args.in_place:
+            event = store.record_fit(skill)
+            wrote = f"recorded the fit in {args.store} as event {event}"
+        else:
+            # The copy is replayed with the fitted settings; a fit in the log would override
+            # them from its event on, so the new fit is then also the copy's last event.
+            earlier_fits = any(event.kind == "fit" for event in store.history())
+            with store.copy_to(args.out, skill.get_config(),
+                               fit=skill if earlier_fits else None) as fitted:
+                n_events = len(fitted.history())
+            wrote = (f"wrote {args.out}: {n_events} events replayed with the fitted settings "
+                     f"({args.store} is unchanged)")
     print(f"log marginal likelihood {before:.6g} -> {after:.6g} over {len(skill)} active items")
     print(f"kernel {kernel_before} -> {skill.kernel_}")
     print(f"noise  {noise_before:.6g} -> {skill.noise_:.6g}"
           + (" (kept)" if args.keep_noise else ""))
-    print(f"wrote {args.out}: {n_events} events replayed with the fitted settings "
-          f"({args.store} is unchanged)")
+    print(wrote)
     _print_warnings(caught, args.command, skill)
     return 0
+
+
+def _check_fit_target(args) -> None:
+    """Refuse before the fit: an ``--out`` that exists, or a store ``--in-place`` cannot
+    write."""
+    if args.in_place:
+        store = Path(args.store)
+        if store.is_file() and not os.access(store, os.W_OK):
+            raise StoreError(f"--in-place records the fit into {store}, which this user may "
+                             f"not write: make it writable, or write a fitted copy with "
+                             f"--out NEW")
+        return
+    out = Path(args.out)
+    if out.exists():
+        same = out.resolve() == Path(args.store).resolve()
+        raise StoreError(f"--out {out} is the store to fit itself: choose a new file (the fitted "
+                         f"store is a copy; {args.store} is left as it is), or record the fit "
+                         f"into it with --in-place" if same else
+                         f"--out {out} already exists: choose a new file (a store is never "
+                         f"overwritten)")
 
 
 def register(subparsers) -> None:
@@ -449,14 +484,19 @@ def _register_export_and_fit(subparsers) -> None:
     parser.set_defaults(func=run_export)
 
     parser = subparsers.add_parser(
-        "store-fit", help="fit the kernel hyperparameters to a store's items, into a new store",
+        "store-fit", help="fit the kernel hyperparameters to a store's items, recorded in the "
+                          "store (--in-place) or into a new store (--out)",
         description="Maximise the log marginal likelihood of a store's active items over the "
-                    "kernel's hyperparameters (and the noise), then write the whole log "
-                    "(every item, refinement, undo and goal, same ids) into a new store with "
-                    "the fitted settings. A store's settings are fixed when it is created, so "
-                    "the original is left as it is.")
-    parser.add_argument("--store", required=True, help="the store to fit (only read)")
-    parser.add_argument("--out", required=True, help="the new store (must not exist)")
+                    "kernel's hyperparameters (and the noise). --in-place records the fit in "
+                    "the store as an event of its log (one transaction; reopening replays the "
+                    "fitted skill). --out writes the whole log (every item, refinement, undo, "
+                    "fit and goal, same ids) into a new store with the fitted settings and "
+                    "leaves the original as it is.")
+    parser.add_argument("--store", required=True, help="the store to fit")
+    target = parser.add_mutually_exclusive_group(required=True)
+    target.add_argument("--out", help="the new store (must not exist)")
+    target.add_argument("--in-place", action="store_true",
+                        help="record the fit in the store itself")
     parser.add_argument("--keep-noise", action="store_true",
                         help="keep sigma_s^2, fit only the kernel")
     parser.add_argument("--restarts", type=int, default=0,

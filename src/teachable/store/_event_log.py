@@ -132,12 +132,20 @@ class EventLog:
 
     # ------------------------------------------------------------------ writing
     @contextmanager
-    def write(self) -> Iterator[LogState]:
+    def write(self, recording_fit: bool = False) -> Iterator[LogState]:
         """One write transaction: take the write lock, catch up with other writers, yield the
-        state; commit if the body returns, roll back (and forget the state) if it raises."""
+        state; commit if the body returns, roll back (and forget the state) if it raises.
+
+        Refused while the live skill holds a fit the log does not (fitted in place), unless
+        this transaction records that fit (``recording_fit``)."""
         if self.read_only:
             raise StoreError(f"{self.path} was opened read-only (recover=True): nothing can "
                              f"be recorded through this SkillStore")
+        if not recording_fit and self._state is not None and self._state.fitted_in_place():
+            raise StoreError(f"the skill of {self.path} was fitted in place, and its log does "
+                             f"not hold that fit: record it first with store.record_fit() (or "
+                             f"fit with store.fit_hyperparameters()), so that the store "
+                             f"replays the skill that is taught")
         committed = None
         try:
             with self.database.write():

@@ -9,6 +9,7 @@ undos, redos and fits followed it is a redo (read from the log, not stored). See
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,12 +17,18 @@ from pathlib import Path
 import numpy as np
 
 from .._config import parse_fitted
-from ..persistence import restore_fitted
+from ..persistence import fitted_settings, restore_fitted
 from ..skill import Skill
 from ._records import Event, Item, StoreError
 from ._schema import from_blob
 
-__all__ = ["Row", "LogState"]
+__all__ = ["Row", "LogState", "fit_signature"]
+
+
+def fit_signature(skill: Skill) -> str:
+    """The skill's fitted hyperparameters (:func:`~teachable.persistence.fitted_settings`) as
+    JSON text ("null" for a skill never fitted)."""
+    return json.dumps(fitted_settings(skill), sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -80,6 +87,17 @@ class LogState:
     n_dims: int | None = None
     last_id: int = 0
     last_fit: int | None = None     # the latest fit event
+    # The skill's fitted hyperparameters as the log set them (JSON), to tell a fit made on the
+    # live skill in place, which the log does not hold.
+    fit_signature: str = ""
+
+    def __post_init__(self) -> None:
+        self.fit_signature = fit_signature(self.skill)
+
+    def fitted_in_place(self) -> bool:
+        """Whether the skill's hyperparameters were changed outside the log (a fit made on the
+        live skill and not recorded)."""
+        return fit_signature(self.skill) != self.fit_signature
 
     def index_of(self, item_id: int) -> int:
         return self.heads.index(item_id)
@@ -115,6 +133,7 @@ class LogState:
         elif row.kind == "fit":
             restore_fitted(self.skill, row.fitted)
             self.last_fit = row.id
+            self.fit_signature = fit_signature(self.skill)
         else:
             self._apply_undo(row, fetch)
         self.events[row.id] = row.event(redoes)

@@ -368,7 +368,7 @@ class SkillStore:
         with self.lock:
             live = self._log.current().skill
             settings = check_fit(live if fitted is None else fitted, live)
-            with self._log.write() as state:
+            with self._log.write(recording_fit=True) as state:
                 return self._log.insert_fit(state, settings)
 
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,

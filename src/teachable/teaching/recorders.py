@@ -3,7 +3,8 @@
 A recorder writes one item and says which id it got; the session keeps the bookkeeping (which
 candidate, counts, undo order). :class:`SkillRecorder` changes the skill directly;
 :class:`StoreRecorder` records into a :class:`~teachable.store.SkillStore` (acknowledged on
-disk), whose live skill the session then teaches.
+disk), whose live skill the session then teaches, with each item's noise scale and the fits
+made through the recorder.
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ class Recorder(Protocol):
 
     def undo(self) -> None:
         """Take back the latest item written through this recorder."""
+        ...
+
+    def fit_hyperparameters(self, **kwargs) -> None:
+        """Fit the skill's hyperparameters (:meth:`Skill.fit_hyperparameters` with
+        ``kwargs``) where the items are kept (a store records the fit)."""
         ...
 
 
@@ -85,6 +91,9 @@ class SkillRecorder:
                                               context=previous.context,
                                               noise_scale=previous.noise_scale)
 
+    def fit_hyperparameters(self, **kwargs) -> None:
+        self._skill.fit_hyperparameters(**kwargs)
+
 
 class StoreRecorder:
     """Records into a skill store; ids are the store's item ids.
@@ -105,19 +114,21 @@ class StoreRecorder:
 
     def add(self, context, trajectory, source, times=None, candidates=None,
             noise_scale=1.0) -> int:
-        _store_noise(noise_scale)
-        item_id = self.store.record_demonstration(context, trajectory, times, source=source)
+        item_id = self.store.record_demonstration(context, trajectory, times, source=source,
+                                                  noise_scale=noise_scale)
         self._undo.append(item_id)
         return item_id
 
     def replace(self, index, trajectory, context, times=None, noise_scale=None) -> int:
-        if noise_scale is not None:
-            _store_noise(noise_scale)
         replaces = self.store.item_ids[index]
         item_id = self.store.record_refinement(replaces, trajectory, context=context,
-                                               times=times)
+                                               times=times, noise_scale=noise_scale)
         self._undo.append(item_id)
         return item_id
+
+    def fit_hyperparameters(self, **kwargs) -> None:
+        """Fit and record the fit in the store (:meth:`SkillStore.fit_hyperparameters`)."""
+        self.store.fit_hyperparameters(**kwargs)
 
     def undo(self) -> None:
         if not self._undo:
@@ -128,8 +139,3 @@ class StoreRecorder:
         self.store.undo()
         self._undo.pop()
 
-
-def _store_noise(noise_scale: float) -> None:
-    if noise_scale != 1.0:
-        raise ValueError(f"Expected noise_scale 1 for a store (it records no per-item noise), "
-                         f"got {noise_scale!r}")

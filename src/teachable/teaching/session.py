@@ -435,6 +435,12 @@ class TeachingSession:
         return self._added(SessionItem("refinement", context, np.asarray(trajectory), item_id,
                                        candidate=candidate, replaced=index))
 
+    def fit_hyperparameters(self, **kwargs) -> None:
+        """Fit the skill's hyperparameters (:meth:`Skill.fit_hyperparameters` with ``kwargs``)
+        through the recorder: over a store the fit is recorded in its log (a reopened store
+        rebuilds the fitted skill)."""
+        self._recorder.fit_hyperparameters(**kwargs)
+
     # ------------------------------------------------------------------ undo
     def undo(self) -> SessionItem | None:
         """Take back the latest item this session added (None: there is none): the skill, the

@@ -74,13 +74,10 @@ class PageRecorder(StoreRecorder):
         return super().add(context, trajectory, source, times, candidates, noise_scale)
 
     def replace(self, index, trajectory, context, times=None, noise_scale=None) -> int:
-        if noise_scale not in (None, 1.0):
-            raise ValueError(f"Expected noise_scale 1 for a store (it records no per-item "
-                             f"noise), got {noise_scale!r}")
         replaces = self.item_ids[index]
         try:
             item_id = self.store.record_refinement(replaces, trajectory, context=context,
-                                                   times=times)
+                                                   times=times, noise_scale=noise_scale)
         except ValueError:
             active = self.store.item_ids
             if replaces in active:
