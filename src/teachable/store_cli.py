@@ -1,5 +1,5 @@
-"""``teachable import``, ``teachable export``, ``teachable store-info`` and ``teachable store-fit``:
-the skill store from the command line.
+"""``teachable import``, ``teachable export``, ``teachable store-info`` and ``teachable store-fit``
+(:mod:`teachable.store_fit_cli`): the skill store from the command line.
 
     teachable import demos.csv more.npz --store reach.db       # creates reach.db if missing
     teachable import real:scoop --store scoop.db                # fitted, calibrated model
@@ -10,9 +10,7 @@ the skill store from the command line.
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import os
 import sys
 import warnings
 from pathlib import Path
@@ -20,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
+from ._cli_reporting import print_warnings, store_errors
 from ._progress import tqdm
 from .gp.kernels import squared_exponential
 from .hyperparameters import HyperparameterBoundWarning
@@ -34,6 +33,7 @@ from .robot_io import cli as robot_cli
 from .skill import Skill
 from .store import SkillStore, StoreError
 from .store._database import unreachable
+from .store_fit_cli import add_fit_command
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
@@ -49,23 +49,6 @@ _SETTINGS = {
 
 #: The models ``teachable import`` can create a store with.
 MODELS = ("calibrated", "thesis")
-
-
-def _store_errors(command):
-    """Report a StoreError as one line on stderr and exit status 1, like the CLI's ValueErrors."""
-    @functools.wraps(command)
-    def wrapper(args) -> int:
-        try:
-            return command(args)
-        except StoreError as error:
-            print(f"teachable {args.command}: error: {error}", file=sys.stderr)
-            return 1
-        except OSError as error:        # e.g. a file given that cannot be read
-            where = f" {error.filename}" if error.filename else ""
-            print(f"teachable {args.command}: error: cannot use{where}: "
-                  f"{error.strerror or error}", file=sys.stderr)
-            return 1
-    return wrapper
 
 
 #: Import sources named by a prefix (``real:scoop``): prefix -> reader of the rest of the name.
@@ -176,26 +159,13 @@ def _fit_new_store(skill: Skill, args) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
-    _print_warnings(caught, args.command, skill)
+    print_warnings(caught, args.command, skill)
     print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
           f"{skill.noise_:.3g}")
     return skill.get_config()
 
 
-def _print_warnings(caught, command: str, skill: Skill) -> None:
-    said = False
-    for warning in caught:
-        if issubclass(warning.category, HyperparameterBoundWarning):
-            print(f"teachable {command}: warning: {warning.message}", file=sys.stderr)
-            said = said or "safety gate" in str(warning.message)
-    if skill.untrusted_fit_ and not said:
-        print(f"teachable {command}: warning: the safety gate will not trust this fit "
-              f"({'; '.join(skill.untrusted_fit_)}): nothing runs at full speed and no goal is "
-              f"certain until a fit ends inside its bounds (fit again with more "
-              f"demonstrations, or fix those hyperparameters)", file=sys.stderr)
-
-
-@_store_errors
+@store_errors
 def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
@@ -264,7 +234,7 @@ def _record(store: SkillStore, items: list, args) -> list[int]:
         source=args.source)
 
 
-@_store_errors
+@store_errors
 def run_export(args) -> int:
     timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
     if timed is not None:
@@ -292,7 +262,7 @@ def run_export(args) -> int:
     return 0
 
 
-@_store_errors
+@store_errors
 def run_info(args) -> int:
     with SkillStore.open(args.store, recover=args.verify) as store:
         config = store.config
@@ -361,69 +331,12 @@ def _item_or_none(item_id: int | None) -> str:
     return "none" if item_id is None else f"item {item_id}"
 
 
-@_store_errors
-def run_fit(args) -> int:
-    """Fit the kernel hyperparameters (and the noise) to a store's active items, and record the
-    fit in the store itself (``--in-place``) or write the whole log into a new store with it
-    (``--out``)."""
-    _check_fit_target(args)
-    with SkillStore.open(args.store) as store:
-        skill = store.build_skill()
-        if len(skill) < 2:
-            raise StoreError(f"{args.store} has {len(skill)} active item(s): fitting "
-                             f"hyperparameters needs at least 2")
-        before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel_,
-                                               skill.noise_)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", HyperparameterBoundWarning)
-            skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
-                                      random_state=args.seed)
-        after = skill.log_marginal_likelihood()
-        if args.in_place:
-            event = store.record_fit(skill)
-            wrote = f"recorded the fit in {args.store} as event {event}"
-        else:
-            # The copy is replayed with the fitted settings; a fit in the log would override
-            # them from its event on, so the new fit is then also the copy's last event.
-            earlier_fits = any(event.kind == "fit" for event in store.history())
-            with store.copy_to(args.out, skill.get_config(),
-                               fit=skill if earlier_fits else None) as fitted:
-                n_events = len(fitted.history())
-            wrote = (f"wrote {args.out}: {n_events} events replayed with the fitted settings "
-                     f"({args.store} is unchanged)")
-    print(f"log marginal likelihood {before:.6g} -> {after:.6g} over {len(skill)} active items")
-    print(f"kernel {kernel_before} -> {skill.kernel_}")
-    print(f"noise  {noise_before:.6g} -> {skill.noise_:.6g}"
-          + (" (kept)" if args.keep_noise else ""))
-    print(wrote)
-    _print_warnings(caught, args.command, skill)
-    return 0
-
-
-def _check_fit_target(args) -> None:
-    """Refuse before the fit: an ``--out`` that exists, or a store ``--in-place`` cannot
-    write."""
-    if args.in_place:
-        store = Path(args.store)
-        if store.is_file() and not os.access(store, os.W_OK):
-            raise StoreError(f"--in-place records the fit into {store}, which this user may "
-                             f"not write: make it writable, or write a fitted copy with "
-                             f"--out NEW")
-        return
-    out = Path(args.out)
-    if out.exists():
-        same = out.resolve() == Path(args.store).resolve()
-        raise StoreError(f"--out {out} is the store to fit itself: choose a new file (the fitted "
-                         f"store is a copy; {args.store} is left as it is), or record the fit "
-                         f"into it with --in-place" if same else
-                         f"--out {out} already exists: choose a new file (a store is never "
-                         f"overwritten)")
-
-
 def register(subparsers) -> None:
-    """Add ``import``, ``export``, ``store-fit`` and ``store-info`` to the CLI."""
+    """Add ``import``, ``export``, ``store-fit`` (:mod:`teachable.store_fit_cli`) and
+    ``store-info`` to the CLI."""
     _register_import(subparsers)
-    _register_export_and_fit(subparsers)
+    _register_export(subparsers)
+    add_fit_command(subparsers)
     _register_info(subparsers)
 
 
@@ -467,7 +380,7 @@ def _register_import(subparsers) -> None:
     parser.set_defaults(func=run_import)
 
 
-def _register_export_and_fit(subparsers) -> None:
+def _register_export(subparsers) -> None:
     parser = subparsers.add_parser(
         "export", help="write the predicted trajectory for a context as CSV or JSON",
         description="Predict the trajectory for a context from a skill store and write it for "
@@ -482,27 +395,6 @@ def _register_export_and_fit(subparsers) -> None:
                              "px,py,pz of real data, else x0,x1,..)")
     robot_cli.add_export_arguments(parser)
     parser.set_defaults(func=run_export)
-
-    parser = subparsers.add_parser(
-        "store-fit", help="fit the kernel hyperparameters to a store's items, recorded in the "
-                          "store (--in-place) or into a new store (--out)",
-        description="Maximise the log marginal likelihood of a store's active items over the "
-                    "kernel's hyperparameters (and the noise). --in-place records the fit in "
-                    "the store as an event of its log (one transaction; reopening replays the "
-                    "fitted skill). --out writes the whole log (every item, refinement, undo, "
-                    "fit and goal, same ids) into a new store with the fitted settings and "
-                    "leaves the original as it is.")
-    parser.add_argument("--store", required=True, help="the store to fit")
-    target = parser.add_mutually_exclusive_group(required=True)
-    target.add_argument("--out", help="the new store (must not exist)")
-    target.add_argument("--in-place", action="store_true",
-                        help="record the fit in the store itself")
-    parser.add_argument("--keep-noise", action="store_true",
-                        help="keep sigma_s^2, fit only the kernel")
-    parser.add_argument("--restarts", type=int, default=0,
-                        help="extra optimiser starts from random hyperparameters (default 0)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
-    parser.set_defaults(func=run_fit)
 
 
 def _register_info(subparsers) -> None:

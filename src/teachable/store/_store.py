@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import check_noise_scale
 from ..skill import Skill
-from . import _chain
-from ._checks import at_position, check_config, check_fit, check_item, check_new_item
+from . import _chain, _recording
+from ._checks import check_config, check_fit
 from ._copy import backup_log, copy_log
 from ._database import BUSY_TIMEOUT
 from ._event_log import EventLog
@@ -20,7 +19,6 @@ from ._goals import GoalSet
 from ._opening import open_log
 from ._publish import publish_store
 from ._records import Event, Goal, Item
-from ._schema import SOURCES
 
 __all__ = ["SkillStore"]
 
@@ -239,16 +237,7 @@ class SkillStore:
             is not positive definite); with several items the message starts with the
             refused one's position. Nothing is written then.
         """
-        if source not in ("human", "exploration"):
-            raise ValueError(f"Expected source 'human' or 'exploration', got {source!r}"
-                             + ("; record a refinement with record_refinement(replaces, ...)"
-                                if source == "refinement" else ""))
-        items = list(items)
-        checked = [at_position(len(items), index, check_new_item, item)
-                   for index, item in enumerate(items)]
-        with self.lock, self._log.write() as state:
-            return [at_position(len(items), index, self._log.insert_record, state, source,
-                                None, *item) for index, item in enumerate(checked)]
+        return _recording.record_items(self._log, items, source)
 
     def record_refinement(self, replaces: int, trajectory, context=None, times=None,
                           source: str = "refinement", noise_scale: float | None = None) -> int:
@@ -275,16 +264,8 @@ class SkillStore:
         -------
         item_id : int
         """
-        if source not in SOURCES:
-            raise ValueError(f"Expected source in {SOURCES}, got {source!r}")
-        if isinstance(replaces, bool) or not isinstance(replaces, (int, np.integer)):
-            raise ValueError(f"Expected replaces to be an item id (int), got {replaces!r}")
-        context, trajectory, times = check_item(context, trajectory, times,
-                                                 context_optional=True)
-        noise_scale = None if noise_scale is None else check_noise_scale(noise_scale)
-        with self.lock, self._log.write() as state:
-            return self._log.insert_record(state, source, int(replaces), context, trajectory,
-                                           times, noise_scale)
+        return _recording.record_refinement(self._log, replaces, trajectory, context, times,
+                                            source, noise_scale)
 
     def undo(self) -> Item | None:
         """Revert the latest record not yet undone, by appending an undo event.
@@ -298,12 +279,8 @@ class SkillStore:
         Item or None
             The item that was undone, or None if there was nothing to undo (nothing is written).
         """
-        with self.lock, self._log.write() as state:
-            if not state.stack:
-                return None
-            target = state.stack[-1]
-            self._log.insert_undo(state)
-        return self.item(target)
+        target = _recording.undo(self._log)
+        return None if target is None else self.item(target)
 
     def redo(self) -> Item | None:
         """Record again the item the latest undo reverted (walking forward through a run of
@@ -318,15 +295,8 @@ class SkillStore:
         Item or None
             The new item, or None if there is nothing to redo (nothing is written).
         """
-        with self.lock, self._log.write() as state:
-            if not state.redo:
-                return None
-            earlier = self._log.fetch(state.redo[-1])
-            replaces = None if earlier.replaces is None else state.current_id(earlier.replaces)
-            item_id = self._log.insert_record(state, earlier.source, replaces, earlier.context,
-                                              earlier.trajectory, earlier.times,
-                                              earlier.noise_scale)
-        return self.item(item_id)
+        item_id = _recording.redo(self._log)
+        return None if item_id is None else self.item(item_id)
 
     @property
     def undoable(self) -> int | None:
@@ -365,11 +335,7 @@ class SkillStore:
             hyperparameters (a kernel matrix that is not positive definite); nothing is
             written then.
         """
-        with self.lock:
-            live = self._log.current().skill
-            settings = check_fit(live if fitted is None else fitted, live)
-            with self._log.write(recording_fit=True) as state:
-                return self._log.insert_fit(state, settings)
+        return _recording.record_fit(self._log, fitted)
 
     def fit_hyperparameters(self, fit_noise: bool = True, n_restarts: int = 0,
                             random_state: int | np.random.Generator | None = None, *,
