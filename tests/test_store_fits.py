@@ -417,3 +417,39 @@ def test_store_fit_in_place_of_a_store_the_user_may_not_write_is_one_error(tmp_p
     assert result.returncode == 2 and "not allowed with argument" in result.stderr
     assert path.read_bytes() == before and not (folder / "x.db").exists()
     request_cleanup(folder)
+
+
+# ---------------------------------------------------------------------------- the page
+def test_the_page_answers_with_a_fit_recorded_in_its_store(tmp_path):
+    """A running page (FastAPI's test client over a real store) and a real ``teachable
+    store-fit --in-place`` on the same file: the page's next answers use the fitted skill."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*httpx2")
+        from fastapi.testclient import TestClient
+
+    from teachable.web.app import create_app
+
+    path = tmp_path / "page.db"
+    with TestClient(create_app(path), headers={"X-Teachable": "1"}) as client:
+        goals = [g["context"] for g in client.get("/api/state").json()["goals"]]
+        for k, goal in enumerate(goals[:5]):
+            demo = DrawingTeacher(imperfection=0.01, random_state=k).demonstrate(goal)
+            answer = client.post("/api/demonstrations",
+                                 json={"context": goal, "trajectory": demo.tolist()})
+            assert answer.status_code == 201, answer.text
+
+        def page_uncertainties():
+            state = client.get("/api/state").json()
+            return np.array([g["uncertainty"] for g in state["goals"]])
+
+        before = page_uncertainties()
+        result = subprocess.run([sys.executable, "-m", "teachable", "store-fit", "--store",
+                                 str(path), "--in-place"], capture_output=True, text=True,
+                                timeout=300)
+        assert result.returncode == 0, result.stderr
+        after = page_uncertainties()
+    with SkillStore.open(path) as store:
+        assert store.history()[-1].kind == "fit"
+        expected = store.skill.uncertainty(np.array(goals))
+    np.testing.assert_allclose(after, expected, rtol=1e-9)
+    assert not np.allclose(before, after, rtol=1e-3)

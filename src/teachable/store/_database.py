@@ -1,4 +1,5 @@
-"""The SQLite side of a store: connecting, identifying the file, and its transactions."""
+"""The SQLite side of a store: connecting, identifying the file, creating one, and its
+transactions."""
 
 from __future__ import annotations
 
@@ -9,8 +10,15 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from . import _chain
 from ._records import StoreError
-from ._schema import APPLICATION_ID, FORMAT_VERSION, READABLE_VERSIONS, SQLITE_MAGIC
+from ._schema import (
+    APPLICATION_ID,
+    CHECKSUMS_SCHEMA,
+    FORMAT_VERSION,
+    READABLE_VERSIONS,
+    SQLITE_MAGIC,
+)
 
 __all__ = ["Database", "connect", "read_header", "check_identity", "describe_open_error",
            "unreachable"]
@@ -238,9 +246,6 @@ def create_file(path: Path, meta: list[tuple[str, str]], schema: tuple[str, ...]
     """Create a new store file at ``path`` with ``schema`` and the ``meta`` rows (chained), in
     one transaction; leave nothing behind if that fails. Messages name ``shown`` (default
     ``path``): the store a temporary file is built for."""
-    from . import _chain
-    from ._schema import CHECKSUMS_SCHEMA
-
     shown = path if shown is None else shown
     try:
         # O_EXCL: two processes creating the same file cannot both succeed.
