@@ -154,6 +154,22 @@ def _fit_keep_noise(path: Path) -> Skill:
         return store.build_skill().fit_hyperparameters(fit_noise=False)
 
 
+def test_undo_skips_a_fit_and_redo_works_across_one(tmp_path):
+    path = _taught(tmp_path / "s.db", n=5)
+    with SkillStore.open(path) as store:
+        undone = store.undo()
+        fit = store.record_fit(_fit(store.build_skill()))
+        assert store.redoable == undone.id
+        redone = store.redo()
+        assert store.history()[-1].redoes == undone.id and len(store) == 5
+        assert store.undo().id == redone.id          # the record, not the fit
+        assert store.undo().id == 4 and store.history()[fit - 1].kind == "fit"
+        live = store.skill
+        with SkillStore.open(path) as reopened:
+            assert reopened.redoable == 4
+            _assert_same_skill(reopened.skill, live)
+
+
 def test_a_fit_made_in_place_on_the_live_skill_must_be_recorded(tmp_path):
     path = _taught(tmp_path / "s.db")
     with SkillStore.open(path) as store:
