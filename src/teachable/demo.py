@@ -6,10 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
-
-from .skill import Skill
-from .teaching import TeachingSession
 
 #: The uncertainty trigger the demo's session asks by.
 UNC_MAX = 0.2
@@ -33,7 +29,11 @@ def run_demo(out: Path) -> list[Path]:
     ImportError
         matplotlib is not installed (``pip install 'teachable[plots]'``).
     """
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
     from .plotting import plot_basis, plot_prediction_band, plt, save
+    from .skill import Skill
+    from .teaching import TeachingSession
 
     # The context is the goal (context_phase=1.0): every prediction ends at its goal, however
     # uncertain, with its band pinched there; the uncertainty still says how well it is known.

@@ -15,24 +15,19 @@ import hashlib
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from ._progress import tqdm
-from .gp.kernels import squared_exponential
-from .hyperparameters import HyperparameterBoundWarning
-from .io import (
-    RawDemonstration,
-    export_prediction_csv,
-    export_prediction_json,
-    load_demonstrations,
-    load_real_task,
-)
 from .robot_io import cli as robot_cli
-from .skill import Skill
-from .store import SkillStore, StoreError
-from .store._database import unreachable
+
+# The skill, the store, the readers and scikit-learn are imported by the commands that use
+# them, so that registering the commands (``teachable --help``) imports none of them.
+if TYPE_CHECKING:
+    from .io import RawDemonstration
+    from .skill import Skill
+    from .store import SkillStore
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
@@ -54,6 +49,8 @@ def _store_errors(command):
     """Report a StoreError as one line on stderr and exit status 1, like the CLI's ValueErrors."""
     @functools.wraps(command)
     def wrapper(args) -> int:
+        from .store import StoreError
+
         try:
             return command(args)
         except StoreError as error:
@@ -67,8 +64,15 @@ def _store_errors(command):
     return wrapper
 
 
+def _real_task(name: str) -> list[RawDemonstration]:
+    """The demonstrations of the vendored real task ``name`` (``real:scoop``)."""
+    from .io import load_real_task
+
+    return load_real_task(name)
+
+
 #: Import sources named by a prefix (``real:scoop``): prefix -> reader of the rest of the name.
-SOURCE_READERS = {"real:": load_real_task}
+SOURCE_READERS = {"real:": _real_task}
 
 
 def _load(source: str, args=None) -> list[RawDemonstration]:
@@ -80,6 +84,8 @@ def _load(source: str, args=None) -> list[RawDemonstration]:
     for prefix, read in SOURCE_READERS.items():
         if source.startswith(prefix):
             return read(source[len(prefix):])
+    from .io import load_demonstrations
+
     return load_demonstrations(source)
 
 
@@ -98,6 +104,11 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     """The settings of a new store: the calibrated model (learned weight covariance,
     standardized units, an ARD kernel, predictions through the context where it is the start
     or the end position) or the thesis' (isotropic, data units)."""
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    from .gp.kernels import squared_exponential
+    from .skill import Skill
+
     given = {name: getattr(args, name) for name in _SETTINGS if getattr(args, name) is not None}
     if args.prior_mean is not None:
         given["prior_mean"] = args.prior_mean
@@ -172,6 +183,8 @@ def _checked_skill(skill: Skill, items: list) -> Skill:
 def _fit_new_store(skill: Skill, args) -> dict:
     """The new store's settings with hyperparameters fitted to the imported items (held by
     ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
+    from .hyperparameters import HyperparameterBoundWarning
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
@@ -182,6 +195,8 @@ def _fit_new_store(skill: Skill, args) -> dict:
 
 
 def _print_warnings(caught, command: str, skill: Skill) -> None:
+    from .hyperparameters import HyperparameterBoundWarning
+
     said = False
     for warning in caught:
         if issubclass(warning.category, HyperparameterBoundWarning):
@@ -199,6 +214,10 @@ def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
     store: one that appears only once they are all in)."""
+    from .skill import Skill
+    from .store import SkillStore, StoreError
+    from .store._database import unreachable
+
     store_path = Path(args.store)
     try:
         exists = store_path.exists()
@@ -268,6 +287,10 @@ def run_export(args) -> int:
     timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
     if timed is not None:
         return timed
+    from .io import export_prediction_csv, export_prediction_json
+    from .store import SkillStore
+    from .store._database import unreachable
+
     out = Path(args.out)
     writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
     if out.suffix.lower() not in writers:
@@ -293,6 +316,8 @@ def run_export(args) -> int:
 
 @_store_errors
 def run_info(args) -> int:
+    from .store import SkillStore
+
     with SkillStore.open(args.store, recover=args.verify) as store:
         config = store.config
         history = store.history()
@@ -353,6 +378,9 @@ def _item_or_none(item_id: int | None) -> str:
 def run_fit(args) -> int:
     """Fit the kernel hyperparameters (and the noise) to a store's active items and write the
     whole log into a new store with them."""
+    from .hyperparameters import HyperparameterBoundWarning
+    from .store import SkillStore, StoreError
+
     out = Path(args.out)
     if out.exists():
         same = out.resolve() == Path(args.store).resolve()

@@ -14,8 +14,6 @@ import platform
 from dataclasses import dataclass
 from pathlib import Path
 
-from .common import Timer, load_config, run_seeds, write_json
-
 __all__ = ["EXPERIMENTS", "Experiment", "run_experiment", "experiment_names"]
 
 
@@ -85,6 +83,8 @@ def run_experiment(name: str, seeds: int | None = None, out: Path | str = "resul
     """
     if name not in EXPERIMENTS:
         raise ValueError(f"Expected experiment in {experiment_names()}, got {name!r}")
+    from .common import Timer, load_config, run_seeds, write_json  # yaml, joblib: when run
+
     experiment = EXPERIMENTS[name]
     module = experiment.load()
     config = load_config(name, overrides, quick=quick)

@@ -1,4 +1,8 @@
-"""``teachable experiment NAME`` and ``teachable reproduce``."""
+"""``teachable experiment NAME`` and ``teachable reproduce``.
+
+Registering them imports nothing heavy: the experiments, the report (matplotlib) and joblib are
+imported when a command runs, so that every ``teachable`` command starts quickly.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +12,7 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-import joblib
-
 from . import EXPERIMENTS, experiment_names, run_experiment
-from .overview import overview
 
 
 def _available(name: str) -> bool:
@@ -59,6 +60,8 @@ def scheduler_backend(address: str | None) -> Iterator[None]:
     if address is None:
         yield
         return
+    import joblib
+
     try:
         from distributed import Client
     except ImportError as error:
@@ -83,6 +86,8 @@ def _run_one(args) -> int:
 
 
 def _reproduce(args) -> int:
+    from .overview import overview
+
     names = [n for n in experiment_names() if _available(n)]
     skipped = [n for n in experiment_names() if n not in names]
     summaries, sections, timings = {}, [], []

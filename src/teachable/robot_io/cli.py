@@ -19,13 +19,12 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..io import RawDemonstration
-from .lerobot import read_lerobot
-from .robomimic import read_robomimic
-from .rosbag import read_rosbag
+if TYPE_CHECKING:       # the readers (and through them the skill) are imported when used
+    from ..io import RawDemonstration
 
 __all__ = ["add_import_arguments", "load_source", "with_context_values", "source_kind",
            "add_export_arguments", "run_export", "EXPORT_FORMATS"]
@@ -104,6 +103,8 @@ def load_source(source: str, args) -> list[RawDemonstration] | None:
     ``source`` is not one (a CSV, NPZ or ``real:`` source)."""
     kind = source_kind(source)
     if kind == "rosbag":
+        from .rosbag import read_rosbag
+
         if not args.topic:
             raise ValueError(f"Expected --topic for the ROS bag {source} (e.g. --topic "
                              f"/joint_states)")
@@ -112,8 +113,12 @@ def load_source(source: str, args) -> list[RawDemonstration] | None:
                            context_topic=args.context_topic, segments=args.segments,
                            stamps=args.stamps)
     if kind == "lerobot":
+        from .lerobot import read_lerobot
+
         return read_lerobot(source, args.columns, context_columns=args.context_columns)
     if kind == "robomimic":
+        from .robomimic import read_robomimic
+
         return read_robomimic(source, args.keys, context_keys=args.context_keys,
                               rate=args.rate)
     return None
