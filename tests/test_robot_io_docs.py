@@ -15,7 +15,9 @@ from mcap_ros2.decoder import DecoderFactory
 from robot_bags import ARM_JOINTS, recording, write_rosbag2
 
 from teachable import Skill
+from teachable.robot_io import DurationModel
 from teachable.store import SkillStore
+from teachable.teaching import TeachingSession
 from teachable.teaching.gate import Gate
 
 GUIDE = Path(__file__).resolve().parents[1] / "docs" / "robots.md"
@@ -74,8 +76,16 @@ def test_the_example_adapter_runs_the_simulated_arm(tmp_path):
              for i, goal in enumerate(goals)]
     teacher = namespace["BagTeacher"](lambda context: paths[int(context[0])], ARM_JOINTS)
     skill = Skill(n_basis=8, n_steps=60)
+    session = TeachingSession(skill, unc_max=1.0)
     for i in range(3):
-        skill.add_demonstration([float(i)], teacher.demonstrate(np.array([float(i)])))
+        session.demonstrate([float(i)], teacher.demonstrate(np.array([float(i)])))
+    # the bags' own stamps came with the items: the session teaches the duration
+    stamps = [recording(i, 80, goal).stamps for i, goal in enumerate(goals)]
+    for item, ns in zip(session.items, stamps, strict=True):
+        np.testing.assert_allclose(item.times - item.times[0], (ns - ns[0]) * 1e-9, atol=1e-9)
+    spans = [(ns[-1] - ns[0]) * 1e-9 for ns in stamps]
+    learned = DurationModel.from_session(session).predict([1.0]).seconds
+    assert min(spans) <= learned <= max(spans)
     world, arm = namespace["simulated_iiwa"](duration=1.0)
     try:
         home = np.array(arm.home_joints)

@@ -91,6 +91,21 @@ class DurationModel:
         return cls([item.context for item in timed],
                    [item.times[-1] - item.times[0] for item in timed])
 
+    @classmethod
+    def from_session(cls, session) -> DurationModel | None:
+        """The model of a :class:`~teachable.teaching.TeachingSession`'s items that came with
+        time stamps (a teacher's :class:`~teachable.teaching.TimedDemonstration`, or
+        ``times=``); a correction that replaced an item of the session stands in its place.
+        None when none has them (a teacher that answers with arrays)."""
+        kept: list = []
+        for item in session.items:
+            if item.source == "refinement" and item.replaced is not None:
+                same = [i for i, k in enumerate(kept) if np.array_equal(k.context, item.context)]
+                if same:
+                    del kept[same[-1]]
+            kept.append(item)
+        return cls.from_items(kept)
+
     def predict(self, context) -> Duration:
         """The duration at ``context`` (shape (n_context_dims,))."""
         context = check_context(context, self.gp.X_.shape[1])

@@ -21,7 +21,8 @@ The loops over a session: :func:`active_request` (Alg. 2), :func:`self_explore` 
 What plugs in:
 
 * :class:`Teacher`, :class:`World` and :class:`Execution` — the protocols a teacher and a robot
-  (or a simulation) implement;
+  (or a simulation) implement; a teacher may answer with a :class:`TimedDemonstration` (the
+  samples and their time stamps), whose duration the items keep;
 * request strategies (:data:`REQUEST_STRATEGIES`, :class:`RequestStrategy`) and exploration
   rules (:data:`EXPLORATION_RULES`, :class:`ExplorationRule`) are :class:`CandidateChooser` s,
   ``choose(session, available) -> int | None`` over a :class:`SessionView`;
@@ -48,7 +49,7 @@ from .exploration import EXPLORATION_RULES, ExplorationRule, RefineWorst, self_e
 from .gate import Gate, GatedExecution, UncertainExecutionError, Verdict
 from .learn_rules import LEARN_RULES, LearnRule, make_learn_rule
 from .observers import Evaluate, SessionObserver
-from .protocols import Execution, Teacher, World
+from .protocols import Execution, Teacher, TimedDemonstration, World
 from .recorders import StoreRecorder
 from .records import IterationRecord, SessionItem
 from .refinement import RefinementStep, refine
@@ -62,7 +63,7 @@ __all__ = [
     "Bounds", "OutsideWorkspaceError",
     "active_request", "self_explore", "refine", "RefinementStep",
     "SafeExecutor", "SafeExecutionResult",
-    "Teacher", "World", "Execution",
+    "Teacher", "World", "Execution", "TimedDemonstration",
     "CandidateChooser", "SessionView", "RequestStrategy", "REQUEST_STRATEGIES",
     "ExplorationRule", "EXPLORATION_RULES",
     "LearnRule", "LEARN_RULES", "make_learn_rule", "RefineWorst",

@@ -158,7 +158,7 @@ class RefineWorst:
         if corrected is None:
             return None
         self.asked += 1
-        return session.correct(item.context, np.asarray(corrected))
+        return session.correct(item.context, corrected)
 
     def __repr__(self) -> str:
         return f"RefineWorst(max_cost={self.max_cost!r}, budget={self.budget!r})"

@@ -82,6 +82,10 @@ class SessionItem:
         The candidate it answered or explored, if any.
     replaced : int or None
         For a correction: the skill index of the demonstration it replaced (None: added).
+    times : ndarray, shape (n_samples,), or None
+        The samples' time stamps in seconds, when the teacher gave them (a
+        :class:`~teachable.teaching.TimedDemonstration`, or ``times=``); None otherwise (and
+        for an exploration).
     """
 
     source: str
@@ -90,6 +94,7 @@ class SessionItem:
     id: int
     candidate: int | None = None
     replaced: int | None = None
+    times: np.ndarray | None = None
 
 
 def _gate(gate: Gate | float) -> Gate:

@@ -12,8 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from .._validation import check_context, check_int
 from .protocols import Execution, Teacher
 
@@ -75,5 +73,5 @@ def refine(session: TeachingSession, teacher: Teacher, context, *,
         steps.append(step)
         if corrected is None:
             break
-        step.replaced = session.correct(context, np.asarray(corrected)).replaced
+        step.replaced = session.correct(context, corrected).replaced
     return steps

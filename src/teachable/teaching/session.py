@@ -35,7 +35,7 @@ from .exploration import ExplorationRule, make_exploration_rule
 from .gate import Gate, GatedExecution, Stopping, gate_of
 from .learn_rules import LearnRule
 from .observers import SessionObserver
-from .protocols import Execution, Teacher, World
+from .protocols import Execution, Teacher, World, trajectory_and_times
 from .recorders import Recorder, SkillRecorder
 from .records import IterationRecord, SessionItem
 from .requests import RequestStrategy, make_request_strategy
@@ -281,14 +281,17 @@ class TeachingSession:
         target : int or array-like, shape (n_context_dims,)
             A candidate index (the answer to a request) or any context; a context equal to a
             candidate counts as that candidate.
-        trajectory : array-like, shape (n_samples, n_dims)
+        trajectory : array-like, shape (n_samples, n_dims), or TimedDemonstration
+            A teacher's answer as it came (a TimedDemonstration brings its time stamps).
         times : array-like, shape (n_samples,), optional
+            Seconds, kept with the item (the duration it teaches).
 
         Returns
         -------
         SessionItem
             For a candidate the factor row was read from the candidate set (O(m)).
         """
+        trajectory, times = trajectory_and_times(trajectory, times)
         if isinstance(target, (int, np.integer)) and not isinstance(target, bool):
             j: int | None = self._candidate_index(target)
             context = self._candidates[j]
@@ -301,8 +304,8 @@ class TeachingSession:
         if j is not None:
             self._visited[j] = True
             self._mark("request", j)
-        return self._added(SessionItem("human", context, np.asarray(trajectory), item_id,
-                                       candidate=j))
+        return self._added(SessionItem("human", context, trajectory, item_id, candidate=j,
+                                       times=_kept(times)))
 
     def request_demonstration(self, teacher: Teacher) -> SessionItem | None:
         """Alg. 2, one step: ask ``teacher`` to demonstrate :meth:`next_request`'s candidate
@@ -419,7 +422,10 @@ class TeachingSession:
     def correct(self, context, trajectory, times=None) -> SessionItem:
         """Alg. 4: a corrected trajectory for ``context`` replaces that context's
         demonstration, or is added when the context has none; a human's correction counts as
-        a human item (``noise_scale`` 1, also when it replaces a self-explored sample)."""
+        a human item (``noise_scale`` 1, also when it replaces a self-explored sample).
+        ``trajectory`` may be a teacher's TimedDemonstration (its times are kept, as
+        ``times`` are)."""
+        trajectory, times = trajectory_and_times(trajectory, times)
         context = check_context(context, self._skill.n_context_dims)
         self._check_inside(trajectory, "the correction")
         index = self._skill.find_demonstration(context)
@@ -432,8 +438,9 @@ class TeachingSession:
         self.refinements += 1
         candidate = None if self._set is None else self._set.index_of(context)
         self._mark("refine", candidate)
-        return self._added(SessionItem("refinement", context, np.asarray(trajectory), item_id,
-                                       candidate=candidate, replaced=index))
+        return self._added(SessionItem("refinement", context, trajectory, item_id,
+                                       candidate=candidate, replaced=index,
+                                       times=_kept(times)))
 
     # ------------------------------------------------------------------ undo
     def undo(self) -> SessionItem | None:
@@ -491,6 +498,15 @@ class TeachingSession:
                 f"unc_max={self.unc_max:g}, human_demonstrations={self.human_demonstrations}, "
                 f"explorations={self.explorations}, refinements={self.refinements}, "
                 f"records={len(self._records)})")
+
+
+def _kept(times) -> np.ndarray | None:
+    """Time stamps as an item keeps them (the recorder has checked them): read-only."""
+    if times is None:
+        return None
+    times = np.array(times, dtype=float)
+    times.flags.writeable = False
+    return times
 
 
 def _chooser(value, make, kind: type, name: str) -> CandidateChooser:
