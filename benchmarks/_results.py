@@ -1,5 +1,5 @@
-"""What a web benchmark does with its measured result: print the report and, given a folder,
-keep the result as JSON beside the report as Markdown."""
+"""What a benchmark does with its measured result: print the report and, given a folder, keep
+the result as JSON beside the report as Markdown."""
 
 from __future__ import annotations
 

@@ -2,7 +2,8 @@
 demonstration, 5 s each at about 100 Hz (500 JointState messages of 8 joints: the arm's 7 and a
 gripper), written by ``rosbags`` (the test suite's writer, ``tests/robot_bags.py``).
 
-Timed, each in round-robin rounds (the machine is shared, its speed drifts):
+After one untimed in-process run of each command (its imports), timed in round-robin rounds
+(the machine is shared, its speed drifts):
 
 - ``import``: ``teachable import BAG... --store S --topic /joint_states --joints j1..j7
   --context end`` in process (``teachable.cli.main``), the default calibrated model, its
@@ -11,7 +12,12 @@ Timed, each in round-robin rounds (the machine is shared, its speed drifts):
 - ``export``: ``teachable export --format ros2-bag --out plan.mcap --max-velocity 1
   --max-acceleration 2 --max-jerk 20 --current 0,...`` in process (predict, learned duration,
   time parameterization, ruckig, the MCAP writer);
-- the same two commands as fresh ``teachable`` processes (``subprocess``), start-up included.
+- the same two commands as fresh ``teachable`` processes (``subprocess``), start-up included:
+  the target is under 2 s each, as a user runs them;
+- the start-up alone: ``python -c "import teachable"`` and ``teachable --help`` as processes.
+
+The medians, every round, the target's verdict and the machine's load go to ``results.json``
+and ``results.md`` under ``--out`` (through ``_results.publish``).
 
 Run:  python benchmarks/bench_robot_io.py --out benchmarks/measurements/robot_io
 """
@@ -19,7 +25,6 @@ Run:  python benchmarks/bench_robot_io.py --out benchmarks/measurements/robot_io
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import shutil
@@ -31,14 +36,20 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent / "tests"))      # robot_bags: the suite's bag writer
 
+from _results import publish  # noqa: E402
 from robot_bags import ARM_JOINTS, recording, write_rosbag2  # noqa: E402
 
 from teachable.cli import main  # noqa: E402
 
 N_DEMOS = 10
 N_SAMPLES = 500
+#: The target: each of ``import`` and ``export``, as a process, under this many seconds.
+TARGET_S = 2.0
+#: The start-up alone, as processes (no command).
+STARTUP = {"python -c 'import teachable'": [sys.executable, "-c", "import teachable"],
+           "teachable --help": [str(Path(sys.executable).parent / "teachable"), "--help"]}
 
 
 def write_bags(folder: Path) -> list[str]:
@@ -79,19 +90,26 @@ def timed_in_process(arguments: list[str]) -> float:
 
 
 def timed_process(arguments: list[str]) -> float:
-    executable = Path(sys.executable).parent / "teachable"
+    """Seconds of a fresh ``teachable`` process running ``arguments``."""
+    return timed_command([str(Path(sys.executable).parent / "teachable"), *arguments])
+
+
+def timed_command(command: list[str]) -> float:
     start = time.perf_counter()
-    subprocess.run([str(executable), *arguments], check=True, capture_output=True)
+    subprocess.run(command, check=True, capture_output=True)
     return time.perf_counter() - start
 
 
 def run(rounds: int) -> dict:
     folder = Path(tempfile.mkdtemp(prefix="bench-robot-io-"))
+    load = os.getloadavg()
     try:
         start = time.perf_counter()
         bags = write_bags(folder)
         writing = time.perf_counter() - start
         size = sum(f.stat().st_size for bag in bags for f in Path(bag).iterdir())
+        for arguments in commands(folder, bags, "warm-up").values():
+            timed_in_process(arguments)     # untimed: the imports the commands need, once
         times: dict[str, list[float]] = {}
         for index in range(rounds):
             for how, timer in (("in process", timed_in_process), ("process", timed_process)):
@@ -99,25 +117,41 @@ def run(rounds: int) -> dict:
                     if how == "process" and name == "import --no-fit":
                         continue
                     times.setdefault(f"{name} ({how})", []).append(timer(arguments))
+            for name, command in STARTUP.items():
+                times.setdefault(f"{name} (process)", []).append(timed_command(command))
+        medians = {name: statistics.median(v) for name, v in times.items()}
+        target = {name: medians[f"{name} (process)"] < TARGET_S for name in ("import", "export")}
         return {"n_demonstrations": N_DEMOS, "samples_per_demonstration": N_SAMPLES,
                 "joints": len(ARM_JOINTS), "bag_bytes": size, "writing_bags_s": writing,
-                "rounds": rounds, "times_s": times,
-                "median_s": {name: statistics.median(v) for name, v in times.items()},
+                "rounds": rounds, "times_s": times, "median_s": medians, "target_s": TARGET_S,
+                "target_met": target,
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                            "load_average": os.getloadavg()}}
+                            "platform": platform.platform(), "load_average_start": load,
+                            "load_average_end": os.getloadavg()}}
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def report(results: dict) -> str:
+def report(results: dict) -> list[str]:
     lines = [f"# Import and export of ROS 2 bags ({results['n_demonstrations']} demonstrations, "
              f"{results['joints']} joints, {results['samples_per_demonstration']} samples each)",
              "", "| step | median (s) | all rounds (s) |", "|---|---|---|"]
     for name, values in results["times_s"].items():
         lines.append(f"| {name} | {results['median_s'][name]:.3f} | "
                      f"{', '.join(f'{v:.3f}' for v in values)} |")
-    lines += ["", f"Load average at the end: {results['machine']['load_average']}."]
-    return "\n".join(lines) + "\n"
+    verdict = ", ".join(f"{name} {results['median_s'][f'{name} (process)']:.2f} s "
+                        f"({'met' if met else 'not met'})"
+                        for name, met in results["target_met"].items())
+    machine = results["machine"]
+    lines += ["", f"Target, as processes: under {results['target_s']:g} s each: {verdict}.", "",
+              f"Python {machine['python']}, {machine['cpus']} cores, {machine['platform']}; "
+              f"load average at the start {_load(machine['load_average_start'])}, at the end "
+              f"{_load(machine['load_average_end'])} (1, 5, 15 minutes)."]
+    return lines
+
+
+def _load(averages) -> str:
+    return ", ".join(f"{value:.1f}" for value in averages)
 
 
 def main_cli() -> None:
@@ -126,12 +160,7 @@ def main_cli() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     results = run(args.rounds)
-    text = report(results)
-    print(text)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-        (args.out / "results.md").write_text(text)
+    publish(results, report(results), args.out)
 
 
 if __name__ == "__main__":

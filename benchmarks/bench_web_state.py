@@ -38,6 +38,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _results import publish
 
 with warnings.catch_warnings():
     warnings.filterwarnings("ignore", message=".*httpx2")
@@ -104,7 +105,7 @@ def measure(m: int, K: int, repeats: int, seed: int) -> dict:
             "repeats": repeats}
 
 
-def report(rows: list[dict]) -> str:
+def report(rows: list[dict]) -> list[str]:
     keys = ["first", "after_item", "same", "state_only", "fresh_solve"]
     lines = ["| m | K | " + " | ".join(f"{k} (s)" for k in keys) + " | session builds |",
              "|---|---|" + "---|" * len(keys) + "---|"]
@@ -118,7 +119,7 @@ def report(rows: list[dict]) -> str:
     for before, row in zip(rows, rows[1:], strict=False):
         lines.append(f"| {before['m']} -> {row['m']} | "
                      + " | ".join(f"{row[k] / before[k]:.2f}" for k in keys) + " |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def main() -> None:
@@ -133,16 +134,10 @@ def main() -> None:
     for m in args.m:
         rows.append(measure(m, args.K, args.repeats, args.seed))
         print(json.dumps(rows[-1]), flush=True)
-    text = report(rows)
-    print(text)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        machine = {"platform": platform.platform(), "processor": platform.processor(),
-                   "cpus": os.cpu_count(), "load_average": os.getloadavg()}
-        (args.out / "results.json").write_text(json.dumps(
-            {"rows": rows, "machine": machine, "settings": vars(args) | {"out": str(args.out)}},
-            indent=2) + "\n")
-        (args.out / "results.md").write_text(text)
+    machine = {"platform": platform.platform(), "processor": platform.processor(),
+               "cpus": os.cpu_count(), "load_average": os.getloadavg()}
+    settings = vars(args) | {"out": None if args.out is None else str(args.out)}
+    publish({"rows": rows, "machine": machine, "settings": settings}, report(rows), args.out)
 
 
 if __name__ == "__main__":
