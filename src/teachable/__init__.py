@@ -11,7 +11,18 @@ The public names are imported when first used (PEP 562), so that ``import teacha
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ._lazy import lazy_attributes
+
+if TYPE_CHECKING:   # the names as type checkers and the API reference see them
+    from .gp.kernels import squared_exponential
+    from .gp.solver import NotPositiveDefiniteError
+    from .hyperparameters import HyperparameterBoundWarning
+    from .prediction import Prediction
+    from .promp import ProMPEncoder
+    from .skill import Demonstration, Skill
+    from .store import SkillStore, StoreError
 
 __version__ = "0.1.0"
 

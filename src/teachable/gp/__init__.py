@@ -6,7 +6,14 @@ scikit-learn nor the kernels.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .._lazy import lazy_attributes
+
+if TYPE_CHECKING:   # the names as type checkers and the API reference see them
+    from .kernels import kernel_from_dict, kernel_to_dict, squared_exponential
+    from .regressor import SharedKernelGP
+    from .solver import IncrementalCholesky, NotPositiveDefiniteError
 
 __all__ = ["SharedKernelGP", "IncrementalCholesky", "NotPositiveDefiniteError",
            "squared_exponential", "kernel_to_dict", "kernel_from_dict"]
