@@ -16,8 +16,9 @@ After one untimed in-process run of each command (its imports), timed in round-r
   the target is under 2 s each, as a user runs them;
 - the start-up alone: ``python -c "import teachable"`` and ``teachable --help`` as processes.
 
-The medians, every round, the target's verdict and the machine's load go to ``results.json``
-and ``results.md`` under ``--out`` (through ``_results.publish``).
+Each step's wall-clock time and CPU time (user + system: what it costs whatever the load of the
+shared machine) are kept; the medians, every round, the target's verdict and the machine's load
+go to ``results.json`` and ``results.md`` under ``--out`` (through ``_results.publish``).
 
 Run:  python benchmarks/bench_robot_io.py --out benchmarks/measurements/robot_io
 """
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
@@ -74,8 +76,9 @@ def commands(folder: Path, bags: list[str], tag: str) -> dict[str, list[str]]:
     }
 
 
-def timed_in_process(arguments: list[str]) -> float:
-    start = time.perf_counter()
+def timed_in_process(arguments: list[str]) -> tuple[float, float]:
+    """Wall-clock and CPU seconds of ``teachable ARGUMENTS`` run in this process."""
+    start, cpu = time.perf_counter(), time.process_time()
     with open(os.devnull, "w") as quiet:
         stdout, stderr = sys.stdout, sys.stderr
         sys.stdout = sys.stderr = quiet
@@ -83,21 +86,25 @@ def timed_in_process(arguments: list[str]) -> float:
             status = main(arguments)
         finally:
             sys.stdout, sys.stderr = stdout, stderr
-    elapsed = time.perf_counter() - start
+    elapsed = time.perf_counter() - start, time.process_time() - cpu
     if status != 0:
         raise SystemExit(f"teachable {' '.join(arguments[:1])} failed with status {status}")
     return elapsed
 
 
-def timed_process(arguments: list[str]) -> float:
-    """Seconds of a fresh ``teachable`` process running ``arguments``."""
+def timed_process(arguments: list[str]) -> tuple[float, float]:
+    """Wall-clock and CPU seconds of a fresh ``teachable`` process running ``arguments``."""
     return timed_command([str(Path(sys.executable).parent / "teachable"), *arguments])
 
 
-def timed_command(command: list[str]) -> float:
+def timed_command(command: list[str]) -> tuple[float, float]:
+    """Wall-clock and CPU seconds (user + system, of the child) of ``command``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def run(rounds: int) -> dict:
@@ -111,19 +118,27 @@ def run(rounds: int) -> dict:
         for arguments in commands(folder, bags, "warm-up").values():
             timed_in_process(arguments)     # untimed: the imports the commands need, once
         times: dict[str, list[float]] = {}
+        cpu: dict[str, list[float]] = {}
+
+        def keep(name: str, measured: tuple[float, float]) -> None:
+            times.setdefault(name, []).append(measured[0])
+            cpu.setdefault(name, []).append(measured[1])
+
         for index in range(rounds):
             for how, timer in (("in process", timed_in_process), ("process", timed_process)):
                 for name, arguments in commands(folder, bags, f"{how[0]}{index}").items():
                     if how == "process" and name == "import --no-fit":
                         continue
-                    times.setdefault(f"{name} ({how})", []).append(timer(arguments))
+                    keep(f"{name} ({how})", timer(arguments))
             for name, command in STARTUP.items():
-                times.setdefault(f"{name} (process)", []).append(timed_command(command))
+                keep(f"{name} (process)", timed_command(command))
         medians = {name: statistics.median(v) for name, v in times.items()}
         target = {name: medians[f"{name} (process)"] < TARGET_S for name in ("import", "export")}
         return {"n_demonstrations": N_DEMOS, "samples_per_demonstration": N_SAMPLES,
                 "joints": len(ARM_JOINTS), "bag_bytes": size, "writing_bags_s": writing,
-                "rounds": rounds, "times_s": times, "median_s": medians, "target_s": TARGET_S,
+                "rounds": rounds, "times_s": times, "median_s": medians, "cpu_s": cpu,
+                "median_cpu_s": {name: statistics.median(v) for name, v in cpu.items()},
+                "target_s": TARGET_S,
                 "target_met": target,
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                             "platform": platform.platform(), "load_average_start": load,
@@ -135,15 +150,18 @@ def run(rounds: int) -> dict:
 def report(results: dict) -> list[str]:
     lines = [f"# Import and export of ROS 2 bags ({results['n_demonstrations']} demonstrations, "
              f"{results['joints']} joints, {results['samples_per_demonstration']} samples each)",
-             "", "| step | median (s) | all rounds (s) |", "|---|---|---|"]
+             "", "| step | median (s) | CPU, median (s) | all rounds (s) |", "|---|---|---|---|"]
     for name, values in results["times_s"].items():
         lines.append(f"| {name} | {results['median_s'][name]:.3f} | "
+                     f"{results['median_cpu_s'][name]:.3f} | "
                      f"{', '.join(f'{v:.3f}' for v in values)} |")
     verdict = ", ".join(f"{name} {results['median_s'][f'{name} (process)']:.2f} s "
                         f"({'met' if met else 'not met'})"
                         for name, met in results["target_met"].items())
     machine = results["machine"]
-    lines += ["", f"Target, as processes: under {results['target_s']:g} s each: {verdict}.", "",
+    lines += ["", f"Target, as processes: under {results['target_s']:g} s each (wall clock): "
+              f"{verdict}. CPU is user + system time of the command (of its process, or of this "
+              f"one in process): what it costs whatever the load of the shared machine.", "",
               f"Python {machine['python']}, {machine['cpus']} cores, {machine['platform']}; "
               f"load average at the start {_load(machine['load_average_start'])}, at the end "
               f"{_load(machine['load_average_end'])} (1, 5, 15 minutes)."]
