@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import functools
 import sys
+from typing import TYPE_CHECKING
 
-from .hyperparameters import HyperparameterBoundWarning
-from .skill import Skill
-from .store import StoreError
+if TYPE_CHECKING:
+    from .skill import Skill
 
 __all__ = ["store_errors", "print_warnings"]
 
@@ -17,6 +17,8 @@ def store_errors(command):
     """Report a StoreError as one line on stderr and exit status 1, like the CLI's ValueErrors."""
     @functools.wraps(command)
     def wrapper(args) -> int:
+        from .store import StoreError
+
         try:
             return command(args)
         except StoreError as error:
@@ -31,6 +33,8 @@ def store_errors(command):
 
 
 def print_warnings(caught, command: str, skill: Skill) -> None:
+    from .hyperparameters import HyperparameterBoundWarning
+
     said = False
     for warning in caught:
         if issubclass(warning.category, HyperparameterBoundWarning):

@@ -14,27 +14,19 @@ import hashlib
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from ._cli_reporting import print_warnings, store_errors
 from ._progress import tqdm
-from .gp.kernels import squared_exponential
-from .hyperparameters import HyperparameterBoundWarning
-from .io import (
-    RawDemonstration,
-    export_prediction_csv,
-    export_prediction_json,
-    load_demonstrations,
-    load_real_task,
-)
-from .pose_io import space_of_columns
 from .robot_io import cli as robot_cli
-from .skill import Skill
-from .store import SkillStore, StoreError
-from .store._database import unreachable
 from .store_fit_cli import add_fit_command
+
+if TYPE_CHECKING:
+    from .io import RawDemonstration
+    from .skill import Skill
+    from .store import SkillStore
 
 #: Skill settings of ``teachable import`` (used only when it creates the store).
 _SETTINGS = {
@@ -52,13 +44,22 @@ _SETTINGS = {
 MODELS = ("calibrated", "thesis")
 
 
+def _real_task(name: str) -> list[RawDemonstration]:
+    """The demonstrations of the vendored real task ``name`` (``real:scoop``)."""
+    from .io import load_real_task
+
+    return load_real_task(name)
+
+
 #: Import sources named by a prefix (``real:scoop``): prefix -> reader of the rest of the name.
-SOURCE_READERS = {"real:": load_real_task}
+SOURCE_READERS = {"real:": _real_task}
 
 
 def _load(source: str, args=None) -> list[RawDemonstration]:
     """The demonstrations of one FILE argument: a robot recording (a ROS bag, a LeRobot
     dataset, a robomimic file), a prefixed source or a file."""
+    from .io import load_demonstrations
+
     robot = None if args is None else robot_cli.load_source(source, args)
     if robot is not None:
         return robot
@@ -83,6 +84,12 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     """The settings of a new store: the calibrated model (learned weight covariance,
     standardized units, an ARD kernel, predictions through the context where it is the start
     or the end position) or the thesis' (isotropic, data units)."""
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    from .gp.kernels import squared_exponential
+    from .pose_io import space_of_columns
+    from .skill import Skill
+
     given = {name: getattr(args, name) for name in _SETTINGS if getattr(args, name) is not None}
     if args.prior_mean is not None:
         given["prior_mean"] = args.prior_mean
@@ -158,6 +165,8 @@ def _checked_skill(skill: Skill, items: list) -> Skill:
 def _fit_new_store(skill: Skill, args) -> dict:
     """The new store's settings with hyperparameters fitted to the imported items (held by
     ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
+    from .hyperparameters import HyperparameterBoundWarning
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
@@ -172,6 +181,10 @@ def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
     store: one that appears only once they are all in)."""
+    from .skill import Skill
+    from .store import SkillStore, StoreError
+    from .store._database import unreachable
+
     store_path = Path(args.store)
     try:
         exists = store_path.exists()
@@ -238,6 +251,10 @@ def _record(store: SkillStore, items: list, args) -> list[int]:
 
 @store_errors
 def run_export(args) -> int:
+    from .io import export_prediction_csv, export_prediction_json
+    from .store import SkillStore
+    from .store._database import unreachable
+
     timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
     if timed is not None:
         return timed
@@ -266,6 +283,8 @@ def run_export(args) -> int:
 
 @store_errors
 def run_info(args) -> int:
+    from .store import SkillStore
+
     with SkillStore.open(args.store, recover=args.verify) as store:
         config = store.config
         history = store.history()

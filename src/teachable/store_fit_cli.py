@@ -10,10 +10,12 @@ from __future__ import annotations
 import os
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ._cli_reporting import print_warnings, store_errors
-from .hyperparameters import HyperparameterBoundWarning
-from .store import SkillStore, StoreError
+
+if TYPE_CHECKING:
+    pass
 
 __all__ = ["run_fit", "check_fit_target", "add_fit_command"]
 
@@ -23,6 +25,9 @@ def run_fit(args) -> int:
     """Fit the kernel hyperparameters (and the noise) to a store's active items, and record the
     fit in the store itself (``--in-place``) or write the whole log into a new store with it
     (``--out``)."""
+    from .hyperparameters import HyperparameterBoundWarning
+    from .store import SkillStore, StoreError
+
     check_fit_target(args)
     with SkillStore.open(args.store) as store:
         skill = store.build_skill()
@@ -60,6 +65,8 @@ def run_fit(args) -> int:
 def check_fit_target(args) -> None:
     """Refuse before the fit: an ``--out`` that exists, or a store ``--in-place`` cannot
     write."""
+    from .store import StoreError
+
     if args.in_place:
         store = Path(args.store)
         if store.is_file() and not os.access(store, os.W_OK):
