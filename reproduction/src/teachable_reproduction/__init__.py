@@ -55,6 +55,9 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
                "beyond the thesis: calibration on real demonstrations"),
     Experiment("few-demonstrations", "teachable_reproduction.few_demonstrations", "run_seed",
                "report", "beyond the thesis: what few demonstrations can promise"),
+    Experiment("pick-and-place", "teachable_reproduction.pick_and_place", "run_seed", "report",
+               "beyond the thesis: a simulated Panda picks and places, full-pose skills",
+               requires="sim"),
 ]}
 
 

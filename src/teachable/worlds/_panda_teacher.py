@@ -15,12 +15,14 @@ from ._panda_scene import down_quaternion, quaternion_yaw, wrap_quarter, wxyz, x
 from ._panda_world import MAX_OPENING, PandaWorld, check_pose_trajectory
 from .drawing import minimum_jerk
 
-__all__ = ["PandaTeacher", "SEGMENTS", "grasp_index"]
+__all__ = ["PandaTeacher", "SEGMENTS", "SWITCHES", "grasp_index"]
 
 #: The demonstration's segments and their nominal share of its duration: to above the box, down,
 #: close, lift, carry, down to the target, open, back up.
-SEGMENTS = (("approach", 0.20), ("descend", 0.12), ("close", 0.08), ("lift", 0.10),
-            ("carry", 0.20), ("lower", 0.12), ("open", 0.08), ("retreat", 0.10))
+SEGMENTS = (("approach", 0.20), ("descend", 0.12), ("close", 0.12), ("lift", 0.10),
+            ("carry", 0.18), ("lower", 0.12), ("open", 0.10), ("retreat", 0.06))
+#: The segments in which the hand holds still and the gripper switches, and where in them.
+SWITCHES = {"close": 0.4, "open": 0.4}
 
 
 def grasp_index(trajectory: np.ndarray) -> int:
@@ -76,7 +78,7 @@ class PandaTeacher:
     def __init__(self, world: PandaWorld, imperfection: float = 1.0,
                  random_state: int | np.random.Generator | None = None, *,
                  position_noise: float = 0.003, yaw_noise_deg: float = 2.0,
-                 tilt_noise_deg: float = 1.0, timing_noise: float = 0.15,
+                 tilt_noise_deg: float = 1.0, timing_noise: float = 0.10,
                  n_samples: tuple[int, int] = (150, 220), hover: float = 0.12,
                  grasp_height: float = 0.025, carry_height: float = 0.18,
                  place_height: float = 0.03, speed: float = 1.0,
@@ -150,11 +152,14 @@ class PandaTeacher:
 
     def _path(self, keys: list[_Key], shares: np.ndarray, n_samples: int) -> np.ndarray:
         """The (n_samples, 8) path through ``keys``: minimum jerk between consecutive keys in
-        position, yaw and tilt; each opening switches at the start of its segment."""
+        position, yaw and tilt; the gripper switches part way through a segment in which the
+        hand holds still (:data:`SWITCHES`)."""
         bounds = np.concatenate([[0.0], np.cumsum(shares)])
         time = np.linspace(0.0, 1.0, n_samples)
         segment = np.clip(np.searchsorted(bounds, time, side="right") - 1, 0, len(shares) - 1)
-        s = minimum_jerk(np.clip((time - bounds[segment]) / shares[segment], 0.0, 1.0))
+        fraction = np.clip((time - bounds[segment]) / shares[segment], 0.0, 1.0)
+        s = minimum_jerk(fraction)
+        switch_at = np.array([SWITCHES.get(name, 0.0) for name, _ in SEGMENTS])[segment]
         path = np.empty((n_samples, 8))
         for t, (k, u) in enumerate(zip(segment, s, strict=True)):
             a, b = keys[k], keys[k + 1]
@@ -162,7 +167,7 @@ class PandaTeacher:
             yaw = a.yaw + u * (b.yaw - a.yaw)
             roll, pitch = a.tilt + u * (b.tilt - a.tilt)
             path[t, 3:7] = _tilted(down_quaternion(yaw), roll, pitch)
-            path[t, 7] = b.opening
+            path[t, 7] = b.opening if fraction[t] >= switch_at[t] else a.opening
         return path
 
     def ideal_path(self, context, n_samples: int = 200) -> np.ndarray:

@@ -9,7 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_int, check_nonnegative, check_positive, check_random_state
+from .._validation import (
+    check_context,
+    check_int,
+    check_nonnegative,
+    check_positive,
+    check_random_state,
+)
 from ..pose import sign_align
 from ..teaching.protocols import Execution
 from ..teaching.workspace import Bounds
@@ -388,3 +394,81 @@ class PandaWorld:
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
         return info
+
+    # ------------------------------------------------------------------ pictures
+    def joints_for(self, pose) -> np.ndarray:
+        """Arm joint angles that put the grasp frame at ``pose`` (7,) [px, py, pz, qw, qx,
+        qy, qz], solved from the home configuration (kinematics only; the state is restored),
+        shape (7,)."""
+        self._check_open()
+        pose = np.asarray(pose, dtype=float).ravel()
+        if pose.shape != (7,):
+            raise ValueError(f"Expected pose with shape (7,) [px, py, pz, qw, qx, qy, qz], got "
+                             f"shape {pose.shape}")
+        pose = check_pose_trajectory(np.tile(np.append(pose, 0.0), (2, 1)), "pose")[0, :7]
+        saved, opening = self.joint_positions(), self.finger_opening()
+        self._set_arm(self.home_joints, MAX_OPENING)
+        for _ in range(20):
+            self._set_arm(self._ik(pose), MAX_OPENING)
+        joints = self.joint_positions()
+        self._set_arm(saved, opening)
+        return joints
+
+    def render(self, width: int = 640, height: int = 480, *, joints=None, object_pose=None,
+               bars=(), discs=(), camera: dict | None = None) -> np.ndarray:
+        """A camera image of the scene from PyBullet's software renderer (TinyRenderer, no
+        display needed).
+
+        Parameters
+        ----------
+        width, height : int
+        joints : array-like, shape (7,), optional
+            Arm configuration to show (default: the current one; restored afterwards).
+        object_pose : array-like (x, y, yaw), optional
+            Where to show the box, anywhere on the table (default: where it is; restored
+            afterwards).
+        bars : sequence of (position (3,), quaternion (4,) [qw, qx, qy, qz], half extents (3,),
+            rgba)
+            Visual-only boxes (e.g. a grasp's closing axis), removed afterwards.
+        discs : sequence of (position (3,), radius, rgba)
+            Visual-only flat discs 1 mm high (e.g. a position band), removed afterwards.
+        camera : dict, optional
+            ``target``, ``distance``, ``yaw``, ``pitch`` (degrees) of the camera.
+
+        Returns
+        -------
+        image : ndarray of uint8, shape (height, width, 3)
+        """
+        self._check_open()
+        c, p = self.client, self._p
+        width, height = check_int(width, "width", 16), check_int(height, "height", 16)
+        cam = {"target": (0.45, 0.0, 0.1), "distance": 1.3, "yaw": 50.0, "pitch": -35.0,
+               **(camera or {})}
+        saved, opening, box = self.joint_positions(), self.finger_opening(), self.box_pose()
+        if joints is not None:
+            self._set_arm(np.asarray(joints, dtype=float), MAX_OPENING)
+        if object_pose is not None:
+            x, y, yaw = check_context(object_pose, 3, "object_pose")
+            c.resetBasePositionAndOrientation(self.box, list(self.scene.box_position((x, y))),
+                                              p.getQuaternionFromEuler([0.0, 0.0, yaw]))
+        added = []
+        for position, quaternion, half, rgba in bars:
+            shape = c.createVisualShape(p.GEOM_BOX, halfExtents=list(half), rgbaColor=list(rgba))
+            added.append(c.createMultiBody(0, -1, shape, list(position),
+                                           list(xyzw(np.asarray(quaternion, float)))))
+        for position, radius, rgba in discs:
+            shape = c.createVisualShape(p.GEOM_CYLINDER, radius=float(radius), length=0.001,
+                                        rgbaColor=list(rgba))
+            added.append(c.createMultiBody(0, -1, shape, list(position)))
+        view = c.computeViewMatrixFromYawPitchRoll(list(cam["target"]), cam["distance"],
+                                                   cam["yaw"], cam["pitch"], 0.0, 2)
+        projection = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 6.0)
+        _, _, rgba, _, _ = c.getCameraImage(width, height, view, projection,
+                                            renderer=p.ER_TINY_RENDERER,
+                                            lightDirection=[0.6, -0.4, 1.0], shadow=1)
+        for body in added:
+            c.removeBody(body)
+        self._set_arm(saved, opening)
+        c.resetBasePositionAndOrientation(self.box, list(box[:3]), list(xyzw(box[3:7])))
+        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        return image[:, :, :3].copy()

@@ -1,0 +1,27 @@
+# Beyond the thesis: a simulated Franka Panda taught to pick a box up and place it, the box's
+# pose on the table (x, y, yaw) as context, a pose+gripper skill (metres, radians). Active
+# requests (max-uncertainty) against random ones over a grid of object poses, from the same
+# initial demonstrations per seed; success judged by the physics.
+seeds: 10
+grid: {n: 3}                       # 27 object poses over the scene's context space
+initial: 8                         # demonstrations at random poses first: 2 (d + 1) for d = 3
+strategies: [max-uncertainty, random]
+max_requests: 27                   # every grid pose requested once at most
+refit_every: 3                     # items between hyperparameter fits
+evaluate_every: 1                  # iterations between executions of every certain pose
+# the gate's test, in the model's tangent coordinates (metres for position, radians for
+# orientation, metres of opening): the yaw's band dominates, 0.08 rad = 4.6 degrees
+test: {end_tolerance: 0.08, path_rmse_tolerance: 0.08}
+skill: {n_basis: 25, n_steps: 120, ridge: 1.0e-4}
+fit: {n_restarts: 1, random_state: 0}
+teacher: {}                        # PandaTeacher's defaults (its docstring)
+refinement: {n: 3, max_refinements: 3}   # where on this grid the initial grasp is worst
+quick:
+  seeds: 1
+  grid: {n: 2}
+  max_requests: 4
+  refit_every: 2
+  evaluate_every: 2
+  skill: {n_basis: 20, n_steps: 80, ridge: 1.0e-4}
+  fit: {n_restarts: 0, random_state: 0}
+  refinement: {n: 2, max_refinements: 2}
