@@ -18,7 +18,7 @@ in the physics: the success rate and the false certainty (certain but failed) of
 executions. The loop stops when every grid pose is certain (the human items it took) or no
 pose is left to request. A refinement (thesis Alg. 4, :func:`~teachable.teaching.refine`)
 corrects the grasp orientation of the initial skill where its predicted grasp is turned the
-most from the box.
+most from the box among poses whose predicted grasp position is right.
 """
 
 from __future__ import annotations
@@ -146,16 +146,30 @@ def _teach(config: dict, seed: int, strategy: str, initial: list, world: PandaWo
                        for c, c_ok in zip(grid, iterations[-1]["certain"], strict=True)]}
 
 
-def _refinement(config: dict, initial: list, world: PandaWorld,
+def _refinement_pose(config: dict, seed: int, skill: Skill) -> np.ndarray:
+    """Among random poses, the one whose predicted grasp is turned the most from the box while
+    its position is within ``max_offset`` of it (an orientation to correct); the pose of
+    smallest offset if none is."""
+    r = config["refinement"]
+    poses = PandaScene().random_poses(r["candidates"], seed_rng(seed, 20))
+    grasps = [grasp_of(skill, pose) for pose in poses]
+    offsets = np.array([np.hypot(*(np.array(g["position"][:2]) - pose[:2]))
+                        for g, pose in zip(grasps, poses, strict=True)])
+    turned = np.array([abs(g["yaw_error_deg"]) for g in grasps])
+    close = offsets <= r["max_offset"]
+    if not close.any():
+        return poses[int(np.argmin(offsets))]
+    return poses[int(np.argmax(np.where(close, turned, -np.inf)))]
+
+
+def _refinement(config: dict, seed: int, initial: list, world: PandaWorld,
                 teacher: PandaTeacher) -> dict:
-    """Alg. 4 where the initial skill's predicted grasp is turned the most from the box."""
+    """Alg. 4 on the initial skill where its predicted grasp is turned the most."""
     skill = _skill(config)
     for context, demonstration in initial:
         skill.add_demonstration(context, demonstration)
     _fit(skill, config)
-    candidates = PandaScene().grid(config["refinement"]["n"])
-    errors = [abs(grasp_of(skill, c)["yaw_error_deg"]) for c in candidates]
-    context = candidates[int(np.argmax(errors))]
+    context = _refinement_pose(config, seed, skill)
     before = grasp_of(skill, context)
     session = TeachingSession(skill, gate=Gate(acceptance_threshold(skill, _test(config))),
                               world=world)
@@ -166,10 +180,12 @@ def _refinement(config: dict, initial: list, world: PandaWorld,
     last = steps[-1].execution
     return {"context": context.tolist(), "yaw_error_before_deg": before["yaw_error_deg"],
             "yaw_error_after_deg": after["yaw_error_deg"],
+            "offset_before": float(np.hypot(*(np.array(before["position"][:2])
+                                              - context[:2]))),
             "success_before": bool(steps[0].execution.info["success"]),
-            "success_after": bool(steps[-1].execution.info["success"]),
+            "success_after": bool(last.info["success"]),
             "corrections": int(sum(s.corrected for s in steps)),
-            "accepted": teacher.accepts(context, last.trajectory),
+            "accepted": bool(teacher.accepts(context, last.trajectory)),
             "speeds": [float(s.execution.speed) for s in steps]}
 
 
@@ -182,7 +198,7 @@ def run_seed(config: dict, seed: int) -> dict:
         initial_success = [bool(r.info["success"]) for r in teacher.recordings]
         runs = {s: _teach(config, seed, s, initial, world, teacher) for s in config["strategies"]}
         teacher_success = [bool(r.info["success"]) for r in teacher.recordings]
-        refinement = _refinement(config, initial, world, teacher)
+        refinement = _refinement(config, seed, initial, world, teacher)
     return {"seed": seed, "strategies": runs, "refinement": refinement,
             "teacher_success": float(np.mean(teacher_success)),
             "initial_success": float(np.mean(initial_success))}
@@ -321,7 +337,9 @@ def report(summary: dict, config: dict) -> str:
               "every pose certain (every pose requested once) is left out of the mean."
               + ("" if ratio is None else f" Active requests needed {ratio:.2f}x the human "
                  "items of random ones."), "",
-              f"Refinement (Alg. 4) where the initial skill's grasp is turned the most: grasp "
+              "Refinement (Alg. 4) of the initial skill where its grasp is turned the most "
+              f"among poses whose grasp lies within {config['refinement']['max_offset']} m of "
+              f"the box: grasp "
               f"yaw error {_ci(r['yaw_error_before_deg'])}° before, "
               f"{_ci(r['yaw_error_after_deg'])}° after {_ci(r['corrections'])} corrections; "
               f"succeeded {r['success_before']} of {r['n']} before, {r['success_after']} "

@@ -202,8 +202,8 @@ class PandaTeacher:
 
     def judge(self, context, executed) -> dict[str, Any]:
         """What the teacher sees in an execution: the grasp's yaw error (radians, up to the
-        box's symmetry) and whether the pick and place succeeded (known when ``executed`` is
-        the world's last execution)."""
+        box's symmetry) and horizontal offset from the box (m, (2,)), and whether the pick and
+        place succeeded (known when ``executed`` is the world's last execution)."""
         pose = self.scene.check_object_pose(context)
         executed = check_pose_trajectory(executed, "executed")
         k = grasp_index(executed)
@@ -211,8 +211,8 @@ class PandaTeacher:
         last = self.world.last_execution
         same = bool(last is not None and last.trajectory.shape == executed.shape
                     and np.allclose(last.trajectory, executed))
-        return {"yaw_error": yaw_error, "success": bool(same and last.info["success"]),
-                "grasp_index": k}
+        return {"yaw_error": yaw_error, "offset": executed[k, :2] - pose[:2],
+                "success": bool(same and last.info["success"]), "grasp_index": k}
 
     def accepts(self, context, executed) -> bool:
         """Whether the teacher is content with ``executed``: it succeeded and its grasp is
@@ -222,20 +222,24 @@ class PandaTeacher:
 
     def correct(self, context, executed) -> np.ndarray | None:
         """Turn the hand of ``executed`` back by ``correction_gain`` of its grasp's yaw error
-        (fully from the approach until the lift, blending out over the carry so the place is
-        kept), guide the arm along it and return what the arm recorded; None if the teacher
-        accepts ``executed``."""
+        and push it the same share of its horizontal offset onto the box (fully from half way
+        to the grasp until the lift, blending out over the carry so the place is kept), guide
+        the arm along it and return what the arm recorded; None if the teacher accepts
+        ``executed``."""
         if self.accepts(context, executed):
             return None
         executed = check_pose_trajectory(executed, "executed")
         verdict = self.judge(context, executed)
-        k, n = verdict["grasp_index"], len(executed)
-        weight = _hold_weight(n, k)
+        weight = _hold_weight(len(executed), verdict["grasp_index"])
         turn = -self.correction_gain * verdict["yaw_error"] * weight
+        push = -self.correction_gain * weight[:, None] * verdict["offset"][None, :]
         if self.imperfection > 0:
-            turn = turn + self.imperfection * self.rng.normal(0.0, self.yaw_noise) * weight
+            size = self.imperfection
+            turn = turn + size * self.rng.normal(0.0, self.yaw_noise) * weight
+            push = push + size * self.rng.normal(0.0, self.position_noise, 2) * weight[:, None]
         corrected = executed.copy()
         corrected[:, 3:7] = _turned(executed[:, 3:7], turn)
+        corrected[:, :2] += push
         return self._record(context, corrected).trajectory
 
 

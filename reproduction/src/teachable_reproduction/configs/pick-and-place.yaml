@@ -15,7 +15,9 @@ test: {end_tolerance: 0.08, path_rmse_tolerance: 0.08}
 skill: {n_basis: 25, n_steps: 120, ridge: 1.0e-4}
 fit: {n_restarts: 1, random_state: 0}
 teacher: {}                        # PandaTeacher's defaults (its docstring)
-refinement: {n: 3, max_refinements: 3}   # where on this grid the initial grasp is worst
+# Alg. 4 on the initial skill, at the random pose (of `candidates`) whose predicted grasp is
+# turned the most among those within max_offset (m) of the box
+refinement: {candidates: 64, max_offset: 0.03, max_refinements: 3}
 quick:
   seeds: 1
   grid: {n: 2}
@@ -24,4 +26,4 @@ quick:
   evaluate_every: 2
   skill: {n_basis: 20, n_steps: 80, ridge: 1.0e-4}
   fit: {n_restarts: 0, random_state: 0}
-  refinement: {n: 2, max_refinements: 2}
+  refinement: {candidates: 16, max_offset: 0.03, max_refinements: 2}
