@@ -122,6 +122,9 @@ class PandaWorld:
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(self.time_step)
+        # contact pairs in a fixed order: the same execution gives the same physics whatever
+        # ran before it
+        self.client.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
         self._object_pose: np.ndarray | None = None
         self._build()
         self.log: list[dict[str, Any]] = []
@@ -141,13 +144,13 @@ class PandaWorld:
             c.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.72, 0.56, 0.38, 1]),
             list(scene.table_center))
         box_half = [scene.box_side / 2, scene.box_side / 2, scene.box_height / 2]
-        self.box = c.createMultiBody(
-            scene.box_mass, c.createCollisionShape(p.GEOM_BOX, halfExtents=box_half),
-            c.createVisualShape(p.GEOM_BOX, halfExtents=box_half, rgbaColor=[0.85, 0.2, 0.15, 1]),
-            list(scene.box_position(scene.context_low[:2])))
-        for body, link in ((self.box, -1), (self.robot, FINGER_JOINTS[0]),
-                           (self.robot, FINGER_JOINTS[1])):
-            c.changeDynamics(body, link, lateralFriction=scene.friction)
+        self._box_shapes = (
+            c.createCollisionShape(p.GEOM_BOX, halfExtents=box_half),
+            c.createVisualShape(p.GEOM_BOX, halfExtents=box_half, rgbaColor=[0.85, 0.2, 0.15, 1]))
+        self.box = None
+        self._new_box()
+        for link in FINGER_JOINTS:
+            c.changeDynamics(self.robot, link, lateralFriction=scene.friction)
         x, y, yaw = scene.place
         self._place_mark = c.createMultiBody(0, -1, c.createVisualShape(
             p.GEOM_BOX, halfExtents=[scene.box_side / 2, scene.box_side / 2, 0.0005],
@@ -235,6 +238,16 @@ class PandaWorld:
         self._object_pose = self.scene.check_object_pose(context)
         self._reset_box()
 
+    def _new_box(self) -> None:
+        """A fresh box body (no contact or solver state carried over from earlier executions,
+        which PyBullet's ``restoreState`` does not clear)."""
+        c, scene = self.client, self.scene
+        if self.box is not None:
+            c.removeBody(self.box)
+        self.box = c.createMultiBody(scene.box_mass, *self._box_shapes,
+                                     list(scene.box_position(scene.context_low[:2])))
+        c.changeDynamics(self.box, -1, lateralFriction=scene.friction)
+
     def _reset_box(self) -> None:
         x, y, yaw = self._object_pose
         upright = self._p.getQuaternionFromEuler([0.0, 0.0, float(yaw)])
@@ -261,8 +274,10 @@ class PandaWorld:
 
     # ------------------------------------------------------------------ execution
     def reset(self) -> None:
-        """The arm at home with the gripper open, the box at :attr:`object_pose`, at rest."""
+        """The arm at home with the gripper open, a fresh box at :attr:`object_pose`, at
+        rest."""
         self._check_open()
+        self._new_box()
         self._set_arm(self.home_joints, MAX_OPENING)
         self._command(self.home_joints, MAX_OPENING)
         if self._object_pose is not None:
