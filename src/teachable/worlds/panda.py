@@ -22,12 +22,14 @@ Execution (:meth:`PandaWorld.execute`, ``_panda_world.py``)
     Trajectories are pose+gripper paths (T, 8): ``[px, py, pz, qw, qx, qy, qz, opening]``, the
     opening in metres (0 closed, 0.08 open), as ``Skill(space="pose+gripper")`` predicts them.
     :meth:`PandaWorld.place_object` lays the box at a context; every execution starts from the
-    home configuration with the box there. Each waypoint: PyBullet's damped-least-squares IK on
-    the full pose (position and orientation, null space towards a rest pose) from the current
-    joint state; joint position control with the URDF's force limits; the fingers under
-    position control towards half the opening each, at most ``grip_force`` (20 N) each, so a
-    closed command squeezes whatever is between them. A trajectory lasts ``duration`` seconds
-    at full speed (``speed`` < 1 stretches it); the last target is held ``settle_time``.
+    home configuration with a fresh box body there (no contact state carried over, so an
+    execution does not depend on the ones before it). Each waypoint: PyBullet's
+    damped-least-squares IK on the full pose (position and orientation, null space towards a
+    rest pose) from the current joint state; joint position control with the URDF's force
+    limits; the fingers under position control towards half the opening each, at most
+    ``grip_force`` (20 N) each, so a closed command squeezes whatever is between them. A
+    trajectory lasts ``duration`` seconds at full speed (``speed`` < 1 stretches it); the last
+    target is held ``settle_time``.
 
 Success, judged by the physics only (``Execution.info``)
     ``lifted``: at some waypoint both fingers touch the box, the table does not, and its bottom
@@ -44,15 +46,16 @@ The kinesthetic teacher (:class:`PandaTeacher`, ``_panda_teacher.py``)
     yaw modulo 90° (the representative in [-45°, 45°), nearest the hand's home yaw); down to
     the box's middle; close; lift; above the target; down until the box's bottom is 5 mm above
     the table, the hand turned to the target's yaw; open; up. Minimum jerk between key poses
-    in position, yaw and tilt; the gripper command switches at the start of its segment (a
-    step). A person's variability (seeded ``random_state``): the grasp and place positions
-    (3 mm horizontally, 1.5 mm vertically), the transit poses (9 mm), the yaw at the grasp and
-    at the place (2°), a tilt of the hand off the vertical (1°), each segment's duration (15 %)
-    and the number of samples (150-220). The recording is that path moved on the arm: the
-    measured grasp-frame poses with the teacher's gripper commands. A correction turns the
-    hand of an execution back by the grasp's yaw error (from the approach to the lift,
-    blending out over the carry) and records it the same way; the teacher accepts an
-    execution that succeeded with its grasp turned within 5° of the box.
+    in position, yaw and tilt; the gripper command is a step, switched part way through a
+    segment in which the hand holds still (``SWITCHES``). A person's variability (seeded
+    ``random_state``): the grasp and place positions (3 mm horizontally, 1.5 mm vertically),
+    the transit poses (9 mm), the yaw at the grasp and at the place (2°), a tilt of the hand
+    off the vertical (1°), each segment's duration (10 %) and the number of samples (150-220).
+    The recording is that path moved on the arm: the measured grasp-frame poses with the
+    teacher's gripper commands. A correction turns the hand of an execution back by the
+    grasp's yaw error and pushes it onto the box (from half way to the grasp until the lift,
+    blending out over the carry) and records it the same way; the teacher accepts an execution
+    that succeeded with its grasp turned within 5° of the box.
 """
 
 from ._panda_scene import (
@@ -62,7 +65,7 @@ from ._panda_scene import (
     quaternion_yaw,
     wrap_quarter,
 )
-from ._panda_teacher import SEGMENTS, PandaTeacher, grasp_index
+from ._panda_teacher import SEGMENTS, SWITCHES, PandaTeacher, grasp_index
 from ._panda_world import (
     FINGER_JOINTS,
     GRASP_LINK,
@@ -73,5 +76,6 @@ from ._panda_world import (
 )
 
 __all__ = ["PandaScene", "PandaWorld", "PandaTeacher", "PANDA_BOUNDS", "MAX_OPENING",
-           "GRASP_LINK", "FINGER_JOINTS", "SEGMENTS", "down_quaternion", "quaternion_yaw",
-           "wrap_quarter", "box_orientation_error", "grasp_index", "check_pose_trajectory"]
+           "GRASP_LINK", "FINGER_JOINTS", "SEGMENTS", "SWITCHES", "down_quaternion",
+           "quaternion_yaw", "wrap_quarter", "box_orientation_error", "grasp_index",
+           "check_pose_trajectory"]
