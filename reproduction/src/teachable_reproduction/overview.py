@@ -249,11 +249,32 @@ def _few_demonstrations(s: dict) -> Finding:
         figures=[("few_demonstrations.png", "path error and the gate's certainty against m")])
 
 
+def _pick_and_place(s: dict) -> Finding:
+    parts = []
+    for name, entry in s["strategies"].items():
+        rate = entry["success_rate"]
+        items = entry["items_to_all_certain_ci"]
+        parts.append(f"{name}: " + ("no pose certain" if rate is None else
+                                    f"{rate:.0%} of {entry['executions']} certain executions "
+                                    "succeeded")
+                     + (f", every pose certain after {items['mean']:.1f} human items"
+                        if items else ", not every pose certain")
+                     + f" ({entry['seeds_all_certain']} of {len(s['seeds'])} seeds)")
+    return Finding(
+        "Pick and place on a simulated Panda (beyond the thesis)",
+        f"A pose+gripper skill with the box's pose as context, {s['n_poses']} grid poses, "
+        "success judged by the physics: " + "; ".join(parts) + ".",
+        figures=[("pick_and_place_grasps.png", "the arm and the predicted grasps with their "
+                  "bands"), ("pick_and_place_certain.png", "certain fraction against human "
+                             "items")])
+
+
 FINDINGS: dict[str, Callable[[dict], Finding]] = {
     "sine": _sine, "active-request": _active_request, "self-exploration": _self_exploration,
     "grid-exploration": _grid_exploration, "arm-refinement": _arm_refinement,
     "arm-exploration": _arm_exploration, "arm-joint-space": _arm_joint_space,
     "real-holdout": _real_holdout, "few-demonstrations": _few_demonstrations,
+    "pick-and-place": _pick_and_place,
 }
 
 
