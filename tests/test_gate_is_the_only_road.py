@@ -18,6 +18,7 @@ GATE = "teachable.teaching.gate"
 #: (module prefix, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {
     ("teachable.worlds", "KinestheticTeacher._record"),
+    ("teachable.worlds", "PandaTeacher._record"),
 }
 
 
