@@ -157,6 +157,8 @@ def test_bad_inputs_are_refused_with_a_clear_error(world, teacher):
             world.execute(path, speed=speed)
     with PandaWorld() as fresh, pytest.raises(ValueError, match="place_object"):
         fresh.execute(path)
+    with pytest.raises(RuntimeError, match="PandaWorld was closed"):
+        fresh.place_object(POSE)
     assert len(world.log) == n_log                             # nothing was executed
 
 

@@ -20,7 +20,7 @@ from .._validation import (
 from ..teaching.protocols import Execution
 from ..teaching.workspace import Bounds
 from ._arm_scene import N_JOINTS, ArmScene, Space, path_length
-from ._pybullet import BoundClient, import_pybullet, quiet_c_stdout
+from ._pybullet import BoundClient, ClientOwner, import_pybullet, quiet_c_stdout
 
 __all__ = ["ArmWorld", "LIMIT_TOLERANCE"]
 
@@ -78,7 +78,7 @@ class _Trace:
 ARM_BOUNDS = Bounds((-1.3, -1.3, -0.10), (1.3, 1.3, 1.5))
 
 
-class ArmWorld:
+class ArmWorld(ClientOwner):
     """The simulated arm: executes Cartesian or joint trajectories with physics and reports what
     happened (see :mod:`teachable.worlds.arm`).
 
@@ -186,29 +186,6 @@ class ArmWorld:
         self.home_position = self.ee_position()
         self.home_position.flags.writeable = False
         self.home_joints.flags.writeable = False
-
-    # ------------------------------------------------------------------ context manager
-    def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        if getattr(self, "client", None) is not None:
-            try:
-                self.client.disconnect()
-            except Exception:   # already gone (e.g. interpreter shutdown)
-                pass
-            self.client = None
-
-    def __enter__(self) -> ArmWorld:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self.client is None:
-            raise RuntimeError("this ArmWorld was closed: create a new one")
 
     # ------------------------------------------------------------------ kinematics
     def _set_joints(self, joints) -> None:

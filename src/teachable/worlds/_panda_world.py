@@ -14,13 +14,12 @@ from .._validation import (
     check_int,
     check_nonnegative,
     check_positive,
-    check_random_state,
 )
 from ..pose import sign_align
 from ..teaching.protocols import Execution
 from ..teaching.workspace import Bounds
 from ._panda_scene import PandaScene, box_orientation_error, down_quaternion, wxyz, xyzw
-from ._pybullet import BoundClient, import_pybullet, quiet_c_stdout
+from ._pybullet import BoundClient, ClientOwner, import_pybullet, quiet_c_stdout
 
 __all__ = ["PandaWorld", "PANDA_BOUNDS", "N_ARM_JOINTS", "FINGER_JOINTS", "GRASP_LINK",
            "MAX_OPENING", "check_pose_trajectory"]
@@ -76,7 +75,7 @@ class _Trace:
         return cls(np.empty((n, 7)), np.empty(n), np.empty((n, 7)), np.zeros(n, bool))
 
 
-class PandaWorld:
+class PandaWorld(ClientOwner):
     """The simulated Panda: executes (T, 8) pose+gripper trajectories with physics and judges
     the pick and the place (see :mod:`teachable.worlds.panda`).
 
@@ -94,8 +93,6 @@ class PandaWorld:
         is 70 N; 20 N holds the box without crushing the contact).
     ik_iterations : int
         Iterations of PyBullet's IK per waypoint.
-    random_state : int, Generator or None
-        Unused by the physics (deterministic); kept for the protocol's symmetry with the arm.
 
     Attributes
     ----------
@@ -106,8 +103,7 @@ class PandaWorld:
 
     def __init__(self, scene: PandaScene | None = None, *, duration: float = 5.0,
                  time_step: float = 1 / 240, settle_time: float = 0.5, grip_force: float = 20.0,
-                 ik_iterations: int = 30,
-                 random_state: int | np.random.Generator | None = None) -> None:
+                 ik_iterations: int = 30) -> None:
         p, pybullet_data, bullet_client = import_pybullet()
         self.scene = scene or PandaScene()
         self.duration = check_positive(duration, "duration")
@@ -115,7 +111,6 @@ class PandaWorld:
         self.settle_time = check_nonnegative(settle_time, "settle_time")
         self.grip_force = check_positive(grip_force, "grip_force")
         self.ik_iterations = check_int(ik_iterations, "ik_iterations", 1)
-        self.rng = check_random_state(random_state)
         self._p = p
         with quiet_c_stdout():
             self.client = BoundClient(bullet_client.BulletClient(connection_mode=p.DIRECT))
@@ -169,29 +164,6 @@ class PandaWorld:
         self.home_joints.flags.writeable = False
         self.home_pose = self.grasp_pose()
         self.home_pose.flags.writeable = False
-
-    # ------------------------------------------------------------------ context manager
-    def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        if getattr(self, "client", None) is not None:
-            try:
-                self.client.disconnect()
-            except Exception:   # already gone (e.g. interpreter shutdown)
-                pass
-            self.client = None
-
-    def __enter__(self) -> PandaWorld:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        self.close()
-
-    def _check_open(self) -> None:
-        if self.client is None:
-            raise RuntimeError("this PandaWorld was closed: create a new one")
 
     # ------------------------------------------------------------------ state
     def _set_arm(self, joints, opening: float) -> None:

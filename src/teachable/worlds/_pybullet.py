@@ -6,7 +6,7 @@ import contextlib
 import os
 import sys
 
-__all__ = ["INSTALL_HINT", "import_pybullet", "quiet_c_stdout", "BoundClient"]
+__all__ = ["INSTALL_HINT", "import_pybullet", "quiet_c_stdout", "BoundClient", "ClientOwner"]
 
 INSTALL_HINT = "pip install 'teachable[sim]'"
 
@@ -83,3 +83,32 @@ class BoundClient:
         value = getattr(self._client, name)
         setattr(self, name, value)       # later lookups find it in the instance dict
         return value
+
+
+class ClientOwner:
+    """A world that owns one physics client (``self.client``): closing disconnects it, once;
+    a ``with`` block closes it; a closed world refuses to be used."""
+
+    client = None
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if getattr(self, "client", None) is not None:
+            try:
+                self.client.disconnect()
+            except Exception:   # already gone (e.g. interpreter shutdown)
+                pass
+            self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self.client is None:
+            raise RuntimeError(f"this {type(self).__name__} was closed: create a new one")
