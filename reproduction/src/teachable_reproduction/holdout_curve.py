@@ -23,7 +23,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from teachable.io import load_real_task
 from teachable.promp import ProMPEncoder
 
-from .common import clipped_mean_ci
+from .common import clipped_mean_ci, format_interval
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
@@ -220,7 +220,7 @@ def summarize_curve(runs: list[dict], levels: list[float]) -> dict:
 
 # ---------------------------------------------------------------------- report
 def _cell(entry: dict) -> str:
-    return f"{entry['mean']:.3f} [{entry['low']:.3f}, {entry['high']:.3f}]"
+    return format_interval(entry)       # clipped to the quantity's range by clipped_ci
 
 
 def _mode_table(mode: str, curve: dict) -> list[str]:
@@ -272,12 +272,12 @@ def report_curve(summary: dict) -> str:
              "its start and that point (`start+mid`); positions only. For m below all, each "
              "fold trains on a seeded random subset of m of the other demonstrations, the "
              "same for every method. The calibrated skill passes through the context's points "
-             "(`context_phase=0.5`, or `Prediction.condition` at both), the ProMP of "
-             "`movement_primitives` is conditioned on them, scikit-learn's GPR on flattened "
-             "trajectories starts its length scales at the contexts' spread. R^2: leave-one-"
-             "out, of the scores on the first three principal directions of the ProMP weights "
-             "(PCA over the task's demonstrations), each predicted from the context by "
-             "scikit-learn's GPR (ARD RBF + WhiteKernel).", ""]
+             "(`context_phase=0.5`, or `(0.0, 0.5)`: its fit scores the band it gives), the "
+             "ProMP of `movement_primitives` is conditioned on them, scikit-learn's GPR on "
+             "flattened trajectories starts its length scales at the contexts' spread. R^2: "
+             "leave-one-out, of the scores on the first three principal directions of the "
+             "ProMP weights (PCA over the task's demonstrations), each predicted from the "
+             "context by scikit-learn's GPR (ARD RBF + WhiteKernel).", ""]
     for mode, curve in summary["by_mode"].items():
         lines += _mode_table(mode, curve)
     lines += _key_table(summary)
