@@ -21,10 +21,10 @@ _BAND = (0.2, 0.35, 0.95, 1.0)
 
 def grasp_markers(grasps: list[dict], side: float, height: float) -> tuple[list, list]:
     """Bars and discs for :meth:`PandaWorld.render`, per grid pose: the box's outline on the
-    table (grey), a disc of radius 1.96 times the mean horizontal position band under it
-    (pale blue), and at the box's top a bar along the fingers' closing axis at the predicted
-    grasp (green: certain, orange: not) between two thin blue bars turned by ±1.96 of the yaw
-    band."""
+    table (grey), and at the height of the box's top, centred on the predicted grasp, a disc
+    of radius 1.96 times the mean horizontal position band (pale blue), a bar along the
+    fingers' closing axis (green: certain, orange: not) and two thin blue bars turned by ±1.96
+    of the yaw band."""
     from teachable.worlds.panda import down_quaternion, quaternion_yaw
 
     bars, discs = [], []
@@ -32,10 +32,9 @@ def grasp_markers(grasps: list[dict], side: float, height: float) -> tuple[list,
         x, y, box_yaw = g["context"]
         bars.append(((x, y, 0.0015), down_quaternion(box_yaw), (side / 2, side / 2, 0.0008),
                      (0.45, 0.45, 0.45, 1.0)))
-        radius = 1.96 * float(np.mean(g["position_std"][:2]))
-        discs.append(((g["position"][0], g["position"][1], 0.0006), max(radius, 0.002),
-                      (0.7, 0.78, 1.0, 1.0)))
         position = np.array([g["position"][0], g["position"][1], height + 0.004])
+        radius = 1.96 * float(np.mean(g["position_std"][:2]))
+        discs.append((position - [0, 0, 0.002], max(radius, 0.002), (0.7, 0.78, 1.0, 1.0)))
         yaw = float(quaternion_yaw(np.asarray(g["quaternion"])))
         bars.append((position + [0, 0, 0.002], down_quaternion(yaw), (0.003, 0.035, 0.002),
                      _CERTAIN if g["certain"] else _UNCERTAIN))
