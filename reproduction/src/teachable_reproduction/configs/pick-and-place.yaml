@@ -8,7 +8,7 @@ initial: 8                         # demonstrations at random poses first: 2 (d 
 strategies: [max-uncertainty, random]
 max_requests: 27                   # every grid pose requested once at most
 refit_every: 3                     # items between hyperparameter fits
-evaluate_every: 1                  # iterations between executions of every certain pose
+evaluate_every: 3                  # iterations between executions of every certain pose
 # the gate's test, in the model's tangent coordinates (metres for position, radians for
 # orientation, metres of opening): the yaw's band dominates, 0.08 rad = 4.6 degrees
 test: {end_tolerance: 0.08, path_rmse_tolerance: 0.08}
