@@ -90,3 +90,25 @@ def test_flipped_signs_change_no_many_context_answer(pouring):
                                rtol=1e-10, atol=0)
     np.testing.assert_allclose(flipped.predict_mean(contexts), skill.predict_mean(contexts),
                                rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("space", ["pose", "pose+gripper"])
+def test_a_session_judges_pose_paths_against_a_box_of_poses(pouring, space):
+    """The session's candidate paths are poses (what predict(c).mean answers), so a workspace
+    box of the skill's columns checks them: a box that excludes one candidate's path refuses
+    exactly that one."""
+    from teachable.teaching import Bounds, Gate, TeachingSession
+
+    skill = skill_of(pouring[:6], SETTINGS["calibrated"], space)
+    contexts = contexts_around(pouring, seed=3)
+    session = TeachingSession(skill, contexts, unc_max=1e9)
+    paths = session.predicted_means()
+    np.testing.assert_allclose(paths, [skill.predict(c).mean for c in contexts], atol=1e-9)
+    columns = paths.shape[2]
+    low, high = paths.min(axis=(0, 1)) - 1e-6, paths.max(axis=(0, 1)) + 1e-6
+    lowest = int(np.argmin(paths[:, :, 0].min(axis=1)))
+    low[0] = np.sort(paths[:, :, 0].min(axis=1))[1] - 1e-9    # only `lowest` leaves the box
+    gate = Gate(unc_max=1e9, bounds=Bounds(tuple(low), tuple(high)))
+    verdict = gate.judge(skill.uncertainty(contexts), skill=skill, paths=paths)
+    assert columns == (7 if space == "pose" else 8)
+    assert np.flatnonzero(~verdict.inside).tolist() == [lowest]

@@ -234,11 +234,14 @@ class TeachingSession:
         return record
 
     def predicted_means(self) -> np.ndarray:
-        """Mean trajectories of every candidate from the candidate set, shape
-        (K, n_steps, n_dims) (equal to ``skill.predict_mean(candidates)`` to round-off)."""
+        """Mean trajectories of every candidate from the candidate set in the skill's space,
+        shape (K, n_steps, n_columns), each equal to ``skill.predict(c).mean`` to round-off (a
+        pose skill's decoded from its tangent coordinates, so that a workspace box of poses
+        checks them)."""
         skill = self._skill
         n_dims = skill.n_dims or 1
-        return skill.mean_paths(self.candidates, self.candidate_set.mean(skill.n_basis * n_dims))
+        paths = skill.mean_paths(self.candidates, self.candidate_set.mean(skill.n_basis * n_dims))
+        return skill.tangent_to_poses(paths, self.candidates)
 
     # ------------------------------------------------------------------ Alg. 2: request
     def next_request(self, strategy: RequestStrategy | str | None = None) -> int | None:
