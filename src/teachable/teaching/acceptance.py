@@ -8,6 +8,12 @@ experiments state theirs in :mod:`teachable_reproduction.acceptance`).
 
 Path RMSE: the root of the mean over time steps of the squared Euclidean distance between the
 path and the teacher's path, both sampled at the same number of equally spaced phases.
+
+Poses (``[px, py, pz, qw, qx, qy, qz (, gripper)]``, a pose skill's paths): a test with an
+``orientation_tolerance_deg`` judges the end point and the path RMSE on the position columns and
+the orientation on its own -- the RMS over the steps of the geodesic angle between the path's and
+the teacher's orientations (sign-free: q and -q are one orientation). Position and orientation
+are never added together: a pose passes when each passes its own tolerance.
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ import numpy as np
 
 from .._validation import _scalar, check_int, check_nonnegative, check_positive
 from ..bands import spread_factor
+from ..pose import geodesic_angle
+from ..pose_prediction import _local_jacobians
 
 __all__ = ["AcceptanceTest", "Verdicts", "false_certainty", "acceptance_threshold",
            "averaging_threshold"]
@@ -32,6 +40,9 @@ class Verdicts:
     end_error, path_rmse, length_ratio : ndarray of float
     end_failed, path_failed, length_failed, unsafe : ndarray of bool
         Which criterion each path failed (``unsafe``: contact, limit violation, obstacle hit).
+    orientation_error : ndarray of float or None
+        RMS geodesic angle to the teacher's orientations, degrees (a pose test; else None).
+    orientation_failed : ndarray of bool or None
     """
 
     end_error: np.ndarray
@@ -41,11 +52,16 @@ class Verdicts:
     path_failed: np.ndarray
     length_failed: np.ndarray
     unsafe: np.ndarray
+    orientation_error: np.ndarray | None = None
+    orientation_failed: np.ndarray | None = None
 
     @property
     def failed(self) -> np.ndarray:
         """Paths that fail any criterion, shape (K,)."""
-        return self.end_failed | self.path_failed | self.length_failed | self.unsafe
+        failed = self.end_failed | self.path_failed | self.length_failed | self.unsafe
+        if self.orientation_failed is not None:
+            failed = failed | self.orientation_failed
+        return failed
 
     @property
     def accepted(self) -> np.ndarray:
@@ -55,11 +71,14 @@ class Verdicts:
     def counts(self, mask: np.ndarray | None = None) -> dict[str, int]:
         """Failures per criterion (and in all) among ``mask`` (default: every path)."""
         mask = np.ones(len(self.end_error), bool) if mask is None else np.asarray(mask, bool)
-        return {"tested": int(mask.sum()), "failed": int((self.failed & mask).sum()),
-                "end": int((self.end_failed & mask).sum()),
-                "path": int((self.path_failed & mask).sum()),
-                "length": int((self.length_failed & mask).sum()),
-                "unsafe": int((self.unsafe & mask).sum())}
+        counts = {"tested": int(mask.sum()), "failed": int((self.failed & mask).sum()),
+                  "end": int((self.end_failed & mask).sum()),
+                  "path": int((self.path_failed & mask).sum()),
+                  "length": int((self.length_failed & mask).sum()),
+                  "unsafe": int((self.unsafe & mask).sum())}
+        if self.orientation_failed is not None:
+            counts["orientation"] = int((self.orientation_failed & mask).sum())
+        return counts
 
 
 @dataclass(frozen=True)
@@ -76,6 +95,10 @@ class AcceptanceTest:
         Largest path length over the teacher's path length (finite, > 0; None: not tested).
     unit : str
         The unit of the tolerances (reports only).
+    orientation_tolerance_deg : float or None
+        Largest RMS geodesic angle (degrees, in (0, 180]) between the path's orientations and
+        the teacher's: the test is then one of poses (module docstring), its other tolerances
+        on the position columns. None: every column is judged as a Euclidean coordinate.
 
     Raises
     ------
@@ -88,6 +111,7 @@ class AcceptanceTest:
     path_rmse_tolerance: float
     max_length_ratio: float | None
     unit: str
+    orientation_tolerance_deg: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("end_tolerance", "path_rmse_tolerance"):
@@ -97,6 +121,16 @@ class AcceptanceTest:
                                check_positive(self.max_length_ratio, "max_length_ratio"))
         if not isinstance(self.unit, str):
             raise ValueError(f"Expected unit to be a string, got {self.unit!r}")
+        if self.orientation_tolerance_deg is not None:
+            value = check_positive(self.orientation_tolerance_deg, "orientation_tolerance_deg")
+            if value > 180.0:
+                raise ValueError(f"Expected orientation_tolerance_deg in (0, 180], got {value}")
+            object.__setattr__(self, "orientation_tolerance_deg", value)
+
+    @property
+    def judges_poses(self) -> bool:
+        """Whether the test judges poses (an orientation tolerance is given)."""
+        return self.orientation_tolerance_deg is not None
 
     def judge(self, paths, goals, teacher_paths, unsafe=None) -> Verdicts:
         """Judge ``K`` paths.
@@ -104,9 +138,10 @@ class AcceptanceTest:
         Parameters
         ----------
         paths : array-like, shape (K, n_steps, n_dims)
-            The executed (or, in a kinematic world, commanded) paths.
+            The executed (or, in a kinematic world, commanded) paths; a pose test's are poses
+            ``[px, py, pz, qw, qx, qy, qz (, gripper)]``.
         goals : array-like, shape (K, n_dims)
-            Where each path should end.
+            Where each path should end (a pose test's: positions, shape (K, 3)).
         teacher_paths : array-like, shape (K, n_steps, n_dims)
             The teacher's own paths to those goals, on the same phases.
         unsafe : array-like of bool, shape (K,), optional
@@ -116,28 +151,45 @@ class AcceptanceTest:
         -------
         Verdicts
         """
-        paths = np.asarray(paths, dtype=float)
-        teacher_paths = np.asarray(teacher_paths, dtype=float)
-        if paths.ndim != 3:
-            raise ValueError(f"Expected paths with shape (K, n_steps, n_dims), got {paths.shape}")
-        if teacher_paths.shape != paths.shape:
-            raise ValueError(f"Expected teacher_paths with shape {paths.shape}, got "
-                             f"{teacher_paths.shape}")
-        goals = np.asarray(goals, dtype=float)
-        if goals.shape != (paths.shape[0], paths.shape[2]):
-            raise ValueError(f"Expected goals with shape {(paths.shape[0], paths.shape[2])}, "
-                             f"got {goals.shape}")
+        paths, goals, teacher_paths, unsafe = self._checked(paths, goals, teacher_paths, unsafe)
+        orientation = None
+        if self.judges_poses:
+            orientation = np.degrees(np.sqrt(np.mean(geodesic_angle(
+                paths[:, :, 3:7], teacher_paths[:, :, 3:7]) ** 2, axis=1)))
+            paths, teacher_paths = paths[:, :, :3], teacher_paths[:, :, :3]
         K = len(paths)
-        unsafe = np.zeros(K, bool) if unsafe is None else np.asarray(unsafe, dtype=bool)
-        if unsafe.shape != (K,):
-            raise ValueError(f"Expected unsafe with shape ({K},), got {unsafe.shape}")
         end_error = np.linalg.norm(paths[:, -1] - goals, axis=1)
         path_rmse = np.sqrt(np.mean(np.sum((paths - teacher_paths) ** 2, axis=-1), axis=-1))
         length_ratio = _lengths(paths) / np.maximum(_lengths(teacher_paths), 1e-12)
         length_failed = (np.zeros(K, bool) if self.max_length_ratio is None
                          else length_ratio > self.max_length_ratio)
         return Verdicts(end_error, path_rmse, length_ratio, end_error > self.end_tolerance,
-                        path_rmse > self.path_rmse_tolerance, length_failed, unsafe.copy())
+                        path_rmse > self.path_rmse_tolerance, length_failed, unsafe,
+                        orientation, None if orientation is None
+                        else orientation > self.orientation_tolerance_deg)
+
+    def _checked(self, paths, goals, teacher_paths, unsafe):
+        """The arguments of :meth:`judge` as arrays of the shapes it needs."""
+        paths = np.asarray(paths, dtype=float)
+        teacher_paths = np.asarray(teacher_paths, dtype=float)
+        if paths.ndim != 3:
+            raise ValueError(f"Expected paths with shape (K, n_steps, n_dims), got {paths.shape}")
+        if self.judges_poses and paths.shape[2] not in (7, 8):
+            raise ValueError(f"Expected pose paths with 7 or 8 columns [px, py, pz, qw, qx, qy, "
+                             f"qz (, gripper)] (orientation_tolerance_deg is set), got shape "
+                             f"{paths.shape}")
+        if teacher_paths.shape != paths.shape:
+            raise ValueError(f"Expected teacher_paths with shape {paths.shape}, got "
+                             f"{teacher_paths.shape}")
+        goals = np.asarray(goals, dtype=float)
+        expected = (paths.shape[0], 3 if self.judges_poses else paths.shape[2])
+        if goals.shape != expected:
+            raise ValueError(f"Expected goals with shape {expected}, got {goals.shape}")
+        K = len(paths)
+        unsafe = np.zeros(K, bool) if unsafe is None else np.array(unsafe, dtype=bool)
+        if unsafe.shape != (K,):
+            raise ValueError(f"Expected unsafe with shape ({K},), got {unsafe.shape}")
+        return paths, goals, teacher_paths, unsafe
 
     def describe(self) -> str:
         """The test in words (reports)."""
@@ -146,6 +198,9 @@ class AcceptanceTest:
                 f"{self.path_rmse_tolerance:g} {u} RMSE of the teacher's own path")
         if self.max_length_ratio is not None:
             text += f", length at most {self.max_length_ratio:g}x the teacher's"
+        if self.judges_poses:
+            text += (f", orientation within {self.orientation_tolerance_deg:g} degrees RMS of "
+                     f"the teacher's")
         return text
 
 
@@ -195,6 +250,13 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
     to ``margin``: an execution error of the world (the controller's tracking, in the test's
     unit) taken off both tolerances.
 
+    Poses: with ``orientation_tolerance_deg`` (a pose skill) a draw passes iff its position part
+    passes the position tolerances *and* its orientation part, the rotation vectors of the
+    tangent error about the predicted mean orientation at ``context`` (first order: their norm
+    is the geodesic angle), has an RMS angle within the orientation tolerance; neither is
+    traded against the other. Without it, a pose skill's draws are judged in the model's
+    tangent coordinates, position units and radians as one Euclidean vector.
+
     Parameters
     ----------
     skill : Skill
@@ -222,11 +284,20 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
         test, confidence, margin, n_samples, random_state)
     if not skill.demonstrations:
         raise ValueError("acceptance_threshold needs a fitted skill (at least one item)")
-    draws = _unit_path_errors(skill, skill.demonstrations[0].context if context is None
-                              else context, n_samples, random_state)
-    end = np.linalg.norm(draws[:, -1], axis=1)
-    rmse = np.sqrt(np.mean(np.sum(draws**2, axis=-1), axis=-1))
+    if test.judges_poses and getattr(skill, "space", "position") == "position":
+        raise ValueError("Expected a pose skill (space 'pose' or 'pose+gripper') for a test with "
+                         "orientation_tolerance_deg, got a position skill")
+    draws, prediction = _unit_path_errors(skill, skill.demonstrations[0].context
+                                          if context is None else context, n_samples,
+                                          random_state)
+    position = draws[:, :, :3] if test.judges_poses else draws
+    end = np.linalg.norm(position[:, -1], axis=1)
+    rmse = np.sqrt(np.mean(np.sum(position**2, axis=-1), axis=-1))
     s_star = np.minimum(tol_end / np.maximum(end, 1e-300), tol_rmse / np.maximum(rmse, 1e-300))
+    if test.judges_poses:
+        angle = _orientation_rms(prediction, draws)
+        s_star = np.minimum(s_star, np.radians(test.orientation_tolerance_deg)
+                            / np.maximum(angle, 1e-300))
     s_max = float(np.quantile(s_star, 1.0 - confidence))
     return float(skill.uncertainty_from_weight_variance(s_max**2)[0])
 
@@ -249,10 +320,11 @@ def _checked_calibration(test, confidence, margin, n_samples, random_state):
     return confidence, n_samples, random_state, tol_end, tol_rmse
 
 
-def _unit_path_errors(skill, context, n_samples: int, random_state: int) -> np.ndarray:
+def _unit_path_errors(skill, context, n_samples: int, random_state: int):
     """``n_samples`` fixed draws of the mean path's error per unit of ``s``, shape
-    (n_samples, T, D): Gaussian with covariance ``Phi B Phi^T``, or with a learned ``B`` a
-    Student-t with m - 1 degrees of freedom and the same variance."""
+    (n_samples, T, D) in the model's coordinates: Gaussian with covariance ``Phi B Phi^T``, or
+    with a learned ``B`` a Student-t with m - 1 degrees of freedom and the same variance; and
+    the prediction at ``context``."""
     p = skill.predict(np.asarray(context, dtype=float))
     if p.weight_variance <= 0.0:
         raise ValueError(f"Expected a positive posterior variance at context {context!r}, got "
@@ -270,7 +342,15 @@ def _unit_path_errors(skill, context, n_samples: int, random_state: int) -> np.n
     if dof is not None:      # B and its scale estimated from m items: a Student-t, m - 1 dof
         z = z * np.sqrt(dof / rng.chisquare(dof, int(n_samples)))[:, None] / np.sqrt(
             spread_factor(skill.n_demonstrations, "learned"))
-    return (z @ root.T).reshape(-1, T, D)
+    return (z @ root.T).reshape(-1, T, D), p
+
+
+def _orientation_rms(prediction, draws: np.ndarray) -> np.ndarray:
+    """The RMS over the steps of the rotation angle of each draw's orientation error about the
+    predicted mean orientation (radians, first order), shape (n_samples,)."""
+    inverse = np.linalg.inv(_local_jacobians(prediction.frame, prediction.tangent.mean))
+    local = np.einsum("tij,stj->sti", inverse, draws[:, :, 3:6])
+    return np.sqrt(np.mean(np.sum(local ** 2, axis=-1), axis=-1))
 
 
 def _degrees_of_freedom(skill) -> int | None:
