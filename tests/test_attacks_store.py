@@ -151,6 +151,7 @@ def test_a_damaged_store_opens_read_only_up_to_the_last_good_record(tmp_path):
     ("UPDATE checksums SET digest = zeroblob(32) WHERE seq = 6", r"event 2: its content"),
 ], ids=["row-deleted", "checksum-deleted", "row-added", "time-changed", "setting-changed",
         "goal-changed", "checksum-changed"])
+@pytest.mark.slow
 def test_edits_behind_the_store_are_reported(tmp_path, edit, message):
     path = tmp_path / "s.db"
     fill(path)
@@ -244,6 +245,7 @@ def _damage_wal(path: Path, how: str) -> None:
         os.truncate(wal, wal.stat().st_size // 3)
 
 
+@pytest.mark.slow
 def test_sigkill_then_wal_damage_loses_no_acknowledged_item(tmp_path):
     """A writer SIGKILLed four times; after each kill the WAL is kept, deleted, damaged in its
     first frame or truncated. Every acknowledged item is still there (each commit is
@@ -467,6 +469,7 @@ def test_a_store_in_a_read_only_folder_says_so(tmp_path):
         folder.rmdir()
 
 
+@pytest.mark.slow
 def test_a_full_temporary_folder_during_a_backup_names_it(tmp_path):
     """A child limited to small files (RLIMIT_FSIZE: writes beyond fail like a full disk)."""
     path = tmp_path / "s.db"

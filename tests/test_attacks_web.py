@@ -174,6 +174,7 @@ def _skill_config() -> dict:
 
 
 # ---------------------------------------------------------------------------- 1: two servers
+@pytest.mark.slow
 def test_redo_racing_an_undo_on_another_server_answers_the_item_it_redid(pair):
     """Issue 12.1: undo on B against redo on A gave 500 (RedoOut.redone = None)."""
     a, b, store = pair
@@ -199,6 +200,7 @@ def test_redo_racing_an_undo_on_another_server_answers_the_item_it_redid(pair):
     assert outcomes, "no round ran"
 
 
+@pytest.mark.slow
 def test_refining_an_item_another_server_undoes_answers_409(pair):
     """Issue 12.1: refining an item the other server just undid answered 422 "invalid value"."""
     a, b, _ = pair
@@ -219,6 +221,7 @@ def test_refining_an_item_another_server_undoes_answers_409(pair):
             assert b.client.post("/api/undo").json()["undone"] == item
 
 
+@pytest.mark.slow
 def test_adding_a_goal_another_server_adds_answers_409_naming_that_goal(pair):
     """Issue 12.1: adding a goal the other server just added answered 422, naming a goal the
     user never sent (the first edit moves the whole set into the store)."""
@@ -257,6 +260,7 @@ def _loopback_v6() -> bool:
     pytest.param("::1", None, marks=pytest.mark.skipif(not _loopback_v6(),
                                                        reason="no IPv6 loopback here")),
 ])
+@pytest.mark.slow
 def test_a_rebinding_page_can_neither_read_nor_write_the_store(tmp_path, host, token):
     """Issue 12.2: --host 127.1, 127.0.0.2 and 0.0.0.0 accepted Host: evil.example with a
     matching Origin, so a rebinding page could download and write the store."""
@@ -278,6 +282,7 @@ def test_a_rebinding_page_can_neither_read_nor_write_the_store(tmp_path, host, t
             assert len(opened) == 0
 
 
+@pytest.mark.slow
 def test_all_interfaces_need_a_token_and_warn(tmp_path):
     """Issue 12.2: --host 0.0.0.0 gave no warning and no authentication."""
     refused = run_serve("--store", str(tmp_path / "open.db"), "--host", "0.0.0.0", "--port", "0")
@@ -300,6 +305,7 @@ def test_all_interfaces_need_a_token_and_warn(tmp_path):
             assert client.get("/api/state").status_code == 200
 
 
+@pytest.mark.slow
 def test_cross_site_writes_without_origin_are_refused(shared):
     """Issue 12.2: a cross-site form POST to /api/undo without an Origin header was accepted."""
     served = shared
@@ -344,6 +350,7 @@ def test_error_bodies_are_capped_in_count_and_bytes(shared):
     assert len(body["message"]) <= MAX_MESSAGE_CHARS and "9995 more" in body["message"]
 
 
+@pytest.mark.slow
 def test_every_input_size_is_bounded(tmp_path, shared):
     """Issue 12.3: --goals had no bound (20,000 goals made GET /api/state take 37 s)."""
     refused = run_serve("--store", str(tmp_path / "many.db"), "--goals", "20000", "--port", "0")
@@ -376,6 +383,7 @@ def test_every_input_size_is_bounded(tmp_path, shared):
     assert client.post("/api/demonstrations", json=long).status_code == 422
 
 
+@pytest.mark.slow
 def test_sigterm_is_honoured_while_a_request_waits_for_the_store(tmp_path):
     """Issue 12.3/12.4: a server ignored SIGTERM for 40 s while requests were running."""
     with serve(tmp_path / "term.db") as served:
@@ -408,6 +416,7 @@ def _post_catching(client: httpx.Client, path: str, body: dict, answers: list) -
 
 
 # ---------------------------------------------------------------------------- 4: locks
+@pytest.mark.slow
 def test_a_held_write_lock_is_answered_409_with_retry_after_and_no_path(tmp_path):
     """Issue 12.4: a POST waited 10 s for another process's write lock and answered 409 with
     the store's absolute path; GETs waited ~9 s behind it."""
@@ -435,6 +444,7 @@ def test_a_held_write_lock_is_answered_409_with_retry_after_and_no_path(tmp_path
 
 
 # ---------------------------------------------------------------------------- 8: clear errors
+@pytest.mark.slow
 def test_serve_names_the_flag_and_the_tampered_goal(tmp_path):
     """Issue 12.8: ``serve --seed -1`` did not name the flag; a 3-D goal in a tampered store
     stopped serve with numpy's "inhomogeneous shape"."""
@@ -460,6 +470,7 @@ def test_serve_names_the_flag_and_the_tampered_goal(tmp_path):
     assert "Traceback" not in stopped.stderr
 
 
+@pytest.mark.slow
 def test_a_bind_failure_prints_no_serving_and_creates_no_store(tmp_path):
     """Issue 12.8: a bind failure still printed "serving ..." and left an empty store."""
     with socket.socket() as taken:
@@ -472,6 +483,7 @@ def test_a_bind_failure_prints_no_serving_and_creates_no_store(tmp_path):
 
 
 @pytest.mark.skipif(not _loopback_v6(), reason="no IPv6 loopback here")
+@pytest.mark.slow
 def test_ipv6_loopback_prints_a_url_that_works(tmp_path):
     """Issue 12.8: --host ::1 printed an invalid URL."""
     with serve(tmp_path / "six.db", host="::1") as served:
@@ -531,6 +543,7 @@ def test_create_app_refuses_values_of_the_wrong_type(tmp_path, argument, value, 
     assert not (tmp_path / "typed.db").exists()
 
 
+@pytest.mark.slow
 def test_a_store_that_is_gone_is_an_error_not_a_new_empty_store(tmp_path):
     """Issue 12.6: deleting the store while serving, then a restart silently created an empty
     store (4 items lost). Without --create a missing store is refused and nothing is made."""

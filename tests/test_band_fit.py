@@ -46,6 +46,7 @@ def path_error(skill: Skill, goals) -> float:
         g, n_samples=skill.n_steps)) ** 2)) for g in goals]))
 
 
+@pytest.mark.slow
 def test_goal_conditioned_paths_keep_their_context_and_the_fit_is_trusted():
     skill, rng = goal_skill(14)
     skill, caught = fitted(skill)
@@ -68,6 +69,7 @@ def test_goal_conditioned_paths_keep_their_context_and_the_fit_is_trusted():
     assert path_error(skill, held_out) <= 1.1 * path_error(thesis, held_out)
 
 
+@pytest.mark.slow
 def test_contexts_that_explain_nothing_are_untrusted_with_one_warning_a_user_can_act_on():
     rng = np.random.default_rng(3)
     skill = learned()
@@ -83,6 +85,7 @@ def test_contexts_that_explain_nothing_are_untrusted_with_one_warning_a_user_can
     assert not session.certain.any()
 
 
+@pytest.mark.slow
 def test_fewer_demonstrations_than_the_context_needs_are_untrusted():
     assert [minimum_evidence(d) for d in (1, 2, 3)] == [4, 6, 8]
     skill, rng = goal_skill(5)
@@ -95,6 +98,7 @@ def test_fewer_demonstrations_than_the_context_needs_are_untrusted():
     assert two.band_scale_ == 1.0 and two.untrusted_fit_
 
 
+@pytest.mark.slow
 def test_the_band_fit_does_not_change_the_skill_and_its_result_round_trips(tmp_path):
     skill, rng = goal_skill(10)
     skill, _ = fitted(skill)
@@ -120,6 +124,7 @@ def test_the_band_fit_does_not_change_the_skill_and_its_result_round_trips(tmp_p
         Skill.from_config(config)
 
 
+@pytest.mark.slow
 def test_the_held_out_band_covers_held_out_demonstrations():
     """Coverage of the predictive band of demonstrations the fit never saw, at 95 %."""
     skill, rng = goal_skill(12, seed=5)
@@ -132,6 +137,7 @@ def test_the_held_out_band_covers_held_out_demonstrations():
     assert 0.85 <= float(np.mean(inside)) <= 0.995
 
 
+@pytest.mark.slow
 def test_a_learned_band_from_few_items_gives_a_stricter_gate_than_a_gaussian(monkeypatch):
     skill, _ = goal_skill(8)
     skill, _ = fitted(skill)
@@ -143,6 +149,7 @@ def test_a_learned_band_from_few_items_gives_a_stricter_gate_than_a_gaussian(mon
     assert student < gaussian
 
 
+@pytest.mark.slow
 def test_a_fit_that_keeps_the_noise_keeps_it():
     skill, _ = goal_skill(10)
     skill.gp.set_hyperparameters(noise=0.05)

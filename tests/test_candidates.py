@@ -67,6 +67,7 @@ OPERATIONS = st.lists(
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), operations=OPERATIONS,
        prior_mean=st.sampled_from(["zero", "mean"]), chunk_size=st.sampled_from([1, 7, 2048]))
+@pytest.mark.slow
 def test_random_edits_match_fresh_and_sklearn(seed, operations, prior_mean, chunk_size):
     rng = np.random.default_rng(seed)
     gp = SharedKernelGP(kernel(), noise=NOISE, prior_mean=prior_mean)
@@ -231,6 +232,7 @@ def test_variance_reduction_is_the_summed_hypothetical_drop(rng, chunk_size):
 
 
 @pytest.mark.parametrize("chunk_size", [1, 6, 2048])
+@pytest.mark.slow
 def test_uncertainty_reduction_is_the_drop_of_the_summed_score(rng, chunk_size):
     skill = Skill(n_basis=5, n_steps=30, noise=1e-3)
     for c in rng.uniform(-1, 1, (6, 2)):

@@ -8,6 +8,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 from teachable.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +24,7 @@ def test_the_core_dependencies_are_numpy_scipy_and_scikit_learn():
     assert project["optional-dependencies"]["plots"] == ["matplotlib>=3.8"]
 
 
+@pytest.mark.slow
 def test_importing_the_library_loads_no_optional_package():
     code = ("import sys, teachable, teachable.teaching, teachable.store, teachable.io, "
             "teachable.worlds, teachable.demo\n"

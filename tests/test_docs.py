@@ -22,6 +22,8 @@ from test_readme import code_blocks, run_snippet, shell_commands
 
 from teachable.cli import build_parser
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 #: Pages whose python blocks run here (the guides owned elsewhere test their own examples).

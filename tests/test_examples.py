@@ -4,9 +4,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_learn_real_demonstrations_example(tmp_path):
     result = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "learn_real_demonstrations.py"), "--task", "h",

@@ -290,6 +290,7 @@ def test_context_phase_makes_predictions_end_at_their_goal(rng):
 
 
 # ---------------------------------------------------------------------------- the fit
+@pytest.mark.slow
 def test_fit_keeps_the_given_kernel_fits_the_rest_and_round_trips(rng, tmp_path):
     skill, contexts = learned_skill(rng, n=10, normalize=True,
                                     kernel=ConstantKernel(1.0) * RBF(np.ones(2)))

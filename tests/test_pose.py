@@ -102,6 +102,7 @@ def test_quaternion_signs_of_any_demonstration_change_no_prediction():
             assert np.abs(got.tangent_std(True) - expected.tangent_std(True)).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_orientation_band_is_about_the_mean_orientation():
     skill, _ = pose_skill(weight_covariance="learned")
     context = [0.3, -0.2]
@@ -132,6 +133,7 @@ def test_via_points_on_position_orientation_or_both():
 
 @pytest.mark.parametrize("settings", [{"normalize": True},
                                       {"weight_covariance": "learned", "normalize": True}])
+@pytest.mark.slow
 def test_learned_covariance_normalization_and_fit_on_poses(settings):
     skill, contexts = pose_skill(n=10, **settings)
     skill.fit_hyperparameters()
@@ -143,6 +145,7 @@ def test_learned_covariance_normalization_and_fit_on_poses(settings):
     assert error.max() < 3.0
 
 
+@pytest.mark.slow
 def test_save_and_load_keep_the_space_and_every_prediction(tmp_path):
     skill, _ = pose_skill(weight_covariance="learned")
     skill.fit_hyperparameters()

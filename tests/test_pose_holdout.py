@@ -50,6 +50,7 @@ def test_flipped_signs_of_real_training_demonstrations_change_no_prediction():
     assert np.degrees(geodesic_angle(a[:, 3:7], truth)).mean() < 20.0
 
 
+@pytest.mark.slow
 def test_leave_one_out_on_a_small_subset():
     names = ["teachable pose (isotropic)", "GPR, flat [position, quaternion]",
              "context-free mean", "nearest demonstration"]

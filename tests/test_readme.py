@@ -163,6 +163,7 @@ def run_command(words: list[str], where: Path, address: str | None) -> str:
     return done.stdout
 
 
+@pytest.mark.slow
 def test_a_reader_who_follows_the_readme_runs_every_block(tmp_path):
     text = README.read_text()
     blocks = [(text.count("\n", 0, m.start(2)) + 1, m.group(1), m.group(2))

@@ -51,6 +51,7 @@ def test_one_demonstration_per_bag_with_given_contexts(tmp_path, bags, capsys):
         np.testing.assert_array_equal(item.context, context)
 
 
+@pytest.mark.slow
 def test_the_final_pose_as_context_and_the_calibrated_model(tmp_path, bags, capsys):
     recordings, paths = bags
     store_path = tmp_path / "arm.db"

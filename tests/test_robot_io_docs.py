@@ -31,6 +31,7 @@ def without_ros(block: str) -> str:
     return "\n".join(line for line in commands if not line.lstrip().startswith("ros2 "))
 
 
+@pytest.mark.slow
 def test_the_session_steps_run_verbatim(tmp_path):
     for index, name in enumerate(["demo_01", "demo_02", "demo_03", "request_01"]):
         write_rosbag2(tmp_path / name, [recording(index, 90 + 15 * index)],

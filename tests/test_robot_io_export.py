@@ -124,6 +124,7 @@ def arm_store(tmp_path_factory):
     return store
 
 
+@pytest.mark.slow
 def test_the_learned_duration_follows_the_demonstrations(arm_store):
     with SkillStore.open(arm_store) as store:
         items = store.items()
@@ -276,6 +277,7 @@ def _field(typestore, kind, detail, value):
     return [_build(typestore, inner, item) for item in items]
 
 
+@pytest.mark.slow
 def test_export_ros2_goal_is_a_follow_joint_trajectory_goal(arm_store, tmp_path, capsys):
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 

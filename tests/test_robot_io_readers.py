@@ -39,6 +39,7 @@ def _bag(kind, tmp_path, recordings, **kwargs):
 
 
 @pytest.mark.parametrize("kind", ["mcap", "sqlite3", "ros1", "bare-mcap", "bare-db3"])
+@pytest.mark.slow
 def test_joint_states_every_sample_name_and_stamp(kind, tmp_path, arm):
     path = _bag(kind, tmp_path, [arm])
     (demo,) = read_rosbag(path, "/joint_states", joints=ARM_JOINTS, gripper=GRIPPER)
@@ -53,6 +54,7 @@ def test_joint_states_every_sample_name_and_stamp(kind, tmp_path, arm):
     np.testing.assert_array_equal(everything.trajectory, demo.trajectory)
 
 
+@pytest.mark.slow
 def test_joints_chosen_by_name_whatever_the_message_order(tmp_path, arm):
     order = [7, 3, 0, 6, 1, 5, 2, 4]
     path = _bag("sqlite3", tmp_path, [arm], joint_order=order)

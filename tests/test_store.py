@@ -86,6 +86,7 @@ def teach(store, rng):
 
 
 # ---------------------------------------------------------------------------- rebuild
+@pytest.mark.slow
 def test_rebuild_equals_live_skill(store, rng):
     live, raw, ids = teach(store, rng)
     assert store.item_ids == (ids["first"], ids["refined"], ids["third"], ids["fifth"])
@@ -216,6 +217,7 @@ def test_events_are_append_only(store):
 ], ids=["nan-context", "inf-trajectory", "context-size", "n-dims", "one-sample",
         "times-flat", "times-length", "source", "refinement-source", "unknown-id",
         "replaced-id", "undone-id", "bool-id", "refine-source"])
+@pytest.mark.slow
 def test_rejected_input_writes_nothing(store, call, message):
     first = store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
     second = store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
@@ -362,6 +364,7 @@ def test_two_connections_see_each_other(store):
         other.close()
 
 
+@pytest.mark.slow
 def test_threads_share_one_store(store):
     errors = []
 
@@ -397,6 +400,7 @@ def start_writer(path, *args):
     return process
 
 
+@pytest.mark.slow
 def test_sigkill_loses_no_acknowledged_item(store):
     path = store.path
     store.close()
@@ -424,6 +428,7 @@ def test_sigkill_loses_no_acknowledged_item(store):
         assert len(acknowledged) == len(set(acknowledged))
 
 
+@pytest.mark.slow
 def test_sigkill_inside_a_transaction(store):
     store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
     path = store.path
@@ -440,6 +445,7 @@ def test_sigkill_inside_a_transaction(store):
         assert reopened.record_demonstration([1.0, 1.0], smooth_trajectory([1.0, 1.0])) == 2
 
 
+@pytest.mark.slow
 def test_two_processes_write_at_once(store):
     path = store.path
     store.close()
@@ -522,6 +528,7 @@ def test_goals_are_an_append_only_set_kept_across_opens(store, rng):
     ([[1.0, 2.0], [1.0, 2.0]], "twice"),
     ([[9.0, 9.0]], "already in the goal set"),
 ])
+@pytest.mark.slow
 def test_bad_goals_are_refused_and_write_nothing(store, contexts, message):
     store.add_goals([[9.0, 9.0]])
     store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5]))
@@ -535,6 +542,7 @@ def test_bad_goals_are_refused_and_write_nothing(store, contexts, message):
 
 
 # ---------------------------------------------------------------------------- redo
+@pytest.mark.slow
 def test_redo_walks_forward_through_undos_and_the_log_replays_it(store, rng):
     contexts = [np.array([0.1, 0.2]), np.array([0.8, 0.3])]
     a = store.record_demonstration(contexts[0], smooth_trajectory(contexts[0]))
@@ -588,6 +596,7 @@ def test_a_new_record_ends_what_redo_can_bring_back(store):
 
 
 # ---------------------------------------------------------------------------- copy_to
+@pytest.mark.slow
 def test_copy_to_replays_the_whole_log_with_new_settings(store, rng, tmp_path):
     reference, _, _ = teach(store, rng)            # records, refinements, undos of every kind
     store.add_goals([[0.2, 0.3], [0.9, 0.1]])

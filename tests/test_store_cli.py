@@ -22,6 +22,7 @@ def files(tmp_path, rng):
     return demos, first, second
 
 
+@pytest.mark.slow
 def test_import_export_info(tmp_path, files, capsys):
     demos, first, second = files
     store_path = tmp_path / "s.db"
@@ -70,6 +71,7 @@ def test_import_export_info(tmp_path, files, capsys):
     assert "goals        2 (a teaching page's goal set)" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_import_real_task(tmp_path, capsys):
     store_path = tmp_path / "h.db"
     assert main(["import", "real:h", "--store", str(store_path), "--prior-mean", "mean",
@@ -80,6 +82,7 @@ def test_import_real_task(tmp_path, capsys):
         np.testing.assert_array_equal(items[0].context, items[0].trajectory[0])  # the start
 
 
+@pytest.mark.slow
 def test_import_context_choices(tmp_path, files, capsys):
     demos, first, _ = files
     assert main(["import", str(first), "--store", str(tmp_path / "e.db"), "--context", "end",
@@ -95,6 +98,7 @@ def test_import_context_choices(tmp_path, files, capsys):
     assert not (tmp_path / "f.db").exists()
 
 
+@pytest.mark.slow
 def test_import_bad_input_records_nothing(tmp_path, files, capsys):
     _, first, _ = files
     bad = tmp_path / "bad.csv"
@@ -127,6 +131,7 @@ def test_cli_store_errors(tmp_path, capsys):
     assert ".csv or .json" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_store_fit_writes_a_new_store_with_the_fitted_hyperparameters(tmp_path, rng, capsys):
     store_path, out = tmp_path / "s.db", tmp_path / "fitted.db"
     with SkillStore.create(store_path, Skill(n_basis=5, n_steps=30).get_config()) as store:
@@ -156,6 +161,7 @@ def test_store_fit_writes_a_new_store_with_the_fitted_hyperparameters(tmp_path, 
     assert "needs at least 2" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_import_of_real_data_gives_a_fitted_calibrated_skill(tmp_path, capsys):
     """``teachable import real:scoop`` with no settings, then ``export``: a fitted, normalized
     skill whose path starts at the context and ends where the demonstrations end, columns

@@ -70,6 +70,7 @@ def _store_with_one_item(path: Path) -> None:
 
 
 @pytest.mark.parametrize("headroom", [300_000, 700_000])
+@pytest.mark.slow
 def test_a_full_disk_acknowledges_exactly_what_is_stored(tmp_path, headroom):
     path = tmp_path / "full.db"
     _store_with_one_item(path)
@@ -133,6 +134,7 @@ def _kill_after_partial(source: Path, out: Path, delay: float) -> None:
     process.wait(60)
 
 
+@pytest.mark.slow
 def test_a_killed_store_fit_leaves_no_store_or_the_complete_copy(tmp_path):
     source = tmp_path / "taught.db"
     events = _store_of(source, 100)
@@ -156,6 +158,7 @@ def test_a_killed_store_fit_leaves_no_store_or_the_complete_copy(tmp_path):
     assert all(name.startswith(".fitted-") for name in leftovers), leftovers
 
 
+@pytest.mark.slow
 def test_an_import_onto_a_full_disk_records_nothing(tmp_path):
     from teachable.io import RawDemonstration, save_demonstrations_npz
 
@@ -180,6 +183,7 @@ def test_an_import_onto_a_full_disk_records_nothing(tmp_path):
         assert len(store.history()) == 1
 
 
+@pytest.mark.slow
 def test_a_killed_import_into_a_new_store_leaves_no_store(tmp_path):
     from teachable.io import RawDemonstration, save_demonstrations_npz
 

@@ -238,6 +238,7 @@ def folders():
     ("import one.csv --store locked/new.db", "locked cannot be searched"),
     ("store-fit --store s.db --out read-only/fitted.db", "read-only is not writable"),
 ])
+@pytest.mark.slow
 def test_what_a_user_may_not_reach_is_one_error_line(folders, arguments, words):
     before = sorted(p.name for p in folders.iterdir())
     status, err = _cli_as_unprivileged_user(arguments.split(), folders)

@@ -109,6 +109,7 @@ def test_every_exported_answer_agrees_with_the_session_on_a_collapsed_fit():
     assert Gate(UNC_MAX).judge(unc).certain.all() and Gate(UNC_MAX).judge(unc).mastered
 
 
+@pytest.mark.slow
 def test_a_fit_inside_its_bounds_is_trusted_and_a_new_fit_clears_the_mark():
     rng = np.random.default_rng(1)
     teacher = DrawingTeacher(random_state=1)
@@ -159,6 +160,7 @@ def test_which_bounds_shrink_or_untie_the_band(hit, untrusted):
         assert reasons[0].startswith(f"{hit[0]} = ") and hit[1] in reasons[0]
 
 
+@pytest.mark.slow
 def test_the_page_certifies_nothing_on_a_stored_collapsed_fit(tmp_path):
     """A store keeps the fit's mark with its settings: the page says why no goal is certain."""
     from teachable.store import SkillStore
@@ -179,6 +181,7 @@ def test_the_page_certifies_nothing_on_a_stored_collapsed_fit(tmp_path):
         assert "not trusted" in answer["message"] and "k1__constant_value" in answer["message"]
 
 
+@pytest.mark.slow
 def test_store_fit_says_when_the_gate_will_not_trust_the_fit(tmp_path, capsys):
     """`teachable store-fit` on drawings whose goals are unrelated to their contexts: the fitted
     store keeps the mark, and the command says what it means for the gate."""

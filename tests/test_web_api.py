@@ -166,6 +166,7 @@ GOOD = {"context": [6.1, 5.35], "trajectory": [[5.0, 0.0], [5.5, 3.0], [6.1, 5.3
     ("{}", "context"),
     ('{"context": [6.1, 5.35], "trajectory": [[5, 0], [6, 1' + "9" * 5000 + "]]}", "body"),
 ])
+@pytest.mark.slow
 def test_demonstration_rejects_malformed_json(client, store_path, raw, field):
     response = client.post("/api/demonstrations", content=raw,
                            headers={"content-type": "application/json"})
@@ -192,6 +193,7 @@ def test_demonstration_rejects_malformed_json(client, store_path, raw, field):
     ({"times": "0 1 2"}, "times", "valid list"),
     ({"source": "human"}, "source", "Extra inputs"),
 ])
+@pytest.mark.slow
 def test_demonstration_rejects_bad_fields(client, store_path, change, field, words):
     response = client.post("/api/demonstrations", json={**GOOD, **change})
     assert response.status_code == 422, response.text
@@ -400,6 +402,7 @@ def test_explore_on_an_empty_store_asks_for_a_demonstration(client, store_path):
     ({"steps": 2, "strategy": "best"}, "strategy"),
     ([3], "body"),
 ])
+@pytest.mark.slow
 def test_explore_rejects_bad_bodies(client, body, field):
     response = client.post("/api/explore", json=body)
     assert response.status_code == 422 and response.json()["message"].startswith(field)
@@ -458,6 +461,7 @@ def test_download_is_a_consistent_copy_and_nothing_is_written_beside_the_store(
 
 
 # ---------------------------------------------------------------------------- goals
+@pytest.mark.slow
 def test_goals_can_be_added_and_removed(client):
     assert client.post("/api/goals", json={"context": [2.0, 9.5]}).status_code == 201
     goals = goals_of(client)
@@ -482,6 +486,7 @@ def test_goals_can_be_added_and_removed(client):
     assert client.post("/api/explore", json={"steps": 2}).json()["stopped"] == "there are no goals"
 
 
+@pytest.mark.slow
 def test_edited_goals_live_in_the_store_and_survive_a_restart(store_path):
     with open_client(store_path) as first:
         defaults = goals_of(first)
@@ -603,6 +608,7 @@ def test_serve_refuses_a_file_that_is_not_a_store(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------- fuzz
+@pytest.mark.slow
 def test_fuzz_the_whole_api_from_its_openapi_schema_finds_no_5xx(store_path):
     """Schemathesis draws valid and invalid requests for every operation of the OpenAPI schema
     (up to 12 per operation, about 100 in all) against a store that already holds a few items."""

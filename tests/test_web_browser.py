@@ -151,6 +151,7 @@ def open_page(browser, url: str, width: int, height: int):
 
 
 # ---------------------------------------------------------------------------- the test
+@pytest.mark.slow
 def test_teach_in_a_real_browser(server, browser, tmp_path):
     url, store_path = server
     context, page, errors = open_page(browser, url, 1280, 1000)
@@ -318,6 +319,7 @@ def active_ids(page, source: str) -> list[int]:
         f".filter((i) => i.source === '{source}').map((i) => i.id))"))
 
 
+@pytest.mark.slow
 def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     url, _ = server
     state = httpx.get(f"{url}/api/state").json()
@@ -429,6 +431,7 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
     context.close()
 
 
+@pytest.mark.slow
 def test_the_page_says_why_nothing_is_certain_on_a_collapsed_fit(tmp_path, browser):
     """A store whose model's fit collapsed (Skill.untrusted_fit_): every goal's unc is below
     the trigger, yet the page marks none certain and says why."""

@@ -65,6 +65,7 @@ def _headers(head: bytes) -> dict:
 
 
 # ---------------------------------------------------------------------------- shapes
+@pytest.mark.slow
 def test_an_import_of_other_shapes_into_a_served_store_is_named_on_every_route(tmp_path):
     store = tmp_path / "page.db"
     rng = np.random.default_rng(0)
@@ -110,6 +111,7 @@ def page(tmp_path_factory):
     {"Sec-Fetch-Site": "same-site", "Sec-Fetch-Mode": "no-cors", "Sec-Fetch-Dest": "script"},
     {"Sec-Fetch-Site": "same-origin", "Sec-Fetch-Mode": "no-cors", "Sec-Fetch-Dest": "image"},
 ])
+@pytest.mark.slow
 def test_requests_a_browser_marks_cross_site_are_refused_before_any_work(page, marks):
     client = page.connect(script=False, headers=marks)
     for path in COSTLY:
@@ -161,6 +163,7 @@ def _limit_open_files(count: int):
     return limit
 
 
+@pytest.mark.slow
 def test_slow_header_sockets_neither_hold_the_page_nor_stay_open(tmp_path):
     """140 sockets sending a partial request and a header line every 2 s, against a server
     allowed 128 open files: the teacher's GET /api/state is answered, and every slow socket is
@@ -216,6 +219,7 @@ def test_slow_header_sockets_neither_hold_the_page_nor_stay_open(tmp_path):
         stop_process(process)
 
 
+@pytest.mark.slow
 def test_a_body_that_trickles_is_answered_408_in_json(page):
     """A POST that declares 1000 bytes and sends 10: answered 408 within BODY_TIMEOUT (plus
     slack), not held open."""
@@ -250,6 +254,7 @@ TOKEN = "correct-horse-battery"
     'quoted="x;y',
     "ünïcode=wert",
 ])
+@pytest.mark.slow
 def test_the_token_cookie_is_found_among_any_other_cookies(tmp_path, others):
     with serve(tmp_path / "cookies.db", "--token", TOKEN) as served:
         for header in (f"{others}; teachable-token={TOKEN}",
@@ -262,6 +267,7 @@ def test_the_token_cookie_is_found_among_any_other_cookies(tmp_path, others):
         assert wrong.get("/api/state").status_code == 401
 
 
+@pytest.mark.slow
 def test_a_non_ascii_token_works_from_the_printed_login_link(tmp_path):
     token = "pässwörd-123"
     with serve(tmp_path / "umlaut.db", "--token", token) as served:
@@ -350,6 +356,7 @@ def _serve_as_user(store: Path) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(process.args, process.returncode, line + stdout, stderr)
 
 
+@pytest.mark.slow
 def test_serve_refuses_a_store_file_the_user_cannot_write(open_folder):
     from teachable.store import SkillStore
     from teachable.web.defaults import default_skill_config
@@ -368,6 +375,7 @@ def test_serve_refuses_a_store_file_the_user_cannot_write(open_folder):
     assert store.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_serve_on_a_store_in_a_folder_the_user_cannot_search_is_one_error_line(open_folder):
     from teachable.store import SkillStore
     from teachable.web.defaults import default_skill_config
