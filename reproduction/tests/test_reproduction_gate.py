@@ -4,7 +4,7 @@ named places where a simulated teacher moves the arm along its *own* path (the n
 reference, the average of its own demonstrations that the arm's floor is measured on), which is
 not a prediction; and no experiment orders anything against ``unc_max`` itself (it asks the
 gate). The walks over the source (ast) are the library's own checks,
-tests/test_gate_is_the_only_road.py, read from the clone."""
+tests/teaching/test_gate_is_the_only_road.py, read from the clone."""
 
 import importlib.util
 from pathlib import Path
@@ -12,7 +12,8 @@ from pathlib import Path
 import teachable_reproduction
 
 PACKAGE = Path(teachable_reproduction.__file__).parent
-LIBRARY_CHECK = Path(__file__).resolve().parents[2] / "tests" / "test_gate_is_the_only_road.py"
+LIBRARY_CHECK = (Path(__file__).resolve().parents[2] / "tests" / "teaching"
+                 / "test_gate_is_the_only_road.py")
 #: (module, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {
     ("teachable_reproduction.arm_joint_space", "_ideal_teacher_runs"),

@@ -25,7 +25,7 @@ from teachable.gp.candidates import CandidateSet
 from teachable.gp.kernels import kernel_to_dict
 from teachable.gp.regressor import SharedKernelGP
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))        # tests/: conftest
 from conftest import smooth_trajectory  # noqa: E402
 
 ATOL = 1e-8

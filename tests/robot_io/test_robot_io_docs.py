@@ -18,7 +18,7 @@ from teachable import Skill
 from teachable.store import SkillStore
 from teachable.teaching.gate import Gate
 
-GUIDE = Path(__file__).resolve().parents[1] / "docs" / "robots.md"
+GUIDE = Path(__file__).resolve().parents[2] / "docs" / "robots.md"
 
 
 def blocks(language: str) -> list[str]:

@@ -1,6 +1,6 @@
-"""Helper process for tests/test_store.py: writes to a skill store and acknowledges each item.
+"""Helper process for tests/store/test_store.py: writes to a skill store and acknowledges each item.
 
-    python tests/store_writer.py PATH --tag 0 [--count N] [--wait] [--hold]
+    python tests/store/store_writer.py PATH --tag 0 [--count N] [--wait] [--hold]
 
 Prints ``ready`` once the store is open; with ``--wait`` then waits for a line on stdin (so that
 two writers start together). Each recorded item's id is printed *after* ``record_demonstration``

@@ -188,7 +188,7 @@ def test_verify_from_the_command_line(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- old stores
 def test_a_format_1_store_opens_replays_the_same_skill_and_is_chained(tmp_path):
-    """tests/data/store_v1.db was written by teachable at commit 41d5891 (format 1);
+    """tests/store/data/store_v1.db was written by teachable at commit 41d5891 (format 1);
     store_v1_expected.npz holds that teachable's predictions from it."""
     path = tmp_path / "old.db"
     path.write_bytes((DATA / "store_v1.db").read_bytes())

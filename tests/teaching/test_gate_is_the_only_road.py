@@ -13,7 +13,7 @@ from pathlib import Path
 import teachable
 
 PACKAGE = Path(teachable.__file__).parent
-EXAMPLES = Path(__file__).parents[1] / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 GATE = "teachable.teaching.gate"
 #: (module prefix, function qualname): teachers moving the arm along their own paths.
 TEACHERS_OWN_PATHS = {

@@ -27,7 +27,7 @@ from teachable.web.defaults import UNC_MAX
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # The README's screenshot is rewritten only on request (TEACHABLE_UPDATE_SCREENSHOT=1), so that
 # running the suite does not modify a tracked file; otherwise it goes to pytest's temp folder.
 README_SCREENSHOT = ROOT / "docs" / "images" / "teach-page.png"

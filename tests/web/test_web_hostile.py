@@ -308,7 +308,7 @@ def _unprivileged():
     this runs as root, so that file permissions apply; as any other user, the user itself."""
     if os.geteuid() != 0:
         return None, sys.executable, {}
-    src = Path(__file__).resolve().parents[1] / "src"
+    src = Path(__file__).resolve().parents[2] / "src"
     import numpy
     site = Path(numpy.__file__).resolve().parents[1]
     env = {"PYTHONPATH": f"{src}{os.pathsep}{site}", "HOME": tempfile.gettempdir()}
