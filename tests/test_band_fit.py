@@ -159,6 +159,7 @@ def test_a_fit_that_keeps_the_noise_keeps_it():
     assert skill.noise_ == 0.05
 
 
+@pytest.mark.slow
 def test_the_context_use_ratio_is_the_held_out_error_of_the_chosen_band_recomputed():
     """Recomputed fold by fold from scratch (a copy without the item, the chosen kernel,
     sigma_s^2 and kappa; through the goal with context_phase, whose gain depends on kappa):

@@ -32,6 +32,7 @@ def held_out_error(store_path, goals) -> float:
             for g in goals]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("m", [6, 10])
 def test_the_default_model_generalizes_at_least_as_well_as_the_thesis_model(tmp_path, m,
                                                                              capsys):

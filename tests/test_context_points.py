@@ -73,6 +73,7 @@ def test_many_contexts_use_one_joint_gain_equal_to_single_predictions(rng):
     np.testing.assert_allclose(session.predicted_means(), single, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_the_fit_holds_out_through_both_points_and_round_trips(rng, tmp_path):
     through, _ = skills(rng, n=12, normalize=True,
                         kernel=ConstantKernel(1.0) * RBF(np.ones(4)))

@@ -70,6 +70,7 @@ def test_a_pose_test_refuses_what_is_not_a_pose():
         acceptance_threshold(position_skill, test)
 
 
+@pytest.mark.slow
 def test_the_threshold_follows_both_tolerances(pouring_skill):
     def threshold(position, degrees):
         return acceptance_threshold(pouring_skill, AcceptanceTest(
@@ -82,6 +83,7 @@ def test_the_threshold_follows_both_tolerances(pouring_skill):
     assert both <= min(threshold(0.01, 180.0), threshold(LOOSE, 4.0)) * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_at_the_threshold_the_model_passes_its_orientation_test_with_the_confidence(
         pouring_skill):
     """Choose the orientation tolerance whose threshold is this context's uncertainty; then

@@ -144,6 +144,7 @@ def pose_store(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 def test_import_of_a_pose_csv_makes_a_pose_store_blind_to_quaternion_signs(pose_store):
     info = teachable("store-info", "--store", pose_store / "s.db").stdout
     assert "trajectory dims 7 (pose)" in info
@@ -158,6 +159,7 @@ def test_import_of_a_pose_csv_makes_a_pose_store_blind_to_quaternion_signs(pose_
         assert same_up_to_sign(direct.predict(context).mean, skill.predict(context).mean) < 1e-6
 
 
+@pytest.mark.slow
 def test_export_then_import_is_the_same_pose_path(pose_store):
     context = scoop()[1].context + [2.0, 1.0, -1.0]
     out = pose_store / "plan.csv"
@@ -179,6 +181,7 @@ def test_export_then_import_is_the_same_pose_path(pose_store):
         assert same_up_to_sign(on_phase, mean) < 1e-9
 
 
+@pytest.mark.slow
 def test_the_command_refuses_a_bad_quaternion_and_records_nothing(tmp_path):
     demos = scoop(n=3)
     bad = demos[2].trajectory.copy()
@@ -193,6 +196,7 @@ def test_the_command_refuses_a_bad_quaternion_and_records_nothing(tmp_path):
     assert "norm 1.2" in result.stderr and not (tmp_path / "s.db").exists()
 
 
+@pytest.mark.slow
 def test_pose_and_gripper_columns_make_a_pose_gripper_store(tmp_path):
     demos = []
     for d in scoop(n=4):

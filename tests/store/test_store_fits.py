@@ -28,6 +28,9 @@ from teachable.teaching.learn_rules import ExploredNoise
 from teachable.teaching.recorders import StoreRecorder
 from teachable.worlds import DrawingTeacher, DrawingWorkspace, DrawingWorld
 
+#: Real SQLite stores, real teachable subprocesses and kills: the slow tier.
+pytestmark = pytest.mark.slow
+
 DATA = Path(__file__).with_name("data")
 WRITER = Path(__file__).with_name("store_writer.py")
 GRID = np.array([[x, y] for x in np.linspace(0.0, 1.0, 7) for y in np.linspace(0.0, 1.0, 7)])
