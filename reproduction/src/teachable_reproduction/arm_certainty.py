@@ -1,4 +1,4 @@
-"""Issue 13 on the arm: the report section and the figures of false certainty and the
+"""False certainty on the arm: the report section and the figures of false certainty and the
 trade-off of ``arm-exploration`` (numbers from ``summary["strategies"]``)."""
 
 from __future__ import annotations

@@ -387,7 +387,7 @@ def summarize(runs: list[dict], config: dict) -> dict:
 
 
 def _certainty_finals(per_seed: list[dict]) -> dict:
-    """Issue 13's final numbers of one strategy: false certainty (mean over seeds, and pooled
+    """The final numbers of one strategy: false certainty (mean over seeds, and pooled
     over all certain goals), human items (demonstrations + refinements), the path RMSE over
     the certain goals, and how far its mean curve rose above iteration 1."""
     failed = sum(s["false_certain"][-1] for s in per_seed)

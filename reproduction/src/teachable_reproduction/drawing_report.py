@@ -287,7 +287,7 @@ def report_grid_exploration(summary: dict, config: dict) -> str:
 
 
 def certainty_section(summary: dict, config: dict, rmse_key: str | None) -> list[str]:
-    """Issue 13: the false certainty of every strategy at the end (and, with ``rmse_key``, the
+    """The false certainty of every strategy at the end (and, with ``rmse_key``, the
     trade-off against human effort and which strategies dominate)."""
     s = summary["strategies"]
     lines = ["### False certainty (beyond the thesis)", "",

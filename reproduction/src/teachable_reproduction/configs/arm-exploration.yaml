@@ -40,7 +40,7 @@ quick:
              "through-goal, fitted kernel, sigma_s^2 5e-4": null,
              "active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 2": null,
              "active-request, through-goal, fitted kernel, sigma_s^2 5e-4, averaged 4": null}
-# Issue 13: false certainty and self-exploration that keeps quality. Every strategy's false
+# False certainty and self-exploration that keeps quality. Every strategy's false
 # certainty is measured on an evenly spaced 4 x 4 sub-grid of the cells (corners included) at
 # iteration 1, every `every` iterations and at the end, executing each certain cell in a second
 # arm and judging it by teaching/acceptance.py's ARM_ACCEPTANCE (fixed, from the issue).

@@ -13,7 +13,7 @@ teacher: {imperfection: 0.01}
 world: {tracking_noise: 0.02, lag: 0.1}
 workspace: {start: [5.0, 0.0], goal_low: [1.0, 4.0], goal_high: [9.0, 9.0]}
 snapshot_seed: 0
-# Issue 13: the false certainty of every strategy (teaching/acceptance.py, SHEET_ACCEPTANCE, on
+# The false certainty of every strategy (teaching/acceptance.py, SHEET_ACCEPTANCE, on
 # the commanded paths of the certain goals) and variants of Alg. 3 with the thesis' rule kept
 # (teaching/learn_rules.py; own-variance: an explored item's noise is sigma_s^2 plus the model's
 # own s^2 at it; RefineWorst in teaching/exploration.py). Tolerances: the acceptance
