@@ -13,6 +13,7 @@ import pytest
 import teachable
 import teachable.gp
 import teachable.robot_io
+import teachable.teaching
 
 #: Packages no start-up may import (each costs from 0.1 s to 2 s).
 HEAVY = ("sklearn", "matplotlib", "pybullet", "pyarrow", "h5py", "rosbags", "yaml", "joblib")
@@ -39,12 +40,20 @@ def test_importing_teachable_and_its_packages_imports_no_heavy_module():
     assert "teachable.skill" not in modules and "scipy.stats" not in modules
 
 
+def test_a_world_and_its_teacher_need_no_skill():
+    modules = _modules_after("from teachable.worlds import DrawingTeacher, DrawingWorld\n"
+                             "from teachable.teaching import Bounds, TimedDemonstration\n"
+                             "DrawingWorld().execute(DrawingTeacher().demonstrate([5.0, 5.0]))")
+    assert _heavy(modules) == [] and "teachable.skill" not in modules
+
+
 def test_a_public_name_imports_what_it_needs_when_used():
     modules = _modules_after("from teachable import Skill\nSkill()")
     assert "sklearn" in modules and "teachable.skill" in modules
 
 
-@pytest.mark.parametrize("package", [teachable, teachable.gp, teachable.robot_io])
+@pytest.mark.parametrize("package", [teachable, teachable.gp, teachable.robot_io,
+                                     teachable.teaching])
 def test_every_public_name_is_still_there(package):
     for name in package.__all__:
         assert getattr(package, name) is not None and name in dir(package)

@@ -97,8 +97,8 @@ def test_a_timed_correction_stands_in_for_the_item_it_replaced():
         session.demonstrate(goal, teacher.demonstrate(goal))
     target = session.items[1].context
     steps = refine(session, teacher, target, max_refinements=1)
-    assert steps[0].corrected and steps[0].replaced == 1 and session.items[-1].source == "refinement"
-    assert session.items[-1].replaced == 1
+    assert steps[0].corrected and steps[0].replaced == 1
+    assert session.items[-1].source == "refinement" and session.items[-1].replaced == 1
     model = DurationModel.from_session(session)
     assert model.n_demonstrations == 4                   # the corrected item counts once
     spans = sorted(float(np.ptp(item.times)) for item in session.items)

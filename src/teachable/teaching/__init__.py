@@ -38,25 +38,32 @@ Calibrating the gate: :class:`AcceptanceTest` (what a human would accept),
 (``unc_max`` below which a prediction averages k demonstrations) and :func:`false_certainty`.
 """
 
-from .acceptance import (
-    AcceptanceTest,
-    acceptance_threshold,
-    averaging_threshold,
-    false_certainty,
-)
-from .choosers import CandidateChooser, SessionView
-from .exploration import EXPLORATION_RULES, ExplorationRule, RefineWorst, self_explore
-from .gate import Gate, GatedExecution, UncertainExecutionError, Verdict
-from .learn_rules import LEARN_RULES, LearnRule, make_learn_rule
-from .observers import Evaluate, SessionObserver
-from .protocols import Execution, Teacher, TimedDemonstration, World
-from .recorders import StoreRecorder
-from .records import IterationRecord, SessionItem
-from .refinement import RefinementStep, refine
-from .requests import REQUEST_STRATEGIES, RequestStrategy, active_request
-from .safe_execution import SafeExecutionResult, SafeExecutor
-from .session import TeachingSession
-from .workspace import Bounds, OutsideWorkspaceError
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_attributes
+
+if TYPE_CHECKING:   # the names as type checkers and the API reference see them
+    from .acceptance import (
+        AcceptanceTest,
+        acceptance_threshold,
+        averaging_threshold,
+        false_certainty,
+    )
+    from .choosers import CandidateChooser, SessionView
+    from .exploration import EXPLORATION_RULES, ExplorationRule, RefineWorst, self_explore
+    from .gate import Gate, GatedExecution, UncertainExecutionError, Verdict
+    from .learn_rules import LEARN_RULES, LearnRule, make_learn_rule
+    from .observers import Evaluate, SessionObserver
+    from .protocols import Execution, Teacher, TimedDemonstration, World
+    from .recorders import StoreRecorder
+    from .records import IterationRecord, SessionItem
+    from .refinement import RefinementStep, refine
+    from .requests import REQUEST_STRATEGIES, RequestStrategy, active_request
+    from .safe_execution import SafeExecutionResult, SafeExecutor
+    from .session import TeachingSession
+    from .workspace import Bounds, OutsideWorkspaceError
 
 __all__ = [
     "TeachingSession", "Gate", "Verdict", "GatedExecution", "UncertainExecutionError",
@@ -70,3 +77,23 @@ __all__ = [
     "SessionObserver", "Evaluate", "IterationRecord", "SessionItem", "StoreRecorder",
     "AcceptanceTest", "acceptance_threshold", "averaging_threshold", "false_certainty",
 ]
+
+#: Where each name lives (imported when first used: the protocols, the workspace and the gate's
+#: types need no skill, and so no scikit-learn).
+_LAZY = {"AcceptanceTest": "acceptance", "acceptance_threshold": "acceptance",
+         "averaging_threshold": "acceptance", "false_certainty": "acceptance",
+         "CandidateChooser": "choosers", "SessionView": "choosers",
+         "EXPLORATION_RULES": "exploration", "ExplorationRule": "exploration",
+         "RefineWorst": "exploration", "self_explore": "exploration", "Gate": "gate",
+         "GatedExecution": "gate", "UncertainExecutionError": "gate", "Verdict": "gate",
+         "LEARN_RULES": "learn_rules", "LearnRule": "learn_rules",
+         "make_learn_rule": "learn_rules", "Evaluate": "observers",
+         "SessionObserver": "observers", "Execution": "protocols", "Teacher": "protocols",
+         "TimedDemonstration": "protocols", "World": "protocols", "StoreRecorder": "recorders",
+         "IterationRecord": "records", "SessionItem": "records", "RefinementStep": "refinement",
+         "refine": "refinement", "REQUEST_STRATEGIES": "requests", "RequestStrategy": "requests",
+         "active_request": "requests", "SafeExecutionResult": "safe_execution",
+         "SafeExecutor": "safe_execution", "TeachingSession": "session", "Bounds": "workspace",
+         "OutsideWorkspaceError": "workspace"}
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())
