@@ -1,16 +1,15 @@
-"""``teachable import``, ``teachable export``, ``teachable store-info`` and ``teachable store-fit``:
-the skill store from the command line.
+"""``teachable import``, ``teachable export``, ``teachable store-info`` and ``teachable store-fit``
+(:mod:`teachable.store_fit_cli`): the skill store from the command line.
 
     teachable import demos.csv more.npz --store reach.db       # creates reach.db if missing
     teachable import real:scoop --store scoop.db                # fitted, calibrated model
     teachable export --store reach.db --context 0.5 0.2 --out plan.json --duration 4
     teachable store-info --store reach.db
-    teachable store-fit --store reach.db --out reach-fitted.db    # hyperparameters, a new store
+    teachable store-fit --store reach.db --in-place               # a fit, recorded in the log
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import sys
 import warnings
@@ -19,11 +18,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._cli_reporting import print_warnings, store_errors
 from ._progress import tqdm
 from .robot_io import cli as robot_cli
+from .store_fit_cli import add_fit_command
 
-# The skill, the store, the readers and scikit-learn are imported by the commands that use
-# them, so that registering the commands (``teachable --help``) imports none of them.
 if TYPE_CHECKING:
     from .io import RawDemonstration
     from .skill import Skill
@@ -45,25 +44,6 @@ _SETTINGS = {
 MODELS = ("calibrated", "thesis")
 
 
-def _store_errors(command):
-    """Report a StoreError as one line on stderr and exit status 1, like the CLI's ValueErrors."""
-    @functools.wraps(command)
-    def wrapper(args) -> int:
-        from .store import StoreError
-
-        try:
-            return command(args)
-        except StoreError as error:
-            print(f"teachable {args.command}: error: {error}", file=sys.stderr)
-            return 1
-        except OSError as error:        # e.g. a file given that cannot be read
-            where = f" {error.filename}" if error.filename else ""
-            print(f"teachable {args.command}: error: cannot use{where}: "
-                  f"{error.strerror or error}", file=sys.stderr)
-            return 1
-    return wrapper
-
-
 def _real_task(name: str) -> list[RawDemonstration]:
     """The demonstrations of the vendored real task ``name`` (``real:scoop``)."""
     from .io import load_real_task
@@ -78,14 +58,14 @@ SOURCE_READERS = {"real:": _real_task}
 def _load(source: str, args=None) -> list[RawDemonstration]:
     """The demonstrations of one FILE argument: a robot recording (a ROS bag, a LeRobot
     dataset, a robomimic file), a prefixed source or a file."""
+    from .io import load_demonstrations
+
     robot = None if args is None else robot_cli.load_source(source, args)
     if robot is not None:
         return robot
     for prefix, read in SOURCE_READERS.items():
         if source.startswith(prefix):
             return read(source[len(prefix):])
-    from .io import load_demonstrations
-
     return load_demonstrations(source)
 
 
@@ -107,6 +87,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
     from .gp.kernels import squared_exponential
+    from .pose_io import space_of_columns
     from .skill import Skill
 
     given = {name: getattr(args, name) for name in _SETTINGS if getattr(args, name) is not None}
@@ -121,6 +102,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
     names = {demo.dim_names for _, demo, _ in items}
     dim_names = names.pop() if len(names) == 1 else None
+    given["space"] = space_of_columns(dim_names) or "position"    # px..qz: a pose skill
     if args.model == "thesis":
         return Skill(kernel=squared_exponential(signal, length), dim_names=dim_names,
                      **given).get_config()
@@ -188,28 +170,13 @@ def _fit_new_store(skill: Skill, args) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
-    _print_warnings(caught, args.command, skill)
+    print_warnings(caught, args.command, skill)
     print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
           f"{skill.noise_:.3g}")
     return skill.get_config()
 
 
-def _print_warnings(caught, command: str, skill: Skill) -> None:
-    from .hyperparameters import HyperparameterBoundWarning
-
-    said = False
-    for warning in caught:
-        if issubclass(warning.category, HyperparameterBoundWarning):
-            print(f"teachable {command}: warning: {warning.message}", file=sys.stderr)
-            said = said or "safety gate" in str(warning.message)
-    if skill.untrusted_fit_ and not said:
-        print(f"teachable {command}: warning: the safety gate will not trust this fit "
-              f"({'; '.join(skill.untrusted_fit_)}): nothing runs at full speed and no goal is "
-              f"certain until a fit ends inside its bounds (fit again with more "
-              f"demonstrations, or fix those hyperparameters)", file=sys.stderr)
-
-
-@_store_errors
+@store_errors
 def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
@@ -282,15 +249,15 @@ def _record(store: SkillStore, items: list, args) -> list[int]:
         source=args.source)
 
 
-@_store_errors
+@store_errors
 def run_export(args) -> int:
-    timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
-    if timed is not None:
-        return timed
     from .io import export_prediction_csv, export_prediction_json
     from .store import SkillStore
     from .store._database import unreachable
 
+    timed = robot_cli.run_export(args)      # --format ros2-bag | ros2-goal
+    if timed is not None:
+        return timed
     out = Path(args.out)
     writers = {".csv": export_prediction_csv, ".json": export_prediction_json}
     if out.suffix.lower() not in writers:
@@ -314,7 +281,7 @@ def run_export(args) -> int:
     return 0
 
 
-@_store_errors
+@store_errors
 def run_info(args) -> int:
     from .store import SkillStore
 
@@ -324,9 +291,7 @@ def run_info(args) -> int:
         records = [event for event in history if event.kind == "record"]
         active = set(store.item_ids)
         meta = store.meta
-        migrated = (f", chained since {meta['format_2_since']}" if "format_2_since" in meta
-                    else "")
-        print(f"store        {store.path} (format {meta['format_version']}{migrated}, created "
+        print(f"store        {store.path} ({_format_line(meta)}, created "
               f"{meta['created']} by {meta['created_by']}, integrity "
               f"{store.integrity_check()})")
         print(f"checksums    {_checksums_line(store.verification)}")
@@ -335,14 +300,18 @@ def run_info(args) -> int:
               f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
               f"weight_covariance={config.get('weight_covariance', 'isotropic')} "
               f"normalize={config.get('normalize', False)}")
+        fits = [event.id for event in history if event.kind == "fit"]
         print(f"kernel       {store.skill.kernel_}" + (
-            f" (fitted; noise_ {store.skill.noise_:.3g})" if "fitted" in config
+            f" (fitted; noise_ {store.skill.noise_:.3g}"
+            + (f"; by event {fits[-1]})" if fits else ")") if store.skill.fitted_
             else " (as given, never fitted)"))
-        print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}")
+        print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}"
+              + (f" ({config['space']})" if "space" in config else ""))
         print(f"items        {len(active)} active of {len(records)} recorded; "
               + ", ".join(f"{source} {sum(1 for e in records if e.source == source)}"
                           for source in ("human", "refinement", "exploration")))
-        print(f"events       {len(history)} ({len(history) - len(records)} undo); next undo: "
+        print(f"events       {len(history)} ({len(history) - len(records) - len(fits)} undo, "
+              f"{len(fits)} fit); next undo: "
               f"{_item_or_none(store.undoable)}, next redo: {_item_or_none(store.redoable)}")
         goals = store.goals()
         print(f"goals        {len(goals)} (a teaching page's goal set)" if store.goals_written
@@ -360,6 +329,16 @@ def run_info(args) -> int:
     return 1 if damage else 0
 
 
+def _format_line(meta: dict) -> str:
+    """The store's format, and since when, if it was migrated to it."""
+    since = [(version, meta[f"format_{version}_since"]) for version in (3, 2)
+             if f"format_{version}_since" in meta]
+    if not since:
+        return f"format {meta['format_version']}"
+    return (f"format {since[0][0]}, migrated from format {meta['format_version']} on "
+            f"{since[0][1]}")
+
+
 def _checksums_line(report) -> str:
     if not report.chained:
         return "none (a format-1 store: it gets them when it is next opened for writing)"
@@ -374,49 +353,12 @@ def _item_or_none(item_id: int | None) -> str:
     return "none" if item_id is None else f"item {item_id}"
 
 
-@_store_errors
-def run_fit(args) -> int:
-    """Fit the kernel hyperparameters (and the noise) to a store's active items and write the
-    whole log into a new store with them."""
-    from .hyperparameters import HyperparameterBoundWarning
-    from .store import SkillStore, StoreError
-
-    out = Path(args.out)
-    if out.exists():
-        same = out.resolve() == Path(args.store).resolve()
-        raise StoreError(f"--out {out} is the store to fit itself: choose a new file (the fitted "
-                         f"store is a copy; {args.store} is left as it is)" if same else
-                         f"--out {out} already exists: choose a new file (a store is never "
-                         f"overwritten)")
-    with SkillStore.open(args.store) as store:
-        skill = store.build_skill()
-        if len(skill) < 2:
-            raise StoreError(f"{args.store} has {len(skill)} active item(s): fitting "
-                             f"hyperparameters needs at least 2")
-        before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel_,
-                                               skill.noise_)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", HyperparameterBoundWarning)
-            skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
-                                      random_state=args.seed)
-        after = skill.log_marginal_likelihood()
-        config = skill.get_config()
-        with store.copy_to(args.out, config) as fitted:
-            n_events = len(fitted.history())
-    print(f"log marginal likelihood {before:.6g} -> {after:.6g} over {len(skill)} active items")
-    print(f"kernel {kernel_before} -> {skill.kernel_}")
-    print(f"noise  {noise_before:.6g} -> {skill.noise_:.6g}"
-          + (" (kept)" if args.keep_noise else ""))
-    print(f"wrote {args.out}: {n_events} events replayed with the fitted settings "
-          f"({args.store} is unchanged)")
-    _print_warnings(caught, args.command, skill)
-    return 0
-
-
 def register(subparsers) -> None:
-    """Add ``import``, ``export``, ``store-fit`` and ``store-info`` to the CLI."""
+    """Add ``import``, ``export``, ``store-fit`` (:mod:`teachable.store_fit_cli`) and
+    ``store-info`` to the CLI."""
     _register_import(subparsers)
-    _register_export_and_fit(subparsers)
+    _register_export(subparsers)
+    add_fit_command(subparsers)
     _register_info(subparsers)
 
 
@@ -460,7 +402,7 @@ def _register_import(subparsers) -> None:
     parser.set_defaults(func=run_import)
 
 
-def _register_export_and_fit(subparsers) -> None:
+def _register_export(subparsers) -> None:
     parser = subparsers.add_parser(
         "export", help="write the predicted trajectory for a context as CSV or JSON",
         description="Predict the trajectory for a context from a skill store and write it for "
@@ -475,22 +417,6 @@ def _register_export_and_fit(subparsers) -> None:
                              "px,py,pz of real data, else x0,x1,..)")
     robot_cli.add_export_arguments(parser)
     parser.set_defaults(func=run_export)
-
-    parser = subparsers.add_parser(
-        "store-fit", help="fit the kernel hyperparameters to a store's items, into a new store",
-        description="Maximise the log marginal likelihood of a store's active items over the "
-                    "kernel's hyperparameters (and the noise), then write the whole log "
-                    "(every item, refinement, undo and goal, same ids) into a new store with "
-                    "the fitted settings. A store's settings are fixed when it is created, so "
-                    "the original is left as it is.")
-    parser.add_argument("--store", required=True, help="the store to fit (only read)")
-    parser.add_argument("--out", required=True, help="the new store (must not exist)")
-    parser.add_argument("--keep-noise", action="store_true",
-                        help="keep sigma_s^2, fit only the kernel")
-    parser.add_argument("--restarts", type=int, default=0,
-                        help="extra optimiser starts from random hyperparameters (default 0)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
-    parser.set_defaults(func=run_fit)
 
 
 def _register_info(subparsers) -> None:
