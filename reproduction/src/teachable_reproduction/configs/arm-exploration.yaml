@@ -30,7 +30,7 @@ quick:
   max_iterations: 10
   sensitivity: {length_scale: [], noise: [], clean: false, rules: []}
   evaluate: {every: 5, averaged_floor: [1, 3]}
-  # the learn rules are unit-tested (tests/test_certainty.py); the quick form keeps two of them
+  # the learn rules are unit-tested (tests/teaching/test_certainty.py); the quick form keeps two of them
   # and the calibrated gate (the quick form is what the test suite runs)
   variants: {explored-noise: null, evidence: null, own-variance: null, refine-worst: null,
              "through-goal, clean, shape": null, "active-request, through-goal, refit": null,

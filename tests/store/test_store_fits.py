@@ -332,7 +332,7 @@ def test_a_sigkill_while_a_fit_is_recorded_leaves_the_old_fit_or_the_new(tmp_pat
 
 # ---------------------------------------------------------------------------- migration
 def test_a_format_2_store_of_the_previous_teachable_is_migrated(tmp_path):
-    """tests/data/store_v2.db was written by teachable at commit d1c3014 (format 2);
+    """tests/store/data/store_v2.db was written by teachable at commit d1c3014 (format 2);
     store_v2_expected.npz holds that teachable's predictions from it."""
     path = tmp_path / "old.db"
     path.write_bytes((DATA / "store_v2.db").read_bytes())
