@@ -1,6 +1,6 @@
 """Import then export of ROS 2 bags: 10 demonstrations of a 7-joint arm, one rosbag2 (MCAP) per
 demonstration, 5 s each at about 100 Hz (500 JointState messages of 8 joints: the arm's 7 and a
-gripper), written by ``rosbags`` (the test suite's writer, ``tests/robot_bags.py``).
+gripper), written by ``rosbags`` (the test suite's writer, ``tests/robot_io/robot_bags.py``).
 
 After one untimed in-process run of each command (its imports), timed in round-robin rounds
 (the machine is shared, its speed drifts):
@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))      # robot_bags: the suite's bag writer
+sys.path.insert(0, str(HERE.parent / "tests" / "robot_io"))    # robot_bags: the bag writer
 
 from _results import publish  # noqa: E402
 from robot_bags import ARM_JOINTS, recording, write_rosbag2  # noqa: E402
