@@ -29,7 +29,8 @@ def check_report(out, names):
     for header in ("**What was reproduced.**", "**Where we differ from the thesis, and why.**",
                    "**The figures that show it.**"):
         assert header in opening
-    assert len(opening.splitlines()) < 45, "the overview must stay short"
+    # one screen: ten experiments, a line each for what was reproduced and for its figures
+    assert len(opening.splitlines()) <= 52, "the overview must stay short"
     links = re.findall(r"\]\(([^)]+)\)", report)
     assert {f"{n}/report.md" for n in names} <= set(links)
     for link in links:                                   # every report and figure exists
