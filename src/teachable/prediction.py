@@ -21,6 +21,7 @@ proportional, so several via-points chain.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -232,9 +233,9 @@ class Prediction:
 
     def _via_point_rows(self, phase: float, dims: list[int]) -> np.ndarray:
         """The rows (d, P) of the flattened weights that give the smooth path's ``dims`` at
-        ``phase``."""
-        phi = gaussian_basis(np.array([phase]), self.weight_mean.shape[0], self.basis_width)[0]
-        return np.kron(phi[None, :], np.eye(self.n_dims))[dims]
+        ``phase`` (read-only, shared by every prediction of the same basis)."""
+        return _via_point_rows(float(phase), self.weight_mean.shape[0], float(self.basis_width),
+                               self.n_dims, tuple(dims))
 
     @property
     def band_uncertainty(self) -> float:
@@ -252,6 +253,17 @@ class Prediction:
                        predictive_variance=predictive,
                        weight_mean=weight_mean, predictive_weight_covariance=covariance,
                        via_points=via_points)
+
+
+@functools.lru_cache(maxsize=512)
+def _via_point_rows(phase: float, n_basis: int, width: float, n_dims: int,
+                    dims: tuple[int, ...]) -> np.ndarray:
+    """:meth:`Prediction._via_point_rows`, computed once per phase and basis (a fit's
+    leave-one-out folds condition on the same phases a thousand times)."""
+    phi = gaussian_basis(np.array([phase]), n_basis, width)[0]
+    rows = np.kron(phi[None, :], np.eye(n_dims))[list(dims)]
+    rows.flags.writeable = False
+    return rows
 
 
 def _check_dims(dims, n_dims: int) -> list[int]:
