@@ -20,7 +20,14 @@ from .._validation import (
 from ..teaching.protocols import Execution
 from ..teaching.workspace import Bounds
 from ._arm_scene import N_JOINTS, ArmScene, Space, path_length
-from ._pybullet import BoundClient, ClientOwner, import_pybullet, quiet_c_stdout
+from ._pybullet import (
+    BoundClient,
+    ClientOwner,
+    add_table,
+    import_pybullet,
+    joint_limits,
+    quiet_c_stdout,
+)
 
 __all__ = ["ArmWorld", "LIMIT_TOLERANCE"]
 
@@ -146,16 +153,9 @@ class ArmWorld(ClientOwner):
     def _build(self) -> None:
         c, p, scene = self.client, self._p, self.scene
         self.robot = c.loadURDF("kuka_iiwa/model.urdf", [0, 0, 0], useFixedBase=True)
-        info = [c.getJointInfo(self.robot, j) for j in range(N_JOINTS)]
-        self.lower = np.array([i[8] for i in info])
-        self.upper = np.array([i[9] for i in info])
-        self.max_force = np.array([i[10] for i in info])
+        self.lower, self.upper, self.max_force = joint_limits(c, self.robot, N_JOINTS)
         self.ee_link = N_JOINTS - 1
-        half = scene.table_half_extents
-        self.table = c.createMultiBody(
-            0, c.createCollisionShape(p.GEOM_BOX, halfExtents=half),
-            c.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.72, 0.56, 0.38, 1]),
-            list(scene.table_center))
+        self.table = add_table(c, p, scene)
         # pedestal under the robot and the floor: pictures only (no collision shape)
         c.createMultiBody(0, -1, c.createVisualShape(
             p.GEOM_BOX, halfExtents=[0.12, 0.12, 0.375], rgbaColor=[0.35, 0.35, 0.38, 1]),

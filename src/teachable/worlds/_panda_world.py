@@ -19,7 +19,14 @@ from ..pose import sign_align
 from ..teaching.protocols import Execution
 from ..teaching.workspace import Bounds
 from ._panda_scene import PandaScene, box_orientation_error, down_quaternion, wxyz, xyzw
-from ._pybullet import BoundClient, ClientOwner, import_pybullet, quiet_c_stdout
+from ._pybullet import (
+    BoundClient,
+    ClientOwner,
+    add_table,
+    import_pybullet,
+    joint_limits,
+    quiet_c_stdout,
+)
 
 __all__ = ["PandaWorld", "PANDA_BOUNDS", "N_ARM_JOINTS", "FINGER_JOINTS", "GRASP_LINK",
            "MAX_OPENING", "check_pose_trajectory"]
@@ -129,15 +136,8 @@ class PandaWorld(ClientOwner):
     def _build(self) -> None:
         c, p, scene = self.client, self._p, self.scene
         self.robot = c.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True)
-        info = [c.getJointInfo(self.robot, j) for j in range(N_ARM_JOINTS)]
-        self.lower = np.array([i[8] for i in info])
-        self.upper = np.array([i[9] for i in info])
-        self.max_force = np.array([i[10] for i in info])
-        half = scene.table_half_extents
-        self.table = c.createMultiBody(
-            0, c.createCollisionShape(p.GEOM_BOX, halfExtents=half),
-            c.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.72, 0.56, 0.38, 1]),
-            list(scene.table_center))
+        self.lower, self.upper, self.max_force = joint_limits(c, self.robot, N_ARM_JOINTS)
+        self.table = add_table(c, p, scene)
         box_half = [scene.box_side / 2, scene.box_side / 2, scene.box_height / 2]
         self._box_shapes = (
             c.createCollisionShape(p.GEOM_BOX, halfExtents=box_half),

@@ -112,3 +112,22 @@ class ClientOwner:
     def _check_open(self) -> None:
         if self.client is None:
             raise RuntimeError(f"this {type(self).__name__} was closed: create a new one")
+
+
+def joint_limits(client, robot: int, n_joints: int):
+    """``(lower, upper, max_force)`` of the first ``n_joints`` joints, each shape (n_joints,),
+    as the URDF states them."""
+    import numpy as np
+
+    info = [client.getJointInfo(robot, j) for j in range(n_joints)]
+    return (np.array([i[8] for i in info]), np.array([i[9] for i in info]),
+            np.array([i[10] for i in info]))
+
+
+def add_table(client, p, scene) -> int:
+    """The scene's table: a fixed box of ``scene.table_half_extents`` at ``scene.table_center``."""
+    half = scene.table_half_extents
+    return client.createMultiBody(
+        0, client.createCollisionShape(p.GEOM_BOX, halfExtents=half),
+        client.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.72, 0.56, 0.38, 1]),
+        list(scene.table_center))
