@@ -24,6 +24,7 @@ from ._pybullet import (
     BoundClient,
     ClientOwner,
     add_table,
+    camera_image,
     import_pybullet,
     joint_limits,
     quiet_c_stdout,
@@ -467,14 +468,6 @@ class ArmWorld(ClientOwner):
                                         rgbaColor=[0.1, 0.1, 0.1, 1])
             for point in check_contexts(points, 3, "points"):
                 added.append(c.createMultiBody(0, -1, shape, list(point)))
-        view = c.computeViewMatrixFromYawPitchRoll(list(cam["target"]), cam["distance"],
-                                                   cam["yaw"], cam["pitch"], 0.0, 2)
-        projection = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 6.0)
-        _, _, rgba, _, _ = c.getCameraImage(width, height, view, projection,
-                                            renderer=p.ER_TINY_RENDERER,
-                                            lightDirection=[0.6, -0.4, 1.0], shadow=1)
-        for body in added:
-            c.removeBody(body)
+        image = camera_image(c, p, cam, width, height, added)
         self._set_joints(saved)
-        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
-        return image[:, :, :3].copy()
+        return image

@@ -23,6 +23,7 @@ from ._pybullet import (
     BoundClient,
     ClientOwner,
     add_table,
+    camera_image,
     import_pybullet,
     joint_limits,
     quiet_c_stdout,
@@ -447,15 +448,7 @@ class PandaWorld(ClientOwner):
             shape = c.createVisualShape(p.GEOM_CYLINDER, radius=float(radius), length=0.001,
                                         rgbaColor=list(rgba))
             added.append(c.createMultiBody(0, -1, shape, list(position)))
-        view = c.computeViewMatrixFromYawPitchRoll(list(cam["target"]), cam["distance"],
-                                                   cam["yaw"], cam["pitch"], 0.0, 2)
-        projection = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 6.0)
-        _, _, rgba, _, _ = c.getCameraImage(width, height, view, projection,
-                                            renderer=p.ER_TINY_RENDERER,
-                                            lightDirection=[0.6, -0.4, 1.0], shadow=1)
-        for body in added:
-            c.removeBody(body)
+        image = camera_image(c, p, cam, width, height, added)
         self._set_arm(saved, opening)
         c.resetBasePositionAndOrientation(self.box, list(box[:3]), list(xyzw(box[3:7])))
-        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
-        return image[:, :, :3].copy()
+        return image

@@ -131,3 +131,20 @@ def add_table(client, p, scene) -> int:
         0, client.createCollisionShape(p.GEOM_BOX, halfExtents=half),
         client.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.72, 0.56, 0.38, 1]),
         list(scene.table_center))
+
+
+def camera_image(client, p, camera: dict, width: int, height: int, remove=()):
+    """PyBullet's TinyRenderer picture, shape (height, width, 3) uint8, from ``camera``
+    (``target``, ``distance``, ``yaw``, ``pitch`` in degrees); the visual-only bodies in
+    ``remove`` are removed afterwards."""
+    import numpy as np
+
+    view = client.computeViewMatrixFromYawPitchRoll(list(camera["target"]), camera["distance"],
+                                                    camera["yaw"], camera["pitch"], 0.0, 2)
+    projection = client.computeProjectionMatrixFOV(45.0, width / height, 0.05, 6.0)
+    _, _, rgba, _, _ = client.getCameraImage(width, height, view, projection,
+                                             renderer=p.ER_TINY_RENDERER,
+                                             lightDirection=[0.6, -0.4, 1.0], shadow=1)
+    for body in remove:
+        client.removeBody(body)
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
