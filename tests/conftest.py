@@ -28,3 +28,16 @@ def stop_process(process, timeout: float = 10) -> None:
     except subprocess.TimeoutExpired:
         process.kill()
         process.wait()
+
+
+def assert_replays_as_written(store, expected) -> None:
+    """An older store's skill, replayed, predicts what the teachable that wrote it predicted
+    (``expected``: its contexts, means, variances and goals), to round-off: the expected file
+    came from another build of numpy/scipy (bitwise equality held on that one, not across
+    builds)."""
+    for context, mean, variance in zip(expected["contexts"], expected["means"],
+                                       expected["variances"], strict=True):
+        prediction = store.skill.predict(context)
+        np.testing.assert_allclose(prediction.mean, mean, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(prediction.variance, variance, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal([g.context for g in store.goals()], expected["goals"])

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import smooth_trajectory
+from conftest import assert_replays_as_written, smooth_trajectory
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
@@ -199,14 +199,7 @@ def test_a_format_1_store_opens_replays_the_same_skill_and_is_chained(tmp_path):
     with SkillStore.open(path) as store:
         assert store.verification.chained and store.verification.ok
         assert store.item_ids == tuple(expected["item_ids"])
-        for context, mean, variance in zip(expected["contexts"], expected["means"],
-                                           expected["variances"], strict=True):
-            prediction = store.skill.predict(context)
-            # the same skill, replayed; to round-off, as the expected file came from another
-            # build of numpy/scipy (bitwise equality held on that one, not across builds)
-            np.testing.assert_allclose(prediction.mean, mean, rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(prediction.variance, variance, rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal([g.context for g in store.goals()], expected["goals"])
+        assert_replays_as_written(store, expected)
         store.record_demonstration([0.5, 0.5], smooth_trajectory([0.5, 0.5], 30))
     with sqlite3.connect(path) as connection:
         assert connection.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION

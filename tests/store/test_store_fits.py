@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import smooth_trajectory
+from conftest import assert_replays_as_written, smooth_trajectory
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from teachable import Skill
@@ -349,12 +349,7 @@ def test_a_format_2_store_of_the_previous_teachable_is_migrated(tmp_path):
     with SkillStore.open(path) as store:
         assert store.verification.ok and store.item_ids == tuple(expected["item_ids"])
         assert store.meta["format_version"] == "2" and "format_3_since" in store.meta
-        for context, mean, variance in zip(expected["contexts"], expected["means"],
-                                           expected["variances"], strict=True):
-            prediction = store.skill.predict(context)
-            np.testing.assert_allclose(prediction.mean, mean, rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(prediction.variance, variance, rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal([g.context for g in store.goals()], expected["goals"])
+        assert_replays_as_written(store, expected)
         assert store.redoable == 5                              # the undone exploration
         store.record_demonstration([0.4, 0.6], smooth_trajectory([0.4, 0.6], 20),
                                    noise_scale=3.0)
