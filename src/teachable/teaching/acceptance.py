@@ -284,7 +284,7 @@ def acceptance_threshold(skill, test: AcceptanceTest, *, confidence: float = 0.9
         test, confidence, margin, n_samples, random_state)
     if not skill.demonstrations:
         raise ValueError("acceptance_threshold needs a fitted skill (at least one item)")
-    if test.judges_poses and getattr(skill, "space", "position") == "position":
+    if test.judges_poses and skill.space == "position":
         raise ValueError("Expected a pose skill (space 'pose' or 'pose+gripper') for a test with "
                          "orientation_tolerance_deg, got a position skill")
     draws, prediction = _unit_path_errors(skill, skill.demonstrations[0].context
