@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .bands import spread_factor
+from .band_folds import fold_predictions
 
 __all__ = ["BandFit", "fit_band", "minimum_evidence", "PSEUDO_COUNTS", "BAND_SCALE_BOUNDS",
            "MAX_FOLDS", "CONTEXT_USE_LIMIT"]
@@ -83,7 +83,7 @@ class BandFit:
         (below :data:`CONTEXT_USE_LIMIT`: the prediction uses the context).
     n_folds : int
         Demonstrations held out.
-    kernel : sklearn Kernel
+    kernel : Kernel
         The mean's kernel (the chosen length scales).
     noise : float
         The mean's sigma_s^2.
@@ -132,29 +132,6 @@ def _held_out(n_items: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_items - 1, MAX_FOLDS).round().astype(int))
 
 
-def _fold_predictions(skill, held: np.ndarray, pseudo_count: float):
-    """Per held-out item: its path on the phase grid, the prediction's mean, the band's part
-    that scales with gamma, and the observation noise; shapes (n, T, D) and (n, D).
-
-    The band's part is expressed with the whole skill's spread factor instead of the fold's
-    (m instead of m - 1 demonstrations estimate B), so that gamma calibrates the band the skill
-    will give."""
-    m = skill.n_demonstrations
-    to_skill = spread_factor(m, "learned") / spread_factor(m - 1, "learned")
-    truths, means, parts, observations = [], [], [], []
-    for index, fold in held:
-        fold._set_band(pseudo_count, 1.0)
-        demonstration = skill.demonstrations[index]
-        prediction = fold.predict_model(demonstration.context)
-        observation = prediction.observation_noise
-        truths.append(demonstration.trajectory)
-        means.append(prediction.mean)
-        parts.append(to_skill * np.maximum(prediction.predictive_variance
-                                           - observation[None, :], 0.0))
-        observations.append(observation)
-    return np.array(truths), np.array(means), np.array(parts), np.array(observations)
-
-
 def _nlpd(squared_errors, parts, observations, band_scale: float) -> float:
     variance = band_scale * parts + observations[:, None, :]
     return float(np.mean(0.5 * np.log(2.0 * np.pi * variance) + 0.5 * squared_errors / variance))
@@ -193,10 +170,10 @@ def _score(skill, held: list):
     """The best (nlpd, kappa, gamma) of these folds, and their squared errors there (with
     ``context_phase`` the mean depends on kappa: the via-point's gain follows E[B | Y])."""
     best = None
-    for pseudo_count in PSEUDO_COUNTS:
-        truths, means, parts, observations = _fold_predictions(skill, held, float(pseudo_count))
-        squared_errors = _squared_errors(truths, means)
-        scale, value = _best_scale(squared_errors, parts, observations)
+    for pseudo_count, folds in zip(PSEUDO_COUNTS, fold_predictions(skill, held, PSEUDO_COUNTS),
+                                   strict=True):
+        squared_errors = _squared_errors(folds.truths, folds.means)
+        scale, value = _best_scale(squared_errors, folds.parts, folds.observations)
         if best is None or value < best[0][0]:
             best = ((value, float(pseudo_count), scale), squared_errors)
     return best
@@ -244,8 +221,7 @@ def fit_band(skill, search_noise: bool = True) -> BandFit:
             best = (value, pseudo_count, scale, squared_errors, kernel, noise)
     value, pseudo_count, scale, squared_errors, kernel, noise = best
     flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)     # sigma_s^2 = 1: well posed,
-    truths, flat_means, _, _ = _fold_predictions(                 # the mean is exact
-        skill, _with(held, flat, 1.0), pseudo_count)
-    flat_errors = _squared_errors(truths, flat_means)
+    folds, = fold_predictions(skill, _with(held, flat, 1.0), [pseudo_count])  # the mean is
+    flat_errors = _squared_errors(folds.truths, folds.means)                    # exact
     ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
     return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)
