@@ -96,8 +96,8 @@ def test_learned_skill_keeps_the_mean_and_s2_and_builds_both_bands(rng):
     for c, d in zip(contexts, skill.demonstrations, strict=True):
         isotropic.add_demonstration(c, d.trajectory)
     W = np.array([d.weights.ravel() for d in skill.demonstrations])
-    gpr = GaussianProcessRegressor(skill.kernel_, alpha=skill.noise_, optimizer=None).fit(
-        contexts, W)
+    gpr = GaussianProcessRegressor(skill.kernel_.to_sklearn(), alpha=skill.noise_,
+                                   optimizer=None).fit(contexts, W)
     B = skill.weight_scale_matrix()
     S = skill.gp.residual_scatter()
     base = diagonal_base(W)

@@ -146,7 +146,7 @@ def test_bad_parameters():
         Skill(n_basis=0)
     with pytest.raises(ValueError, match="Expected noise >= 0"):
         Skill(noise=-1.0)
-    with pytest.raises(ValueError, match="Expected kernel to be a sklearn"):
+    with pytest.raises(ValueError, match="Expected kernel to be a teachable.gp.numpy_kern"):
         Skill(kernel="rbf")
     with pytest.raises(ValueError, match="prior_mean"):
         Skill(prior_mean="median")

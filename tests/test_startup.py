@@ -49,7 +49,11 @@ def test_a_world_and_its_teacher_need_no_skill():
 
 def test_a_public_name_imports_what_it_needs_when_used():
     modules = _modules_after("from teachable import Skill\nSkill()")
-    assert "sklearn" in modules and "teachable.skill" in modules
+    assert "teachable.skill" in modules and "teachable.gp.numpy_kernels" in modules
+    assert "sklearn" not in modules          # the default kernel is teachable's own
+    modules = _modules_after("from sklearn.gaussian_process.kernels import RBF\n"
+                             "from teachable import Skill\nSkill(kernel=RBF())")
+    assert "sklearn" in modules
 
 
 @pytest.mark.parametrize("package", [teachable, teachable.gp, teachable.robot_io,
@@ -96,10 +100,26 @@ def test_the_command_starts_without_heavy_modules(arguments):
             assert command in result.stdout
 
 
-def test_a_command_that_needs_scikit_learn_imports_it(tmp_path):
+def test_import_and_export_need_no_scikit_learn_unless_a_store_names_its_kernels(tmp_path):
     source = tmp_path / "demo.csv"
-    source.write_text("demo,x0,x1\n0,0,0\n0,0.5,0.4\n0,1,1\n")
-    result, modules = _imported_by_command("import", str(source), "--store",
-                                           str(tmp_path / "s.db"), "--model", "thesis")
+    source.write_text("demo,x0,x1,c0\n0,0,0,0\n0,0.5,0.4,0\n0,1,1,0\n"
+                      "1,0,0,1\n1,0.6,0.5,1\n1,1,1.2,1\n")
+    store = tmp_path / "s.db"
+    result, modules = _imported_by_command("import", str(source), "--store", str(store),
+                                           "--model", "thesis")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "sklearn" in modules and "matplotlib" not in modules and "yaml" not in modules
+    assert "teachable.skill" in modules and "teachable.gp.numpy_kernels" in modules
+    assert _heavy(modules) == []
+    result, modules = _imported_by_command("export", "--store", str(store), "--context", "0.5",
+                                           "--out", str(tmp_path / "plan.csv"))
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert _heavy(modules) == []
+    # a store whose skill was made with scikit-learn's kernels loads them from scikit-learn
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    from teachable import Skill, SkillStore
+    sklearn_store = tmp_path / "sklearn.db"
+    SkillStore.create(sklearn_store, Skill(kernel=ConstantKernel(1.0) * RBF(1.0))).close()
+    result, modules = _imported_by_command("store-info", "--store", str(sklearn_store))
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "sklearn" in modules and "matplotlib" not in modules

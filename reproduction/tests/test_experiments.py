@@ -133,4 +133,15 @@ def test_the_page_starts_with_the_drawing_experiments_skill_and_trigger():
     config = load_config("active-request")
     assert UNC_MAX == config["unc_max"]
     experiments = make_skill(config["skill"]).get_config()       # D is set by its first item
-    assert default_skill().get_config() == {**experiments, "n_dims": 2}
+    page = default_skill().get_config()
+    # the page's kernels are teachable's own, the experiments' scikit-learn's: the same
+    # classes and parameters (tests/gp/test_numpy_kernels.py: the same numbers)
+    assert page["kernel"]["library"] == "teachable"
+    assert {**page, "kernel": _without_library(page["kernel"])} == {**experiments, "n_dims": 2}
+
+
+def _without_library(description):
+    if isinstance(description, dict):
+        return {key: _without_library(value) for key, value in description.items()
+                if key != "library"}
+    return description

@@ -29,8 +29,7 @@ def run_demo(out: Path) -> list[Path]:
     ImportError
         matplotlib is not installed (``pip install 'teachable[plots]'``).
     """
-    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
-
+    from .gp.numpy_kernels import RBF, ConstantKernel
     from .plotting import plot_basis, plot_prediction_band, plt, save
     from .skill import Skill
     from .teaching import TeachingSession

@@ -21,10 +21,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import norm
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from scipy.special import ndtr
 
 __all__ = ["gripper_events", "GripperModel", "GripperPrediction"]
 
@@ -90,7 +87,7 @@ class GripperPrediction:
     def std(self, phases: np.ndarray) -> np.ndarray:
         """The opening's standard deviation per phase (the mixture of the module), (T,)."""
         sigma = np.maximum(self.switch_std, 1e-12)
-        passed = norm.cdf((phases[:, None] - self.switch_phases[None, :]) / sigma[None, :])
+        passed = ndtr((phases[:, None] - self.switch_phases[None, :]) / sigma[None, :])
         p = np.concatenate([np.ones((len(phases), 1)), passed,
                             np.zeros((len(phases), 1))], axis=1)
         weight = np.clip(p[:, :-1] - p[:, 1:], 0.0, 1.0)
@@ -132,6 +129,11 @@ class GripperModel:
         self._spread = self._targets.std(axis=0)
         self._gp = None
         if len(contexts) >= 2 and np.ptp(contexts, axis=0).max() > 0 and self._spread.max() > 0:
+            # scikit-learn's GP, imported only when a pose+gripper skill fits its gripper
+            from sklearn.exceptions import ConvergenceWarning
+            from sklearn.gaussian_process import GaussianProcessRegressor
+            from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
             scale = np.where(np.std(contexts, axis=0) > 0, np.std(contexts, axis=0), 1.0)
             self._scale = scale
             kernel = (ConstantKernel(1.0, (1e-3, 1e3))

@@ -26,10 +26,14 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from sklearn.base import clone
-from sklearn.gaussian_process.kernels import ConstantKernel, Kernel, Product
+
+from .gp.kernels import clone_kernel
+
+if TYPE_CHECKING:
+    from .gp.numpy_kernels import Kernel
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
            "warn_at_bounds", "warn_untrusted", "untrusted_at_bounds", "SkillFit", "fit_skill"]
@@ -54,7 +58,7 @@ class FitPlan:
 
     Attributes
     ----------
-    kernel : sklearn Kernel
+    kernel : Kernel
         The kernel in use, with data-relative bounds where it had the defaults.
     bounds : ndarray, shape (n_theta, 2) or None
         Log-space bounds in the order of ``SharedKernelGP.hyperparameter_names`` (None: the
@@ -99,7 +103,7 @@ def _relative(kernel: Kernel, spread: np.ndarray, variance: float | None) -> tup
         bounds = np.column_stack([low * scale, high * scale])
         params[f"{h.name}_bounds"] = tuple(bounds[0]) if size == 1 else bounds
         values[h.name] = float(start[0]) if size == 1 else start
-    return clone(kernel).set_params(**params), values
+    return clone_kernel(kernel).set_params(**params), values
 
 
 def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance: float,
@@ -108,7 +112,7 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
 
     Parameters
     ----------
-    kernel : sklearn Kernel
+    kernel : Kernel
         The kernel in use (the fit starts from it).
     noise : float
         The sigma_s^2 in use.
@@ -127,7 +131,7 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     spread = np.where(spread > 1e-3 * top, spread, top)
     variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
     relative, values = _relative(kernel, spread, None if fixed_amplitude else variance)
-    start = clone(relative).set_params(**values).theta
+    start = clone_kernel(relative).set_params(**values).theta
     bounds = [relative.bounds.reshape(-1, 2)]
     if fit_noise:
         bounds.append(np.log([[NOISE_RANGE[0] * variance, NOISE_RANGE[1] * variance]]))
@@ -298,12 +302,14 @@ def _unit_amplitude(gp) -> None:
     kernel ``ConstantKernel * k`` (the posterior mean is unchanged; the learned ``B`` carries
     the scale); other kernels are kept as they are."""
     kernel = gp.kernel_
-    if not (isinstance(kernel, Product) and isinstance(kernel.k1, ConstantKernel)):
+    if not (type(kernel).__name__ == "Product"                 # either kernel family
+            and type(kernel.k1).__name__ == "ConstantKernel"):
         return
     amplitude = float(kernel.k1.constant_value)
     if not (np.isfinite(amplitude) and amplitude > 0):
         return
-    unit = clone(kernel).set_params(k1__constant_value=1.0, k1__constant_value_bounds="fixed")
+    unit = clone_kernel(kernel).set_params(k1__constant_value=1.0,
+                                           k1__constant_value_bounds="fixed")
     gp.set_hyperparameters(kernel=unit, noise=gp.noise_ / amplitude)
 
 

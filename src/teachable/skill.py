@@ -17,10 +17,9 @@ weights' covariance is ``s^2(c) B`` with ``B`` learned from the demonstrations
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from sklearn.gaussian_process.kernels import Kernel
 
 from ._validation import (
     check_context,
@@ -45,6 +44,9 @@ from .pose_space import PoseSpaceMixin
 from .prediction import Prediction
 from .promp import ProMPEncoder
 
+if TYPE_CHECKING:
+    from .gp.numpy_kernels import Kernel
+
 __all__ = ["Skill", "Prediction", "Demonstration"]
 
 
@@ -65,11 +67,12 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         Phase samples T of every trajectory (thesis: 50).
     ridge : float
         Ridge factor lambda of the weight regression (thesis: 1e-4 toy, 0.01 arm).
-    kernel : sklearn Kernel, optional
-        Covariance over contexts shared by all weights. Default: the thesis' squared
-        exponential ``ConstantKernel(1.0) * RBF(1.0)``: sigma_k^2 = 1, l = 1 in context units
-        (in standard deviations of the contexts with ``normalize=True``). Never changed: the
-        kernel in use is :attr:`kernel_`.
+    kernel : Kernel, optional
+        Covariance over contexts shared by all weights: a kernel of
+        :mod:`teachable.gp.numpy_kernels` or any scikit-learn kernel. Default: the thesis'
+        squared exponential ``ConstantKernel(1.0) * RBF(1.0)``: sigma_k^2 = 1, l = 1 in
+        context units (in standard deviations of the contexts with ``normalize=True``). Never
+        changed: the kernel in use is :attr:`kernel_`.
     noise : float
         sigma_s^2, variance of the weights' observation noise (default 1e-4: demonstrations are
         matched closely, and duplicate contexts still keep the kernel matrix positive definite).

@@ -84,9 +84,8 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     """The settings of a new store: the calibrated model (learned weight covariance,
     standardized units, an ARD kernel, predictions through the context where it is the start
     or the end position) or the thesis' (isotropic, data units)."""
-    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
-
     from .gp.kernels import squared_exponential
+    from .gp.numpy_kernels import RBF, ConstantKernel
     from .pose_io import space_of_columns
     from .skill import Skill
 

@@ -19,6 +19,8 @@ KERNELS = [
 
 
 def oracle(kernel, noise, X, Y, Xs):
+    """scikit-learn's GP with the same kernel (teachable's own kernels as their namesakes)."""
+    kernel = kernel.to_sklearn() if hasattr(kernel, "to_sklearn") else kernel
     gpr = GaussianProcessRegressor(kernel=kernel, alpha=noise, optimizer=None).fit(X, Y)
     mean, std = gpr.predict(Xs, return_std=True)
     return mean, std[:, 0] ** 2, gpr

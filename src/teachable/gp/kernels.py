@@ -1,20 +1,32 @@
 """Kernels: the thesis' squared-exponential default, and a safe (pickle-free) serialisation of
-any scikit-learn kernel tree to plain JSON-able dictionaries."""
+a kernel tree to plain JSON-able dictionaries.
+
+A kernel is one of :mod:`teachable.gp.numpy_kernels` (the default; no scikit-learn import) or
+any scikit-learn kernel. A description names its classes and, for this package's own, says so
+(``"library": "teachable"``); a description without that names scikit-learn classes.
+"""
 
 from __future__ import annotations
 
+import copy
 import inspect
+import sys
 from typing import Any
 
 import numpy as np
-from sklearn.gaussian_process import kernels as sk_kernels
 
-__all__ = ["squared_exponential", "check_kernel", "kernel_to_dict", "kernel_from_dict",
-           "KERNEL_CLASSES", "MAX_KERNEL_DEPTH", "MAX_KERNEL_NODES"]
+from . import numpy_kernels
+
+__all__ = ["squared_exponential", "check_kernel", "clone_kernel", "is_kernel",
+           "kernel_to_dict", "kernel_from_dict", "NUMPY_KERNEL_CLASSES",
+           "sklearn_kernel_classes", "MAX_KERNEL_DEPTH", "MAX_KERNEL_NODES"]
+
+#: The value of a description's "library" key for this package's kernels.
+LIBRARY = "teachable"
 
 
 def squared_exponential(signal_variance: float = 1.0, length_scale=1.0,
-                        bounds: tuple[float, float] = (1e-5, 1e5)) -> sk_kernels.Kernel:
+                        bounds: tuple[float, float] = (1e-5, 1e5)) -> numpy_kernels.Kernel:
     """The kernel of thesis §3.1, ``k(c, c') = sigma_k^2 exp(-|c - c'|^2 / (2 l^2))``.
 
     Parameters
@@ -26,22 +38,44 @@ def squared_exponential(signal_variance: float = 1.0, length_scale=1.0,
     bounds : (float, float)
         Bounds of both hyperparameters for :meth:`Skill.fit_hyperparameters`.
     """
-    return sk_kernels.ConstantKernel(signal_variance, bounds) * sk_kernels.RBF(length_scale,
-                                                                               bounds)
+    return (numpy_kernels.ConstantKernel(signal_variance, bounds)
+            * numpy_kernels.RBF(length_scale, bounds))
 
 
-def check_kernel(kernel) -> sk_kernels.Kernel:
-    """Return ``kernel`` (or the default) after checking it is a scikit-learn kernel."""
+def _is_sklearn_kernel(kernel) -> bool:
+    """Whether ``kernel`` is a scikit-learn kernel (without importing scikit-learn: a kernel
+    of it exists only once it is imported)."""
+    module = sys.modules.get("sklearn.gaussian_process.kernels")
+    return module is not None and isinstance(kernel, module.Kernel)
+
+
+def is_kernel(kernel) -> bool:
+    """Whether ``kernel`` is a kernel of :mod:`teachable.gp.numpy_kernels` or scikit-learn."""
+    return isinstance(kernel, numpy_kernels.Kernel) or _is_sklearn_kernel(kernel)
+
+
+def check_kernel(kernel):
+    """Return ``kernel`` (or the default) after checking it is a kernel."""
     if kernel is None:
         return squared_exponential()
-    if not isinstance(kernel, sk_kernels.Kernel):
-        raise ValueError("Expected kernel to be a sklearn.gaussian_process.kernels.Kernel "
-                         f"(e.g. ConstantKernel() * RBF()), got {type(kernel).__name__}")
+    if not is_kernel(kernel):
+        raise ValueError("Expected kernel to be a teachable.gp.numpy_kernels or "
+                         "sklearn.gaussian_process.kernels Kernel (e.g. ConstantKernel() * "
+                         f"RBF()), got {type(kernel).__name__}")
     return kernel
 
 
+def clone_kernel(kernel):
+    """An independent copy of ``kernel`` with the same parameters."""
+    if isinstance(kernel, numpy_kernels.Kernel):
+        return copy.deepcopy(kernel)
+    from sklearn.base import clone
+
+    return clone(kernel)
+
+
 def _encode(value: Any) -> Any:
-    if isinstance(value, sk_kernels.Kernel):
+    if is_kernel(value):
         return kernel_to_dict(value)
     if isinstance(value, np.ndarray):
         return {"__array__": value.tolist()}
@@ -58,13 +92,23 @@ MAX_KERNEL_DEPTH = 32
 MAX_KERNEL_NODES = 256
 #: Most numbers in one array-valued parameter (e.g. ARD length scales).
 MAX_PARAMETER_VALUES = 100_000
-#: The kernel classes a description may name: the concrete kernels of
-#: :mod:`sklearn.gaussian_process.kernels` (no abstract base, nothing else).
-KERNEL_CLASSES = {cls.__name__: cls for cls in (
-    sk_kernels.ConstantKernel, sk_kernels.WhiteKernel, sk_kernels.RBF, sk_kernels.Matern,
-    sk_kernels.RationalQuadratic, sk_kernels.ExpSineSquared, sk_kernels.DotProduct,
-    sk_kernels.PairwiseKernel, sk_kernels.Sum, sk_kernels.Product, sk_kernels.Exponentiation,
-    sk_kernels.CompoundKernel)}
+#: The classes a description of this package's kernels may name.
+NUMPY_KERNEL_CLASSES = {cls.__name__: cls for cls in (
+    numpy_kernels.ConstantKernel, numpy_kernels.WhiteKernel, numpy_kernels.RBF,
+    numpy_kernels.Sum, numpy_kernels.Product)}
+
+#: The scikit-learn classes a description without "library" may name: its concrete kernels.
+SKLEARN_KERNEL_NAMES = ("ConstantKernel", "WhiteKernel", "RBF", "Matern", "RationalQuadratic",
+                        "ExpSineSquared", "DotProduct", "PairwiseKernel", "Sum", "Product",
+                        "Exponentiation", "CompoundKernel")
+
+
+def sklearn_kernel_classes() -> dict:
+    """The concrete kernels of :mod:`sklearn.gaussian_process.kernels` by name (no abstract
+    base, nothing else); imports scikit-learn."""
+    from sklearn.gaussian_process import kernels
+
+    return {name: getattr(kernels, name) for name in SKLEARN_KERNEL_NAMES}
 
 
 class _Budget:
@@ -119,18 +163,23 @@ def _decode(value: Any, name: str, depth: int, budget: _Budget) -> Any:
                      f"{type(value).__name__}")
 
 
-def kernel_to_dict(kernel: sk_kernels.Kernel) -> dict:
-    """A JSON-able description of a scikit-learn kernel tree (class names and parameters)."""
+def kernel_to_dict(kernel) -> dict:
+    """A JSON-able description of a kernel tree (class names and parameters)."""
     kernel = check_kernel(kernel)
     params = kernel.get_params(deep=False)
-    return {"kernel": type(kernel).__name__,
-            "params": {key: _encode(value) for key, value in params.items()}}
+    description = {"kernel": type(kernel).__name__,
+                   "params": {key: _encode(value) for key, value in params.items()}}
+    if isinstance(kernel, numpy_kernels.Kernel):
+        description["library"] = LIBRARY
+    return description
 
 
-def kernel_from_dict(description: dict) -> sk_kernels.Kernel:
+def kernel_from_dict(description: dict):
     """Rebuild a kernel written by :func:`kernel_to_dict`.
 
-    Only the concrete classes of :data:`KERNEL_CLASSES` are accepted, with the parameters their
+    Only the classes of :data:`NUMPY_KERNEL_CLASSES` (with ``"library": "teachable"``) or the
+    concrete scikit-learn kernels of :data:`SKLEARN_KERNEL_NAMES` are accepted, with the
+    parameters their
     constructors take, at most :data:`MAX_KERNEL_DEPTH` deep and :data:`MAX_KERNEL_NODES`
     kernels in all, so that a stored file cannot make the loader construct arbitrary objects,
     recurse without bound or allocate without bound.
@@ -143,7 +192,22 @@ def kernel_from_dict(description: dict) -> sk_kernels.Kernel:
     return _from_dict(description, 1, _Budget())
 
 
-def _from_dict(description: Any, depth: int, budget: _Budget) -> sk_kernels.Kernel:
+def _kernel_class(description: dict):
+    """The class a description names, from the family its "library" says."""
+    library, name = description.get("library"), description["kernel"]
+    if library not in (None, LIBRARY):
+        raise ValueError(f"Expected a kernel description's library to be {LIBRARY!r} or "
+                         f"absent (scikit-learn), got {str(library)[:80]!r}")
+    if not isinstance(name, str):
+        return None, sorted(NUMPY_KERNEL_CLASSES if library else SKLEARN_KERNEL_NAMES)
+    if library == LIBRARY:
+        return NUMPY_KERNEL_CLASSES.get(name), sorted(NUMPY_KERNEL_CLASSES)
+    if name not in SKLEARN_KERNEL_NAMES:
+        return None, sorted(SKLEARN_KERNEL_NAMES)
+    return sklearn_kernel_classes()[name], sorted(SKLEARN_KERNEL_NAMES)
+
+
+def _from_dict(description: Any, depth: int, budget: _Budget):
     if depth > MAX_KERNEL_DEPTH:
         raise ValueError(f"Expected a kernel description at most {MAX_KERNEL_DEPTH} kernels "
                          f"deep, got a deeper one")
@@ -153,9 +217,9 @@ def _from_dict(description: Any, depth: int, budget: _Budget) -> sk_kernels.Kern
                          f"{text[:80] + '...' if len(text) > 80 else text}")
     budget.spend()
     name = description["kernel"]
-    cls = KERNEL_CLASSES.get(name) if isinstance(name, str) else None
+    cls, known_classes = _kernel_class(description)
     if cls is None:
-        raise ValueError(f"Expected a kernel class among {sorted(KERNEL_CLASSES)}, got "
+        raise ValueError(f"Expected a kernel class among {known_classes}, got "
                          f"{str(name)[:80]!r}")
     params = description.get("params", {})
     if not isinstance(params, dict):

@@ -20,17 +20,18 @@ touches only the new last row, ``remove(i)`` and ``replace(i, ...)`` rows ``i`` 
 from __future__ import annotations
 
 from collections import deque
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from sklearn.base import clone
-from sklearn.gaussian_process.kernels import Kernel
 
 from .._validation import check_noise_scale, check_nonnegative
 from ._rows import _RowsAttribute
-from .kernels import check_kernel
+from .kernels import check_kernel, clone_kernel
 from .likelihood import NOISE_BOUNDS, PSEUDO_COUNT_BOUNDS, HyperparameterFit, LikelihoodMixin
 from .solver import IncrementalCholesky, NotPositiveDefiniteError
+
+if TYPE_CHECKING:
+    from .numpy_kernels import Kernel
 
 __all__ = ["SharedKernelGP", "PriorMean", "HyperparameterFit", "NOISE_BOUNDS",
            "PSEUDO_COUNT_BOUNDS"]
@@ -47,7 +48,7 @@ class SharedKernelGP(LikelihoodMixin):
 
     Parameters
     ----------
-    kernel : sklearn Kernel, optional
+    kernel : Kernel, optional
         Covariance function over contexts. Default: the thesis' squared exponential,
         ``ConstantKernel(1.0) * RBF(1.0)``. Never changed: the kernel in use is :attr:`kernel_`.
     noise : float
@@ -59,7 +60,7 @@ class SharedKernelGP(LikelihoodMixin):
 
     Attributes
     ----------
-    kernel_ : sklearn Kernel
+    kernel_ : Kernel
         The kernel in use: a copy of ``kernel`` until :meth:`fit_hyperparameters` or
         :meth:`set_hyperparameters` replaces it (read-only: change it through those).
     noise_ : float
@@ -82,7 +83,7 @@ class SharedKernelGP(LikelihoodMixin):
         if prior_mean not in ("zero", "mean"):
             raise ValueError(f"Expected prior_mean 'zero' or 'mean', got {prior_mean!r}")
         self.prior_mean = prior_mean
-        self._kernel = clone(self.kernel)
+        self._kernel = clone_kernel(self.kernel)
         self._noise = self.noise
         self._input_scale: np.ndarray | None = None
         self._solver = IncrementalCholesky()
@@ -112,7 +113,7 @@ class SharedKernelGP(LikelihoodMixin):
 
         Parameters
         ----------
-        kernel : sklearn Kernel, optional
+        kernel : Kernel, optional
             The new :attr:`kernel_` (copied); default: keep it.
         noise : float, optional
             The new :attr:`noise_`; default: keep it.
@@ -126,7 +127,7 @@ class SharedKernelGP(LikelihoodMixin):
         """
         old = (self._kernel, self._noise, self._input_scale)
         if kernel is not None:
-            self._kernel = clone(check_kernel(kernel))
+            self._kernel = clone_kernel(check_kernel(kernel))
         if noise is not None:
             self._noise = check_nonnegative(noise, "noise")
         if input_scale is not False:

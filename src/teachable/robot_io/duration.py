@@ -20,9 +20,9 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
 from .._validation import check_context, check_contexts
+from ..gp.numpy_kernels import RBF, ConstantKernel
 from ..gp.regressor import SharedKernelGP
 
 __all__ = ["Duration", "DurationModel"]

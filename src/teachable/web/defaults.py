@@ -8,8 +8,8 @@ depend on the experiments' configuration files.
 from __future__ import annotations
 
 import numpy as np
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
+from ..gp.numpy_kernels import RBF, ConstantKernel
 from ..skill import Skill
 from ..worlds.drawing import DrawingWorkspace
 
