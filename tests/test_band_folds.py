@@ -10,9 +10,9 @@ from test_band_fit import reach
 
 import teachable.band_fit as band_fit
 from teachable import HyperparameterBoundWarning, Skill
-from teachable.band_folds import _condition_all, fold_predictions
+from teachable.band_folds import _Band, _Fixed, _joint_rows, fold_predictions
 from teachable.bands import spread_factor
-from teachable.prediction import _gaussian_update
+from teachable.basis import default_width, gaussian_basis
 
 
 def skill_with(context_phase, normalize: bool, m: int = 6, seed: int = 1) -> Skill:
@@ -74,25 +74,23 @@ def test_every_kappa_at_once_equals_each_fold_predicted_on_its_own(context_phase
 
 
 def test_a_direction_a_fold_already_fixes_takes_the_exact_update():
-    """A covariance that cannot move along the via-point's rows (S = 0 there) goes through
-    the exact per-fold update: no innovation leaves it as it is, any innovation is refused."""
+    """A fold whose band cannot move along the via-point's rows (here no band at all) goes
+    through the exact update: no innovation leaves its mean as it is, any is refused, as a
+    single prediction's condition() refuses it."""
+    n_basis, D, T = 4, 2, 9
+    P = n_basis * D
+    basis = gaussian_basis(np.linspace(0, 1, T), n_basis, default_width(n_basis))
     rng = np.random.default_rng(0)
-    P, d = 12, 2
-    H = rng.standard_normal((d, P))
-    root = rng.standard_normal((P, P))
-    free = root @ root.T
-    along = np.linalg.svd(H)[2][:d]                     # the rows' directions
-    fixed = free - free @ along.T @ np.linalg.solve(along @ free @ along.T, along @ free)
-    covariances = np.stack([free, fixed])
-    weights = rng.standard_normal((2, P))
-    points = np.stack([H @ weights[0] + 1.0, H @ weights[1]])  # the second: no innovation
-    got, means = _condition_all(covariances, weights, H, points, 0.5)
-    for k in range(2):
-        gain, covariance = _gaussian_update(covariances[k], H, np.zeros(d),
-                                            points[k] - H @ weights[k], 0.5)
-        np.testing.assert_allclose(got[k], covariance, atol=1e-10)
-        np.testing.assert_allclose(means[k], weights[k] + gain @ (points[k] - H @ weights[k]),
-                                   atol=1e-10)
-    points[1] += 0.1
+    weights = rng.standard_normal((1, P))
+    context = basis[-1] @ weights[0].reshape(n_basis, D)          # the fold's own end
+    fixed = _Fixed(truths=np.zeros((1, T, D)), weight_means=weights, totals=np.ones(1),
+                   scatters=np.zeros((1, P, P)), bases=np.zeros((1, P)),
+                   scales=np.ones((1, P)), observations=np.ones((1, D)), contexts=[context])
+    rows = _joint_rows(1.0, fixed.contexts, n_basis, default_width(n_basis), D)
+    means, variance = _Band(fixed, basis, 1.0, rows).at(10.0, 3)
+    np.testing.assert_allclose(means, weights, atol=1e-12)
+    assert np.all(variance == 0.0)
+    moved = _Fixed(**{**fixed.__dict__, "contexts": [context + 0.1]})
+    rows = _joint_rows(1.0, moved.contexts, n_basis, default_width(n_basis), D)
     with pytest.raises(ValueError, match="compatible with what the prediction already fixes"):
-        _condition_all(covariances, weights, H, points, 0.5)
+        _Band(moved, basis, 1.0, rows).at(10.0, 3)

@@ -98,28 +98,78 @@ def _step_quadratics(basis: np.ndarray, covariances: np.ndarray, n_dims: int) ->
     return out
 
 
-def _condition_all(covariances: np.ndarray, weight_means: np.ndarray, H: np.ndarray,
-                   points: np.ndarray, phase: float) -> tuple[np.ndarray, np.ndarray]:
-    """Every fold's weights conditioned on its exact via-point (``H w = point``), as
-    :meth:`Prediction.condition` does; shapes (F, P, P) and (F, P)."""
-    SH = covariances @ H.T                                             # (F, P, d)
-    S = H @ SH                                                         # (F, d, d)
-    values, vectors = np.linalg.eigh(0.5 * (S + np.swapaxes(S, 1, 2)))
-    diagonals = np.abs(np.diagonal(covariances, axis1=1, axis2=2)).max(axis=1)
-    scales = np.maximum(np.abs(S).max(axis=(1, 2)), diagonals)
-    innovations = points - np.einsum("dp,fp->fd", H, weight_means)
-    if np.any(values <= 1e-12 * np.maximum(scales, np.finfo(float).tiny)[:, None]):
-        # a direction the prediction already fixes: the exact update (and its check) per fold
-        updates = [_gaussian_update(c, H, np.zeros(H.shape[0]), v, phase)
-                   for c, v in zip(covariances, innovations, strict=True)]
-        gains = np.array([gain for gain, _ in updates])
-        covariances = np.array([covariance for _, covariance in updates])
-    else:
-        inverses = (vectors / values[:, None, :]) @ np.swapaxes(vectors, 1, 2)
-        gains = SH @ inverses                                          # (F, P, d)
-        covariances = covariances - gains @ np.swapaxes(SH, 1, 2)
-        covariances = 0.5 * (covariances + np.swapaxes(covariances, 1, 2))
-    return covariances, weight_means + np.einsum("fpd,fd->fp", gains, innovations)
+def _joint_rows(context_phase, contexts: list, n_basis: int, width: float, n_dims: int):
+    """The stacked rows ``H`` (K, P) of every exact via-point of ``context_phase`` and each
+    fold's points ``H w`` must meet, shape (F, K): conditioning on them jointly equals one
+    after the other (:meth:`Prediction.exact_via_point_gain`)."""
+    first = via_points(context_phase, contexts[0])
+    H = np.vstack([_via_point_rows(float(phase), n_basis, width, n_dims,
+                                   tuple(range(point.shape[0]))) for phase, point in first])
+    points = np.array([np.concatenate([point for _, point in via_points(context_phase, c)])
+                       for c in contexts])
+    return H, points, float(first[0][0])
+
+
+def _one_at_a_time(covariances, weight_means, H, innovations, phase):
+    """The exact update per fold (:func:`teachable.prediction._gaussian_update`, with its check
+    of a direction a fold already fixes): gains (F, P, K) and covariances (F, P, P)."""
+    updates = [_gaussian_update(c, H, np.zeros(H.shape[0]), v, phase)
+               for c, v in zip(covariances, innovations, strict=True)]
+    return np.array([gain for gain, _ in updates]), np.array([c for _, c in updates])
+
+
+class _Band:
+    """A setting's folds, the band in two parts linear in kappa: with ``c = (s^2 + sigma_s^2)
+    / (kappa + m - 1)`` the predictive weight covariance is ``c (A + kappa diag(a))`` (``A``
+    the spread scatter in data units, ``a`` the prior's diagonal), so its step quadratics and
+    its products with the via-points' rows are computed once, and each kappa costs O(F P K)."""
+
+    def __init__(self, fixed: _Fixed, basis: np.ndarray, spread: float, rows) -> None:
+        F, P = fixed.bases.shape
+        self.fixed, self.basis = fixed, basis
+        self.n_basis, self.n_dims = basis.shape[1], P // basis.shape[1]
+        self.scatter = spread * fixed.scatters * (fixed.scales[:, :, None]
+                                                  * fixed.scales[:, None, :])
+        self.prior = spread * fixed.bases * fixed.scales ** 2
+        self.q_scatter = _step_quadratics(basis, self.scatter, self.n_dims)
+        self.q_prior = (basis ** 2) @ self.prior.reshape(F, self.n_basis, self.n_dims)
+        self.rows = rows
+        if rows is not None:
+            H, points, _ = rows
+            self.SH_scatter = self.scatter @ H.T                       # (F, P, K)
+            self.SH_prior = self.prior[:, :, None] * H.T[None]
+            self.HSH_scatter, self.HSH_prior = H @ self.SH_scatter, H @ self.SH_prior
+            self.innovations = points - fixed.weight_means @ H.T       # (F, K)
+
+    def at(self, kappa: float, m_fold: int) -> tuple[np.ndarray, np.ndarray]:
+        """The mean weights (F, P) and the predictive band less sigma_ProMP^2 (F, T, D)."""
+        c = self.fixed.totals / (kappa + m_fold)
+        quadratic = self.q_scatter + kappa * self.q_prior
+        if self.rows is None:
+            return self.fixed.weight_means, self.fixed.totals[:, None, None] * np.maximum(
+                quadratic / (kappa + m_fold), 0.0)
+        H, _, phase = self.rows
+        SH = c[:, None, None] * (self.SH_scatter + kappa * self.SH_prior)
+        S = c[:, None, None] * (self.HSH_scatter + kappa * self.HSH_prior)
+        values, vectors = np.linalg.eigh(0.5 * (S + np.swapaxes(S, 1, 2)))
+        diagonals = c * np.abs(np.diagonal(self.scatter, axis1=1, axis2=2)
+                               + kappa * self.prior).max(axis=1)
+        scales = np.maximum(np.abs(S).max(axis=(1, 2)), diagonals)
+        if np.any(values <= 1e-12 * np.maximum(scales, np.finfo(float).tiny)[:, None]):
+            covariances = c[:, None, None] * self.scatter
+            index = np.arange(self.prior.shape[1])
+            covariances[:, index, index] += (c[:, None] * kappa) * self.prior
+            gains, covariances = _one_at_a_time(covariances, self.fixed.weight_means, H,
+                                                self.innovations, phase)
+            variance = np.maximum(_step_quadratics(self.basis, covariances, self.n_dims), 0.0)
+        else:
+            gains = SH @ ((vectors / values[:, None, :]) @ np.swapaxes(vectors, 1, 2))
+            shape = (-1, self.n_basis, self.n_dims, H.shape[0])
+            taken = np.einsum("tn,fndk->ftdk", self.basis, gains.reshape(shape)) * np.einsum(
+                "tn,fndk->ftdk", self.basis, SH.reshape(shape))
+            variance = np.maximum(c[:, None, None] * quadratic - taken.sum(axis=3), 0.0)
+        means = self.fixed.weight_means + np.einsum("fpk,fk->fp", gains, self.innovations)
+        return means, variance
 
 
 def fold_predictions(skill, held: list, pseudo_counts) -> list[FoldPredictions]:
@@ -142,32 +192,14 @@ def fold_predictions(skill, held: list, pseudo_counts) -> list[FoldPredictions]:
     D = fixed.observations.shape[1]
     spread = spread_factor(m - 1, "learned")
     to_skill = spread_factor(m, "learned") / spread
-    outer = fixed.scales[:, :, None] * fixed.scales[:, None, :]
-    diagonal = np.arange(fixed.bases.shape[1])
+    rows = (None if skill.context_phase is None else
+            _joint_rows(skill.context_phase, fixed.contexts, n_basis, width, D))
+    band = _Band(fixed, basis, spread, rows)
+    observations = fixed.observations[:, None, :]
     answers = []
     for pseudo_count in pseudo_counts:
-        kappa = float(pseudo_count)
-        B = fixed.scatters.copy()
-        B[:, diagonal, diagonal] += kappa * fixed.bases
-        B /= kappa + (m - 1)
-        scaled = spread * B * outer
-        weight_means = fixed.weight_means
-        if skill.context_phase is None:
-            quadratic = np.maximum(_step_quadratics(basis, scaled, D), 0.0)
-            variance = fixed.totals[:, None, None] * quadratic
-        else:
-            covariances = fixed.totals[:, None, None] * scaled
-            for position, (phase, _) in enumerate(via_points(skill.context_phase,
-                                                             fixed.contexts[0])):
-                points = np.array([via_points(skill.context_phase, c)[position][1]
-                                   for c in fixed.contexts])
-                H = _via_point_rows(float(phase), n_basis, width, D,
-                                    tuple(range(points.shape[1])))
-                covariances, weight_means = _condition_all(covariances, weight_means, H,
-                                                           points, float(phase))
-            variance = np.maximum(_step_quadratics(basis, covariances, D), 0.0)
-        predictive = variance + fixed.observations[:, None, :]
-        parts = to_skill * np.maximum(predictive - fixed.observations[:, None, :], 0.0)
+        weight_means, variance = band.at(float(pseudo_count), m - 1)
+        parts = to_skill * np.maximum(variance + observations - observations, 0.0)
         means = basis @ weight_means.reshape(-1, n_basis, D)
         answers.append(FoldPredictions(fixed.truths, means, parts, fixed.observations))
     return answers
