@@ -9,9 +9,12 @@ scatter ``S`` and the prior's diagonal ``b0`` -- and the band, which does:
     E[B | Y](kappa) = (kappa diag(b0) + S) / (kappa + m - 1)
 
 (:func:`teachable.gp.coregionalization.posterior_weight_covariance`). The first part is
-computed once per fold; the band, and with ``context_phase`` the exact via-points (the mean
-then depends on kappa through the gain), for all folds at once per kappa. The numbers are those
-of ``fold.predict_model(context)`` with the band of kappa and gamma = 1 (the tests compare them).
+computed once per fold and setting. The predictive weight covariance is then linear in kappa
+up to a scalar (:class:`_Band`), so its per-step quadratic forms and its products with the
+exact via-points' rows (with ``context_phase``: the mean then depends on kappa through the
+gain) are formed once, and each kappa costs a K x K solve per fold. The numbers are those of
+``fold.predict_model(context)`` with the band of kappa and gamma = 1, to round-off (the tests
+compare them).
 """
 
 from __future__ import annotations
@@ -199,6 +202,7 @@ def fold_predictions(skill, held: list, pseudo_counts) -> list[FoldPredictions]:
     answers = []
     for pseudo_count in pseudo_counts:
         weight_means, variance = band.at(float(pseudo_count), m - 1)
+        # the band less sigma_ProMP^2, as (predictive - observation) of a Prediction
         parts = to_skill * np.maximum(variance + observations - observations, 0.0)
         means = basis @ weight_means.reshape(-1, n_basis, D)
         answers.append(FoldPredictions(fixed.truths, means, parts, fixed.observations))
