@@ -403,6 +403,35 @@ def test_the_fit_plan_is_relative_to_the_data_only_for_default_bounds(rng):
     assert chosen.bounds is None and chosen.log_prior is None and chosen.starts == []
 
 
+@pytest.mark.parametrize("weight_covariance", ["learned", "isotropic"])
+def test_a_refit_plans_like_a_first_fit_from_the_previous_values(rng, weight_covariance):
+    """A fit after items were added keeps the data-relative bounds, the data-scaled start and
+    the length scales' hyperprior of a first fit (the bounds the library chose are not taken
+    for a user's): it finds what a first fit from the previous fit's values finds."""
+    settings = {"n_basis": 6, "n_steps": 40, "weight_covariance": weight_covariance}
+    contexts = rng.uniform(-1, 1, (12, 2))
+    items = [(c, varied(c, rng)) for c in contexts]
+    skill = Skill(**settings, kernel=ConstantKernel(1.0) * RBF(np.ones(2)), noise=1e-2)
+    for c, path in items[:8]:
+        skill.add_demonstration(c, path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HyperparameterBoundWarning)
+        skill.fit_hyperparameters()
+        fresh = Skill(**settings, kernel=ConstantKernel(skill.kernel_.k1.constant_value)
+                      * RBF(skill.kernel_.k2.length_scale), noise=skill.noise_)
+        for c, path in items[8:]:
+            skill.add_demonstration(c, path)
+        for c, path in items:
+            fresh.add_demonstration(c, path)
+        skill.fit_hyperparameters()
+        fresh.fit_hyperparameters()
+    np.testing.assert_allclose(skill.kernel_.theta, fresh.kernel_.theta, rtol=1e-6, atol=1e-9)
+    assert skill.noise_ == pytest.approx(fresh.noise_, rel=1e-6)
+    bounds = skill.kernel_.k2.hyperparameter_length_scale.bounds     # the spread of all 12
+    spread = contexts.std(axis=0)
+    np.testing.assert_allclose(bounds, np.column_stack([1e-2 * spread, 1e2 * spread]))
+
+
 @pytest.mark.parametrize("settings", [{}, {"weight_covariance": "isotropic", "noise": 1e-2},
                                       {"normalize": True}])
 def test_predict_mean_and_candidate_means_pass_through_their_contexts(rng, settings):

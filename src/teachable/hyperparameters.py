@@ -11,7 +11,10 @@ units:
   sigma_s^2 within ``[1e-8, 10]`` times it, and one more start at those data-scaled values
   (spread, variance, a tenth of it for the noise) beside the current hyperparameters. With the
   learned weight covariance the fitted amplitude is then set to one (``B`` carries the scale).
-  Bounds a user chose are kept as they are.
+  Every fit plans so, from the spread and the variance of the data of now: a fit after
+  demonstrations were added starts from the previous fit's values, with the bounds, the
+  data-scaled start and the hyperprior of a first fit (the bounds the library chose are not
+  taken for a user's). Bounds a user chose are kept as they are.
 * **warnings a user can act on** (:class:`HyperparameterBoundWarning`): the thesis' model warns
   for every hyperparameter that ends at a bound (a length scale at its lower bound: the contexts
   explain nothing; at its upper bound: the context is ignored); the learned covariance warns once
@@ -274,7 +277,7 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
     X = gp.X_ if gp.input_scale_ is None else gp.X_ / gp.input_scale_
     variance = float(np.mean(gp.centred_outputs() ** 2))
     fixed_amplitude = learned and not fit_noise
-    plan = plan_fit(gp.kernel_, gp.noise_, X, variance, fit_noise,
+    plan = plan_fit(_planned_kernel(gp.kernel, gp.kernel_), gp.noise_, X, variance, fit_noise,
                     fixed_amplitude=fixed_amplitude)
     if plan.kernel is not gp.kernel_:   # data-relative bounds: the GP must fit with them
         gp.set_hyperparameters(kernel=plan.kernel)
@@ -295,6 +298,26 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
     at_bounds = result.at_bounds()
     messages = [] if learned else warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
     return SkillFit(promp_noise, messages, untrusted_at_bounds(at_bounds))
+
+
+def _planned_kernel(passed: Kernel, in_use: Kernel) -> Kernel:
+    """The kernel a fit plans from: the kernel as passed at the values in use when the passed
+    one has scikit-learn's default bounds (the bounds in use are then the library's, planned
+    for the data of an earlier fit), else the kernel in use.
+
+    Parameters
+    ----------
+    passed : sklearn Kernel
+        The kernel as the user passed it (:attr:`SharedKernelGP.kernel`).
+    in_use : sklearn Kernel
+        The kernel in use (:attr:`SharedKernelGP.kernel_`), of the same structure.
+    """
+    if not _has_default_bounds(passed) or _has_default_bounds(in_use):
+        return in_use
+    values = in_use.get_params()
+    free = {h.name: values[h.name] for h in passed.hyperparameters
+            if not h.fixed and h.name in values}
+    return clone(passed).set_params(**free)
 
 
 def _unit_amplitude(gp) -> None:

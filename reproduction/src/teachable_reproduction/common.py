@@ -215,13 +215,17 @@ def write_json(data: Any, path: Path) -> Path:
     return path
 
 
-def write_csv(rows: list[dict], path: Path) -> Path:
-    """Write dict rows (same keys) as CSV."""
+def write_csv(rows: list[dict], path: Path, fieldnames: list[str] | None = None) -> Path:
+    """Write dict rows (same keys) as CSV; ``fieldnames`` (default: the first row's keys) names
+    the columns of a table that may have no rows."""
     import csv
 
+    if fieldnames is None and not rows:
+        raise ValueError(f"Expected rows or fieldnames for {path}, got neither")
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if fieldnames is None
+                                else fieldnames)
         writer.writeheader()
         for row in rows:
             writer.writerow({k: _jsonable(v) for k, v in row.items()})

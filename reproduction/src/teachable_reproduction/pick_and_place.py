@@ -11,7 +11,8 @@ poses, then requests over a grid of object poses (:class:`~teachable.teaching.Te
 and its strategies) with the calibrated model (learned weight covariance, ``normalize``,
 hyperparameters fitted every ``refit_every`` items) and the project's
 :class:`~teachable.teaching.gate.Gate`, its ``unc_max`` from
-:func:`~teachable.teaching.acceptance_threshold` of a test in the model's tangent coordinates.
+:func:`~teachable.teaching.acceptance_threshold` of a pose test (positions in metres, the
+orientation in degrees, each against its own tolerance).
 Every iteration records the certain fraction and the human items; every ``evaluate_every``
 iterations (and at the end) every certain grid pose is executed through the gate at full speed
 in the physics: the success rate and the false certainty (certain but failed) of certain
@@ -48,6 +49,10 @@ __all__ = ["run_seed", "summarize", "write_outputs", "report", "grid_poses", "gr
 
 STRATEGIES = ("max-uncertainty", "random")
 
+#: The columns of ``executions.csv`` (one row per execution of a certain pose).
+EXECUTION_COLUMNS = ["seed", "strategy", "iteration", "pose", "success", "lifted",
+                     "place_error", "place_angle_error_deg"]
+
 
 def grid_poses(config: dict) -> np.ndarray:
     """The object poses to master: an n x n x n grid over the scene's context space."""
@@ -55,10 +60,11 @@ def grid_poses(config: dict) -> np.ndarray:
 
 
 def _test(config: dict) -> AcceptanceTest:
+    """The gate's pose test: position tolerances in metres, the orientation's in degrees."""
     t = config["test"]
     return AcceptanceTest(end_tolerance=t["end_tolerance"],
                           path_rmse_tolerance=t["path_rmse_tolerance"], max_length_ratio=None,
-                          unit="tangent units (m, rad)")
+                          unit="m", orientation_tolerance_deg=t["orientation_tolerance_deg"])
 
 
 def _skill(config: dict) -> Skill:
@@ -208,6 +214,17 @@ def _executions(run: dict) -> list[dict]:
     return [e for it in run["iterations"] if it["executions"] for e in it["executions"]]
 
 
+def _certain_falls(runs: list[dict], n_poses: int) -> dict:
+    """How often (iterations, over every run) and by how much (grid poses, the largest) the
+    certain fraction fell from one iteration to the next: a pose certain before and not after
+    a fit or an item."""
+    falls = [n_poses * (a["certain_fraction"] - b["certain_fraction"]) for r in runs
+             for a, b in zip(r["iterations"][:-1], r["iterations"][1:], strict=True)]
+    falls = [f for f in falls if f > 1e-9]
+    return {"certain_falls": len(falls),
+            "largest_certain_fall": int(round(max(falls))) if falls else 0}
+
+
 def _strategy_summary(runs: list[dict], n_poses: int, max_items: int) -> dict:
     executions = [_executions(r) for r in runs]
     n = sum(len(e) for e in executions)
@@ -237,6 +254,7 @@ def _strategy_summary(runs: list[dict], n_poses: int, max_items: int) -> dict:
             "final_certain_fraction": clipped_mean_ci(
                 [r["iterations"][-1]["certain_fraction"] for r in runs], 0.0, 1.0),
             "fits_warned": int(sum(r["fits_warned"] for r in runs)),
+            **_certain_falls(runs, n_poses),
             "certain_curve": np.mean(curves, axis=0).tolist(), "curve_first_items": first,
             "n_poses": n_poses}
 
@@ -289,7 +307,7 @@ def write_outputs(summary, runs, config, out: Path) -> list[Path]:
     executions = [{"seed": r["seed"], "strategy": name, "iteration": it["iteration"], **e}
                   for r in runs for name, run in r["strategies"].items()
                   for it in run["iterations"] if it["executions"] for e in it["executions"]]
-    files.append(write_csv(executions, out / "executions.csv"))
+    files.append(write_csv(executions, out / "executions.csv", EXECUTION_COLUMNS))
     return files + figures(summary, runs, config, out)
 
 
@@ -306,6 +324,18 @@ def _rate(s: dict) -> str:
     return f"{100 * s['success_rate']:.1f} % ({s['successes']}/{s['executions']})"
 
 
+def _per_seed_lines(summary: dict) -> list[str]:
+    """Per strategy the human items to every pose certain of each seed, and how often the
+    certain fraction fell."""
+    lines = [""]
+    for name, s in summary["strategies"].items():
+        items = ", ".join("–" if i is None else str(i) for i in s["items_to_all_certain"])
+        lines.append(f"{name}: human items to every pose certain per seed {items}; the "
+                     f"certain fraction fell {s['certain_falls']} times, by at most "
+                     f"{s['largest_certain_fall']} poses.")
+    return lines
+
+
 def report(summary: dict, config: dict) -> str:
     """Markdown: per strategy the success of certain executions and the human items to make
     every grid pose certain; the refinement."""
@@ -318,7 +348,7 @@ def report(summary: dict, config: dict) -> str:
              f"(x, y, yaw); {summary['initial']} demonstrations at random poses first; the "
              "calibrated model (learned covariance, normalize, fitted every "
              f"{config['refit_every']} items), the gate's unc_max from `acceptance_threshold` "
-             f"of a test in the tangent coordinates ({test.describe()}). Success is the "
+             f"of a pose test ({test.describe()}). Success is the "
              "physics': the box lifted by the gripper and released within 2 cm and 10° of the "
              "target. The teacher's own demonstrations succeeded "
              f"{_ci(summary['teacher_success'], 100)} % of the time.", "",
@@ -330,6 +360,7 @@ def report(summary: dict, config: dict) -> str:
         lines.append(f"| {name} | {_rate(s)} | {fc} | {s['seeds_all_certain']} of "
                      f"{len(seeds)} | {_ci(s['items_to_all_certain_ci'])} | "
                      f"{_ci(s['final_certain_fraction'], 100)} % |")
+    lines += _per_seed_lines(summary)
     ratio = summary.get("items_active_over_random")
     r = summary["refinement"]
     targets = summary["targets"]

@@ -9,9 +9,11 @@ strategies: [max-uncertainty, random]
 max_requests: 27                   # every grid pose requested once at most
 refit_every: 3                     # items between hyperparameter fits
 evaluate_every: 3                  # iterations between executions of every certain pose
-# the gate's test, in the model's tangent coordinates (metres for position, radians for
-# orientation, metres of opening): the yaw's band dominates, 0.08 rad = 4.6 degrees
-test: {end_tolerance: 0.08, path_rmse_tolerance: 0.08}
+# the gate's test as the user of a pose skill states it, against the teacher's own path: the
+# path's end within 2 cm of the teacher's, its positions within 2 cm RMSE (metres), its
+# orientation within 10 degrees RMS (geodesic): the 2 cm and 10 degrees the physics asks of
+# the placement
+test: {end_tolerance: 0.02, path_rmse_tolerance: 0.02, orientation_tolerance_deg: 10.0}
 skill: {n_basis: 25, n_steps: 120, ridge: 1.0e-4}
 fit: {n_restarts: 1, random_state: 0}
 teacher: {}                        # PandaTeacher's defaults (its docstring)
