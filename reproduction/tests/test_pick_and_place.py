@@ -33,7 +33,7 @@ def test_quick_form_writes_its_outputs_and_summary_keys(result):
     for s in summary["strategies"].values():
         for key in ("executions", "successes", "success_rate", "false_certainty",
                     "items_to_all_certain", "seeds_all_certain", "certain_curve",
-                    "final_certain_fraction"):
+                    "final_certain_fraction", "certain_falls", "largest_certain_fall"):
             assert key in s, key
         assert all(0.0 <= v <= 1.0 for v in s["certain_curve"])
     refinement = summary["refinement"]
@@ -42,6 +42,8 @@ def test_quick_form_writes_its_outputs_and_summary_keys(result):
                                        "all_poses_certain_every_seed"}
     assert 0.0 <= summary["teacher_success"]["mean"] <= 1.0
     assert "Pick and place" in result["report"]
+    assert "of a pose test (end point within 0.02 m" in result["report"]
+    assert "orientation within 10 degrees RMS" in result["report"]
 
 
 def test_its_counts_follow_the_rows(result):
@@ -62,3 +64,10 @@ def test_its_counts_follow_the_rows(result):
         assert np.all(np.diff(items) == 1)                  # one human item per request
         executed = sum(int(r["executed"]) for r in rows if r["executed"] != "")
         assert executed == s["executions"]
+        falls = []
+        for seed in summary["seeds"]:
+            certain = [round(float(r["certain_fraction"]) * summary["n_poses"]) for r in rows
+                       if int(r["seed"]) == seed]
+            falls += [a - b for a, b in zip(certain[:-1], certain[1:], strict=True) if a > b]
+        assert s["certain_falls"] == len(falls)
+        assert s["largest_certain_fall"] == max(falls, default=0)
