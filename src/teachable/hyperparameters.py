@@ -307,9 +307,9 @@ def _planned_kernel(passed: Kernel, in_use: Kernel) -> Kernel:
 
     Parameters
     ----------
-    passed : sklearn Kernel
+    passed : Kernel
         The kernel as the user passed it (:attr:`SharedKernelGP.kernel`).
-    in_use : sklearn Kernel
+    in_use : Kernel
         The kernel in use (:attr:`SharedKernelGP.kernel_`), of the same structure.
     """
     if not _has_default_bounds(passed) or _has_default_bounds(in_use):
@@ -317,7 +317,7 @@ def _planned_kernel(passed: Kernel, in_use: Kernel) -> Kernel:
     values = in_use.get_params()
     free = {h.name: values[h.name] for h in passed.hyperparameters
             if not h.fixed and h.name in values}
-    return clone(passed).set_params(**free)
+    return clone_kernel(passed).set_params(**free)
 
 
 def _unit_amplitude(gp) -> None:
