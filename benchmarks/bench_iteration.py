@@ -143,7 +143,7 @@ class SklearnRefit:
         self.noise_scale = noise_scale
         self.learned = base.weight_covariance == "learned"
         self.kappa = base.pseudo_count_
-        self.kernel, self.noise = base.kernel, base.noise
+        self.kernel, self.noise = base.kernel.to_sklearn(), base.noise   # sklearn's classes
         self.encoder, self.promp_noise, self.n_dims = base.encoder, base.promp_noise, base.n_dims
         self.basis_sq = base.encoder.basis_sq_norms
         self.C, self.W = base.gp.X_.copy(), base.gp.Y_.copy()
