@@ -7,17 +7,18 @@ scalar-first quaternion, the gripper's opening), taught by the kinesthetic teach
 (the box lifted by the gripper, released within 2 cm and 10° of the target).
 
 Per seed and request strategy (max-uncertainty, random): ``initial`` demonstrations at random
-poses, then requests over a grid of object poses (:class:`~teachable.teaching.TeachingSession`
-and its strategies) with the calibrated model (learned weight covariance, ``normalize``,
-hyperparameters fitted every ``refit_every`` items) and the project's
+poses, then requests over the grid poses the gate does not call certain, a pose again while it
+is (:class:`~teachable.teaching.TeachingSession` and its strategies) with the calibrated model
+(learned weight covariance, ``normalize``, hyperparameters fitted every ``refit_every`` items)
+and the project's
 :class:`~teachable.teaching.gate.Gate`, its ``unc_max`` from
 :func:`~teachable.teaching.acceptance_threshold` of a pose test (positions in metres, the
 orientation in degrees, each against its own tolerance).
 Every iteration records the certain fraction and the human items; every ``evaluate_every``
 iterations (and at the end) every certain grid pose is executed through the gate at full speed
 in the physics: the success rate and the false certainty (certain but failed) of certain
-executions. The loop stops when every grid pose is certain (the human items it took) or no
-pose is left to request. A refinement (thesis Alg. 4, :func:`~teachable.teaching.refine`)
+executions. The loop stops when every grid pose is certain (the human items it took) or after
+``max_requests`` requests. A refinement (thesis Alg. 4, :func:`~teachable.teaching.refine`)
 corrects the grasp orientation of the initial skill where its predicted grasp is turned the
 most from the box among poses whose predicted grasp position is right.
 """
@@ -118,7 +119,6 @@ def _teach(config: dict, seed: int, strategy: str, initial: list, world: PandaWo
     for context, demonstration in initial:
         skill.add_demonstration(context, demonstration)
     rng = seed_rng(seed, 1 + STRATEGIES.index(strategy))
-    visited = np.zeros(len(grid), bool)
     iterations, since_fit, warned = [], None, 0
     items_to_all = None
     for iteration in range(config["max_requests"] + 1):
@@ -128,9 +128,12 @@ def _teach(config: dict, seed: int, strategy: str, initial: list, world: PandaWo
         unc_max = acceptance_threshold(skill, _test(config))
         gate = Gate(unc_max)
         session = TeachingSession(skill, grid, gate=gate, world=world, strategy=strategy,
-                                  random_state=rng, visited=visited)
+                                  random_state=rng)
         verdict = gate.judge(session.uncertainties, skill=skill)
-        done = bool(verdict.mastered) or not session.available.any()
+        # Requests go to the poses the gate does not call certain, a pose again while it is
+        # (one demonstration at a corner of the grid may not make it certain).
+        session.visited = verdict.certain
+        done = bool(verdict.mastered)
         record = {"iteration": iteration, "human_items": skill.n_demonstrations,
                   "unc_max": unc_max, "certain": verdict.certain.tolist(),
                   "certain_fraction": float(np.mean(verdict.certain)), "executions": None}
@@ -144,7 +147,6 @@ def _teach(config: dict, seed: int, strategy: str, initial: list, world: PandaWo
             break
         j = session.next_request()
         session.demonstrate(j, teacher.demonstrate(grid[j]))
-        visited = session.visited.copy()
         since_fit += 1
     return {"strategy": strategy, "iterations": iterations, "items_to_all_certain": items_to_all,
             "fits_warned": int(warned),
@@ -365,7 +367,7 @@ def report(summary: dict, config: dict) -> str:
     r = summary["refinement"]
     targets = summary["targets"]
     lines += ["", "Human items include the initial demonstrations; a seed that never made "
-              "every pose certain (every pose requested once) is left out of the mean."
+              "every pose certain within the requests is left out of the mean."
               + ("" if ratio is None else f" Active requests needed {ratio:.2f}x the human "
                  "items of random ones."), "",
               "Refinement (Alg. 4) of the initial skill where its grasp is turned the most "

@@ -6,7 +6,8 @@ seeds: 10
 grid: {n: 3}                       # 27 object poses over the scene's context space
 initial: 8                         # demonstrations at random poses first: 2 (d + 1) for d = 3
 strategies: [max-uncertainty, random]
-max_requests: 27                   # every grid pose requested once at most
+max_requests: 40                   # requests to poses the gate does not call certain, a pose
+                                   # again while it is
 refit_every: 3                     # items between hyperparameter fits
 evaluate_every: 3                  # iterations between executions of every certain pose
 # the gate's test as the user of a pose skill states it, against the teacher's own path: the
