@@ -15,12 +15,13 @@ from teachable.bands import spread_factor
 from teachable.basis import default_width, gaussian_basis
 
 
-def skill_with(context_phase, normalize: bool, m: int = 6, seed: int = 1) -> Skill:
+def skill_with(context_phase, normalize: bool, m: int = 6, seed: int = 1,
+               prior_correlation: float = 0.0) -> Skill:
     rng = np.random.default_rng(seed)
     n_context = 4 if isinstance(context_phase, tuple) else 2
     skill = Skill(n_basis=6, n_steps=40, weight_covariance="learned", normalize=normalize,
                   kernel=ConstantKernel(1.0) * RBF(np.ones(n_context)),
-                  context_phase=context_phase)
+                  context_phase=context_phase, prior_correlation=prior_correlation)
     for goal in rng.uniform(-1, 1, (m, 2)):
         path = reach(goal, rng)
         if context_phase is None:
@@ -54,10 +55,12 @@ def one_fold_at_a_time(skill, held, pseudo_count: float):
     return np.array(truths), np.array(means), np.array(parts), np.array(observations)
 
 
+@pytest.mark.parametrize("prior_correlation", [0.0, 0.9])
 @pytest.mark.parametrize("normalize", [True, False])
 @pytest.mark.parametrize("context_phase", [None, 1.0, (0.0, 0.5)])
-def test_every_kappa_at_once_equals_each_fold_predicted_on_its_own(context_phase, normalize):
-    skill = skill_with(context_phase, normalize)
+def test_every_kappa_at_once_equals_each_fold_predicted_on_its_own(context_phase, normalize,
+                                                                   prior_correlation):
+    skill = skill_with(context_phase, normalize, prior_correlation=prior_correlation)
     held = band_fit._folds(skill, band_fit._held_out(skill.n_demonstrations))
     settings = band_fit._mean_settings(skill, True)
     for kernel, noise in (settings[0], settings[7], settings[-1]):

@@ -71,6 +71,104 @@ def test_matrix_t_gradient_matches_finite_differences(rng):
     assert value == pytest.approx(gp.log_marginal_likelihood(theta, False, True, prior, True))
 
 
+def correlated_mean(base, n_dims, rho):
+    """B0 written out entry by entry: rho^|i - j| between basis functions i, j of one
+    dimension (weights flattened from (n_basis, n_dims) row-major), none across."""
+    P = len(base)
+    B0 = np.zeros((P, P))
+    for p in range(P):
+        for q in range(P):
+            if p % n_dims == q % n_dims:
+                B0[p, q] = rho ** abs(p // n_dims - q // n_dims) * np.sqrt(base[p] * base[q])
+    return B0
+
+
+def test_a_correlated_prior_is_the_diagonal_one_in_whitened_weights(rng):
+    """Y ~ matrix-t with Psi = kappa B0 is Y L0^-T ~ matrix-t with Psi = kappa I (B0 = L0 L0^T),
+    times the Jacobian |L0|^-m: the full-matrix likelihood checked by the diagonal one."""
+    X = rng.uniform(size=(7, 1))
+    A = np.exp(-((X - X.T) ** 2) / 0.5) + 0.1 * np.eye(7)
+    Y = rng.normal(size=(7, 6))
+    base = np.array([0.5, 1.0, 2.0, 0.3, 0.8, 1.5])
+    correlated = WeightCovariancePrior(base, pseudo_count=4.0, correlation=0.8, n_dims=2)
+    np.testing.assert_allclose(correlated.mean_matrix(), correlated_mean(base, 2, 0.8),
+                               rtol=1e-14)
+    L0 = np.linalg.cholesky(correlated.mean_matrix())
+    assert correlated.log_det_mean() == pytest.approx(2 * np.sum(np.log(np.diag(L0))),
+                                                      rel=1e-12)
+    whitened = np.linalg.solve(L0, Y.T).T
+    L = np.linalg.cholesky(A)
+    expected = (matrix_t_log_likelihood(L, whitened, WeightCovariancePrior(np.ones(6), 4.0))
+                - 7 * np.sum(np.log(np.diag(L0))))
+    assert matrix_t_log_likelihood(L, Y, correlated) == pytest.approx(expected, rel=1e-10)
+
+
+def test_the_correlated_likelihood_gradient_matches_finite_differences(rng):
+    X = rng.uniform(-1, 1, (7, 2))
+    Y = rng.normal(size=(7, 6))
+    gp = SharedKernelGP(ConstantKernel(1.0, "fixed") * RBF([0.6, 0.9]), noise=0.05).fit(X, Y)
+    prior = WeightCovariancePrior(np.array([0.5, 1.0, 2.0, 0.3, 0.8, 1.5]), pseudo_count=4.0,
+                                  correlation=0.7, n_dims=3)
+    theta = np.append(gp._theta(True), np.log(4.0))
+    value, gradient = gp.log_marginal_likelihood(theta, True, True, prior, True)
+    eps = 1e-6
+    numeric = [(gp.log_marginal_likelihood(theta + eps * e, False, True, prior, True)
+                - gp.log_marginal_likelihood(theta - eps * e, False, True, prior, True))
+               / (2 * eps) for e in np.eye(len(theta))]
+    np.testing.assert_allclose(gradient, numeric, rtol=1e-5, atol=1e-6)
+
+
+def test_a_skill_with_a_correlated_prior_uses_it_and_keeps_it(rng, tmp_path):
+    skill, contexts = learned_skill(rng, prior_mean="zero", prior_correlation=0.9)
+    W = np.array([d.weights.ravel() for d in skill.demonstrations])
+    kappa, m = skill.pseudo_count_, len(contexts)
+    B0 = correlated_mean(diagonal_base(W), skill.n_dims, 0.9)
+    np.testing.assert_allclose(skill.weight_scale_matrix(),
+                               (kappa * B0 + skill.gp.residual_scatter()) / (kappa + m),
+                               atol=1e-12)
+    config = skill.get_config()
+    assert config["prior_correlation"] == 0.9
+    assert "prior_correlation" not in learned_skill(rng)[0].get_config()
+    skill.save(tmp_path / "s.npz")
+    loaded = Skill.load(tmp_path / "s.npz")
+    assert loaded.prior_correlation == 0.9
+    np.testing.assert_array_equal(loaded.predict(contexts[0]).predictive_variance,
+                                  skill.predict(contexts[0]).predictive_variance)
+
+
+@pytest.mark.parametrize("value, weight_covariance, message", [
+    (1.0, "learned", r"prior_correlation in \[0, 1\), got 1.0"),
+    (-0.1, "learned", "prior_correlation >= 0, got -0.1"),
+    (float("nan"), "learned", "prior_correlation"),
+    (0.5, "isotropic", "prior_correlation 0 with weight_covariance 'isotropic'"),
+])
+def test_a_bad_prior_correlation_is_refused_by_name(value, weight_covariance, message):
+    with pytest.raises(ValueError, match=message):
+        Skill(weight_covariance=weight_covariance, prior_correlation=value)
+
+
+def test_a_correlated_prior_moves_the_whole_path_to_its_goal(rng):
+    """With the goal as context (context_phase=1.0) and three demonstrations, the diagonal
+    prior bends only the end towards a new goal; the correlated one shifts the middle too."""
+    def demonstration(goal):
+        s = np.linspace(0, 1, 60)[:, None]
+        return (10 * s**3 - 15 * s**4 + 6 * s**5) * goal[None, :]
+    goals = np.array([[1.0, 0.2], [0.8, -0.3], [1.2, 0.1]])
+    new = np.array([1.0, 0.6])
+    truth = demonstration(new)
+    middles = {}
+    for rho in (0.0, 0.95):
+        skill = Skill(n_basis=8, n_steps=60, weight_covariance="learned", normalize=True,
+                      kernel=ConstantKernel(1.0) * RBF(np.ones(2)), context_phase=1.0,
+                      prior_correlation=rho)
+        for goal in goals:
+            skill.add_demonstration(goal, demonstration(goal))
+        prediction = skill.predict(new)
+        np.testing.assert_allclose(prediction.mean[-1], new, atol=1e-9)
+        middles[rho] = np.abs(prediction.mean[30] - truth[30]).max()
+    assert middles[0.95] < 0.5 * middles[0.0]
+
+
 def test_the_scatter_follows_every_edit(rng):
     """S = Y_c^T A^-1 Y_c kept by appends in O(P^2) equals a fresh computation."""
     for prior_mean in ("zero", "mean"):

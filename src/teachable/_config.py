@@ -26,7 +26,7 @@ __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_C
 #: is also checked here, because its kernel is rebuilt). Extend this list when
 #: ``Skill.get_config`` gains a key.
 DOCUMENTED_KEYS = ["weight_covariance", "normalize", "context_phase", "pseudo_count", "fitted",
-                   "dim_names", "space", "reference_orientation"]
+                   "dim_names", "space", "reference_orientation", "prior_correlation"]
 
 #: Largest number of basis functions per dimension read from a file.
 MAX_N_BASIS = 1_000
@@ -123,6 +123,7 @@ _CORE = {
     "dim_names": lambda v: _check_names(v),
     "space": lambda v: _check_space(v),
     "reference_orientation": lambda v: _check_reference(v),
+    "prior_correlation": lambda v: _real(v, "prior_correlation"),
 }
 
 

@@ -4,9 +4,10 @@ once.
 Each fold is the skill without one item, its GP refactored with the mean's setting being
 scored. What a fold predicts at the held-out item's context splits into a part that does not
 depend on the learned band's strength kappa -- the GP's weight mean, ``s^2(c)``, the residual
-scatter ``S`` and the prior's diagonal ``b0`` -- and the band, which does:
+scatter ``S`` and the prior's mean ``B0`` (its diagonal ``b0`` and the basis functions'
+correlation) -- and the band, which does:
 
-    E[B | Y](kappa) = (kappa diag(b0) + S) / (kappa + m - 1)
+    E[B | Y](kappa) = (kappa B0 + S) / (kappa + m - 1)
 
 (:func:`teachable.gp.coregionalization.posterior_weight_covariance`). The first part is
 computed once per fold and setting. The predictive weight covariance is then linear in kappa
@@ -26,7 +27,7 @@ import numpy as np
 from .bands import spread_factor
 from .basis import default_width
 from .context_points import via_points
-from .gp.coregionalization import diagonal_base
+from .gp.coregionalization import basis_correlation, diagonal_base
 from .prediction import _gaussian_update, _via_point_rows
 
 __all__ = ["FoldPredictions", "fold_predictions"]
@@ -123,24 +124,34 @@ def _one_at_a_time(covariances, weight_means, H, innovations, phase):
 
 class _Band:
     """A setting's folds, the band in two parts linear in kappa: with ``c = (s^2 + sigma_s^2)
-    / (kappa + m - 1)`` the predictive weight covariance is ``c (A + kappa diag(a))`` (``A``
-    the spread scatter in data units, ``a`` the prior's diagonal), so its step quadratics and
-    its products with the via-points' rows are computed once, and each kappa costs O(F P K)."""
+    / (kappa + m - 1)`` the predictive weight covariance is ``c (A + kappa A0)`` (``A`` the
+    spread scatter in data units, ``A0`` the prior's mean: its diagonal ``a`` and, with a
+    correlation, the full matrix), so its step quadratics and its products with the
+    via-points' rows are computed once, and each kappa costs O(F P K)."""
 
-    def __init__(self, fixed: _Fixed, basis: np.ndarray, spread: float, rows) -> None:
+    def __init__(self, fixed: _Fixed, basis: np.ndarray, spread: float, rows,
+                 correlation: float = 0.0) -> None:
         F, P = fixed.bases.shape
         self.fixed, self.basis = fixed, basis
         self.n_basis, self.n_dims = basis.shape[1], P // basis.shape[1]
-        self.scatter = spread * fixed.scatters * (fixed.scales[:, :, None]
-                                                  * fixed.scales[:, None, :])
-        self.prior = spread * fixed.bases * fixed.scales ** 2
+        outer = fixed.scales[:, :, None] * fixed.scales[:, None, :]
+        self.scatter = spread * fixed.scatters * outer
+        self.prior = spread * fixed.bases * fixed.scales ** 2           # the diagonal a
+        self.prior_full = None
+        if correlation:
+            root = np.sqrt(self.prior)
+            self.prior_full = (root[:, :, None] * basis_correlation(P, self.n_dims, correlation)
+                               * root[:, None, :])
+            self.q_prior = _step_quadratics(basis, self.prior_full, self.n_dims)
+        else:
+            self.q_prior = (basis ** 2) @ self.prior.reshape(F, self.n_basis, self.n_dims)
         self.q_scatter = _step_quadratics(basis, self.scatter, self.n_dims)
-        self.q_prior = (basis ** 2) @ self.prior.reshape(F, self.n_basis, self.n_dims)
         self.rows = rows
         if rows is not None:
             H, points, _ = rows
             self.SH_scatter = self.scatter @ H.T                       # (F, P, K)
-            self.SH_prior = self.prior[:, :, None] * H.T[None]
+            self.SH_prior = (self.prior[:, :, None] * H.T[None] if self.prior_full is None
+                             else self.prior_full @ H.T)
             self.HSH_scatter, self.HSH_prior = H @ self.SH_scatter, H @ self.SH_prior
             self.innovations = points - fixed.weight_means @ H.T       # (F, K)
 
@@ -160,8 +171,11 @@ class _Band:
         scales = np.maximum(np.abs(S).max(axis=(1, 2)), diagonals)
         if np.any(values <= 1e-12 * np.maximum(scales, np.finfo(float).tiny)[:, None]):
             covariances = c[:, None, None] * self.scatter
-            index = np.arange(self.prior.shape[1])
-            covariances[:, index, index] += (c[:, None] * kappa) * self.prior
+            if self.prior_full is None:
+                index = np.arange(self.prior.shape[1])
+                covariances[:, index, index] += (c[:, None] * kappa) * self.prior
+            else:
+                covariances += (c * kappa)[:, None, None] * self.prior_full
             gains, covariances = _one_at_a_time(covariances, self.fixed.weight_means, H,
                                                 self.innovations, phase)
             variance = np.maximum(_step_quadratics(self.basis, covariances, self.n_dims), 0.0)
@@ -197,7 +211,7 @@ def fold_predictions(skill, held: list, pseudo_counts) -> list[FoldPredictions]:
     to_skill = spread_factor(m, "learned") / spread
     rows = (None if skill.context_phase is None else
             _joint_rows(skill.context_phase, fixed.contexts, n_basis, width, D))
-    band = _Band(fixed, basis, spread, rows)
+    band = _Band(fixed, basis, spread, rows, skill.prior_correlation)
     observations = fixed.observations[:, None, :]
     answers = []
     for pseudo_count in pseudo_counts:

@@ -69,7 +69,8 @@ class Bands:
 
 def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_covariance: str,
                   pseudo_count: float, data_scale: np.ndarray,
-                  promp_noise: np.ndarray, band_scale: float = 1.0) -> Bands:
+                  promp_noise: np.ndarray, band_scale: float = 1.0,
+                  correlation: float = 0.0) -> Bands:
     """The :class:`Bands` of a skill.
 
     Parameters
@@ -85,13 +86,19 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
         sigma_d of the standardization (ones without).
     promp_noise : ndarray, shape (n_dims,)
         sigma_ProMP,d^2 in the model's units.
+    band_scale : float
+        gamma.
+    correlation : float
+        rho of the prior's basis-function correlation
+        (:class:`~teachable.gp.coregionalization.WeightCovariancePrior`).
     """
     n_steps, n_basis = basis.shape
     m = gp.n_samples
     if weight_covariance == "isotropic" or m == 0:
         B = np.eye(n_basis * n_dims)
     else:
-        prior = WeightCovariancePrior.from_outputs(gp.centred_outputs(), pseudo_count)
+        prior = WeightCovariancePrior.from_outputs(gp.centred_outputs(), pseudo_count, n_dims,
+                                                   correlation)
         B = posterior_weight_covariance(gp.residual_scatter(), m, prior)
     scale = np.tile(data_scale, n_basis)
     factor = band_scale * spread_factor(m, weight_covariance)

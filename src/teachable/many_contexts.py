@@ -42,6 +42,8 @@ class ContextPredictor:
         Where the paths pass through their contexts (None: nowhere).
     pseudo_count : float
         kappa of the learned covariance's prior until a fit sets it.
+    prior_correlation : float
+        rho of the learned covariance's prior (the basis functions' correlation).
 
     Attributes
     ----------
@@ -55,13 +57,14 @@ class ContextPredictor:
 
     def __init__(self, training: TrainingSet, weight_covariance: str, promp_noise: float,
                  context_phase: float | tuple[float, ...] | None,
-                 pseudo_count: float) -> None:
+                 pseudo_count: float, prior_correlation: float = 0.0) -> None:
         self.training = training
         self.encoder, self.gp = training.encoder, training.gp
         self.weight_covariance = weight_covariance
         self.promp_noise = promp_noise
         self.context_phase = context_phase
         self.pseudo_count = pseudo_count
+        self.prior_correlation = prior_correlation
         self.band_scale = 1.0
         self.fitted_promp_noise: np.ndarray | None = None
         self._cache: tuple | None = None                 # (key, Bands)
@@ -123,7 +126,7 @@ class ContextPredictor:
             self._cache = (key, compute_bands(
                 self.gp, self.encoder.basis, self.output_dims(), self.weight_covariance,
                 self.pseudo_count, self.data_scale(), self.promp_noise_in_use(),
-                self.band_scale))
+                self.band_scale, self.prior_correlation))
         return self._cache[1]
 
     def fit_learned_band(self, skill, fit_noise: bool) -> tuple[str, ...]:

@@ -41,6 +41,8 @@ def skill_config(skill) -> dict:
         "weight_covariance": skill.weight_covariance, "normalize": skill.normalize,
         "context_phase": skill.context_phase, "pseudo_count": skill.pseudo_count,
     }
+    if skill.prior_correlation:
+        config["prior_correlation"] = skill.prior_correlation
     if skill.dim_names is not None:
         config["dim_names"] = list(skill.dim_names)
     if skill.space != "position":

@@ -33,7 +33,7 @@ from ._validation import (
 from .context_points import check_context_phase, condition_on_context
 from .demonstrations import Demonstration, TrainingSet, call_gp
 from .gp.candidates import CandidateSet
-from .gp.coregionalization import WeightCovariancePrior
+from .gp.coregionalization import WeightCovariancePrior, check_prior_correlation
 from .gp.regressor import PriorMean, SharedKernelGP
 from .hyperparameters import fit_skill, warn_untrusted
 from .many_contexts import ContextPredictor, ManyContextQueries
@@ -110,6 +110,13 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         (:mod:`teachable.context_points`), e.g. ``(0.0, 0.5)`` for a start and a via-point.
     pseudo_count : float
         kappa of the learned covariance's prior until :meth:`fit_hyperparameters` fits it.
+    prior_correlation : float
+        rho in [0, 1) of the learned covariance's prior: the weights of basis functions i and j
+        of one dimension correlate ``rho^|i - j|`` (:mod:`teachable.gp.coregionalization`), so
+        a demonstration's deviation from the mean path is smooth and a via-point (the goal of
+        ``context_phase=1.0``) moves the whole path. 0, the default, is the diagonal prior.
+        With few demonstrations of a goal-conditioned skill 0.95 predicts far better
+        (``docs/calibration.md``); "learned" only.
     dim_names : sequence of str, optional
         Names of the trajectory dimensions (e.g. ``("px", "py", "pz")``), kept with the skill
         for exports.
@@ -143,7 +150,7 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
                  n_dims: int | None = None, weight_covariance: WeightCovariance = "isotropic",
                  normalize: bool = False,
                  context_phase: float | tuple[float, ...] | None = None,
-                 pseudo_count: float = DEFAULT_PSEUDO_COUNT,
+                 pseudo_count: float = DEFAULT_PSEUDO_COUNT, prior_correlation: float = 0.0,
                  dim_names: tuple[str, ...] | list[str] | None = None,
                  space: str = "position", reference_orientation=None) -> None:
         self._frame = PoseFrame(check_space(space), reference_orientation)
@@ -168,11 +175,13 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         self.normalize = bool(normalize)
         self.context_phase = check_context_phase(context_phase)
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
+        self.prior_correlation = check_prior_correlation(prior_correlation, weight_covariance)
         self.dim_names = check_dim_names(dim_names, self._frame.n_columns or n_dims)
         self._training = TrainingSet(self.encoder, self.gp, self.normalize, n_dims,
                                      self._frame.n_columns, self.dim_names, self.context_phase)
         self._predictor = ContextPredictor(self._training, weight_covariance, self.promp_noise,
-                                           self.context_phase, self.pseudo_count)
+                                           self.context_phase, self.pseudo_count,
+                                           self.prior_correlation)
         self._fitted = False
         self._untrusted: tuple[str, ...] = ()            # why the gate must not trust the fit
 
@@ -483,8 +492,9 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         matrix-t likelihood with ``weight_covariance="learned"``)."""
         prior = None
         if self.weight_covariance == "learned" and self.gp.n_samples:
-            prior = WeightCovariancePrior.from_outputs(self.gp.centred_outputs(),
-                                                       self.pseudo_count_)
+            prior = WeightCovariancePrior.from_outputs(
+                self.gp.centred_outputs(), self.pseudo_count_, self._predictor.output_dims(),
+                self.prior_correlation)
         return self.gp.log_marginal_likelihood(weight_prior=prior)
 
     # ------------------------------------------------------------------ persistence

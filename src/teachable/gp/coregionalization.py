@@ -10,16 +10,22 @@ the weights (all basis functions of all dimensions):
 so the posterior mean is the shared-kernel GP's, unchanged, and the posterior covariance of the
 weights at c is ``s^2(c) B`` with the same scalar ``s^2(c)``: scoring candidates keeps its cost.
 
-``B`` gets an inverse-Wishart prior with mean ``diag(b0)`` and the strength of ``kappa``
-pseudo-demonstrations (``nu = P + 1 + kappa`` degrees of freedom, scale ``Psi = kappa diag(b0)``).
+``B`` gets an inverse-Wishart prior with mean ``B0`` and the strength of ``kappa``
+pseudo-demonstrations (``nu = P + 1 + kappa`` degrees of freedom, scale ``Psi = kappa B0``).
+``B0 = diag(b0)^1/2 R diag(b0)^1/2``: each weight's variance ``b0`` from the data, and between
+the weights of one dimension the correlation ``R_ij = rho^|i - j|`` of their basis functions'
+distance (none across dimensions): a demonstration's deviation from the mean path is smooth,
+so the weights of neighbouring basis functions move together, and a via-point (the goal of
+``context_phase``) moves the whole path, not its last basis functions alone. ``rho = 0`` is the
+diagonal ``diag(b0)``.
 Integrating ``B`` out gives the matrix-t marginal likelihood (Gupta & Nagar, Matrix Variate
 Distributions, Thm. 4.2.1), with ``S = Y_c^T A^-1 Y_c`` and ``A = K + sigma_s^2 I``:
 
     log p(Y) = log G_P((nu + m)/2) - log G_P(nu/2) - mP/2 log pi - P/2 log|A|
                + nu/2 log|Psi| - (nu + m)/2 log|Psi + S|
 
-and the posterior mean of ``B`` is ``(kappa diag(b0) + S) / (kappa + m)``: a shrinkage of the
-maximum-likelihood ``S / m`` towards the diagonal ``b0``, the more so the fewer demonstrations.
+and the posterior mean of ``B`` is ``(kappa B0 + S) / (kappa + m)``: a shrinkage of the
+maximum-likelihood ``S / m`` towards ``B0``, the more so the fewer demonstrations.
 A new demonstration's weights at c then have covariance ``(s^2(c) + sigma_s^2) E[B | Y]``.
 """
 
@@ -31,8 +37,33 @@ import numpy as np
 from scipy.linalg import cho_solve
 from scipy.special import digamma, multigammaln
 
+from .._validation import check_nonnegative
+
 __all__ = ["WeightCovariancePrior", "posterior_weight_covariance", "matrix_t_log_likelihood",
-           "diagonal_base"]
+           "diagonal_base", "basis_correlation", "check_prior_correlation"]
+
+
+def check_prior_correlation(value, weight_covariance: str) -> float:
+    """``prior_correlation`` as a float in [0, 1), or ValueError naming it; only the learned
+    covariance has a prior to correlate (the thesis' ``B = I`` has none)."""
+    number = check_nonnegative(value, "prior_correlation")
+    if not number < 1.0:
+        raise ValueError(f"Expected prior_correlation in [0, 1), got {value!r}")
+    if number and weight_covariance != "learned":
+        raise ValueError(f"Expected prior_correlation 0 with weight_covariance "
+                         f"{weight_covariance!r} (only 'learned' has a prior to correlate), "
+                         f"got {value!r}")
+    return number
+
+
+def basis_correlation(n_weights: int, n_dims: int, correlation: float) -> np.ndarray:
+    """``R``, shape (P, P), ``P = n_weights``: ``rho^|i - j|`` between the weights of basis
+    functions i and j of one dimension, 0 across dimensions (weights flattened from
+    (n_basis, n_dims), row-major)."""
+    index = np.arange(n_weights)
+    basis, dimension = index // n_dims, index % n_dims
+    same = dimension[:, None] == dimension[None, :]
+    return np.where(same, correlation ** np.abs(basis[:, None] - basis[None, :]), 0.0)
 
 
 @dataclass(frozen=True)
@@ -42,18 +73,41 @@ class WeightCovariancePrior:
     Attributes
     ----------
     base : ndarray, shape (P,)
-        ``b0``, the prior mean of ``B`` is ``diag(b0)`` (positive).
+        ``b0``, the prior mean's diagonal (positive).
     pseudo_count : float
         ``kappa > 0``: how many demonstrations the prior weighs.
+    correlation : float
+        ``rho`` in [0, 1) of :func:`basis_correlation` (0: the prior mean is ``diag(b0)``).
+    n_dims : int
+        D, to tell the dimensions of the flattened weights apart.
     """
 
     base: np.ndarray
     pseudo_count: float
+    correlation: float = 0.0
+    n_dims: int = 1
 
     @classmethod
-    def from_outputs(cls, Y_centred: np.ndarray, pseudo_count: float) -> WeightCovariancePrior:
-        """The prior whose mean is the data's diagonal (:func:`diagonal_base`)."""
-        return cls(diagonal_base(Y_centred), pseudo_count)
+    def from_outputs(cls, Y_centred: np.ndarray, pseudo_count: float, n_dims: int = 1,
+                     correlation: float = 0.0) -> WeightCovariancePrior:
+        """The prior whose mean has the data's diagonal (:func:`diagonal_base`) and the
+        basis functions' correlation ``rho`` within each of the ``n_dims`` dimensions."""
+        return cls(diagonal_base(Y_centred), pseudo_count, float(correlation), int(n_dims))
+
+    def mean_matrix(self) -> np.ndarray:
+        """``B0``, shape (P, P)."""
+        if self.correlation == 0.0:
+            return np.diag(self.base)
+        root = np.sqrt(self.base)
+        return root[:, None] * basis_correlation(self.base.size, self.n_dims,
+                                                 self.correlation) * root[None, :]
+
+    def log_det_mean(self) -> float:
+        """``log |B0|``: an AR(1) correlation of n basis functions has determinant
+        ``(1 - rho^2)^(n - 1)`` per dimension."""
+        n_basis = self.base.size // self.n_dims
+        return float(np.sum(np.log(self.base))
+                     + self.n_dims * (n_basis - 1) * np.log1p(-self.correlation ** 2))
 
 
 def diagonal_base(Y_centred: np.ndarray, floor: float = 1e-6) -> np.ndarray:
@@ -83,7 +137,7 @@ def diagonal_base(Y_centred: np.ndarray, floor: float = 1e-6) -> np.ndarray:
 
 def posterior_weight_covariance(scatter: np.ndarray, n_samples: int,
                                 prior: WeightCovariancePrior) -> np.ndarray:
-    """``E[B | Y] = (kappa diag(b0) + S) / (kappa + m)``, shape (P, P).
+    """``E[B | Y] = (kappa B0 + S) / (kappa + m)``, shape (P, P).
 
     Parameters
     ----------
@@ -94,8 +148,11 @@ def posterior_weight_covariance(scatter: np.ndarray, n_samples: int,
     prior : WeightCovariancePrior
     """
     kappa = float(prior.pseudo_count)
-    out = scatter.copy()
-    out[np.diag_indices_from(out)] += kappa * prior.base
+    if prior.correlation == 0.0:
+        out = scatter.copy()
+        out[np.diag_indices_from(out)] += kappa * prior.base
+    else:
+        out = scatter + kappa * prior.mean_matrix()
     out /= kappa + n_samples
     return out
 
@@ -131,11 +188,10 @@ def matrix_t_log_likelihood(L: np.ndarray, Y_centred: np.ndarray, prior: WeightC
     kappa = float(prior.pseudo_count)
     nu = P + 1.0 + kappa
     alpha = cho_solve((L, True), Y_centred)                 # A^-1 Y_c, (m, P)
-    M = Y_centred.T @ alpha                                 # S
-    M[np.diag_indices_from(M)] += kappa * prior.base        # Psi + S
+    M = Y_centred.T @ alpha + kappa * prior.mean_matrix()   # S + Psi
     M_factor = np.linalg.cholesky(M)
     log_det_M = 2.0 * np.sum(np.log(np.diag(M_factor)))
-    log_det_psi = float(np.sum(np.log(kappa * prior.base)))
+    log_det_psi = P * np.log(kappa) + prior.log_det_mean()
     value = (multigammaln(0.5 * (nu + m), P) - multigammaln(0.5 * nu, P)
              - 0.5 * m * P * np.log(np.pi) - P * np.sum(np.log(np.diag(L)))
              + 0.5 * nu * log_det_psi - 0.5 * (nu + m) * log_det_M)
@@ -146,9 +202,9 @@ def matrix_t_log_likelihood(L: np.ndarray, Y_centred: np.ndarray, prior: WeightC
     inner = (nu + m) * (alpha @ W) - P * cho_solve((L, True), np.eye(m))
     gradient = 0.5 * np.einsum("ij,jik->k", inner, dA)
     if fit_pseudo_count:
-        M_inverse_diagonal = np.diag(cho_solve((M_factor, True), np.eye(P)))
+        trace = float(np.sum(cho_solve((M_factor, True), np.eye(P)) * prior.mean_matrix()))
         d_kappa = (0.5 * _multidigamma(0.5 * (nu + m), P) - 0.5 * _multidigamma(0.5 * nu, P)
                    + 0.5 * log_det_psi + 0.5 * nu * P / kappa - 0.5 * log_det_M
-                   - 0.5 * (nu + m) * float(M_inverse_diagonal @ prior.base))
+                   - 0.5 * (nu + m) * trace)                # tr(M^-1 B0)
         gradient = np.append(gradient, kappa * d_kappa)
     return float(value), gradient

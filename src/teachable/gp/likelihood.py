@@ -8,7 +8,7 @@ matrix-t likelihood of the learned weight covariance. Both come with their gradi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import cho_solve
@@ -125,7 +125,7 @@ class LikelihoodMixin:
         kernel = self._kernel.clone_with_theta(theta[:n_kernel])
         noise = float(np.exp(theta[n_kernel])) if fit_noise else self._noise
         if fit_pseudo_count:
-            weight_prior = WeightCovariancePrior(weight_prior.base, float(np.exp(theta[-1])))
+            weight_prior = replace(weight_prior, pseudo_count=float(np.exp(theta[-1])))
         return kernel, noise, weight_prior
 
     def _default_bounds(self, fit_noise: bool, fit_pseudo_count: bool) -> np.ndarray:
