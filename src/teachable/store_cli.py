@@ -83,7 +83,10 @@ def _context_of(demo: RawDemonstration, how: str, n_dims: int | None):
 def _skill_config(args, exists: bool, items: list) -> dict | None:
     """The settings of a new store: the calibrated model (learned weight covariance,
     standardized units, an ARD kernel, predictions through the context where it is the start
-    or the end position) or the thesis' (isotropic, data units)."""
+    or the end position, and where it is the end the prior's basis-function correlation
+    :data:`~teachable.gp.coregionalization.GOAL_PRIOR_CORRELATION`) or the thesis' (isotropic,
+    data units)."""
+    from .gp.coregionalization import GOAL_PRIOR_CORRELATION
     from .gp.kernels import squared_exponential
     from .gp.numpy_kernels import RBF, ConstantKernel
     from .pose_io import space_of_columns
@@ -106,8 +109,10 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
         return Skill(kernel=squared_exponential(signal, length), dim_names=dim_names,
                      **given).get_config()
     n_context = items[0][2].size
+    phase = _context_phase(items)
     settings = {"n_basis": 15, "n_steps": 100, "weight_covariance": "learned",
-                "normalize": True, "context_phase": _context_phase(items), **given}
+                "normalize": True, "context_phase": phase,
+                "prior_correlation": GOAL_PRIOR_CORRELATION if phase == 1.0 else 0.0, **given}
     return Skill(kernel=ConstantKernel(signal) * RBF(np.full(n_context, length)),
                  dim_names=dim_names, **settings).get_config()
 

@@ -3,7 +3,8 @@
 A new user's 3-D reach, the context its goal. A simulated teacher demonstrates at random goals
 (:class:`ReachTeacher`: a minimum-jerk reach from a fixed start whose lift and sideways bow
 depend on the goal, with a person's smooth deviations and timing), and the README's recipe
-learns it: learned weight covariance, ``normalize``, ``context_phase=1.0``, fitted, the gate's
+learns it: learned weight covariance, ``normalize``, ``context_phase=1.0``, the prior's
+basis-function correlation ``prior_correlation`` (the config's, 0.95), fitted, the gate's
 ``unc_max`` from ``acceptance_threshold`` of the user's test. For m = 3, 5, 8, 12
 demonstrations, on a 3 x 3 x 3 grid of goals: how many the gate certifies, how many of those
 fail the user's test against the teacher's ideal path (false certainty), and every method's
@@ -106,7 +107,8 @@ def grid_goals(config: dict) -> np.ndarray:
 
 def _skill(config: dict, learned: bool) -> Skill:
     s = config["skill"]
-    extra = {"weight_covariance": "learned", "normalize": True} if learned else {}
+    extra = ({"weight_covariance": "learned", "normalize": True,
+              "prior_correlation": config["prior_correlation"]} if learned else {})
     return Skill(n_basis=s["n_basis"], n_steps=s["n_steps"], ridge=s["ridge"],
                  kernel=ConstantKernel(1.0) * RBF(np.ones(3)), context_phase=1.0, **extra)
 
@@ -307,7 +309,8 @@ def report(summary: dict, config: dict) -> str:
     lines = ["## Few demonstrations: a 3-D reach with the goal as context (beyond the thesis)", "",
              f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
              f"{' — quick form' if config['quick'] else ''}; the README's recipe (learned "
-             "covariance, normalize, context_phase 1, fitted, "
+             f"covariance, normalize, context_phase 1, prior_correlation "
+             f"{config['prior_correlation']}, fitted, "
              f"`acceptance_threshold`); the user's test: {test.describe()}, judged against the "
              f"teacher's ideal path on {summary['n_goals']} grid goals. The teacher's own "
              f"demonstrations fail it {_ci(summary['teacher_floor'], 100)} % of the time. "

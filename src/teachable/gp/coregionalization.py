@@ -40,7 +40,13 @@ from scipy.special import digamma, multigammaln
 from .._validation import check_nonnegative
 
 __all__ = ["WeightCovariancePrior", "posterior_weight_covariance", "matrix_t_log_likelihood",
-           "diagonal_base", "basis_correlation", "check_prior_correlation"]
+           "diagonal_base", "basis_correlation", "check_prior_correlation",
+           "GOAL_PRIOR_CORRELATION"]
+
+
+#: The ``prior_correlation`` a skill whose context is its goal (``context_phase=1.0``) should
+#: use (``teachable import`` does): measured in ``docs/calibration.md``.
+GOAL_PRIOR_CORRELATION = 0.95
 
 
 def check_prior_correlation(value, weight_covariance: str) -> float:

@@ -10,6 +10,7 @@ grid: {n: 3, inset: 0.03}                         # 27 evaluation goals inside t
 teacher: {size: 0.01, warp: 0.05, n_samples: [80, 120]}
 test: {end_tolerance: 0.01, path_rmse_tolerance: 0.02}   # the user's test: 1 cm, 2 cm RMSE
 skill: {n_basis: 15, n_steps: 100, ridge: 1.0e-4}
+prior_correlation: 0.95                           # the recipe's prior for a goal as context
 fit: {n_restarts: 2, random_state: 0}
 quick:
   seeds: 2
