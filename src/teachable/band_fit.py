@@ -2,10 +2,10 @@
 
 With ``weight_covariance="learned"`` the weights' covariance at a context is ``s^2(c)`` times
 
-    gamma * E[B | Y] = gamma * (kappa diag(b0) + S) / (kappa + m)
+    gamma * E[B | Y] = gamma * (kappa B0 + S) / (kappa + m)
 
 (:mod:`teachable.gp.coregionalization`): ``kappa`` says how far the few demonstrations' own
-scatter ``S`` is trusted against the diagonal ``b0``, ``gamma`` (:attr:`Skill.band_scale_`) how
+scatter ``S`` is trusted against the prior mean ``B0``, ``gamma`` (:attr:`Skill.band_scale_`) how
 wide the band is. Both are chosen to minimise the mean negative log predictive density of the
 demonstrations held out one at a time, each predicted -- through its own context where
 ``context_phase`` says the context is a point of the path -- by the skill without it: its own
