@@ -49,3 +49,23 @@ def test_the_default_model_generalizes_at_least_as_well_as_the_thesis_model(tmp_
     warned = [line for line in err.splitlines() if "certify nothing" in line]
     assert len(warned) == (1 if m < 8 else 0)
     assert all("--length-scale" in line and "--model thesis" in line for line in warned)
+
+
+@pytest.mark.parametrize("context, extra, expected", [
+    ("end", [], 0.95), ("end", ["--prior-correlation", "0"], None),
+    ("start", [], None), ("start", ["--prior-correlation", "0.5"], 0.5)])
+def test_the_goal_gets_the_correlated_prior_unless_told(tmp_path, context, extra, expected):
+    source = save_demonstrations_npz(reaches(4, np.random.default_rng(1)), tmp_path / "r.npz")
+    assert main(["import", str(source), "--store", str(tmp_path / "s.db"), "--context", context,
+                 "--no-fit", *extra]) == 0
+    with SkillStore.open(tmp_path / "s.db") as store:
+        assert store.skill.get_config().get("prior_correlation") == expected
+
+
+def test_a_correlated_prior_for_the_thesis_model_is_refused_by_name(tmp_path, capsys):
+    source = save_demonstrations_npz(reaches(3, np.random.default_rng(2)), tmp_path / "r.npz")
+    code = main(["import", str(source), "--store", str(tmp_path / "s.db"), "--context", "end",
+                 "--model", "thesis", "--prior-correlation", "0.9"])
+    assert code != 0
+    assert "prior_correlation 0 with weight_covariance 'isotropic'" in capsys.readouterr().err
+    assert not (tmp_path / "s.db").exists()

@@ -38,6 +38,9 @@ _SETTINGS = {
     "signal_variance": (float, "sigma_k^2 of the squared-exponential kernel (default 1)"),
     "length_scale": (float, "l of the kernel, in context units (standard deviations of the "
                             "contexts for the calibrated model; default 1)"),
+    "prior_correlation": (float, "rho in [0, 1) of the calibrated model's prior: the "
+                                 "correlation of neighbouring basis functions' weights "
+                                 "(default 0.95 where the contexts are the end points, else 0)"),
 }
 
 #: The models ``teachable import`` can create a store with.
