@@ -95,8 +95,9 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         "isotropic" is the thesis' model: the weights' covariance is ``s^2(c) I``, every band
         has the same shape in every dimension. "learned" gives them ``s^2(c) B`` with ``B``
         (all weights of all dimensions) learned from the demonstrations under an
-        inverse-Wishart prior with mean ``diag`` of the weights' spread and the strength of
-        ``pseudo_count`` demonstrations (:mod:`teachable.gp.coregionalization`): the bands
+        inverse-Wishart prior with mean the weights' spread (``diag``, or correlated by
+        ``prior_correlation``) and the strength of ``pseudo_count`` demonstrations
+        (:mod:`teachable.gp.coregionalization`): the bands
         follow where and how people vary. The mean and the cost of scoring are the same.
     normalize : bool
         Standardize contexts and trajectories internally (:mod:`teachable.normalization`), so
