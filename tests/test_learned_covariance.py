@@ -56,11 +56,14 @@ def test_matrix_t_likelihood_equals_the_multivariate_t_for_one_output(rng):
     assert value == pytest.approx(expected, rel=1e-10)
 
 
-def test_matrix_t_gradient_matches_finite_differences(rng):
+@pytest.mark.parametrize("prior", [
+    WeightCovariancePrior(np.array([0.5, 1.0, 2.0, 0.3]), pseudo_count=4.0),
+    WeightCovariancePrior(np.array([0.5, 1.0, 2.0, 0.3, 0.8, 1.5]), pseudo_count=4.0,
+                          correlation=0.7, n_dims=3)], ids=["diagonal", "correlated"])
+def test_matrix_t_gradient_matches_finite_differences(rng, prior):
     X = rng.uniform(-1, 1, (7, 2))
-    Y = rng.normal(size=(7, 4))
+    Y = rng.normal(size=(7, prior.base.size))
     gp = SharedKernelGP(ConstantKernel(1.0, "fixed") * RBF([0.6, 0.9]), noise=0.05).fit(X, Y)
-    prior = WeightCovariancePrior(np.array([0.5, 1.0, 2.0, 0.3]), pseudo_count=4.0)
     theta = np.append(gp._theta(True), np.log(4.0))
     value, gradient = gp.log_marginal_likelihood(theta, True, True, prior, True)
     eps = 1e-6
@@ -101,21 +104,6 @@ def test_a_correlated_prior_is_the_diagonal_one_in_whitened_weights(rng):
     expected = (matrix_t_log_likelihood(L, whitened, WeightCovariancePrior(np.ones(6), 4.0))
                 - 7 * np.sum(np.log(np.diag(L0))))
     assert matrix_t_log_likelihood(L, Y, correlated) == pytest.approx(expected, rel=1e-10)
-
-
-def test_the_correlated_likelihood_gradient_matches_finite_differences(rng):
-    X = rng.uniform(-1, 1, (7, 2))
-    Y = rng.normal(size=(7, 6))
-    gp = SharedKernelGP(ConstantKernel(1.0, "fixed") * RBF([0.6, 0.9]), noise=0.05).fit(X, Y)
-    prior = WeightCovariancePrior(np.array([0.5, 1.0, 2.0, 0.3, 0.8, 1.5]), pseudo_count=4.0,
-                                  correlation=0.7, n_dims=3)
-    theta = np.append(gp._theta(True), np.log(4.0))
-    value, gradient = gp.log_marginal_likelihood(theta, True, True, prior, True)
-    eps = 1e-6
-    numeric = [(gp.log_marginal_likelihood(theta + eps * e, False, True, prior, True)
-                - gp.log_marginal_likelihood(theta - eps * e, False, True, prior, True))
-               / (2 * eps) for e in np.eye(len(theta))]
-    np.testing.assert_allclose(gradient, numeric, rtol=1e-5, atol=1e-6)
 
 
 def test_a_skill_with_a_correlated_prior_uses_it_and_keeps_it(rng, tmp_path):

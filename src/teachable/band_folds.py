@@ -27,7 +27,7 @@ import numpy as np
 from .bands import spread_factor
 from .basis import default_width
 from .context_points import via_points
-from .gp.coregionalization import basis_correlation, diagonal_base
+from .gp.coregionalization import correlated_mean, diagonal_base
 from .prediction import _gaussian_update, _via_point_rows
 
 __all__ = ["FoldPredictions", "fold_predictions"]
@@ -139,9 +139,7 @@ class _Band:
         self.prior = spread * fixed.bases * fixed.scales ** 2           # the diagonal a
         self.prior_full = None
         if correlation:
-            root = np.sqrt(self.prior)
-            self.prior_full = (root[:, :, None] * basis_correlation(P, self.n_dims, correlation)
-                               * root[:, None, :])
+            self.prior_full = correlated_mean(self.prior, self.n_dims, correlation)
             self.q_prior = _step_quadratics(basis, self.prior_full, self.n_dims)
         else:
             self.q_prior = (basis ** 2) @ self.prior.reshape(F, self.n_basis, self.n_dims)

@@ -40,7 +40,7 @@ from scipy.special import digamma, multigammaln
 from .._validation import check_nonnegative
 
 __all__ = ["WeightCovariancePrior", "posterior_weight_covariance", "matrix_t_log_likelihood",
-           "diagonal_base", "basis_correlation", "check_prior_correlation",
+           "diagonal_base", "basis_correlation", "correlated_mean", "check_prior_correlation",
            "GOAL_PRIOR_CORRELATION"]
 
 
@@ -70,6 +70,14 @@ def basis_correlation(n_weights: int, n_dims: int, correlation: float) -> np.nda
     basis, dimension = index // n_dims, index % n_dims
     same = dimension[:, None] == dimension[None, :]
     return np.where(same, correlation ** np.abs(basis[:, None] - basis[None, :]), 0.0)
+
+
+def correlated_mean(base: np.ndarray, n_dims: int, correlation: float) -> np.ndarray:
+    """``B0 = diag(b0)^1/2 R diag(b0)^1/2`` of :func:`basis_correlation`, shape (..., P, P),
+    for one ``base`` (P,) or a stack of them (..., P)."""
+    root = np.sqrt(base)
+    R = basis_correlation(base.shape[-1], n_dims, correlation)
+    return root[..., :, None] * R * root[..., None, :]
 
 
 @dataclass(frozen=True)
@@ -104,9 +112,7 @@ class WeightCovariancePrior:
         """``B0``, shape (P, P)."""
         if self.correlation == 0.0:
             return np.diag(self.base)
-        root = np.sqrt(self.base)
-        return root[:, None] * basis_correlation(self.base.size, self.n_dims,
-                                                 self.correlation) * root[None, :]
+        return correlated_mean(self.base, self.n_dims, self.correlation)
 
     def log_det_mean(self) -> float:
         """``log |B0|``: an AR(1) correlation of n basis functions has determinant
@@ -194,7 +200,8 @@ def matrix_t_log_likelihood(L: np.ndarray, Y_centred: np.ndarray, prior: WeightC
     kappa = float(prior.pseudo_count)
     nu = P + 1.0 + kappa
     alpha = cho_solve((L, True), Y_centred)                 # A^-1 Y_c, (m, P)
-    M = Y_centred.T @ alpha + kappa * prior.mean_matrix()   # S + Psi
+    B0 = prior.mean_matrix()
+    M = Y_centred.T @ alpha + kappa * B0                    # S + Psi
     M_factor = np.linalg.cholesky(M)
     log_det_M = 2.0 * np.sum(np.log(np.diag(M_factor)))
     log_det_psi = P * np.log(kappa) + prior.log_det_mean()
@@ -208,7 +215,7 @@ def matrix_t_log_likelihood(L: np.ndarray, Y_centred: np.ndarray, prior: WeightC
     inner = (nu + m) * (alpha @ W) - P * cho_solve((L, True), np.eye(m))
     gradient = 0.5 * np.einsum("ij,jik->k", inner, dA)
     if fit_pseudo_count:
-        trace = float(np.sum(cho_solve((M_factor, True), np.eye(P)) * prior.mean_matrix()))
+        trace = float(np.sum(cho_solve((M_factor, True), np.eye(P)) * B0))
         d_kappa = (0.5 * _multidigamma(0.5 * (nu + m), P) - 0.5 * _multidigamma(0.5 * nu, P)
                    + 0.5 * log_det_psi + 0.5 * nu * P / kappa - 0.5 * log_det_M
                    - 0.5 * (nu + m) * trace)                # tr(M^-1 B0)
