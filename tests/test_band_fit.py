@@ -185,3 +185,35 @@ def test_the_context_use_ratio_is_the_held_out_error_of_the_chosen_band_recomput
     flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)
     expected = held_out_error(band.kernel, band.noise) / held_out_error(flat, 1.0)
     assert band.error_ratio == pytest.approx(expected, rel=1e-9)
+
+
+def scored(fold_nlpd, name):
+    from teachable.band_fit import _Scored
+    values = np.asarray(fold_nlpd, dtype=float)
+    return _Scored(float(values.mean()), 1.0, 1.0, np.zeros((len(values), 2, 1)), values,
+                   name, 0.1)
+
+
+def test_the_fitted_setting_stays_unless_another_is_better_by_more_than_a_standard_error():
+    from teachable.band_fit import _chosen
+    fitted_setting = scored([1.0, 1.2, 0.8, 1.1], "fitted")
+    # better on average (by 0.05) but the per-fold difference scatters by far more
+    noisy = scored([0.5, 1.5, 0.6, 1.3], "noisy")
+    assert _chosen([fitted_setting, noisy]).kernel == "fitted"
+    # better by 0.1 in every fold: the standard error of the difference is zero
+    clear = scored([0.9, 1.1, 0.7, 1.0], "clear")
+    assert _chosen([fitted_setting, noisy, clear]).kernel == "clear"
+    # the fitted setting itself the lowest: kept
+    worse = scored([1.5, 1.6, 1.4, 1.5], "worse")
+    assert _chosen([fitted_setting, worse]).kernel == "fitted"
+
+
+def test_the_fitted_setting_is_the_first_the_folds_score():
+    from teachable.band_fit import LENGTH_SCALE_FACTORS, NOISE_LEVELS, _mean_settings
+    skill, _ = goal_skill(6)
+    skill, _ = fitted(skill)
+    settings = _mean_settings(skill, True)
+    kernel, noise = settings[0]
+    assert kernel is skill.kernel_ and noise == skill.noise_
+    assert len(settings) == len(LENGTH_SCALE_FACTORS) * (1 + len(NOISE_LEVELS))
+    assert _mean_settings(skill, False) == settings[: len(LENGTH_SCALE_FACTORS)]

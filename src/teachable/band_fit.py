@@ -19,6 +19,9 @@ prediction does not use the context, and the safety gate must not certify it
 (:attr:`Skill.untrusted_fit_`).
 
 ``kappa`` is searched on :data:`PSEUDO_COUNTS`, ``gamma`` by a bounded scalar search for each.
+The mean's length scales and sigma_s^2 stay the marginal likelihood's unless another setting of
+:func:`_mean_settings` predicts the held-out items better by more than one standard error of the
+per-fold difference (a few folds choosing among twenty settings would otherwise choose noise).
 A skill with more than :data:`MAX_FOLDS` demonstrations holds out that many, evenly spread.
 """
 
@@ -132,9 +135,15 @@ def _held_out(n_items: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_items - 1, MAX_FOLDS).round().astype(int))
 
 
-def _nlpd(squared_errors, parts, observations, band_scale: float) -> float:
+def _fold_nlpd(squared_errors, parts, observations, band_scale: float) -> np.ndarray:
+    """Each fold's mean negative log predictive density per coordinate, shape (n_folds,)."""
     variance = band_scale * parts + observations[:, None, :]
-    return float(np.mean(0.5 * np.log(2.0 * np.pi * variance) + 0.5 * squared_errors / variance))
+    return np.mean(0.5 * np.log(2.0 * np.pi * variance) + 0.5 * squared_errors / variance,
+                   axis=(1, 2))
+
+
+def _nlpd(squared_errors, parts, observations, band_scale: float) -> float:
+    return float(np.mean(_fold_nlpd(squared_errors, parts, observations, band_scale)))
 
 
 def _best_scale(squared_errors, parts, observations) -> tuple[float, float]:
@@ -166,36 +175,67 @@ def _squared_errors(truths, means) -> np.ndarray:
     return (truths - means) ** 2
 
 
-def _score(skill, held: list):
-    """The best (nlpd, kappa, gamma) of these folds, and their squared errors there (with
-    ``context_phase`` the mean depends on kappa: the via-point's gain follows E[B | Y])."""
+@dataclass(frozen=True)
+class _Scored:
+    """One mean setting's best band on the folds."""
+
+    nlpd: float
+    pseudo_count: float
+    band_scale: float
+    squared_errors: np.ndarray      # (n_folds, n_steps, n_dims)
+    fold_nlpd: np.ndarray           # (n_folds,)
+    kernel: object
+    noise: float
+
+
+def _score(skill, held: list, kernel, noise: float) -> _Scored:
+    """The best (kappa, gamma) of the folds refactored with this mean setting, with their
+    squared errors and per-fold NLPD there (with ``context_phase`` the mean depends on kappa:
+    the via-point's gain follows E[B | Y])."""
     best = None
-    for pseudo_count, folds in zip(PSEUDO_COUNTS, fold_predictions(skill, held, PSEUDO_COUNTS),
-                                   strict=True):
+    predictions = fold_predictions(skill, _with(held, kernel, noise), PSEUDO_COUNTS)
+    for pseudo_count, folds in zip(PSEUDO_COUNTS, predictions, strict=True):
         squared_errors = _squared_errors(folds.truths, folds.means)
         scale, value = _best_scale(squared_errors, folds.parts, folds.observations)
-        if best is None or value < best[0][0]:
-            best = ((value, float(pseudo_count), scale), squared_errors)
+        if best is None or value < best.nlpd:
+            best = _Scored(value, float(pseudo_count), scale, squared_errors,
+                           _fold_nlpd(squared_errors, folds.parts, folds.observations, scale),
+                           kernel, noise)
     return best
 
 
 def _mean_settings(skill, search_noise: bool) -> list[tuple]:
-    """The (kernel, sigma_s^2) the held-out items choose among: the fitted length scales times
-    each of :data:`LENGTH_SCALE_FACTORS`, with the fitted sigma_s^2 and (``search_noise``) each
-    of :data:`NOISE_LEVELS`; only the fitted pair beyond :data:`MAX_SEARCHED` items."""
+    """The (kernel, sigma_s^2) the held-out items choose among, the fitted pair first: the
+    fitted length scales times each of :data:`LENGTH_SCALE_FACTORS`, with the fitted sigma_s^2
+    and (``search_noise``) each of :data:`NOISE_LEVELS`; only the fitted pair beyond
+    :data:`MAX_SEARCHED` items."""
     kernel, noise = skill.kernel_, skill.noise_
     if skill.n_demonstrations > MAX_SEARCHED:
         return [(kernel, noise)]
     levels = (noise, *(level for level in NOISE_LEVELS
                        if search_noise and not np.isclose(level, noise)))
+    factors = (1.0, *(factor for factor in LENGTH_SCALE_FACTORS if factor != 1.0))
     return [(_scaled_length_scales(kernel, factor), level)
-            for level in levels for factor in LENGTH_SCALE_FACTORS]
+            for level in levels for factor in factors]
+
+
+def _chosen(scored: list[_Scored]) -> _Scored:
+    """The one-standard-error rule: the fitted setting (``scored[0]``) unless the lowest
+    held-out NLPD beats it by more than the standard error of their per-fold difference."""
+    fitted = scored[0]
+    best = min(scored, key=lambda entry: entry.nlpd)
+    difference = fitted.fold_nlpd - best.fold_nlpd
+    if best is fitted or len(difference) < 2:
+        return best
+    standard_error = float(np.std(difference, ddof=1) / np.sqrt(len(difference)))
+    return best if float(np.mean(difference)) > standard_error else fitted
 
 
 def fit_band(skill, search_noise: bool = True) -> BandFit:
     """Choose the band (kappa, gamma) and, among :func:`_mean_settings`, the mean's length
-    scales and sigma_s^2 of a learned-covariance skill by exact leave-one-out; measure the
-    context's use against the context-free mean (:data:`FLAT_FACTOR`).
+    scales and sigma_s^2 of a learned-covariance skill by exact leave-one-out (the fitted
+    ones unless another setting is better by more than a standard error, :func:`_chosen`);
+    measure the context's use against the context-free mean (:data:`FLAT_FACTOR`).
 
     Parameters
     ----------
@@ -214,14 +254,11 @@ def fit_band(skill, search_noise: bool = True) -> BandFit:
         raise ValueError(f"Expected at least 3 demonstrations to hold one out, got {m}")
     indices = _held_out(m)
     held = _folds(skill, indices)
-    best = None
-    for kernel, noise in _mean_settings(skill, search_noise):
-        (value, pseudo_count, scale), squared_errors = _score(skill, _with(held, kernel, noise))
-        if best is None or value < best[0]:
-            best = (value, pseudo_count, scale, squared_errors, kernel, noise)
-    value, pseudo_count, scale, squared_errors, kernel, noise = best
+    choice = _chosen([_score(skill, held, kernel, noise)
+                      for kernel, noise in _mean_settings(skill, search_noise)])
     flat = _scaled_length_scales(skill.kernel_, FLAT_FACTOR)     # sigma_s^2 = 1: well posed,
-    folds, = fold_predictions(skill, _with(held, flat, 1.0), [pseudo_count])  # the mean is
-    flat_errors = _squared_errors(folds.truths, folds.means)                    # exact
-    ratio = float(squared_errors.sum() / max(flat_errors.sum(), 1e-300))
-    return BandFit(pseudo_count, scale, value, ratio, len(indices), kernel, noise)
+    folds, = fold_predictions(skill, _with(held, flat, 1.0), [choice.pseudo_count])  # the
+    flat_errors = _squared_errors(folds.truths, folds.means)                    # mean is exact
+    ratio = float(choice.squared_errors.sum() / max(flat_errors.sum(), 1e-300))
+    return BandFit(choice.pseudo_count, choice.band_scale, choice.nlpd, ratio, len(indices),
+                   choice.kernel, choice.noise)
