@@ -456,8 +456,9 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         :attr:`noise_`); with ``fit_promp_noise`` sigma_ProMP^2 per dimension from the ridge
         residuals (:attr:`promp_noise_`). With ``weight_covariance="learned"`` the amplitude is
         then one, and the demonstrations held out one at a time choose the prior's pseudo-count
-        (:attr:`pseudo_count_`), the band's scale (:attr:`band_scale_`) and a last choice of the
-        length scales and sigma_s^2. Kernels with scikit-learn's default bounds get bounds and a
+        (:attr:`pseudo_count_`), the band's scale (:attr:`band_scale_`) and, where they predict
+        another setting better by more than one standard error, the length scales and
+        sigma_s^2. Kernels with scikit-learn's default bounds get bounds and a
         start relative to the data. What makes the fit untrustworthy is named in
         :attr:`untrusted_fit_` (a bound that shrinks the band or unties it from the context;
         with the learned covariance also fewer than ``2 (d + 1)`` demonstrations, or held-out
