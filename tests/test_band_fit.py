@@ -217,3 +217,20 @@ def test_the_fitted_setting_is_the_first_the_folds_score():
     assert kernel is skill.kernel_ and noise == skill.noise_
     assert len(settings) == len(LENGTH_SCALE_FACTORS) * (1 + len(NOISE_LEVELS))
     assert _mean_settings(skill, False) == settings[: len(LENGTH_SCALE_FACTORS)]
+
+
+def test_a_context_the_path_passes_through_cannot_be_dropped_and_is_no_reason_to_distrust():
+    """The goal as a point of the path (context_phase=1.0), paths that are a ramp to it with a
+    bump that has nothing to do with it: the context-free mean through the goal predicts the
+    held-out paths as well as the fit (ratio near one), yet every prediction passes through
+    its goal, so the fit is trusted."""
+    rng = np.random.default_rng(1)
+    skill = learned(context_phase=1.0)
+    s = np.linspace(0, 1, 50)[:, None]
+    for goal in rng.uniform(-1, 1, (10, 2)):
+        skill.add_demonstration(goal, s * goal + 0.05 * rng.standard_normal(2) * np.sin(np.pi * s))
+    skill, caught = fitted(skill)
+    assert fit_band(skill).error_ratio >= CONTEXT_USE_LIMIT
+    assert skill.untrusted_fit_ == () and not caught
+    goal = np.array([0.3, -0.4])
+    np.testing.assert_allclose(skill.predict(goal).mean[-1], goal, atol=1e-9)

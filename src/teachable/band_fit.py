@@ -16,7 +16,8 @@ as predicting one of them from the other two showed it must be.
 The same folds give the fit's leave-one-out path error against that of the context-free mean
 (the average of the other demonstrations): when the first is not clearly below the second, the
 prediction does not use the context, and the safety gate must not certify it
-(:attr:`Skill.untrusted_fit_`).
+(:attr:`Skill.untrusted_fit_`) -- unless the context is a point of the path (``context_phase``),
+through which every prediction passes whatever the fit.
 
 ``kappa`` is searched on :data:`PSEUDO_COUNTS`, ``gamma`` by a bounded scalar search for each.
 The mean's length scales and sigma_s^2 stay the marginal likelihood's unless another setting of

@@ -132,7 +132,12 @@ class ContextPredictor:
     def fit_learned_band(self, skill, fit_noise: bool) -> tuple[str, ...]:
         """kappa and gamma of ``skill`` (whose predictor this is) by leave-one-out
         (:func:`~teachable.band_fit.fit_band`), with the length scales and sigma_s^2 it
-        chooses; the reasons the gate must not trust the result."""
+        chooses; the reasons the gate must not trust the result.
+
+        A skill whose context is a point of its path (``context_phase``) passes through it
+        whatever the fit, so it cannot drop the context: its error against the context-free
+        mean through the same points says only whether the kernel adds to the via-points, and
+        is no reason to distrust it."""
         m, needed = len(self.training), minimum_evidence(skill.n_context_dims)
         too_few = () if m >= needed else (
             f"{m} demonstrations: fewer than {needed} cannot show how the paths change with a "
@@ -143,7 +148,7 @@ class ContextPredictor:
         band = fit_band(skill, search_noise=fit_noise)
         call_gp(self.gp, self.gp.set_hyperparameters, band.kernel, band.noise)
         self.set_band(band.pseudo_count, band.band_scale)
-        if band.uses_context:
+        if band.uses_context or skill.context_phase is not None:
             return too_few
         return too_few + (f"the context does not predict the paths (leave-one-out path error "
                           f"{band.error_ratio:.2f}x the context-free mean's)",)

@@ -248,7 +248,9 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """Why the safety gate must not trust the last :meth:`fit_hyperparameters` (beyond the
         thesis): one reason per hyperparameter that ended at a bound that shrinks the band
         everywhere or unties it from the context (the amplitude at its lower bound, a length
-        scale at either; :func:`~teachable.hyperparameters.untrusted_at_bounds`).
+        scale at either; :func:`~teachable.hyperparameters.untrusted_at_bounds`); with the
+        learned covariance also too few demonstrations for the context's dimensions, or
+        held-out paths that show no use of a context the path does not pass through.
         Empty (the gate may trust the band) when never fitted or fitted inside the bounds; it
         holds until the next fit, whatever is added meanwhile."""
         return self._untrusted
@@ -462,7 +464,7 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         start relative to the data. What makes the fit untrustworthy is named in
         :attr:`untrusted_fit_` (a bound that shrinks the band or unties it from the context;
         with the learned covariance also fewer than ``2 (d + 1)`` demonstrations, or held-out
-        paths that show no use of the context), with a
+        paths that show no use of a context that is not a point of the path), with a
         :class:`~teachable.hyperparameters.HyperparameterBoundWarning` that says what to do;
         the safety gate runs nothing at full speed until a new fit is trusted.
 

@@ -337,7 +337,7 @@ def report(summary: dict, config: dict) -> str:
               f"its path error at most 1.1x the thesis model's at every m: "
               f"{'met' if targets['error_at_most_1.1x_thesis_at_every_m'] else 'not met'}.", "",
               "The calibrated gate trusts no fit of fewer than 2 (d + 1) = 8 demonstrations of a "
-              "3-D context, and none whose held-out demonstrations show that the context does "
-              "not predict the paths (`Skill.untrusted_fit_`); its band's width comes from "
+              "3-D context (`Skill.untrusted_fit_`; the goal is a point of every predicted "
+              "path, so the context cannot be dropped); its band's width comes from "
               "predicting each demonstration from the others.", ""]
     return "\n".join(lines)
