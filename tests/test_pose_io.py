@@ -215,3 +215,20 @@ def test_pose_and_gripper_columns_make_a_pose_gripper_store(tmp_path):
     assert len(levels) == 2 and np.allclose(levels, [0.0, 0.08], atol=1e-6)  # a step
     with SkillStore.open(tmp_path / "g.db") as store:
         assert store.skill.space == "pose+gripper"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["start", "end"])
+def test_a_pose_import_from_the_start_or_end_takes_its_position_as_the_context(tmp_path, where):
+    demos = scoop(n=4)
+    source = save_demonstrations_csv(demos, tmp_path / "scoop.csv")
+    teachable("import", source, "--store", tmp_path / "s.db", "--context", where, "--no-fit")
+    row = 0 if where == "start" else -1
+    with SkillStore.open(tmp_path / "s.db") as store:
+        assert store.n_context_dims == 3
+        assert store.skill.context_phase == (0.0 if where == "start" else 1.0)
+        for item_id, demo in zip(store.item_ids, demos, strict=True):
+            np.testing.assert_array_equal(store.item(item_id).context, demo.trajectory[row, :3])
+    teachable("import", source, "--store", tmp_path / "q.db", "--context", where,
+              "--context-dims", "7", "--no-fit", ok=False)
+    assert not (tmp_path / "q.db").exists()

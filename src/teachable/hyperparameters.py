@@ -39,7 +39,8 @@ if TYPE_CHECKING:
     from .gp.numpy_kernels import Kernel
 
 __all__ = ["HyperparameterBoundWarning", "FitPlan", "plan_fit", "residual_noise",
-           "warn_at_bounds", "warn_untrusted", "untrusted_at_bounds", "SkillFit", "fit_skill"]
+           "warn_at_bounds", "warn_untrusted", "untrusted_at_bounds", "same_contexts", "SkillFit",
+           "fit_skill"]
 
 #: scikit-learn's default bounds of every kernel hyperparameter.
 SKLEARN_DEFAULT_BOUNDS = (1e-5, 1e5)
@@ -130,7 +131,10 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
     if not _has_default_bounds(kernel):
         return FitPlan(kernel, None, [])
     spread = contexts.std(axis=0) if contexts.shape[0] > 1 else np.ones(contexts.shape[1])
-    top = float(spread.max()) if spread.size and spread.max() > 0 else 1.0
+    # contexts that do not vary beyond round-off have no scale of their own: unit scale
+    scale = float(np.abs(contexts).max()) if contexts.size else 1.0
+    tiny = 1e-9 * max(scale, 1.0)
+    top = float(spread.max()) if spread.size and spread.max() > tiny else 1.0
     spread = np.where(spread > 1e-3 * top, spread, top)
     variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
     relative, values = _relative(kernel, spread, None if fixed_amplitude else variance)
@@ -297,7 +301,24 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
             skill.ridge) / scale ** 2, 1e-12)
     at_bounds = result.at_bounds()
     messages = [] if learned else warn_at_bounds(at_bounds, "Skill.fit_hyperparameters")
-    return SkillFit(promp_noise, messages, untrusted_at_bounds(at_bounds))
+    same = same_contexts(gp.X_)
+    if same and not learned:        # the learned model warns once with every reason
+        warn_untrusted(same, "Skill.fit_hyperparameters")
+    return SkillFit(promp_noise, messages, same + untrusted_at_bounds(at_bounds))
+
+
+def same_contexts(contexts: np.ndarray) -> tuple[str, ...]:
+    """The reason the gate must not trust a fit whose contexts are all the same (to 1e-9 of
+    their magnitude), e.g. demonstrations that all end where they started: nothing can tell
+    them apart, whatever the kernel (empty otherwise)."""
+    contexts = np.asarray(contexts, dtype=float)
+    if contexts.shape[0] < 2:
+        return ()
+    tiny = 1e-9 * max(float(np.abs(contexts).max()), 1.0)
+    if float(np.ptp(contexts, axis=0).max()) > tiny:
+        return ()
+    return (f"the contexts do not vary: all {contexts.shape[0]} demonstrations have the "
+            f"context {np.array2string(contexts[0], precision=4)}",)
 
 
 def _planned_kernel(passed: Kernel, in_use: Kernel) -> Kernel:

@@ -73,6 +73,11 @@ def _load(source: str, args=None) -> list[RawDemonstration]:
 
 
 def _context_of(demo: RawDemonstration, how: str, n_dims: int | None):
+    """The context ``how`` says (``--context``); from the start or the end sample its first
+    ``n_dims`` dimensions, by default all of a position trajectory and the position (px, py,
+    pz) of a pose."""
+    from .pose_io import space_of_columns
+
     if how == "auto":
         how = "file" if demo.context is not None else "start"
     if how == "file":
@@ -80,6 +85,8 @@ def _context_of(demo: RawDemonstration, how: str, n_dims: int | None):
             raise ValueError(f"Expected a context in the file for demo {demo.label!r} (c0.. "
                              f"columns or 'contexts'), got none: use --context start|end")
         return demo.context
+    if n_dims is None and space_of_columns(demo.dim_names) is not None:
+        n_dims = 3
     return demo.start(n_dims) if how == "start" else demo.end(n_dims)
 
 
@@ -385,7 +392,8 @@ def _register_import(subparsers) -> None:
                              "'contexts'), the first or the last sample; auto = the file's if "
                              "it has them, else the start (default)")
     parser.add_argument("--context-dims", type=int, default=None,
-                        help="with start/end: use the first K dimensions (default all)")
+                        help="with start/end: use the first K dimensions (default all; "
+                             "of a pose the position px, py, pz)")
     parser.add_argument("--source", choices=("human", "exploration"), default="human")
     parser.add_argument("--allow-duplicates", action="store_true",
                         help="record a demonstration even if the store already holds it")

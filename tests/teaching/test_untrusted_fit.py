@@ -199,3 +199,30 @@ def test_store_fit_says_when_the_gate_will_not_trust_the_fit(tmp_path, capsys):
     assert "the safety gate will not trust this fit (k1__constant_value = " in err, err
     with SkillStore.open(out) as fitted:
         assert fitted.skill.untrusted_fit_ and fitted.skill.untrusted_fit_[0] in err
+
+
+@pytest.mark.parametrize("learned", [False, True])
+def test_demonstrations_that_all_share_one_context_are_untrusted_and_say_why(learned):
+    """Every demonstration at one context (say, all ending at the same place, the end as
+    context): nothing tells the contexts apart, the fit says so and the gate trusts nothing;
+    the kernel's bounds keep a sensible scale instead of the round-off's."""
+    from teachable.hyperparameters import plan_fit, same_contexts
+
+    rng = np.random.default_rng(0)
+    context = np.array([43.1, -12.1, 51.2])
+    contexts = context + np.array([[0.0, 1e-14, 0.0]] * 8) * rng.integers(0, 2, (8, 1))
+    kwargs = {"weight_covariance": "learned", "normalize": True} if learned else {}
+    skill = Skill(n_basis=5, n_steps=30, **kwargs)
+    s = np.linspace(0, 1, 40)[:, None]
+    for c in contexts:
+        skill.add_demonstration(c, s * [1.0, 2.0] + 0.05 * rng.standard_normal(2) * s * (1 - s))
+    with pytest.warns(HyperparameterBoundWarning, match="the contexts do not vary: all 8"):
+        skill.fit_hyperparameters()
+    assert skill.untrusted_fit_[0].startswith("the contexts do not vary")
+    assert not TeachingSession(skill, contexts[:2], unc_max=1e9).certain.any()
+    assert same_contexts(contexts) != () and same_contexts(contexts[:1]) == ()
+    assert same_contexts(contexts + np.outer(np.arange(8), [0.0, 1e-3, 0.0])) == ()
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+    plan = plan_fit(ConstantKernel(1.0) * RBF(np.ones(3)), 1e-4, contexts, 1.0, True)
+    low, high = np.exp(plan.bounds[1])
+    assert 1e-3 < low < 1 < high < 1e3
