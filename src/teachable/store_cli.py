@@ -313,12 +313,21 @@ def run_info(args) -> int:
               f"ridge={config['ridge']:g} noise={config['noise']:g} "
               f"promp_noise={config['promp_noise']:g} prior_mean={config['prior_mean']} "
               f"weight_covariance={config.get('weight_covariance', 'isotropic')} "
-              f"normalize={config.get('normalize', False)}")
+              f"normalize={config.get('normalize', False)}"
+              + (f" context_phase={config['context_phase']}"
+                 if config.get("context_phase") is not None else "")
+              + (f" prior_correlation={config['prior_correlation']:g}"
+                 if config.get("prior_correlation") else ""))
         fits = [event.id for event in history if event.kind == "fit"]
-        print(f"kernel       {store.skill.kernel_}" + (
-            f" (fitted; noise_ {store.skill.noise_:.3g}"
-            + (f"; by event {fits[-1]})" if fits else ")") if store.skill.fitted_
+        skill = store.skill
+        print(f"kernel       {skill.kernel_}" + (
+            f" (fitted; noise_ {skill.noise_:.3g}"
+            + (f"; by event {fits[-1]})" if fits else ")") if skill.fitted_
             else " (as given, never fitted)"))
+        if skill.fitted_:
+            print("trust        " + ("the gate may certify with this fit" if not
+                                     skill.untrusted_fit_ else "the gate certifies nothing: "
+                                     + "; ".join(skill.untrusted_fit_)))
         print(f"shapes       context {store.n_context_dims}, trajectory dims {store.n_dims}"
               + (f" ({config['space']})" if "space" in config else ""))
         print(f"items        {len(active)} active of {len(records)} recorded; "

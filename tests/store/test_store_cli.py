@@ -187,3 +187,26 @@ def test_import_of_real_data_gives_a_fitted_calibrated_skill(tmp_path, capsys):
     np.testing.assert_allclose(start, [42, -55, 55], atol=1e-9)
     ends = np.mean([d.trajectory[-1, :3] for d in load_real_task("scoop")], axis=0)
     np.testing.assert_allclose(end, ends, atol=1.0)
+
+
+@pytest.mark.slow
+def test_store_info_says_whether_the_gate_trusts_the_fit_and_why_not(tmp_path, rng, capsys):
+    goals = rng.uniform(0, 1, (8, 2))
+    varied = [RawDemonstration(smooth_trajectory(g, 40), context=g, label=f"v{i}")
+              for i, g in enumerate(goals)]
+    same = [RawDemonstration(smooth_trajectory(g, 40), context=goals[0], label=f"s{i}")
+            for i, g in enumerate(goals)]
+    for name, demos, expected in (("varied", varied, "trust        the gate may certify"),
+                                  ("same", same, "trust        the gate certifies nothing: "
+                                                 "the contexts do not vary: all 8")):
+        source = save_demonstrations_csv(demos, tmp_path / f"{name}.csv")
+        assert main(["import", str(source), "--store", str(tmp_path / f"{name}.db")]) == 0
+        capsys.readouterr()
+        assert main(["store-info", "--store", str(tmp_path / f"{name}.db")]) == 0
+        text = capsys.readouterr().out
+        assert expected in text and "weight_covariance=learned" in text
+    assert main(["import", str(tmp_path / "varied.csv"), "--store", str(tmp_path / "n.db"),
+                 "--no-fit"]) == 0
+    capsys.readouterr()
+    assert main(["store-info", "--store", str(tmp_path / "n.db")]) == 0
+    assert "trust  " not in capsys.readouterr().out       # never fitted: nothing to judge
