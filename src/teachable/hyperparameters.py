@@ -309,8 +309,8 @@ def fit_skill(skill, fit_noise: bool, n_restarts: int, random_state,
 
 def same_contexts(contexts: np.ndarray) -> tuple[str, ...]:
     """The reason the gate must not trust a fit whose contexts are all the same (to 1e-9 of
-    their magnitude), e.g. demonstrations that all end where they started: nothing can tell
-    them apart, whatever the kernel (empty otherwise)."""
+    their magnitude), e.g. demonstrations that all end at one place, with the end as the
+    context: nothing can tell them apart, whatever the kernel (empty otherwise)."""
     contexts = np.asarray(contexts, dtype=float)
     if contexts.shape[0] < 2:
         return ()

@@ -248,9 +248,10 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """Why the safety gate must not trust the last :meth:`fit_hyperparameters` (beyond the
         thesis): one reason per hyperparameter that ended at a bound that shrinks the band
         everywhere or unties it from the context (the amplitude at its lower bound, a length
-        scale at either; :func:`~teachable.hyperparameters.untrusted_at_bounds`); with the
-        learned covariance also too few demonstrations for the context's dimensions, or
-        held-out paths that show no use of a context the path does not pass through.
+        scale at either; :func:`~teachable.hyperparameters.untrusted_at_bounds`), or every
+        demonstration at one context; with the learned covariance also too few demonstrations
+        for the context's dimensions, or held-out paths that show no use of a context the path
+        does not pass through.
         Empty (the gate may trust the band) when never fitted or fitted inside the bounds; it
         holds until the next fit, whatever is added meanwhile."""
         return self._untrusted
