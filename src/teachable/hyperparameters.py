@@ -132,9 +132,7 @@ def plan_fit(kernel: Kernel, noise: float, contexts: np.ndarray, output_variance
         return FitPlan(kernel, None, [])
     spread = contexts.std(axis=0) if contexts.shape[0] > 1 else np.ones(contexts.shape[1])
     # contexts that do not vary beyond round-off have no scale of their own: unit scale
-    scale = float(np.abs(contexts).max()) if contexts.size else 1.0
-    tiny = 1e-9 * max(scale, 1.0)
-    top = float(spread.max()) if spread.size and spread.max() > tiny else 1.0
+    top = float(spread.max()) if _contexts_vary(contexts) else 1.0
     spread = np.where(spread > 1e-3 * top, spread, top)
     variance = output_variance if np.isfinite(output_variance) and output_variance > 0 else 1.0
     relative, values = _relative(kernel, spread, None if fixed_amplitude else variance)
@@ -312,13 +310,19 @@ def same_contexts(contexts: np.ndarray) -> tuple[str, ...]:
     their magnitude), e.g. demonstrations that all end at one place, with the end as the
     context: nothing can tell them apart, whatever the kernel (empty otherwise)."""
     contexts = np.asarray(contexts, dtype=float)
-    if contexts.shape[0] < 2:
-        return ()
-    tiny = 1e-9 * max(float(np.abs(contexts).max()), 1.0)
-    if float(np.ptp(contexts, axis=0).max()) > tiny:
+    if contexts.shape[0] < 2 or _contexts_vary(contexts):
         return ()
     return (f"the contexts do not vary: all {contexts.shape[0]} demonstrations have the "
             f"context {np.array2string(contexts[0], precision=4)}",)
+
+
+def _contexts_vary(contexts: np.ndarray) -> bool:
+    """Whether some of ``contexts`` (m, n_context_dims) differ from the others by more than
+    1e-9 of their magnitude (round-off does not count)."""
+    if contexts.shape[0] < 2 or contexts.size == 0:
+        return False
+    tiny = 1e-9 * max(float(np.abs(contexts).max()), 1.0)
+    return float(np.ptp(contexts, axis=0).max()) > tiny
 
 
 def _planned_kernel(passed: Kernel, in_use: Kernel) -> Kernel:
