@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
+from teachable import promp
 from teachable.basis import gaussian_basis, phase
 from teachable.promp import (
-    SCORE_BLOCK,
+    MIN_SCORE_BLOCK,
     ProMPEncoder,
     mean_step_std,
     resample,
@@ -88,11 +89,13 @@ def direct_uncertainty(weight_variance, encoder, promp_noise, n_dims):
 
 @pytest.mark.parametrize("n_basis, n_steps, promp_noise, n_dims",
                          [(20, 50, 1e-4, 3), (5, 101, 2e-3, 2), (1, 2, 0.0, 1), (8, 33, 0.5, 7)])
-def test_mean_step_std_equals_the_direct_formula(rng, n_basis, n_steps, promp_noise, n_dims):
+def test_mean_step_std_equals_the_direct_formula(rng, monkeypatch, n_basis, n_steps,
+                                                 promp_noise, n_dims):
     enc = ProMPEncoder(n_basis=n_basis, n_steps=n_steps)
     levels, counts = enc.basis_sq_norm_levels
+    monkeypatch.setattr(promp, "SCORE_BUFFER", 1)       # blocks of MIN_SCORE_BLOCK
     # more than one block, zeros, tiny and large variances
-    s2 = np.concatenate([[0.0, 1e-300, 1e-12], rng.uniform(0, 3, SCORE_BLOCK + 17),
+    s2 = np.concatenate([[0.0, 1e-300, 1e-12], rng.uniform(0, 3, MIN_SCORE_BLOCK + 17),
                          10.0 ** rng.uniform(-12, 2, 50)])
     fast = mean_step_std(s2, levels, counts / n_steps, promp_noise, n_dims)
     direct = direct_uncertainty(s2, enc, promp_noise, n_dims)

@@ -22,7 +22,7 @@ from .gp.coregionalization import (
 from .gp.regressor import SharedKernelGP
 from .prediction import _step_quadratic
 
-__all__ = ["Bands", "compute_bands", "spread_factor"]
+__all__ = ["Bands", "compute_bands", "distinct_levels", "spread_factor"]
 
 
 def spread_factor(n_samples: int, weight_covariance: str) -> float:
@@ -105,9 +105,20 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
     scaled = factor * B * scale[:, None] * scale[None, :]
     quadratic = np.maximum(_step_quadratic(basis, scaled, n_dims), 0.0)
     promp_noise_data = promp_noise * data_scale ** 2
-    totals = quadratic.sum(axis=1)
-    # Steps with equal a_t (to 1e-12) are scored once, weighted by how many they are.
-    _, group, counts = np.unique(np.round(totals, 12), return_inverse=True, return_counts=True)
-    levels = np.bincount(group, weights=totals) / counts
+    levels, counts = distinct_levels(quadratic.sum(axis=1))
     return Bands(B, scaled, quadratic, promp_noise_data, levels, counts / n_steps,
                  float(promp_noise_data.sum()))
+
+
+def distinct_levels(totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of ``totals`` (equal to 1e-12, as rounded to 12 decimals), each the
+    mean of the steps it stands for, ascending, and how many steps each stands for: steps with
+    equal ``a_t`` are scored once, weighted by their count. A sort and one reduction (what
+    ``np.unique(..., return_inverse=True, return_counts=True)`` and ``np.bincount`` give, at a
+    fraction of their per-call cost on every new item)."""
+    rounded = np.round(totals, 12)
+    order = np.argsort(rounded, kind="stable")
+    rounded = rounded[order]
+    starts = np.flatnonzero(np.concatenate(([True], rounded[1:] != rounded[:-1])))
+    counts = np.diff(np.append(starts, totals.shape[0]))
+    return np.add.reduceat(totals[order], starts) / counts, counts

@@ -19,9 +19,14 @@ from .basis import default_width, gaussian_basis, phase
 __all__ = ["resample", "weights_from_trajectory", "trajectory_from_weights", "mean_step_std",
            "ProMPEncoder"]
 
-#: Variances scored per block by :func:`mean_step_std`: its (L, block) buffer stays at 800 KiB
-#: (L = 25 levels), inside the L2 cache, and blocks are long enough to hide numpy's per-call cost.
-SCORE_BLOCK = 4096
+#: Entries of the (L, block) buffer of :func:`mean_step_std` (8 MiB): a block holds
+#: ``SCORE_BUFFER // L`` variances (at least :data:`MIN_SCORE_BLOCK`), so the 10^4 candidates of
+#: a learned band's 50 levels are one block, and long step grids do not grow the buffer.
+SCORE_BUFFER = 2 ** 20
+
+#: The fewest variances per block of :func:`mean_step_std` (long enough to hide numpy's
+#: per-call cost).
+MIN_SCORE_BLOCK = 1024
 
 
 def resample(trajectory, n_steps: int, times=None) -> np.ndarray:
@@ -129,8 +134,9 @@ def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights
 
     Notes
     -----
-    Works level-major in blocks of :data:`SCORE_BLOCK` variances with one reused (L, block)
-    buffer: one addition, one root and one matrix-vector product per block, instead of forming
+    Works level-major in blocks of variances with one reused (L, block) buffer of at most
+    :data:`SCORE_BUFFER` entries: one addition, one root and one matrix-vector product per
+    block, instead of forming
     every ``sigma^2_{d,t}`` first (``docs/performance.md`` has the timings). It agrees with the
     direct formula to round-off (a few 1e-16, relative).
     """
@@ -141,9 +147,10 @@ def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights
     scale = level_weights[positive] * np.sqrt(n_dims * levels[positive])
     offset = (promp_noise / levels[positive])[:, None]
     out = np.empty(n)
-    buffer = np.empty((len(scale), min(n, SCORE_BLOCK)))
-    for start in range(0, n, SCORE_BLOCK):
-        block = weight_variance[start:start + SCORE_BLOCK]
+    size = max(MIN_SCORE_BLOCK, SCORE_BUFFER // max(len(scale), 1))
+    buffer = np.empty((len(scale), min(n, size)))
+    for start in range(0, n, size):
+        block = weight_variance[start:start + size]
         roots = buffer[:, : block.shape[0]]
         np.add(offset, block[None, :], out=roots)       # s^2 + sigma_ProMP^2 / lambda_l
         np.sqrt(roots, out=roots)

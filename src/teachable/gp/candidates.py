@@ -51,8 +51,8 @@ __all__ = ["CandidateSet"]
 
 #: Most candidates handed to one call of ``uncertainty_from_variance``: a score that builds
 #: (k, T) temporaries then holds at most 16384 x T floats (6.25 MiB at T = 50). The skill's own
-#: score (:func:`teachable.promp.mean_step_std`) works inside in its own smaller blocks
-#: (:data:`teachable.promp.SCORE_BLOCK`) with one reused buffer.
+#: score (:func:`teachable.promp.mean_step_std`) works in blocks of its own, with one reused
+#: buffer of at most :data:`teachable.promp.SCORE_BUFFER` entries.
 SCORE_CHUNK = 16384
 
 
