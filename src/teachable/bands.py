@@ -113,9 +113,9 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
 def distinct_levels(totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The distinct values of ``totals`` (equal to 1e-12, as rounded to 12 decimals), each the
     mean of the steps it stands for, ascending, and how many steps each stands for: steps with
-    equal ``a_t`` are scored once, weighted by their count. A sort and one reduction (what
-    ``np.unique(..., return_inverse=True, return_counts=True)`` and ``np.bincount`` give, at a
-    fraction of their per-call cost on every new item)."""
+    equal ``a_t`` are scored once, weighted by their count. One sort and one reduction: what
+    ``np.unique(..., return_inverse=True, return_counts=True)`` and ``np.bincount`` give, with
+    less overhead on each new item."""
     rounded = np.round(totals, 12)
     order = np.argsort(rounded, kind="stable")
     rounded = rounded[order]
