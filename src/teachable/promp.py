@@ -136,8 +136,8 @@ def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights
     -----
     Works level-major in blocks of variances with one reused (L, block) buffer of at most
     :data:`SCORE_BUFFER` entries: one addition, one root and one matrix-vector product per
-    block, instead of forming every ``sigma^2_{d,t}`` first (``docs/performance.md`` has the timings). It agrees with the
-    direct formula to round-off (a few 1e-16, relative).
+    block, instead of forming every ``sigma^2_{d,t}`` first (``docs/performance.md`` has the
+    timings). It agrees with the direct formula to round-off (a few 1e-16, relative).
     """
     weight_variance = np.asarray(weight_variance, dtype=float)
     n = weight_variance.shape[0]
