@@ -539,7 +539,7 @@ def test_predict_mean_and_candidate_means_pass_through_their_contexts(rng, setti
 
 
 def test_distinct_levels_group_steps_as_unique_and_bincount_do():
-    from teachable.bands import distinct_levels
+    from teachable.promp import distinct_levels
     rng = np.random.default_rng(3)
     for totals in (rng.uniform(0, 1, 50), np.repeat(rng.uniform(0, 1, 10), 5)[rng.permutation(50)],
                    np.array([0.3]), np.array([1e-13, 0.0, 2e-13, 0.5, 0.5 + 1e-14, 0.25])):

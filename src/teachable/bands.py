@@ -21,8 +21,9 @@ from .gp.coregionalization import (
 )
 from .gp.regressor import SharedKernelGP
 from .prediction import _step_quadratic
+from .promp import distinct_levels
 
-__all__ = ["Bands", "compute_bands", "distinct_levels", "spread_factor"]
+__all__ = ["Bands", "compute_bands", "spread_factor"]
 
 
 def spread_factor(n_samples: int, weight_covariance: str) -> float:
@@ -109,16 +110,3 @@ def compute_bands(gp: SharedKernelGP, basis: np.ndarray, n_dims: int, weight_cov
     return Bands(B, scaled, quadratic, promp_noise_data, levels, counts / n_steps,
                  float(promp_noise_data.sum()))
 
-
-def distinct_levels(totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct values of ``totals`` (equal to 1e-12, as rounded to 12 decimals), each the
-    mean of the steps it stands for, ascending, and how many steps each stands for: steps with
-    equal ``a_t`` are scored once, weighted by their count. One sort and one reduction: what
-    ``np.unique(..., return_inverse=True, return_counts=True)`` and ``np.bincount`` give, with
-    less overhead on each new item."""
-    rounded = np.round(totals, 12)
-    order = np.argsort(rounded, kind="stable")
-    rounded = rounded[order]
-    starts = np.flatnonzero(np.concatenate(([True], rounded[1:] != rounded[:-1])))
-    counts = np.diff(np.append(starts, totals.shape[0]))
-    return np.add.reduceat(totals[order], starts) / counts, counts

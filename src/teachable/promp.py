@@ -17,7 +17,7 @@ from ._validation import check_array, check_int, check_nonnegative, check_times,
 from .basis import default_width, gaussian_basis, phase
 
 __all__ = ["resample", "weights_from_trajectory", "trajectory_from_weights", "mean_step_std",
-           "ProMPEncoder"]
+           "distinct_levels", "ProMPEncoder"]
 
 #: Entries of the (L, block) buffer of :func:`mean_step_std` (8 MiB): a block holds
 #: ``SCORE_BUFFER // L`` variances (at least :data:`MIN_SCORE_BLOCK`), so the 10^4 candidates of
@@ -159,6 +159,20 @@ def mean_step_std(weight_variance: np.ndarray, levels: np.ndarray, level_weights
     return out
 
 
+def distinct_levels(totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of per-step levels ``totals`` (equal to 1e-12, as rounded to 12
+    decimals), each the mean of the steps it stands for, ascending, and how many steps each
+    stands for (int): :func:`mean_step_std` scores equal levels once, weighted by their count.
+    One sort and one reduction: what ``np.unique(..., return_inverse=True,
+    return_counts=True)`` and ``np.bincount`` give, with less overhead on each new item."""
+    rounded = np.round(totals, 12)
+    order = np.argsort(rounded, kind="stable")
+    rounded = rounded[order]
+    starts = np.flatnonzero(np.concatenate(([True], rounded[1:] != rounded[:-1])))
+    counts = np.diff(np.append(starts, totals.shape[0]))
+    return np.add.reduceat(totals[order], starts) / counts, counts
+
+
 @dataclass(frozen=True)
 class ProMPEncoder:
     """Encode trajectories as ProMP weights and decode them back.
@@ -197,10 +211,8 @@ class ProMPEncoder:
         # ||phi_t||^2 takes each value about twice (the phase grid and the centres are symmetric
         # about 1/2): scoring works on the distinct values with their counts. Values equal to
         # 1e-12 relative are merged, which changes a score by less than 1e-12 relative.
-        norms = np.einsum("tn,tn->t", basis, basis)
-        levels, counts = np.unique(np.round(norms, 12), return_counts=True)
-        representative = np.array([norms[np.round(norms, 12) == v].mean() for v in levels])
-        object.__setattr__(self, "_norm_levels", (representative, counts.astype(float)))
+        levels, counts = distinct_levels(np.einsum("tn,tn->t", basis, basis))
+        object.__setattr__(self, "_norm_levels", (levels, counts.astype(float)))
         # The ridge system is the same for every trajectory: factor it once.
         object.__setattr__(self, "_ridge_factor", _gram_factor(basis, self.ridge))
 
