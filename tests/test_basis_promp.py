@@ -6,6 +6,7 @@ from teachable.basis import gaussian_basis, phase
 from teachable.promp import (
     MIN_SCORE_BLOCK,
     ProMPEncoder,
+    distinct_levels,
     mean_step_std,
     resample,
     trajectory_from_weights,
@@ -120,3 +121,16 @@ def test_encode_on_phase_equals_the_ridge_regression(rng):
     np.testing.assert_array_equal(enc.encode(tau), enc.encode_on_phase(tau))
     with pytest.raises(ValueError, match=r"on_phase with shape \(30, n_dims\), got \(29, 4\)"):
         enc.encode_on_phase(tau[:29])
+
+
+def test_distinct_levels_group_steps_as_unique_and_bincount_do():
+    rng = np.random.default_rng(3)
+    for totals in (rng.uniform(0, 1, 50), np.repeat(rng.uniform(0, 1, 10), 5)[rng.permutation(50)],
+                   np.array([0.3]), np.array([1e-13, 0.0, 2e-13, 0.5, 0.5 + 1e-14, 0.25])):
+        _, group, counts = np.unique(np.round(totals, 12), return_inverse=True,
+                                     return_counts=True)
+        levels, level_counts = distinct_levels(totals)
+        np.testing.assert_array_equal(level_counts, counts)
+        np.testing.assert_allclose(levels, np.bincount(group, weights=totals) / counts,
+                                   rtol=1e-15, atol=1e-300)
+        assert level_counts.sum() == totals.size

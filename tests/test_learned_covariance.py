@@ -537,16 +537,3 @@ def test_predict_mean_and_candidate_means_pass_through_their_contexts(rng, setti
     assert plain.through_contexts(goals, np.ones((7, 6, 2))).tolist() == \
         np.ones((7, 6, 2)).tolist()                       # no context_phase: unchanged
 
-
-def test_distinct_levels_group_steps_as_unique_and_bincount_do():
-    from teachable.promp import distinct_levels
-    rng = np.random.default_rng(3)
-    for totals in (rng.uniform(0, 1, 50), np.repeat(rng.uniform(0, 1, 10), 5)[rng.permutation(50)],
-                   np.array([0.3]), np.array([1e-13, 0.0, 2e-13, 0.5, 0.5 + 1e-14, 0.25])):
-        _, group, counts = np.unique(np.round(totals, 12), return_inverse=True,
-                                     return_counts=True)
-        levels, level_counts = distinct_levels(totals)
-        np.testing.assert_array_equal(level_counts, counts)
-        np.testing.assert_allclose(levels, np.bincount(group, weights=totals) / counts,
-                                   rtol=1e-15, atol=1e-300)
-        assert level_counts.sum() == totals.size
