@@ -410,6 +410,21 @@ def test_a_fit_that_ends_at_a_bound_warns_and_names_it(rng):
         skill.fit_hyperparameters()
 
 
+def test_noise_at_its_lower_bound_gets_advice_about_the_noise():
+    """Paths that are an exact function of the context: sigma_s^2 runs to its lower bound, and
+    the warning says how to keep it (not how to fix the kernel)."""
+    skill = Skill(n_basis=5, n_steps=20)
+    t = np.linspace(0.0, 1.0, 30)
+    for c in np.linspace(0.0, 1.0, 6):
+        skill.add_demonstration([c], np.column_stack([t * c, np.sin(3 * t) + c ** 2]))
+    with pytest.warns(HyperparameterBoundWarning) as caught:
+        skill.fit_hyperparameters()
+    noise = [str(w.message) for w in caught if "fitted noise" in str(w.message)]
+    assert len(noise) == 1 and "at its lower bound" in noise[0]
+    assert "fit_noise=False" in noise[0] and "--keep-noise" in noise[0]
+    assert "RBF(L, 'fixed')" not in noise[0]
+
+
 def test_isotropic_fit_from_default_units_does_not_collapse(rng):
     """Trajectories in millimetres and contexts in mm, default kernel: data-relative bounds
     and start find the context dependence (the length scale stays inside its bounds)."""

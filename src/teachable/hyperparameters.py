@@ -203,11 +203,17 @@ def warn_at_bounds(at_bounds: list[tuple[str, str, float]], what: str) -> list[s
     for name, side, value in at_bounds:
         hint = {"lower": "the data do not constrain it from below",
                 "upper": "the data do not constrain it from above"}[side]
+        advice = ADVICE
         if name.endswith("length_scale") or "length_scale[" in name:
             hint = ("the contexts explain (almost) nothing: the skill predicts the context-free "
                     "mean" if side == "lower" else "the prediction (almost) ignores the context")
+        elif name == "noise":
+            hint = ("the mean passes through every demonstration: nothing tells a person's "
+                    "imperfection apart" if side == "lower" else
+                    "the demonstrations are explained as noise")
+            advice = NOISE_ADVICE
         message = (f"{what}: the fitted {name} = {value:.3g} is at its {side} bound ({hint}); "
-                   f"{ADVICE}")
+                   f"{advice}")
         warnings.warn(message, HyperparameterBoundWarning, stacklevel=3)
         messages.append(message)
     return messages
@@ -366,6 +372,12 @@ ADVICE = ("add demonstrations at contexts that differ more, or that the context 
           "determines; or fix the kernel: in Python Skill(kernel=ConstantKernel(1.0) * "
           "RBF(L, 'fixed')) and fit_hyperparameters(), on the command line teachable import "
           "... --length-scale L (--no-fit keeps every given value), or --model thesis")
+
+
+#: What a user can do about sigma_s^2 at a bound of its range.
+NOISE_ADVICE = ("add demonstrations repeated at one context (they show a person's imperfection), "
+                "or keep sigma_s^2 as given: in Python fit_hyperparameters(fit_noise=False), on "
+                "the command line teachable store-fit ... --keep-noise")
 
 
 def warn_untrusted(reasons: tuple[str, ...], what: str) -> None:

@@ -11,9 +11,11 @@ spaces, by ``arm-joint-space`` (:mod:`.arm_joint_space`); its false certainty is
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
+from teachable.hyperparameters import HyperparameterBoundWarning
 from teachable.skill import Skill
 from teachable.teaching import SessionObserver, TeachingSession, refine
 from teachable.worlds.arm import ArmWorld, KinestheticTeacher
@@ -50,7 +52,11 @@ class _SkillStates(SessionObserver):
     def refit_now(self, skill: Skill) -> None:
         if self.refit:
             t0 = time.perf_counter()
-            skill.fit_hyperparameters(fit_promp_noise=False)   # the thesis: fixed sigma_ProMP
+            with warnings.catch_warnings():
+                # A bound the fit reaches is in the states' kernel; its advice is for a user's
+                # own data, not for this run.
+                warnings.simplefilter("ignore", HyperparameterBoundWarning)
+                skill.fit_hyperparameters(fit_promp_noise=False)   # the thesis: fixed sigma_ProMP
             self.refit_seconds.append(time.perf_counter() - t0)
 
     def record(self, skill: Skill, refined: int | None) -> None:
