@@ -202,8 +202,28 @@ def test_quick_pose_comparison_follows_its_folds(result):
     assert ratio == pytest.approx(
         entry["methods"]["teachable pose (calibrated)"]["orientation_error_deg"]
         / entry["methods"]["GPR, flat [position, quaternion]"]["orientation_error_deg"])
+    low, high = entry["ratio_to_gpr_interval"]["orientation"]
+    assert low <= ratio <= high
     assert pose["targets"]["robottasks9/scoop"]["orientation_error_within_1.05_of_gpr"] == (
         ratio <= 1.05)
     assert entry["sign_flip_change"] <= 1e-6
     assert pose["targets"]["robottasks9/scoop"]["sign_flips_change_nothing_1e-6"]
     assert "Full poses on real demonstrations" in result["report"]
+
+
+def test_paired_ratio_interval_resamples_folds_in_pairs():
+    from teachable_reproduction.holdout_pose import paired_ratio_interval
+
+    baseline = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    # The same errors: every resample's ratio is exactly 1.
+    assert paired_ratio_interval(baseline, baseline) == (1.0, 1.0)
+    # Twice as large in every fold, however the folds scatter: exactly 2.
+    assert paired_ratio_interval(2 * baseline, baseline) == pytest.approx((2.0, 2.0))
+    # Worse in one fold only: the interval holds the ratio of means and reaches down to 1.
+    mine = baseline.copy()
+    mine[4] = 10.0
+    low, high = paired_ratio_interval(mine, baseline)
+    assert low == pytest.approx(1.0) and low < mine.mean() / baseline.mean() < high
+    assert paired_ratio_interval(mine, baseline) == (low, high)        # seeded
+    with pytest.raises(ValueError, match="per-fold arrays"):
+        paired_ratio_interval(mine, baseline[:3])

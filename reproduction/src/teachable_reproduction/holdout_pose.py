@@ -21,7 +21,7 @@ from teachable.pose_holdout import Z_95, holdout_task
 from .common import clipped_mean_ci
 
 __all__ = ["HEADLINE", "BASELINE", "run_pose_unit", "summarize_pose", "pose_rows",
-           "report_pose"]
+           "report_pose", "paired_ratio_interval"]
 
 #: The configuration the targets are for, and the baseline they compare against.
 HEADLINE = "teachable pose (calibrated)"
@@ -40,6 +40,36 @@ def run_pose_unit(config: dict, task: str) -> dict:
                           folds=config["folds"], sign_check=True)
     return {"pose": True, "task": task, "folds": result["folds"],
             "methods": result["per_fold"], "sign_flip_change": result["sign_flip_change"]}
+
+
+#: Resamples and seed of the paired bootstrap of the headline's ratio to the baseline.
+BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10_000, 0
+
+
+def paired_ratio_interval(mine, baseline, *, level: float = 0.95,
+                          n_resamples: int = BOOTSTRAP_RESAMPLES,
+                          seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile interval of ``mean(mine) / mean(baseline)`` over the folds, resampled in
+    pairs (the same held-out demonstrations for both), seeded.
+
+    Parameters
+    ----------
+    mine, baseline : array-like, shape (n_folds,)
+        Per-fold errors of two methods on the same folds.
+
+    Returns
+    -------
+    (low, high) : tuple of float
+    """
+    mine, baseline = np.asarray(mine, dtype=float), np.asarray(baseline, dtype=float)
+    if mine.shape != baseline.shape or mine.ndim != 1 or not mine.size:
+        raise ValueError(f"Expected two per-fold arrays of one shape (n_folds,), got "
+                         f"{mine.shape} and {baseline.shape}")
+    draws = np.random.default_rng(seed).integers(0, mine.size, (n_resamples, mine.size))
+    ratios = mine[draws].mean(axis=1) / baseline[draws].mean(axis=1)
+    tail = 50.0 * (1.0 - level)
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return float(low), float(high)
 
 
 def _method_summary(rows: list[dict]) -> dict:
@@ -75,7 +105,12 @@ def summarize_pose(runs: list[dict]) -> dict:
             "sign_flip_change": run["sign_flip_change"],
             "ratio_to_gpr": {
                 "orientation": mine["orientation_error_deg"] / gpr["orientation_error_deg"],
-                "position": mine["position_error"] / gpr["position_error"]}}
+                "position": mine["position_error"] / gpr["position_error"]},
+            "ratio_to_gpr_interval": {
+                what: paired_ratio_interval([row[key] for row in run["methods"][HEADLINE]],
+                                            [row[key] for row in run["methods"][BASELINE]])
+                for what, key in (("orientation", "orientation_error_deg"),
+                                  ("position", "position_error"))}}
     overall = {name: {key: clipped_mean_ci([t["methods"][name][key] for t in tasks.values()],
                                            *SCORES[key])
                       for key in SCORES if key in tasks[runs[0]["task"]]["methods"][name]}
@@ -117,7 +152,9 @@ def report_pose(summary: dict, quick: bool) -> str:
         lines.append(f"| {name} | {_ci(o['orientation_error_deg'])} | "
                      f"{_ci(o['position_error'])} | {coverage} |")
     lines += ["", f"Per task (orientation error deg / position error; {HEADLINE}: also "
-              "coverage), and the headline's ratio to the GPR:", "",
+              "coverage), and the headline's ratio to the GPR with its 95 % interval (a "
+              "paired bootstrap over the held-out demonstrations, "
+              f"{BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}):", "",
               "| task | " + " | ".join(names) + " | ratio to GPR (orientation / position) |",
               "|---" * (len(names) + 2) + "|"]
     for task, entry in tasks.items():
@@ -127,9 +164,10 @@ def report_pose(summary: dict, quick: bool) -> str:
             cell = f"{m['orientation_error_deg']:.2f} / {m['position_error']:.2f}"
             cells.append(cell + (f" / {m['orientation_coverage']:.2f}"
                                  if name == HEADLINE else ""))
-        ratio = entry["ratio_to_gpr"]
-        lines.append(f"| {task.split('/')[1]} | " + " | ".join(cells)
-                     + f" | {ratio['orientation']:.3f} / {ratio['position']:.3f} |")
+        ratio, interval = entry["ratio_to_gpr"], entry["ratio_to_gpr_interval"]
+        lines.append(f"| {task.split('/')[1]} | " + " | ".join(cells) + " | " + " / ".join(
+            f"{ratio[what]:.3f} [{interval[what][0]:.3f}, {interval[what][1]:.3f}]"
+            for what in ("orientation", "position")) + " |")
     met = {key: sum(t[key] for t in summary["targets"].values())
            for key in next(iter(summary["targets"].values()))}
     lines += ["", f"Targets for {HEADLINE}, tasks met out of {len(tasks)}: "
