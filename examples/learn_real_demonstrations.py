@@ -166,7 +166,7 @@ def main(argv=None) -> None:
     print(f"with hyperparameters fitted per fold by marginal likelihood: RMSE "
           f"{np.mean([r['rmse_skill'] for r in fitted]):.3f}, predicted std "
           f"{np.mean([r['predicted_std'] for r in fitted]):.3f}, length scales "
-          f"{sorted(round(float(r['skill'].kernel.k2.length_scale), 3) for r in fitted)}")
+          f"{sorted(round(float(r['skill'].kernel_.k2.length_scale), 3) for r in fitted)}")
     path = save(plot(rows, demonstrations[0].dim_names, args.task),
                 args.out / f"{name}_loo.png")
     print(f"wrote {args.out / f'{name}_loo.csv'} and {path}")
