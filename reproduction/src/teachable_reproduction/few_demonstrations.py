@@ -2,16 +2,16 @@
 
 A new user's 3-D reach, the context its goal. A simulated teacher demonstrates at random goals
 (:class:`ReachTeacher`: a minimum-jerk reach from a fixed start whose lift and sideways bow
-depend on the goal, with a person's smooth deviations and timing), and the README's recipe
-learns it: learned weight covariance, ``normalize``, ``context_phase=1.0``, the prior's
-basis-function correlation ``prior_correlation`` (the config's, 0.95), fitted, the gate's
-``unc_max`` from ``acceptance_threshold`` of the user's test. For m = 3, 5, 8, 12
-demonstrations, on a 3 x 3 x 3 grid of goals: how many the gate certifies, how many of those
-fail the user's test against the teacher's ideal path (false certainty), and every method's
-path error against the same ideal paths -- the thesis' model (fitted, through the goal, its
-gate from the same test), scikit-learn's GPR on the flattened trajectories, movement_primitives'
-ProMP conditioned on the goal, and the context-free mean. The teacher's own demonstrations of
-the grid goals are judged by the same test (its floor).
+depend on the goal, with a person's smooth deviations and timing), and the calibrated recipe
+(docs/calibration.md) learns it: learned weight covariance, ``normalize``,
+``context_phase=1.0``, the prior's basis-function correlation ``prior_correlation`` (the
+config's, 0.95), fitted, the gate's ``unc_max`` from ``acceptance_threshold`` of the user's
+test. For m = 3, 5, 8, 12 demonstrations, on a 3 x 3 x 3 grid of goals: how many the gate
+certifies, how many of those fail the user's test against the teacher's ideal path (false
+certainty), and every method's path error against the same ideal paths -- the thesis' model
+(fitted, through the goal, its gate from the same test), scikit-learn's GPR on the flattened
+trajectories, movement_primitives' ProMP conditioned on the goal, and the context-free mean. The
+teacher's own demonstrations of the grid goals are judged by the same test (its floor).
 """
 
 from __future__ import annotations
@@ -308,9 +308,9 @@ def report(summary: dict, config: dict) -> str:
     test = _test(config)
     lines = ["## Few demonstrations: a 3-D reach with the goal as context (beyond the thesis)", "",
              f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
-             f"{' — quick form' if config['quick'] else ''}; the README's recipe (learned "
-             f"covariance, normalize, context_phase 1, prior_correlation "
-             f"{config['prior_correlation']}, fitted, "
+             f"{' — quick form' if config['quick'] else ''}; the calibrated recipe of "
+             f"docs/calibration.md (learned covariance, normalize, context_phase 1, "
+             f"prior_correlation {config['prior_correlation']}, fitted, "
              f"`acceptance_threshold`); the user's test: {test.describe()}, judged against the "
              f"teacher's ideal path on {summary['n_goals']} grid goals. The teacher's own "
              f"demonstrations fail it {_ci(summary['teacher_floor'], 100)} % of the time. "

@@ -255,8 +255,8 @@ def _few_demonstrations_sentence(s: dict) -> str:
     thesis = [e["methods"]["thesis"]["false_certainty"] for e in s["by_m"].values()]
     worst = max((r for r in thesis if r is not None), default=None)
     return ("A 3-D reach with its goal as context, taught from m demonstrations: with the "
-            "README's recipe the gate certified " + "; ".join(parts) + " (judged by the user's "
-            "test against the teacher's ideal path)"
+            "calibrated recipe (docs/calibration.md) the gate certified " + "; ".join(parts)
+            + " (judged by the user's test against the teacher's ideal path)"
             + ("" if worst is None else f"; the thesis' model's gate, worst {worst:.0%}") + ".")
 
 

@@ -1,7 +1,8 @@
 # Beyond the thesis: what few demonstrations can promise. A new user's 3-D reach (metres), the
-# goal as context, taught by a simulated person at random goals; the README's recipe (learned
-# covariance, normalize, context_phase 1, fitted, acceptance_threshold) against the thesis'
-# model and the baselines, for m demonstrations. Each seed draws its own goals for every m.
+# goal as context, taught by a simulated person at random goals; the calibrated recipe of
+# docs/calibration.md (learned covariance, normalize, context_phase 1, fitted,
+# acceptance_threshold) against the thesis' model and the baselines, for m demonstrations.
+# Each seed draws its own goals for every m.
 seeds: 10
 ms: [3, 5, 8, 12]
 start: [0.30, -0.25, 0.30]                        # the hand's home position
