@@ -73,7 +73,8 @@ def run_experiment(name: str, seeds: int | None = None, out: Path | str = "resul
     name : str
         One of :data:`EXPERIMENTS`.
     seeds : int, optional
-        Number of seeds (0, 1, ..., seeds - 1); default from the config (50 for most).
+        Number of seeds (0, 1, ..., seeds - 1); default from the config (50 for sine and the
+        drawing skill's experiments, 6-28 for the others).
     quick : bool
         The config's quick form (few seeds, short runs) that the tests run.
     jobs : int, optional

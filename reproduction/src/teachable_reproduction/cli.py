@@ -24,7 +24,8 @@ def _available(name: str) -> bool:
 
 def _common_arguments(parser) -> None:
     parser.add_argument("--seeds", type=int, default=None,
-                        help="number of seeds 0..N-1 (default: the config's, 50 for most)")
+                        help="number of seeds 0..N-1 (default: the config's: 50 for sine "
+                             "and the drawing skill's, 6-28 for the others)")
     parser.add_argument("--out", type=Path, default=Path("results"),
                         help="output folder (default: results)")
     parser.add_argument("--quick", action="store_true",
