@@ -78,7 +78,9 @@ API = {
                      "teachable.io.export_prediction_csv"],
     "reference/worlds": ["teachable.worlds.drawing.DrawingWorld",
                          "teachable.worlds.arm.ArmWorld",
-                         "teachable.worlds.arm.KinestheticTeacher"],
+                         "teachable.worlds.arm.KinestheticTeacher",
+                         "teachable.worlds.panda.PandaWorld",
+                         "teachable.worlds.panda.PandaTeacher"],
 }
 
 
