@@ -154,6 +154,48 @@ def test_bad_parameters():
         Skill().replace_demonstration(0, np.zeros((3, 2)))
 
 
+@pytest.mark.parametrize("kernel, message", [
+    (lambda k: k.ConstantKernel(0.0) * k.RBF(1.0),
+     r"Expected kernel with ConstantKernel.constant_value finite and > 0 \(kernel parameter "
+     r"k1__constant_value\), got 0.0"),
+    (lambda k: k.ConstantKernel(-1.0) * k.RBF(1.0), r"constant_value finite and > 0.*got -1.0"),
+    (lambda k: k.RBF(0.0), r"Expected kernel with RBF.length_scale finite and > 0, got 0.0"),
+    (lambda k: k.RBF(-1.0), r"RBF.length_scale finite and > 0, got -1.0"),
+    (lambda k: k.RBF(float("nan")), r"RBF.length_scale finite and > 0, got nan"),
+    (lambda k: k.ConstantKernel() * k.RBF([1.0, 0.0]), r"RBF.length_scale .*got \[1.0, 0.0\]"),
+    (lambda k: k.RBF("1"), r"RBF.length_scale finite and > 0, got '1'"),
+    (lambda k: k.RBF(1.0) + k.WhiteKernel(-1e-3), r"WhiteKernel.noise_level finite and >= 0"),
+])
+@pytest.mark.parametrize("library", ["teachable", "sklearn"])
+def test_kernels_with_bad_values_are_refused_when_the_skill_is_built(kernel, message, library):
+    from sklearn.gaussian_process import kernels as sklearn_kernels
+
+    from teachable.gp import numpy_kernels
+
+    module = numpy_kernels if library == "teachable" else sklearn_kernels
+    with pytest.raises(ValueError, match=message):
+        Skill(kernel=kernel(module))
+
+
+def test_kernels_with_valid_values_are_accepted():
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel, WhiteKernel
+
+    skill = Skill(kernel=ConstantKernel(1e-3) * RBF([0.5, 2.0]) + WhiteKernel(0.0))
+    skill.add_demonstration([0.0, 0.0], np.ones((5, 2)))
+    assert np.isfinite(skill.uncertainty([[1.0, 1.0]])).all()
+
+
+def test_set_fitted_refuses_a_bad_kernel_and_keeps_the_skill(rng):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    before = skill.predict([0.2, 0.1])
+    with pytest.raises(ValueError, match="constant_value finite and > 0"):
+        skill.set_fitted(ConstantKernel(0.0) * RBF(1.0), 1e-4)
+    assert not skill.fitted_
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
 def test_duplicate_contexts_keep_factor_positive_definite(rng):
     skill = Skill()
     for _ in range(3):

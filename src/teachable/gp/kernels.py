@@ -54,15 +54,63 @@ def is_kernel(kernel) -> bool:
     return isinstance(kernel, numpy_kernels.Kernel) or _is_sklearn_kernel(kernel)
 
 
+#: Kernel parameters that must be finite and > 0 (an amplitude of 0 makes the skill certain
+#: everywhere; a length scale of 0 or below gives no kernel matrix).
+POSITIVE_PARAMETERS = ("constant_value", "length_scale")
+#: Kernel parameters that must be finite and >= 0.
+NONNEGATIVE_PARAMETERS = ("noise_level",)
+
+
 def check_kernel(kernel):
-    """Return ``kernel`` (or the default) after checking it is a kernel."""
+    """Return ``kernel`` (or the default) after checking it is a kernel with valid values.
+
+    Parameters
+    ----------
+    kernel : Kernel or None
+        A kernel of :mod:`teachable.gp.numpy_kernels` or scikit-learn; None gives
+        :func:`squared_exponential`.
+
+    Raises
+    ------
+    ValueError
+        For anything else, or a kernel (or a kernel inside it) whose ``constant_value`` or
+        ``length_scale`` (:data:`POSITIVE_PARAMETERS`) is not finite and > 0, or whose
+        ``noise_level`` (:data:`NONNEGATIVE_PARAMETERS`) is not finite and >= 0.
+    """
     if kernel is None:
         return squared_exponential()
     if not is_kernel(kernel):
         raise ValueError("Expected kernel to be a teachable.gp.numpy_kernels or "
                          "sklearn.gaussian_process.kernels Kernel (e.g. ConstantKernel() * "
                          f"RBF()), got {type(kernel).__name__}")
+    _check_kernel_values(kernel, "")
     return kernel
+
+
+def _check_kernel_values(kernel, prefix: str) -> None:
+    """Refuse a parameter of :data:`POSITIVE_PARAMETERS` or :data:`NONNEGATIVE_PARAMETERS`
+    of ``kernel`` or of a kernel inside it (``prefix``: the path to ``kernel``, as
+    ``get_params`` names it) that is out of range."""
+    for name, value in kernel.get_params(deep=False).items():
+        if is_kernel(value):
+            _check_kernel_values(value, f"{prefix}{name}__")
+            continue
+        positive = name in POSITIVE_PARAMETERS
+        if not positive and name not in NONNEGATIVE_PARAMETERS:
+            continue
+        try:
+            values = np.asarray(value)
+        except (TypeError, ValueError):
+            values = None                       # ragged: numpy refuses it
+        valid = (values is not None and values.dtype.kind in "fiu" and values.ndim <= 1
+                 and values.size > 0 and np.all(np.isfinite(values))
+                 and np.all(values > 0 if positive else values >= 0))
+        if not valid:
+            text = repr(value)
+            text = text[:60] + "..." if len(text) > 60 else text
+            where = f" (kernel parameter {prefix}{name})" if prefix else ""
+            raise ValueError(f"Expected kernel with {type(kernel).__name__}.{name} finite and "
+                             f"{'> 0' if positive else '>= 0'}{where}, got {text}")
 
 
 def clone_kernel(kernel):
