@@ -1,16 +1,19 @@
 """How the store's commands report: a StoreError or an unreachable file as one ``error:`` line
-(status 1), and the warnings of a hyperparameter fit."""
+(status 1), and the warnings of a hyperparameter fit; and the parsers of their numeric options
+that argparse reports as one line (status 2)."""
 
 from __future__ import annotations
 
+import argparse
 import functools
+import math
 import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .skill import Skill
 
-__all__ = ["store_errors", "print_warnings"]
+__all__ = ["store_errors", "print_warnings", "positive_number", "nonnegative_integer"]
 
 
 def store_errors(command):
@@ -45,3 +48,37 @@ def print_warnings(caught, command: str, skill: Skill) -> None:
               f"({'; '.join(skill.untrusted_fit_)}): nothing runs at full speed and no goal is "
               f"certain until a fit ends inside its bounds (fit again with more "
               f"demonstrations, or fix those hyperparameters)", file=sys.stderr)
+
+
+def positive_number(text: str) -> float:
+    """An option's value as a finite number > 0 (``--signal-variance``, ``--length-scale``).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For text that is not a number, or a number that is not finite and > 0.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def nonnegative_integer(text: str) -> int:
+    """An option's value as an integer >= 0 (``--seed``).
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For text that is not an integer, or a negative one.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._cli_reporting import print_warnings, store_errors
+from ._cli_reporting import nonnegative_integer, positive_number, print_warnings, store_errors
 from ._progress import tqdm
 from .robot_io import cli as robot_cli
 from .store_fit_cli import add_fit_command
@@ -35,9 +35,11 @@ _SETTINGS = {
     "ridge": (float, "ridge factor of the weight regression (default 1e-4)"),
     "noise": (float, "sigma_s^2, the weights' observation noise (default 1e-4)"),
     "promp_noise": (float, "sigma_ProMP^2 (default 1e-4)"),
-    "signal_variance": (float, "sigma_k^2 of the squared-exponential kernel (default 1)"),
-    "length_scale": (float, "l of the kernel, in context units (standard deviations of the "
-                            "contexts for the calibrated model; default 1)"),
+    "signal_variance": (positive_number,
+                        "sigma_k^2 of the squared-exponential kernel (> 0, default 1)"),
+    "length_scale": (positive_number, "l (> 0) of the kernel, in context units (standard "
+                                      "deviations of the contexts for the calibrated model; "
+                                      "default 1)"),
     "prior_correlation": (float, "rho in [0, 1) of the calibrated model's prior: the "
                                  "correlation of neighbouring basis functions' weights "
                                  "(default 0.95 where the contexts are the end points, else 0)"),
@@ -416,7 +418,8 @@ def _register_import(subparsers) -> None:
                        help="keep the given hyperparameters (do not fit them to the items)")
     group.add_argument("--restarts", type=int, default=2,
                        help="extra optimiser starts of the fit (default 2)")
-    group.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
+    group.add_argument("--seed", type=nonnegative_integer, default=0,
+                       help="seed of those starts (>= 0, default 0)")
     for name, (kind, text) in _SETTINGS.items():
         group.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None, help=text)
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,

@@ -12,7 +12,7 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ._cli_reporting import print_warnings, store_errors
+from ._cli_reporting import nonnegative_integer, print_warnings, store_errors
 
 if TYPE_CHECKING:
     pass
@@ -104,5 +104,6 @@ def add_fit_command(subparsers) -> None:
                         help="keep sigma_s^2, fit only the kernel")
     parser.add_argument("--restarts", type=int, default=0,
                         help="extra optimiser starts from random hyperparameters (default 0)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
+    parser.add_argument("--seed", type=nonnegative_integer, default=0,
+                        help="seed of those starts (>= 0, default 0)")
     parser.set_defaults(func=run_fit)

@@ -210,3 +210,32 @@ def test_store_info_says_whether_the_gate_trusts_the_fit_and_why_not(tmp_path, r
     capsys.readouterr()
     assert main(["store-info", "--store", str(tmp_path / "n.db")]) == 0
     assert "trust  " not in capsys.readouterr().out       # never fitted: nothing to judge
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--signal-variance", "0", "argument --signal-variance: expected a finite number > 0, got '0'"),
+    ("--signal-variance", "-1", "argument --signal-variance: expected a finite number > 0"),
+    ("--length-scale", "0", "argument --length-scale: expected a finite number > 0, got '0'"),
+    ("--length-scale", "-1", "argument --length-scale: expected a finite number > 0"),
+    ("--length-scale", "nan", "argument --length-scale: expected a finite number > 0"),
+    ("--length-scale", "abc", "argument --length-scale: expected a number > 0, got 'abc'"),
+    ("--seed", "-1", "argument --seed: expected an integer >= 0, got -1"),
+])
+def test_import_refuses_bad_kernel_settings_and_seeds(tmp_path, files, capsys, option, value,
+                                                      message):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+              "--no-fit", option, value])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not store_path.exists()
+
+
+def test_store_fit_refuses_a_negative_seed(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["store-fit", "--store", str(tmp_path / "s.db"), "--in-place", "--seed", "-1"])
+    assert exit_info.value.code == 2
+    assert "argument --seed: expected an integer >= 0, got -1" in capsys.readouterr().err
