@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from teachable import promp
+from teachable import Skill, promp
 from teachable.basis import gaussian_basis, phase
 from teachable.promp import (
     MIN_SCORE_BLOCK,
@@ -134,3 +134,40 @@ def test_distinct_levels_group_steps_as_unique_and_bincount_do():
         np.testing.assert_allclose(levels, np.bincount(group, weights=totals) / counts,
                                    rtol=1e-15, atol=1e-300)
         assert level_counts.sum() == totals.size
+
+
+@pytest.mark.parametrize("settings, message", [
+    (dict(n_basis=20, n_steps=10, ridge=0.0),
+     r"Expected ridge large enough that Phi\^T Phi \+ ridge I is positive definite \(n_basis 20 "
+     r"is not well determined by n_steps 10 phase samples\), got ridge 0.0"),
+    (dict(n_basis=60, n_steps=50, ridge=0.0), r"n_basis 60 .* n_steps 50 .*got ridge 0.0"),
+])
+def test_a_singular_ridge_system_is_a_value_error_naming_ridge(settings, message):
+    with pytest.raises(ValueError, match=message):
+        ProMPEncoder(**settings)
+    with pytest.raises(ValueError, match=message):
+        Skill(**settings)
+    with pytest.raises(ValueError, match=message):
+        Skill.from_config({**Skill().get_config(), **settings})
+    basis = ProMPEncoder(n_basis=settings["n_basis"], n_steps=settings["n_steps"]).basis
+    with pytest.raises(ValueError, match=message):
+        weights_from_trajectory(np.ones((settings["n_steps"], 1)), basis, 0.0)
+
+
+def test_a_ridge_makes_the_underdetermined_system_solvable():
+    encoder = ProMPEncoder(n_basis=20, n_steps=10, ridge=1e-4)
+    assert np.all(np.isfinite(encoder.encode(np.ones((10, 2)))))
+
+
+@pytest.mark.parametrize("settings, message", [
+    (dict(n_basis=10**7), r"Expected n_basis in \[1, 1000\], got 10000000"),
+    (dict(n_steps=10**9), r"Expected n_steps in \[2, 100000\], got 1000000000"),
+    (dict(n_basis=1000, n_steps=100_000),
+     r"Expected n_basis \* n_steps <= 16777216 \(the basis matrix's entries\), got 1000 \* "
+     r"100000"),
+])
+def test_sizes_beyond_the_file_bounds_are_refused_before_allocating(settings, message):
+    with pytest.raises(ValueError, match=message):
+        ProMPEncoder(**settings)
+    with pytest.raises(ValueError, match=message):
+        Skill(**settings)

@@ -212,12 +212,15 @@ def check_nonnegative(value, name: str) -> float:
     return number
 
 
-def check_int(value, name: str, minimum: int) -> int:
-    """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
+def check_int(value, name: str, minimum: int, maximum: int | None = None) -> int:
+    """Return ``value`` as an int, raising unless it is an integer >= ``minimum`` (and <=
+    ``maximum``, if given)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"Expected {name} to be an integer >= {minimum}, got {value!r}")
     if value < minimum:
         raise ValueError(f"Expected {name} >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"Expected {name} in [{minimum}, {maximum}], got {value}")
     return int(value)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from ._config import _MAX_BASIS_ELEMENTS, MAX_N_BASIS, MAX_N_STEPS
 from ._validation import check_array, check_int, check_nonnegative, check_times, check_trajectory
 from .basis import default_width, gaussian_basis, phase
 
@@ -85,8 +86,22 @@ def weights_from_trajectory(trajectory, basis: np.ndarray, ridge: float) -> np.n
 
 
 def _gram_factor(basis: np.ndarray, ridge: float) -> tuple[np.ndarray, bool]:
-    """Cholesky factor of ``Phi^T Phi + lambda I`` (as :func:`scipy.linalg.cho_factor`)."""
-    return cho_factor(basis.T @ basis + ridge * np.eye(basis.shape[1]))
+    """Cholesky factor of ``Phi^T Phi + lambda I`` (as :func:`scipy.linalg.cho_factor`).
+
+    Raises
+    ------
+    ValueError
+        If the matrix is not positive definite (numerically): more basis functions than the
+        phase samples determine, with too small a ridge factor.
+    """
+    n_steps, n_basis = basis.shape
+    try:
+        return cho_factor(basis.T @ basis + ridge * np.eye(n_basis))
+    except np.linalg.LinAlgError:
+        raise ValueError(f"Expected ridge large enough that Phi^T Phi + ridge I is positive "
+                         f"definite (n_basis {n_basis} is not well determined by n_steps "
+                         f"{n_steps} phase samples), got ridge {ridge!r}: raise ridge (e.g. "
+                         f"1e-4), or use fewer basis functions or more phase samples") from None
 
 
 def trajectory_from_weights(weights, basis: np.ndarray) -> np.ndarray:
@@ -180,13 +195,21 @@ class ProMPEncoder:
     Parameters
     ----------
     n_basis : int
-        Number of normalized Gaussian basis functions N per dimension.
+        Number of normalized Gaussian basis functions N per dimension, in [1, 1000].
     n_steps : int
-        Number of phase samples T of every encoded and decoded trajectory.
+        Number of phase samples T of every encoded and decoded trajectory, in [2, 100000];
+        ``n_basis * n_steps`` is at most 2**24 (the bounds a skill file is read with).
     ridge : float
-        Ridge factor lambda of the weight regression.
+        Ridge factor lambda of the weight regression (>= 0; > 0 where T samples do not
+        determine N weights, so that ``Phi^T Phi + lambda I`` is positive definite).
     width : float, optional
         Basis width h (a variance in phase units); default half the squared centre spacing.
+
+    Raises
+    ------
+    ValueError
+        For sizes out of those bounds (refused before the basis is allocated), a negative
+        ridge, or a ridge too small for ``Phi^T Phi + lambda I`` to be positive definite.
 
     Attributes
     ----------
@@ -201,8 +224,11 @@ class ProMPEncoder:
     basis: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        check_int(self.n_basis, "n_basis", 1)
-        check_int(self.n_steps, "n_steps", 2)
+        check_int(self.n_basis, "n_basis", 1, MAX_N_BASIS)
+        check_int(self.n_steps, "n_steps", 2, MAX_N_STEPS)
+        if self.n_basis * self.n_steps > _MAX_BASIS_ELEMENTS:
+            raise ValueError(f"Expected n_basis * n_steps <= {_MAX_BASIS_ELEMENTS} (the basis "
+                             f"matrix's entries), got {self.n_basis} * {self.n_steps}")
         check_nonnegative(self.ridge, "ridge")
         width = default_width(self.n_basis) if self.width is None else self.width
         basis = gaussian_basis(phase(self.n_steps), self.n_basis, width)

@@ -62,11 +62,14 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
     Parameters
     ----------
     n_basis : int
-        Gaussian basis functions per dimension N (thesis: 5 for the 2-D toy, 20 on the arm).
+        Gaussian basis functions per dimension N (thesis: 5 for the 2-D toy, 20 on the arm),
+        in [1, 1000].
     n_steps : int
-        Phase samples T of every trajectory (thesis: 50).
+        Phase samples T of every trajectory (thesis: 50), in [2, 100000]; ``n_basis *
+        n_steps`` is at most 2**24.
     ridge : float
-        Ridge factor lambda of the weight regression (thesis: 1e-4 toy, 0.01 arm).
+        Ridge factor lambda of the weight regression (thesis: 1e-4 toy, 0.01 arm); 0 only
+        where the T phase samples determine the N weights (``Phi^T Phi`` positive definite).
     kernel : Kernel, optional
         Covariance over contexts shared by all weights: a kernel of
         :mod:`teachable.gp.numpy_kernels` or any scikit-learn kernel. Default: the thesis'

@@ -239,3 +239,18 @@ def test_store_fit_refuses_a_negative_seed(tmp_path, capsys):
         main(["store-fit", "--store", str(tmp_path / "s.db"), "--in-place", "--seed", "-1"])
     assert exit_info.value.code == 2
     assert "argument --seed: expected an integer >= 0, got -1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--n-basis", "100000"], r"Expected n_basis in [1, 1000], got 100000"),
+    (["--n-basis", "60", "--n-steps", "50", "--ridge", "0"],
+     "Expected ridge large enough that Phi^T Phi + ridge I is positive definite"),
+])
+def test_import_refuses_basis_sizes_in_one_line(tmp_path, files, capsys, options, message):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit", *options]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not store_path.exists()
