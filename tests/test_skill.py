@@ -196,6 +196,47 @@ def test_set_fitted_refuses_a_bad_kernel_and_keeps_the_skill(rng):
     np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
 
 
+@pytest.mark.parametrize("arguments, message", [
+    (dict(promp_noise=np.array([-1.0, -1.0])), r"Expected promp_noise >= 0, got \[-1.0, -1.0\]"),
+    (dict(promp_noise=np.array([1e-4] * 3)),
+     r"Expected promp_noise with shape \(2,\) \(one per dimension\), got \(3,\)"),
+    (dict(promp_noise=np.array([[1e-4, 1e-4]])), r"Expected promp_noise with shape \(2,\)"),
+    (dict(promp_noise=[np.nan, 1e-4]), "Expected promp_noise with finite values"),
+    (dict(promp_noise="x"), "Expected promp_noise to be an array of numbers, got str 'x'"),
+    (dict(noise=-1.0), r"Expected noise >= 0, got -1.0"),
+    (dict(noise=float("nan")), r"Expected noise to be finite, got nan"),
+    (dict(pseudo_count=0.0), r"Expected pseudo_count > 0, got 0.0"),
+    (dict(band_scale=float("inf")), r"Expected band_scale to be finite, got inf"),
+    (dict(band_scale="1"), r"Expected band_scale to be a real number, got str '1'"),
+    (dict(untrusted="the contexts do not vary"),
+     r"Expected untrusted to be a sequence of strings, got str 'the contexts"),
+    (dict(untrusted=[1]), r"Expected untrusted to be a sequence of strings, got list \[1\]"),
+    (dict(untrusted=5), r"Expected untrusted to be a sequence of strings, got int 5"),
+])
+def test_set_fitted_refuses_bad_arguments_and_keeps_the_skill(rng, arguments, message):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    before = skill.predict([0.2, 0.1])
+    settings = {"kernel": ConstantKernel(2.0) * RBF(0.5), "noise": 1e-3, **arguments}
+    with pytest.raises(ValueError, match=message):
+        skill.set_fitted(**settings)
+    assert not skill.fitted_ and skill.fitted_promp_noise_ is None
+    assert skill.untrusted_fit_ == () and skill.band_scale_ == 1.0
+    assert skill.noise_ == 1e-4 and skill.pseudo_count_ == skill.pseudo_count
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
+def test_set_fitted_accepts_valid_arguments(rng):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    skill.set_fitted(ConstantKernel(2.0) * RBF(0.5), 1e-3, [1e-4, 0.0], 3.0, ("why",), 1.5)
+    np.testing.assert_array_equal(skill.promp_noise_, [1e-4, 0.0])
+    assert skill.untrusted_fit_ == ("why",) and skill.band_scale_ == 1.5
+    assert skill.pseudo_count_ == 3.0 and skill.noise_ == 1e-3 and skill.fitted_
+
+
 def test_duplicate_contexts_keep_factor_positive_definite(rng):
     skill = Skill()
     for _ in range(3):

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from ._validation import (
+    check_array,
     check_context,
     check_dim_names,
     check_index,
@@ -29,6 +30,7 @@ from ._validation import (
     check_nonnegative,
     check_positive,
     check_random_state,
+    describe_value,
 )
 from .context_points import check_context_phase, condition_on_context
 from .demonstrations import Demonstration, TrainingSet, call_gp
@@ -268,12 +270,60 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
     def set_fitted(self, kernel: Kernel, noise: float, promp_noise: np.ndarray | None = None,
                    pseudo_count: float | None = None, untrusted=(),
                    band_scale: float | None = None) -> None:
-        """Use fitted hyperparameters (as a stored config restores them, ``untrusted``: the
-        fit's :attr:`untrusted_fit_`); refactors."""
+        """Use fitted hyperparameters (as a stored config restores them); refactors.
+
+        Parameters
+        ----------
+        kernel : Kernel
+            The fitted :attr:`kernel_` (checked as the constructor checks ``kernel``).
+        noise : float
+            The fitted :attr:`noise_` (finite, >= 0).
+        promp_noise : array-like, shape (n_dims,), optional
+            The fitted sigma_ProMP,d^2 in model units (finite, >= 0); default: keep them.
+        pseudo_count : float, optional
+            The fitted kappa (finite, > 0); default: keep it.
+        untrusted : sequence of str
+            The fit's :attr:`untrusted_fit_`.
+        band_scale : float, optional
+            The fitted gamma (finite, > 0); default: keep it.
+
+        Raises
+        ------
+        ValueError
+            For an argument out of range or of the wrong shape or type; the skill is then
+            unchanged (as for a kernel matrix that is not positive definite).
+        """
+        promp_noise = self._checked_promp_noise(promp_noise)
+        if pseudo_count is not None:
+            check_positive(pseudo_count, "pseudo_count")
+        if band_scale is not None:
+            check_positive(band_scale, "band_scale")
+        try:
+            reasons = None if isinstance(untrusted, str) else tuple(untrusted)
+        except TypeError:
+            reasons = None
+        if reasons is None or not all(isinstance(reason, str) for reason in reasons):
+            raise ValueError(f"Expected untrusted to be a sequence of strings, got "
+                             f"{describe_value(untrusted)}")
         call_gp(self.gp, self.gp.set_hyperparameters, kernel, noise)
-        self._untrusted = tuple(str(reason) for reason in untrusted)
+        self._untrusted = reasons
         self._predictor.restore_band(promp_noise, pseudo_count, band_scale)
         self._fitted = True
+
+    def _checked_promp_noise(self, promp_noise) -> np.ndarray | None:
+        """``promp_noise`` of :meth:`set_fitted` as a float array of shape (n_dims,) (any
+        length while D is unknown), finite and >= 0; None stays None."""
+        if promp_noise is None:
+            return None
+        n_dims = self.n_dims
+        values = check_array(promp_noise, "promp_noise", 1,
+                             "(n_dims,)" if n_dims is None else f"({n_dims},)")
+        if n_dims is not None and values.shape != (n_dims,):
+            raise ValueError(f"Expected promp_noise with shape ({n_dims},) (one per "
+                             f"dimension), got {values.shape}")
+        if np.any(values < 0):
+            raise ValueError(f"Expected promp_noise >= 0, got {values.tolist()}")
+        return values
 
     @property
     def standardization_(self) -> Standardization | None:

@@ -122,14 +122,18 @@ class SharedKernelGP(LikelihoodMixin):
 
         Raises
         ------
+        ValueError
+            For a kernel or a noise the constructor refuses; nothing is changed then.
         NotPositiveDefiniteError
             If the new kernel matrix is not positive definite; nothing is changed then.
         """
         old = (self._kernel, self._noise, self._input_scale)
+        kernel = None if kernel is None else clone_kernel(check_kernel(kernel))
+        noise = None if noise is None else check_nonnegative(noise, "noise")
         if kernel is not None:
-            self._kernel = clone_kernel(check_kernel(kernel))
+            self._kernel = kernel
         if noise is not None:
-            self._noise = check_nonnegative(noise, "noise")
+            self._noise = noise
         if input_scale is not False:
             self._input_scale = (None if input_scale is None
                                  else np.array(input_scale, dtype=float))
