@@ -185,6 +185,16 @@ def test_bad_pose_input_is_a_clear_error():
         Skill(space="pose", reference_orientation=[1.0, 0, 0])
 
 
+def test_a_reference_orientation_is_refused_for_a_position_skill():
+    with pytest.raises(ValueError, match=r"Expected reference_orientation None with space "
+                                         r"'position' .*got \[1, 0, 0, 0\]"):
+        Skill(space="position", reference_orientation=[1, 0, 0, 0])
+    config = {**Skill().get_config(), "reference_orientation": [1.0, 0.0, 0.0, 0.0]}
+    with pytest.raises(ValueError, match="Expected reference_orientation None with space"):
+        Skill.from_config(config)
+    assert Skill(space="position", reference_orientation=None).reference_orientation_ is None
+
+
 def test_position_skills_are_unchanged():
     rng = np.random.default_rng(3)
     skill = Skill(5, 30)

@@ -266,3 +266,73 @@ def test_weight_posterior_is_the_predictions_weight_distribution(rng):
     np.testing.assert_array_equal(mean, p.weight_mean)
     assert mean.shape == (5, 2) and variance == p.weight_variance
     np.testing.assert_allclose(skill.encoder.decode(mean), p.mean, atol=1e-12)
+
+
+@pytest.mark.parametrize("tolerance, message", [
+    ("x", "Expected tolerance to be a real number, got str 'x'"),
+    (-1.0, r"Expected tolerance >= 0, got -1.0"),
+    (float("nan"), "Expected tolerance to be finite, got nan"),
+    (None, "Expected tolerance to be a real number, got None"),
+])
+def test_find_demonstration_refuses_a_bad_tolerance(rng, tolerance, message):
+    skill, contexts = taught_skill(rng)
+    with pytest.raises(ValueError, match=message):
+        skill.find_demonstration(contexts[2], tolerance=tolerance)
+    with pytest.raises(ValueError, match=message):
+        Skill().find_demonstration([0.0, 0.0], tolerance=tolerance)
+    assert skill.find_demonstration(contexts[2]) == 2
+    assert skill.find_demonstration(contexts[2], tolerance=0) == 2
+
+
+@pytest.mark.parametrize("context, message", [
+    ("garbage", "Expected context to be an array of numbers, got str 'garbage'"),
+    ([np.nan], "Expected context with finite values"),
+    ([[0.0, 1.0]], r"Expected context with shape \(n_context_dims,\), got \(1, 2\)"),
+])
+def test_find_demonstration_checks_the_context_of_an_empty_skill(context, message):
+    with pytest.raises(ValueError, match=message):
+        Skill().find_demonstration(context)
+    assert Skill().find_demonstration([0.0, 1.0]) is None
+
+
+@pytest.mark.parametrize("value, message", [
+    ([-1.0], r"Expected weight_variance >= 0, got 1 negative entries \(smallest -1\)"),
+    (None, "Expected weight_variance to be an array of numbers, got None"),
+    ([np.nan], "Expected weight_variance with finite values"),
+    ([[1.0]], r"Expected weight_variance with shape \(K,\) \(or a number\), got \(1, 1\)"),
+    ([], r"Expected weight_variance with shape \(K,\) \(or a number\), got \(0,\)"),
+    ("x", "Expected weight_variance to be an array of numbers, got str 'x'"),
+])
+def test_uncertainty_from_weight_variance_refuses_bad_variances(rng, value, message):
+    skill, _ = taught_skill(rng)
+    with pytest.raises(ValueError, match=message):
+        skill.uncertainty_from_weight_variance(value)
+
+
+def test_uncertainty_from_weight_variance_takes_numbers_and_vectors(rng):
+    skill, contexts = taught_skill(rng)
+    s2 = skill.weight_variance(contexts[:3])
+    np.testing.assert_array_equal(skill.uncertainty_from_weight_variance(s2),
+                                  skill.uncertainty(contexts[:3]))
+    one = float(skill.weight_variance(contexts[1:2])[0])
+    np.testing.assert_array_equal(skill.uncertainty_from_weight_variance(one),
+                                  skill.uncertainty(contexts[1:2]))
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_add_demonstration_refuses_candidates_that_are_not_a_set(rng, normalize):
+    skill, _ = taught_skill(rng, normalize=normalize)
+    before = skill.predict([0.2, 0.1]).mean
+    with pytest.raises(ValueError, match="Expected candidates to be a CandidateSet, got object"):
+        skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]), candidates=object())
+    other = taught_skill(rng, normalize=normalize)[0].candidate_set([[0.3, 0.3]])
+    with pytest.raises(ValueError, match="Expected candidates from this skill's candidate_set"):
+        skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]), candidates=other)
+    assert len(skill) == 6
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).mean, before)
+    with pytest.raises(ValueError, match="Expected candidates to be a CandidateSet, got list"):
+        Skill(normalize=normalize).add_demonstration([0.3, 0.3], np.ones((5, 2)),
+                                                     candidates=[[0.3, 0.3]])
+    own = skill.candidate_set([[0.3, 0.3]])
+    assert skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]),
+                                   candidates=own) == 6

@@ -21,6 +21,7 @@ __all__ = [
     "check_times",
     "check_positive",
     "check_nonnegative",
+    "check_nonnegative_values",
     "check_random_state",
     "check_noise_scale",
     "check_unit_interval",
@@ -94,6 +95,32 @@ def check_array(value, name: str, ndim: int, shape_hint: str) -> np.ndarray:
                          f"got {array.shape}")
     _check_finite(array, name)
     return np.ascontiguousarray(array)
+
+
+def check_nonnegative_values(value, name: str) -> np.ndarray:
+    """Return a finite float64 copy of a number or a 1-D array of numbers, all >= 0.
+
+    Parameters
+    ----------
+    value : float or array-like, shape (K,)
+        A number is read as one value, shape (1,).
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    values : ndarray, shape (K,)
+    """
+    array = _as_float_array(value, name)
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or array.size == 0:
+        raise ValueError(f"Expected {name} with shape (K,) (or a number), got {array.shape}")
+    _check_finite(array, name)
+    if np.any(array < 0):
+        raise ValueError(f"Expected {name} >= 0, got {int(np.count_nonzero(array < 0))} "
+                         f"negative entries (smallest {float(array.min()):g})")
+    return array
 
 
 def check_context(context, n_context_dims: int | None = None, name: str = "context") -> np.ndarray:

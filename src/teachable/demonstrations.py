@@ -15,7 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import check_context, check_index, check_noise_scale, check_trajectory
+from ._validation import (
+    check_context,
+    check_index,
+    check_noise_scale,
+    check_nonnegative,
+    check_trajectory,
+)
 from .context_points import check_context_fits
 from .gp.candidates import CandidateSet
 from .gp.regressor import SharedKernelGP
@@ -159,6 +165,7 @@ class TrainingSet:
     def add(self, demonstration: Demonstration, candidates: CandidateSet | None = None) -> int:
         """Append ``demonstration`` (O(m^2); O(m) with a ``candidates`` set that holds its
         context); returns its index."""
+        self._check_candidates(candidates)
         if self.normalize:
             self._restandardize([*self._items, demonstration])
         else:
@@ -191,10 +198,12 @@ class TrainingSet:
         return self._items.pop(index)
 
     def find(self, context, tolerance: float = 1e-9) -> int | None:
-        """Index of the item whose context is within ``tolerance``, or None."""
+        """Index of the item whose context is within ``tolerance`` (finite, >= 0), or None;
+        ``context`` is checked even when there is no item."""
+        tolerance = check_nonnegative(tolerance, "tolerance")
+        context = check_context(context, self.gp.X_.shape[1] if self._items else None)
         if not self._items:
             return None
-        context = check_context(context, self.gp.X_.shape[1])
         distances = np.linalg.norm(self.contexts - context[None, :], axis=1)
         best = int(np.argmin(distances))
         return best if distances[best] <= tolerance else None
@@ -229,17 +238,23 @@ class TrainingSet:
             self.gp.set_hyperparameters(input_scale=old_scale)
             raise
 
-    def _held_factor_row(self, context: np.ndarray,
-                         candidates: CandidateSet | None) -> np.ndarray | None:
-        """``L^-1 k(C, context)`` if ``candidates`` follows this GP and holds ``context``: the
-        GP then appends its factor row in O(m) instead of O(m^2)."""
-        if candidates is None or self.gp.n_samples == 0:
-            return None
+    def _check_candidates(self, candidates: CandidateSet | None) -> None:
+        """Refuse a ``candidates`` of :meth:`add` that is not None or a set of this GP (the
+        other model's check once the GP has data, as a set follows its GP from then on)."""
+        if candidates is None:
+            return
         if not isinstance(candidates, CandidateSet):
             raise ValueError(f"Expected candidates to be a CandidateSet, got "
                              f"{type(candidates).__name__}")
-        if candidates.gp is not self.gp:
+        if self.gp.n_samples and candidates.gp is not self.gp:
             raise ValueError("Expected candidates from this skill's candidate_set(), got a set "
                              "that follows another model")
+
+    def _held_factor_row(self, context: np.ndarray,
+                         candidates: CandidateSet | None) -> np.ndarray | None:
+        """``L^-1 k(C, context)`` if ``candidates`` (checked by :meth:`_check_candidates`)
+        holds ``context``: the GP then appends its factor row in O(m) instead of O(m^2)."""
+        if candidates is None or self.gp.n_samples == 0:
+            return None
         index = candidates.index_of(context)
         return None if index is None else candidates.factor_row(index)

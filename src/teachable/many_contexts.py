@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import check_contexts, check_positive
+from ._validation import check_contexts, check_nonnegative_values, check_positive
 from .band_fit import fit_band, minimum_evidence
 from .bands import Bands, compute_bands
 from .basis import default_width
@@ -317,9 +317,20 @@ class ManyContextQueries:
 
     def uncertainty_from_weight_variance(self, weight_variance) -> np.ndarray:
         """``unc`` for given ``s^2`` values, shape (K,) (for strategies that update s^2 in
-        closed form before a demonstration is given)."""
+        closed form before a demonstration is given).
+
+        Parameters
+        ----------
+        weight_variance : float or array-like, shape (K,)
+            ``s^2`` of each context: finite and >= 0.
+
+        Raises
+        ------
+        ValueError
+            For anything but a number or a non-empty 1-D array of finite numbers >= 0.
+        """
         return self._predictor.uncertainty_from_variance(
-            np.atleast_1d(np.asarray(weight_variance, float)))
+            check_nonnegative_values(weight_variance, "weight_variance"))
 
     def candidate_set(self, contexts, chunk_size: int = 2048) -> CandidateSet:
         """Fixed candidate contexts whose scores follow this skill incrementally.

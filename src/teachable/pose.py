@@ -177,6 +177,10 @@ class PoseFrame:
 
     def __post_init__(self) -> None:
         check_space(self.space)
+        if self.reference is not None and self.space == "position":
+            raise ValueError(f"Expected reference_orientation None with space 'position' (it "
+                             f"is the reference of a 'pose' or 'pose+gripper' skill), got "
+                             f"{self.reference!r}")
         if self.reference is not None:
             reference = np.asarray(self.reference, dtype=float)
             if reference.shape != (4,) or not np.all(np.isfinite(reference)):

@@ -432,7 +432,15 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         return self._training.remove(index)
 
     def find_demonstration(self, context, tolerance: float = 1e-9) -> int | None:
-        """Index of the demonstration whose context is within ``tolerance``, or None."""
+        """Index of the demonstration whose context is within ``tolerance`` (Euclidean
+        distance; finite, >= 0), or None.
+
+        Raises
+        ------
+        ValueError
+            For a context that is not one of the skill's (checked even without
+            demonstrations), or a tolerance that is not a finite number >= 0.
+        """
         return self._training.find(context, tolerance)
 
     def _make_demonstration(self, context, trajectory, times,

@@ -411,3 +411,19 @@ def test_demonstration_at_a_candidate_reuses_its_solve_and_stays_exact(rng):
     np.testing.assert_allclose(skill.predict_mean(X), plain.predict_mean(X), atol=1e-10)
     np.testing.assert_allclose(candidates.uncertainty(), plain.uncertainty(candidates_xy),
                                atol=1e-10)
+
+
+def test_index_of_checks_the_context(rng):
+    skill = Skill()
+    for c in rng.uniform(-1, 1, (3, 2)):
+        skill.add_demonstration(c, smooth_trajectory(c))
+    candidates = skill.candidate_set([[0.1, 0.2], [0.3, 0.4]])
+    with pytest.raises(ValueError, match="Expected context to be an array of numbers, got str"):
+        candidates.index_of("ab")
+    with pytest.raises(ValueError, match=r"Expected context with shape \(2,\) like the "
+                                         r"candidates, got \(1,\)"):
+        candidates.index_of([0.1])
+    with pytest.raises(ValueError, match="Expected context with finite values"):
+        candidates.index_of([np.nan, 0.2])
+    assert candidates.index_of([0.3, 0.4]) == 1
+    assert candidates.index_of(np.array([0.3, 0.41])) is None

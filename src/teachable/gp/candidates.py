@@ -44,7 +44,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from .._validation import check_contexts, check_index, check_int
+from .._validation import check_context, check_contexts, check_index, check_int
 from .regressor import SharedKernelGP
 
 __all__ = ["CandidateSet"]
@@ -140,11 +140,25 @@ class CandidateSet:
         return view
 
     def index_of(self, context) -> int | None:
-        """Index of the candidate equal to ``context`` (exactly), or None."""
+        """Index of the candidate equal to ``context`` (exactly), or None.
+
+        Parameters
+        ----------
+        context : array-like, shape (n_context_dims,)
+            Finite numbers, as many as each candidate has.
+
+        Raises
+        ------
+        ValueError
+            For a context that is not finite numbers of the candidates' shape.
+        """
+        context = check_context(context)
+        if context.shape != self._X.shape[1:]:
+            raise ValueError(f"Expected context with shape {self._X.shape[1:]} like the "
+                             f"candidates, got {context.shape}")
         if self._index is None:
             self._index = {row.tobytes(): i for i, row in enumerate(self._X)}
-        key = np.ascontiguousarray(context, dtype=float).tobytes()
-        return self._index.get(key)
+        return self._index.get(context.tobytes())
 
     def factor_row(self, index: int) -> np.ndarray:
         """``L^-1 k(C, x_index)``, shape (m,): the new factor row a training point at candidate
