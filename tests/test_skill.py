@@ -336,3 +336,42 @@ def test_add_demonstration_refuses_candidates_that_are_not_a_set(rng, normalize)
     own = skill.candidate_set([[0.3, 0.3]])
     assert skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]),
                                    candidates=own) == 6
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(fit_noise="no"), "Expected fit_noise to be True or False, got str 'no'"),
+    (dict(fit_noise=1), "Expected fit_noise to be True or False, got int 1"),
+    (dict(fit_promp_noise=None), "Expected fit_promp_noise to be True or False, got None"),
+    (dict(n_restarts=1, random_state=-1), r"Expected random_state >= 0 \(a seed\), got -1"),
+    (dict(n_restarts=1, random_state=True),
+     "Expected random_state to be an int, a numpy Generator or None, got bool"),
+])
+@pytest.mark.parametrize("normalize", [False, True])
+def test_fit_hyperparameters_refuses_bad_arguments_before_changing_anything(
+        rng, arguments, message, normalize):
+    skill, _ = taught_skill(rng, normalize=normalize)
+    kernel, before = skill.kernel_, skill.predict([0.2, 0.1])
+    with pytest.raises(ValueError, match=message):
+        skill.fit_hyperparameters(**arguments)
+    assert skill.kernel_ is kernel and not skill.fitted_
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
+def test_fit_hyperparameters_takes_numpy_booleans_and_seeds(rng):
+    import warnings
+
+    a, b = taught_skill(np.random.default_rng(1))[0], taught_skill(np.random.default_rng(1))[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a.fit_hyperparameters(np.True_, 1, 7, fit_promp_noise=np.False_)
+        b.fit_hyperparameters(True, 1, np.random.default_rng(7), fit_promp_noise=False)
+    np.testing.assert_array_equal(a.kernel_.theta, b.kernel_.theta)
+    assert a.fitted_promp_noise_ is None
+
+
+def test_sample_refuses_a_negative_seed(rng):
+    skill, _ = taught_skill(rng)
+    with pytest.raises(ValueError, match=r"Expected random_state >= 0 \(a seed\), got -1"):
+        skill.sample([0.2, 0.1], random_state=-1)
+    np.testing.assert_array_equal(skill.sample([0.2, 0.1], random_state=0),
+                                  skill.sample([0.2, 0.1], random_state=np.random.default_rng(0)))

@@ -269,11 +269,16 @@ def check_random_state(random_state: int | np.random.Generator | None) -> np.ran
     Parameters
     ----------
     random_state : int, Generator or None
-        A seed, an existing generator (returned as is), or None for fresh OS entropy.
+        A seed (an integer >= 0, not a bool), an existing generator (returned as is), or None
+        for fresh OS entropy.
     """
     if isinstance(random_state, np.random.Generator):
         return random_state
-    if random_state is None or isinstance(random_state, (int, np.integer)):
+    if random_state is None:
+        return np.random.default_rng()
+    if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
+        if random_state < 0:
+            raise ValueError(f"Expected random_state >= 0 (a seed), got {random_state}")
         return np.random.default_rng(random_state)
     raise ValueError(f"Expected random_state to be an int, a numpy Generator or None, "
                      f"got {type(random_state).__name__}")

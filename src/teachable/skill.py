@@ -541,8 +541,14 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """
         if not len(self._training):
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
-        fitted = fit_skill(self, fit_noise, check_int(n_restarts, "n_restarts", 0),
-                           random_state, fit_promp_noise)
+        for name, flag in (("fit_noise", fit_noise), ("fit_promp_noise", fit_promp_noise)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"Expected {name} to be True or False, got "
+                                 f"{describe_value(flag)}")
+        n_restarts = check_int(n_restarts, "n_restarts", 0)
+        check_random_state(random_state)        # refused before the fit changes anything
+        fitted = fit_skill(self, bool(fit_noise), n_restarts, random_state,
+                           bool(fit_promp_noise))
         if fitted.promp_noise is not None:
             self._predictor.fitted_promp_noise = fitted.promp_noise
         self._fitted = True
