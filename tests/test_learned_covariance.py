@@ -365,6 +365,30 @@ def test_condition_rejects_bad_via_points_and_keeps_the_prediction(rng):
         exact.condition(1.0, [0.9, 0.2])                    # contradicts the first exactly
 
 
+@pytest.mark.parametrize("phase, message", [
+    ([], r"Expected phase to be a number in \[0, 1\] or a non-empty sequence of them, got "
+         r"list \[\]"),
+    (np.zeros(0), r"non-empty sequence of them, got float64 array of shape \(0,\)"),
+    ([[0.5]], r"non-empty sequence of them, got list \[\[0.5\]\]"),
+    ([0.5, 1.5], r"Expected phase in \[0, 1\], got 1.5"),
+])
+def test_exact_via_point_gain_refuses_bad_phases(rng, phase, message):
+    skill, _ = learned_skill(rng)
+    with pytest.raises(ValueError, match=message):
+        skill.predict([0.5, 0.5]).exact_via_point_gain(phase, [0])
+
+
+def test_trajectory_covariance_takes_only_a_boolean(rng):
+    skill, _ = learned_skill(rng)
+    p = skill.predict([0.5, 0.5])
+    with pytest.raises(ValueError, match="Expected predictive to be True or False, got str 'yes'"):
+        p.trajectory_covariance("yes")
+    with pytest.raises(ValueError, match="Expected predictive to be True or False, got int 1"):
+        p.trajectory_covariance(1)
+    np.testing.assert_array_equal(p.trajectory_covariance(np.True_),
+                                  p.trajectory_covariance(predictive=True))
+
+
 def test_context_phase_makes_predictions_end_at_their_goal(rng):
     skill, contexts = learned_skill(rng, context_phase=1.0)
     for goal in ([1.8, -1.6], [-0.4, 0.9]):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import check_array, check_unit_interval
+from ._validation import check_array, check_unit_interval, describe_value
 from .basis import gaussian_basis
 
 __all__ = ["Prediction"]
@@ -134,6 +134,9 @@ class Prediction:
         -------
         covariance : ndarray, shape (n_steps, n_dims, n_steps, n_dims)
         """
+        if not isinstance(predictive, (bool, np.bool_)):
+            raise ValueError(f"Expected predictive to be True or False, got "
+                             f"{describe_value(predictive)}")
         n_basis, D = self.weight_mean.shape
         weights = self.predictive_weight_covariance if predictive else self.weight_covariance
         blocks = weights.reshape(n_basis, D, n_basis, D)
@@ -222,8 +225,18 @@ class Prediction:
 
         ``phase`` may be a sequence of phases: the joint gain of exact via-points of ``dims``
         at each (the rows of ``H`` phase after phase, ``d = len(phases) len(dims)``), which
-        equals conditioning on them one after the other."""
-        phases = [check_unit_interval(p, "phase") for p in np.atleast_1d(phase).tolist()]
+        equals conditioning on them one after the other.
+
+        Raises
+        ------
+        ValueError
+            For a phase outside [0, 1], an empty sequence of phases, or bad ``dims``.
+        """
+        values = np.atleast_1d(np.asarray(phase, dtype=object))
+        if values.ndim != 1 or values.size == 0:
+            raise ValueError(f"Expected phase to be a number in [0, 1] or a non-empty sequence "
+                             f"of them, got {describe_value(phase)}")
+        phases = [check_unit_interval(p, "phase") for p in values.tolist()]
         dims = _check_dims(dims, self.n_dims)
         H = np.vstack([self._via_point_rows(p, dims) for p in phases])
         zeros = np.zeros(H.shape[0])
