@@ -365,6 +365,33 @@ def test_condition_rejects_bad_via_points_and_keeps_the_prediction(rng):
         exact.condition(1.0, [0.9, 0.2])                    # contradicts the first exactly
 
 
+def test_condition_refuses_an_overflowing_mean_of_the_learned_model():
+    skill = Skill(weight_covariance="learned")
+    s = np.linspace(0, 1, 30)[:, None]
+    for goal in ([1.0, 0.2], [0.6, 0.8], [0.1, 1.0]):
+        skill.add_demonstration(goal, s * goal + 0.1 * np.sin(np.pi * s))
+    p = skill.predict([0.5, 0.5])
+    before = p.mean.copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # one ValueError, no RuntimeWarning
+        with pytest.raises(ValueError, match=r"Expected a position the conditioned prediction "
+                                             r"can reach with finite numbers, got one \(largest "
+                                             r"\|entry\| 1e\+308\) whose conditioned mean "
+                                             r"overflows; the prediction is unchanged"):
+            p.condition(0.5, [1e308, 1e308])
+    np.testing.assert_array_equal(p.mean, before)
+    far = p.condition(0.5, [1e3, -1e3])
+    assert np.all(np.isfinite(far.mean)) and np.all(np.isfinite(far.variance))
+
+
+def test_condition_of_the_isotropic_model_far_away_stays_finite(rng):
+    skill = Skill(n_basis=5, n_steps=50, ridge=1e-4)
+    for c in rng.uniform(-1, 1, (3, 2)):
+        skill.add_demonstration(c, varied(c, rng))
+    conditioned = skill.predict([0.5, 0.5]).condition(0.5, [1e308, 1e308])
+    assert np.all(np.isfinite(conditioned.mean)) and np.all(np.isfinite(conditioned.variance))
+
+
 @pytest.mark.parametrize("phase, message", [
     ([], r"Expected phase to be a number in \[0, 1\] or a non-empty sequence of them, got "
          r"list \[\]"),

@@ -182,7 +182,8 @@ class Prediction:
         variance : float or array-like of shape like ``position``
             How exactly (0: exactly; >= 0 and finite). A variance beyond 1e100 times the
             prediction's own leaves the prediction as it is (to about 1e-100): any finite
-            variance, up to 1e308, gives a finite mean and band.
+            variance, up to 1e308, gives a finite band (and a finite mean, unless the position
+            is so far away that the mean overflows, which is refused).
         dims : sequence of int, optional
             The dimensions ``position`` gives (default: all), e.g. ``[0, 1, 2]`` for the
             position part of a pose.
@@ -196,8 +197,9 @@ class Prediction:
         ------
         ValueError
             For a phase outside [0, 1], a position of the wrong shape or not finite, a negative
-            or non-finite variance, bad ``dims``, or an exact via-point that contradicts an
-            earlier one.
+            or non-finite variance, bad ``dims``, an exact via-point that contradicts an
+            earlier one, or a position so far from the prediction that the conditioned mean
+            is not finite.
         """
         phase = check_unit_interval(phase, "phase")
         D = self.n_dims
@@ -211,11 +213,19 @@ class Prediction:
         H = self._via_point_rows(phase, dims)
         Sigma = self.predictive_weight_covariance
         mu = self.weight_mean.ravel()
-        innovation = position - H @ mu
-        gain, covariance = _gaussian_update(Sigma, H, noise, innovation, phase)
-        weight_mean = (mu + gain @ innovation).reshape(n_basis, D)
-        return self._with_weights(weight_mean, covariance,
-                                  self.via_points + ((phase, tuple(dims), position, noise),))
+        with np.errstate(over="ignore", invalid="ignore"):
+            innovation = position - H @ mu
+            gain, covariance = _gaussian_update(Sigma, H, noise, innovation, phase)
+            weight_mean = (mu + gain @ innovation).reshape(n_basis, D)
+            conditioned = self._with_weights(
+                weight_mean, covariance,
+                self.via_points + ((phase, tuple(dims), position, noise),))
+        if not np.isfinite(conditioned.mean).all():      # the band does not depend on it
+            raise ValueError(f"Expected a position the conditioned prediction can reach with "
+                             f"finite numbers, got one (largest |entry| "
+                             f"{float(np.max(np.abs(position))):g}) whose conditioned mean "
+                             f"overflows; the prediction is unchanged")
+        return conditioned
 
     def exact_via_point_gain(self, phase, dims) -> tuple[np.ndarray, np.ndarray]:
         """``H`` (d, P) and the gain ``Sigma_p H^T (H Sigma_p H^T)^+`` (P, d) of an exact
