@@ -154,6 +154,89 @@ def test_bad_parameters():
         Skill().replace_demonstration(0, np.zeros((3, 2)))
 
 
+@pytest.mark.parametrize("kernel, message", [
+    (lambda k: k.ConstantKernel(0.0) * k.RBF(1.0),
+     r"Expected kernel with ConstantKernel.constant_value finite and > 0 \(kernel parameter "
+     r"k1__constant_value\), got 0.0"),
+    (lambda k: k.ConstantKernel(-1.0) * k.RBF(1.0), r"constant_value finite and > 0.*got -1.0"),
+    (lambda k: k.RBF(0.0), r"Expected kernel with RBF.length_scale finite and > 0, got 0.0"),
+    (lambda k: k.RBF(-1.0), r"RBF.length_scale finite and > 0, got -1.0"),
+    (lambda k: k.RBF(float("nan")), r"RBF.length_scale finite and > 0, got nan"),
+    (lambda k: k.ConstantKernel() * k.RBF([1.0, 0.0]), r"RBF.length_scale .*got \[1.0, 0.0\]"),
+    (lambda k: k.RBF("1"), r"RBF.length_scale finite and > 0, got '1'"),
+    (lambda k: k.RBF(1.0) + k.WhiteKernel(-1e-3), r"WhiteKernel.noise_level finite and >= 0"),
+])
+@pytest.mark.parametrize("library", ["teachable", "sklearn"])
+def test_kernels_with_bad_values_are_refused_when_the_skill_is_built(kernel, message, library):
+    from sklearn.gaussian_process import kernels as sklearn_kernels
+
+    from teachable.gp import numpy_kernels
+
+    module = numpy_kernels if library == "teachable" else sklearn_kernels
+    with pytest.raises(ValueError, match=message):
+        Skill(kernel=kernel(module))
+
+
+def test_kernels_with_valid_values_are_accepted():
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel, WhiteKernel
+
+    skill = Skill(kernel=ConstantKernel(1e-3) * RBF([0.5, 2.0]) + WhiteKernel(0.0))
+    skill.add_demonstration([0.0, 0.0], np.ones((5, 2)))
+    assert np.isfinite(skill.uncertainty([[1.0, 1.0]])).all()
+
+
+def test_set_fitted_refuses_a_bad_kernel_and_keeps_the_skill(rng):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    before = skill.predict([0.2, 0.1])
+    with pytest.raises(ValueError, match="constant_value finite and > 0"):
+        skill.set_fitted(ConstantKernel(0.0) * RBF(1.0), 1e-4)
+    assert not skill.fitted_
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(promp_noise=np.array([-1.0, -1.0])), r"Expected promp_noise >= 0, got \[-1.0, -1.0\]"),
+    (dict(promp_noise=np.array([1e-4] * 3)),
+     r"Expected promp_noise with shape \(2,\) \(one per dimension\), got \(3,\)"),
+    (dict(promp_noise=np.array([[1e-4, 1e-4]])), r"Expected promp_noise with shape \(2,\)"),
+    (dict(promp_noise=[np.nan, 1e-4]), "Expected promp_noise with finite values"),
+    (dict(promp_noise="x"), "Expected promp_noise to be an array of numbers, got str 'x'"),
+    (dict(noise=-1.0), r"Expected noise >= 0, got -1.0"),
+    (dict(noise=float("nan")), r"Expected noise to be finite, got nan"),
+    (dict(pseudo_count=0.0), r"Expected pseudo_count > 0, got 0.0"),
+    (dict(band_scale=float("inf")), r"Expected band_scale to be finite, got inf"),
+    (dict(band_scale="1"), r"Expected band_scale to be a real number, got str '1'"),
+    (dict(untrusted="the contexts do not vary"),
+     r"Expected untrusted to be a sequence of strings, got str 'the contexts"),
+    (dict(untrusted=[1]), r"Expected untrusted to be a sequence of strings, got list \[1\]"),
+    (dict(untrusted=5), r"Expected untrusted to be a sequence of strings, got int 5"),
+])
+def test_set_fitted_refuses_bad_arguments_and_keeps_the_skill(rng, arguments, message):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    before = skill.predict([0.2, 0.1])
+    settings = {"kernel": ConstantKernel(2.0) * RBF(0.5), "noise": 1e-3, **arguments}
+    with pytest.raises(ValueError, match=message):
+        skill.set_fitted(**settings)
+    assert not skill.fitted_ and skill.fitted_promp_noise_ is None
+    assert skill.untrusted_fit_ == () and skill.band_scale_ == 1.0
+    assert skill.noise_ == 1e-4 and skill.pseudo_count_ == skill.pseudo_count
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
+def test_set_fitted_accepts_valid_arguments(rng):
+    from teachable.gp.numpy_kernels import RBF, ConstantKernel
+
+    skill, _ = taught_skill(rng)
+    skill.set_fitted(ConstantKernel(2.0) * RBF(0.5), 1e-3, [1e-4, 0.0], 3.0, ("why",), 1.5)
+    np.testing.assert_array_equal(skill.promp_noise_, [1e-4, 0.0])
+    assert skill.untrusted_fit_ == ("why",) and skill.band_scale_ == 1.5
+    assert skill.pseudo_count_ == 3.0 and skill.noise_ == 1e-3 and skill.fitted_
+
+
 def test_duplicate_contexts_keep_factor_positive_definite(rng):
     skill = Skill()
     for _ in range(3):
@@ -183,3 +266,112 @@ def test_weight_posterior_is_the_predictions_weight_distribution(rng):
     np.testing.assert_array_equal(mean, p.weight_mean)
     assert mean.shape == (5, 2) and variance == p.weight_variance
     np.testing.assert_allclose(skill.encoder.decode(mean), p.mean, atol=1e-12)
+
+
+@pytest.mark.parametrize("tolerance, message", [
+    ("x", "Expected tolerance to be a real number, got str 'x'"),
+    (-1.0, r"Expected tolerance >= 0, got -1.0"),
+    (float("nan"), "Expected tolerance to be finite, got nan"),
+    (None, "Expected tolerance to be a real number, got None"),
+])
+def test_find_demonstration_refuses_a_bad_tolerance(rng, tolerance, message):
+    skill, contexts = taught_skill(rng)
+    with pytest.raises(ValueError, match=message):
+        skill.find_demonstration(contexts[2], tolerance=tolerance)
+    with pytest.raises(ValueError, match=message):
+        Skill().find_demonstration([0.0, 0.0], tolerance=tolerance)
+    assert skill.find_demonstration(contexts[2]) == 2
+    assert skill.find_demonstration(contexts[2], tolerance=0) == 2
+
+
+@pytest.mark.parametrize("context, message", [
+    ("garbage", "Expected context to be an array of numbers, got str 'garbage'"),
+    ([np.nan], "Expected context with finite values"),
+    ([[0.0, 1.0]], r"Expected context with shape \(n_context_dims,\), got \(1, 2\)"),
+])
+def test_find_demonstration_checks_the_context_of_an_empty_skill(context, message):
+    with pytest.raises(ValueError, match=message):
+        Skill().find_demonstration(context)
+    assert Skill().find_demonstration([0.0, 1.0]) is None
+
+
+@pytest.mark.parametrize("value, message", [
+    ([-1.0], r"Expected weight_variance >= 0, got 1 negative entries \(smallest -1\)"),
+    (None, "Expected weight_variance to be an array of numbers, got None"),
+    ([np.nan], "Expected weight_variance with finite values"),
+    ([[1.0]], r"Expected weight_variance with shape \(K,\) \(or a number\), got \(1, 1\)"),
+    ([], r"Expected weight_variance with shape \(K,\) \(or a number\), got \(0,\)"),
+    ("x", "Expected weight_variance to be an array of numbers, got str 'x'"),
+])
+def test_uncertainty_from_weight_variance_refuses_bad_variances(rng, value, message):
+    skill, _ = taught_skill(rng)
+    with pytest.raises(ValueError, match=message):
+        skill.uncertainty_from_weight_variance(value)
+
+
+def test_uncertainty_from_weight_variance_takes_numbers_and_vectors(rng):
+    skill, contexts = taught_skill(rng)
+    s2 = skill.weight_variance(contexts[:3])
+    np.testing.assert_array_equal(skill.uncertainty_from_weight_variance(s2),
+                                  skill.uncertainty(contexts[:3]))
+    one = float(skill.weight_variance(contexts[1:2])[0])
+    np.testing.assert_array_equal(skill.uncertainty_from_weight_variance(one),
+                                  skill.uncertainty(contexts[1:2]))
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_add_demonstration_refuses_candidates_that_are_not_a_set(rng, normalize):
+    skill, _ = taught_skill(rng, normalize=normalize)
+    before = skill.predict([0.2, 0.1]).mean
+    with pytest.raises(ValueError, match="Expected candidates to be a CandidateSet, got object"):
+        skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]), candidates=object())
+    other = taught_skill(rng, normalize=normalize)[0].candidate_set([[0.3, 0.3]])
+    with pytest.raises(ValueError, match="Expected candidates from this skill's candidate_set"):
+        skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]), candidates=other)
+    assert len(skill) == 6
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).mean, before)
+    with pytest.raises(ValueError, match="Expected candidates to be a CandidateSet, got list"):
+        Skill(normalize=normalize).add_demonstration([0.3, 0.3], np.ones((5, 2)),
+                                                     candidates=[[0.3, 0.3]])
+    own = skill.candidate_set([[0.3, 0.3]])
+    assert skill.add_demonstration([0.3, 0.3], smooth_trajectory([0.3, 0.3]),
+                                   candidates=own) == 6
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (dict(fit_noise="no"), "Expected fit_noise to be True or False, got str 'no'"),
+    (dict(fit_noise=1), "Expected fit_noise to be True or False, got int 1"),
+    (dict(fit_promp_noise=None), "Expected fit_promp_noise to be True or False, got None"),
+    (dict(n_restarts=1, random_state=-1), r"Expected random_state >= 0 \(a seed\), got -1"),
+    (dict(n_restarts=1, random_state=True),
+     "Expected random_state to be an int, a numpy Generator or None, got bool"),
+])
+@pytest.mark.parametrize("normalize", [False, True])
+def test_fit_hyperparameters_refuses_bad_arguments_before_changing_anything(
+        rng, arguments, message, normalize):
+    skill, _ = taught_skill(rng, normalize=normalize)
+    kernel, before = skill.kernel_, skill.predict([0.2, 0.1])
+    with pytest.raises(ValueError, match=message):
+        skill.fit_hyperparameters(**arguments)
+    assert skill.kernel_ is kernel and not skill.fitted_
+    np.testing.assert_array_equal(skill.predict([0.2, 0.1]).variance, before.variance)
+
+
+def test_fit_hyperparameters_takes_numpy_booleans_and_seeds(rng):
+    import warnings
+
+    a, b = taught_skill(np.random.default_rng(1))[0], taught_skill(np.random.default_rng(1))[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a.fit_hyperparameters(np.True_, 1, 7, fit_promp_noise=np.False_)
+        b.fit_hyperparameters(True, 1, np.random.default_rng(7), fit_promp_noise=False)
+    np.testing.assert_array_equal(a.kernel_.theta, b.kernel_.theta)
+    assert a.fitted_promp_noise_ is None
+
+
+def test_sample_refuses_a_negative_seed(rng):
+    skill, _ = taught_skill(rng)
+    with pytest.raises(ValueError, match=r"Expected random_state >= 0 \(a seed\), got -1"):
+        skill.sample([0.2, 0.1], random_state=-1)
+    np.testing.assert_array_equal(skill.sample([0.2, 0.1], random_state=0),
+                                  skill.sample([0.2, 0.1], random_state=np.random.default_rng(0)))

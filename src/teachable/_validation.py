@@ -21,6 +21,7 @@ __all__ = [
     "check_times",
     "check_positive",
     "check_nonnegative",
+    "check_nonnegative_values",
     "check_random_state",
     "check_noise_scale",
     "check_unit_interval",
@@ -94,6 +95,32 @@ def check_array(value, name: str, ndim: int, shape_hint: str) -> np.ndarray:
                          f"got {array.shape}")
     _check_finite(array, name)
     return np.ascontiguousarray(array)
+
+
+def check_nonnegative_values(value, name: str) -> np.ndarray:
+    """Return a finite float64 copy of a number or a 1-D array of numbers, all >= 0.
+
+    Parameters
+    ----------
+    value : float or array-like, shape (K,)
+        A number is read as one value, shape (1,).
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    values : ndarray, shape (K,)
+    """
+    array = _as_float_array(value, name)
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or array.size == 0:
+        raise ValueError(f"Expected {name} with shape (K,) (or a number), got {array.shape}")
+    _check_finite(array, name)
+    if np.any(array < 0):
+        raise ValueError(f"Expected {name} >= 0, got {int(np.count_nonzero(array < 0))} "
+                         f"negative entries (smallest {float(array.min()):g})")
+    return array
 
 
 def check_context(context, n_context_dims: int | None = None, name: str = "context") -> np.ndarray:
@@ -212,12 +239,15 @@ def check_nonnegative(value, name: str) -> float:
     return number
 
 
-def check_int(value, name: str, minimum: int) -> int:
-    """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
+def check_int(value, name: str, minimum: int, maximum: int | None = None) -> int:
+    """Return ``value`` as an int, raising unless it is an integer >= ``minimum`` (and <=
+    ``maximum``, if given)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"Expected {name} to be an integer >= {minimum}, got {value!r}")
     if value < minimum:
         raise ValueError(f"Expected {name} >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"Expected {name} in [{minimum}, {maximum}], got {value}")
     return int(value)
 
 
@@ -239,11 +269,16 @@ def check_random_state(random_state: int | np.random.Generator | None) -> np.ran
     Parameters
     ----------
     random_state : int, Generator or None
-        A seed, an existing generator (returned as is), or None for fresh OS entropy.
+        A seed (an integer >= 0, not a bool), an existing generator (returned as is), or None
+        for fresh OS entropy.
     """
     if isinstance(random_state, np.random.Generator):
         return random_state
-    if random_state is None or isinstance(random_state, (int, np.integer)):
+    if random_state is None:
+        return np.random.default_rng()
+    if isinstance(random_state, (int, np.integer)) and not isinstance(random_state, bool):
+        if random_state < 0:
+            raise ValueError(f"Expected random_state >= 0 (a seed), got {random_state}")
         return np.random.default_rng(random_state)
     raise ValueError(f"Expected random_state to be an int, a numpy Generator or None, "
                      f"got {type(random_state).__name__}")

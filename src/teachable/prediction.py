@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import check_array, check_unit_interval
+from ._validation import check_array, check_unit_interval, describe_value
 from .basis import gaussian_basis
 
 __all__ = ["Prediction"]
@@ -134,6 +134,9 @@ class Prediction:
         -------
         covariance : ndarray, shape (n_steps, n_dims, n_steps, n_dims)
         """
+        if not isinstance(predictive, (bool, np.bool_)):
+            raise ValueError(f"Expected predictive to be True or False, got "
+                             f"{describe_value(predictive)}")
         n_basis, D = self.weight_mean.shape
         weights = self.predictive_weight_covariance if predictive else self.weight_covariance
         blocks = weights.reshape(n_basis, D, n_basis, D)
@@ -179,7 +182,8 @@ class Prediction:
         variance : float or array-like of shape like ``position``
             How exactly (0: exactly; >= 0 and finite). A variance beyond 1e100 times the
             prediction's own leaves the prediction as it is (to about 1e-100): any finite
-            variance, up to 1e308, gives a finite mean and band.
+            variance, up to 1e308, gives a finite band (and a finite mean, unless the position
+            is so far away that the mean overflows, which is refused).
         dims : sequence of int, optional
             The dimensions ``position`` gives (default: all), e.g. ``[0, 1, 2]`` for the
             position part of a pose.
@@ -193,8 +197,9 @@ class Prediction:
         ------
         ValueError
             For a phase outside [0, 1], a position of the wrong shape or not finite, a negative
-            or non-finite variance, bad ``dims``, or an exact via-point that contradicts an
-            earlier one.
+            or non-finite variance, bad ``dims``, an exact via-point that contradicts an
+            earlier one, or a position so far from the prediction that the conditioned mean
+            is not finite.
         """
         phase = check_unit_interval(phase, "phase")
         D = self.n_dims
@@ -208,11 +213,19 @@ class Prediction:
         H = self._via_point_rows(phase, dims)
         Sigma = self.predictive_weight_covariance
         mu = self.weight_mean.ravel()
-        innovation = position - H @ mu
-        gain, covariance = _gaussian_update(Sigma, H, noise, innovation, phase)
-        weight_mean = (mu + gain @ innovation).reshape(n_basis, D)
-        return self._with_weights(weight_mean, covariance,
-                                  self.via_points + ((phase, tuple(dims), position, noise),))
+        with np.errstate(over="ignore", invalid="ignore"):
+            innovation = position - H @ mu
+            gain, covariance = _gaussian_update(Sigma, H, noise, innovation, phase)
+            weight_mean = (mu + gain @ innovation).reshape(n_basis, D)
+            conditioned = self._with_weights(
+                weight_mean, covariance,
+                self.via_points + ((phase, tuple(dims), position, noise),))
+        if not np.isfinite(conditioned.mean).all():      # the band does not depend on it
+            raise ValueError(f"Expected a position the conditioned prediction can reach with "
+                             f"finite numbers, got one (largest |entry| "
+                             f"{float(np.max(np.abs(position))):g}) whose conditioned mean "
+                             f"overflows; the prediction is unchanged")
+        return conditioned
 
     def exact_via_point_gain(self, phase, dims) -> tuple[np.ndarray, np.ndarray]:
         """``H`` (d, P) and the gain ``Sigma_p H^T (H Sigma_p H^T)^+`` (P, d) of an exact
@@ -222,8 +235,18 @@ class Prediction:
 
         ``phase`` may be a sequence of phases: the joint gain of exact via-points of ``dims``
         at each (the rows of ``H`` phase after phase, ``d = len(phases) len(dims)``), which
-        equals conditioning on them one after the other."""
-        phases = [check_unit_interval(p, "phase") for p in np.atleast_1d(phase).tolist()]
+        equals conditioning on them one after the other.
+
+        Raises
+        ------
+        ValueError
+            For a phase outside [0, 1], an empty sequence of phases, or bad ``dims``.
+        """
+        values = np.atleast_1d(np.asarray(phase, dtype=object))
+        if values.ndim != 1 or values.size == 0:
+            raise ValueError(f"Expected phase to be a number in [0, 1] or a non-empty sequence "
+                             f"of them, got {describe_value(phase)}")
+        phases = [check_unit_interval(p, "phase") for p in values.tolist()]
         dims = _check_dims(dims, self.n_dims)
         H = np.vstack([self._via_point_rows(p, dims) for p in phases])
         zeros = np.zeros(H.shape[0])
