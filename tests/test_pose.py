@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from teachable import Skill
+from teachable import NotPositiveDefiniteError, Skill
 from teachable._config import check_skill_config
 from teachable.pose import from_tangent, geodesic_angle, sign_align, to_tangent
 from teachable.pose_prediction import PosePrediction
@@ -226,3 +226,58 @@ def test_from_tangent_reads_a_read_only_array():
     tangent = to_tangent(pose_demo([0.3, 0.1]), [1.0, 0, 0, 0])
     tangent.flags.writeable = False                 # as a skill holds its demonstrations
     assert same_up_to_sign(from_tangent(tangent, [1.0, 0, 0, 0]), pose_demo([0.3, 0.1])) < 1e-12
+
+
+def gripper_demo(context):
+    """A pose demonstration with a gripper that closes half way."""
+    return np.concatenate([pose_demo(context), np.where(PHASE < 0.5, 0.08, 0.01)[:, None]],
+                          axis=1)
+
+
+def skill_state(skill):
+    """What a refused call must leave as it was: data, reference, settings, prediction."""
+    reference = skill.reference_orientation_
+    return (len(skill), None if reference is None else reference.tolist(), skill.get_config(),
+            skill.predict([0.2, 0.3]).mean.tolist())
+
+
+def refused_by_the_training_set(skill, demo):
+    """A refusal after the trajectory was encoded (as a kernel matrix that is not positive
+    definite is refused)."""
+    def refuse(*args, **kwargs):
+        raise NotPositiveDefiniteError("refused by the training set")
+
+    skill._training.add = refuse
+    try:
+        skill.add_demonstration([0.2, 0.3], demo)
+    finally:
+        del skill._training.add
+
+
+REFUSED_FIRST = {
+    "times": lambda skill, demo: skill.add_demonstration([0.2, 0.3], demo, times=np.zeros(T)),
+    "one-sample": lambda skill, demo: skill.add_demonstration([0.2, 0.3], demo[:1]),
+    "context-phase": lambda skill, demo: skill.add_demonstration(np.zeros(8), demo),
+    "training-set": refused_by_the_training_set,
+}
+
+
+@pytest.mark.parametrize("space, make", [("pose", pose_demo), ("pose+gripper", gripper_demo)])
+@pytest.mark.parametrize("refusal", sorted(REFUSED_FIRST))
+def test_a_refused_first_demonstration_leaves_the_skill_as_it_was(space, make, refusal):
+    """The reference orientation is fixed only once the skill has taken the demonstration."""
+    demo = make([0.4, -0.2])
+    demo[:, 3:7] = Rotation.from_rotvec([[0.0, 0.0, 3.0]] * T).as_quat(scalar_first=True)
+    settings = dict(context_phase=1.0) if refusal == "context-phase" else {}
+    fresh = Skill(5, 20, space=space, **settings)
+    emptied = Skill(5, 20, space=space, **settings)      # a derived reference, then no data
+    emptied.add_demonstration([0.1, 0.1], make([0.1, 0.1]))
+    emptied.remove_demonstration(0)
+    for skill in (fresh, emptied):
+        before = skill_state(skill)
+        with pytest.raises(ValueError):
+            REFUSED_FIRST[refusal](skill, demo)
+        assert skill_state(skill) == before
+    assert fresh.reference_orientation_ is None
+    assert fresh.get_config()["reference_orientation"] is None
+    np.testing.assert_array_equal(fresh.predict([0.2, 0.3]).mean[0, 3:7], [1.0, 0, 0, 0])

@@ -216,16 +216,42 @@ class PoseFrame:
                              f"{getattr(array, 'shape', None)} of {array.dtype}")
         return array.astype(float)
 
-    def encode(self, trajectory, first: bool) -> np.ndarray:
-        """The model's coordinates of a trajectory: as it is for ``"position"``, else
-        :func:`to_tangent` (``first``: the skill has no data, the reference may be set)."""
+    def encode(self, trajectory, first: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """The model's coordinates of a trajectory, and the reference orientation they are
+        taken about when it is not yet the frame's.
+
+        Parameters
+        ----------
+        trajectory : array-like, shape (T, n_columns)
+            In the skill's space (``"position"``: any number of columns, returned as it is).
+        first : bool
+            Whether the skill has no data (a reference derived from earlier data is then
+            derived again).
+
+        Returns
+        -------
+        tangent : ndarray, shape (T, n_tangent)
+            :func:`to_tangent` of the trajectory (a position skill's trajectory as it came).
+        reference : ndarray, shape (4,), or None
+            The chordal mean orientation of this trajectory where it is to become the frame's
+            reference, else None. The frame is not changed here: :meth:`adopt` it once the
+            skill has taken the demonstration, so that a refused one changes nothing.
+        """
         if not self.is_pose:
-            return trajectory
+            return trajectory, None
         trajectory = self.check(trajectory)
+        reference = None
         if self.reference is None or (first and self.derived):
-            self.reference = mean_orientation(trajectory[:, 3:7])
+            reference = mean_orientation(trajectory[:, 3:7])
+        tangent = to_tangent(trajectory, self.reference if reference is None else reference)
+        return tangent, reference
+
+    def adopt(self, reference: np.ndarray | None) -> None:
+        """Make ``reference`` (from :meth:`encode`) the frame's reference, derived from the
+        data; None keeps the reference in use."""
+        if reference is not None:
+            self.reference = reference
             self.derived = True
-        return to_tangent(trajectory, self.reference)
 
     def decode(self, tangent: np.ndarray) -> np.ndarray:
         """The trajectories' own columns of the model's coordinates (..., T, n_tangent)."""

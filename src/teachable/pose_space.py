@@ -35,14 +35,16 @@ class PoseSpaceMixin:
         reference = self._frame.reference
         return None if reference is None else reference.copy()
 
-    def _encode_space(self, trajectory):
-        """The model's coordinates of a demonstration given in the skill's space."""
+    def _encode_space(self, trajectory) -> tuple[np.ndarray, np.ndarray | None]:
+        """The model's coordinates of a demonstration given in the skill's space, and the
+        reference orientation it fixes (None: the reference stays), for
+        :meth:`PoseFrame.adopt` once the skill has taken the demonstration."""
         if not self._frame.is_pose:
-            return trajectory
-        tangent = self._frame.encode(trajectory, first=not self._demonstrations)
+            return trajectory, None
+        tangent, reference = self._frame.encode(trajectory, first=not self._demonstrations)
         if self._frame.has_gripper and self._demonstrations:
             self._check_switches(tangent[:, 6])
-        return tangent
+        return tangent, reference
 
     def _check_switches(self, opening: np.ndarray) -> None:
         phases = np.linspace(0.0, 1.0, len(opening))

@@ -129,8 +129,8 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         predictions are :class:`~teachable.pose_prediction.PosePrediction` and the gripper a
         step (:mod:`teachable.gripper`).
     reference_orientation : array-like, shape (4,), optional
-        q_ref of a pose skill; default: the chordal mean orientation of its first
-        demonstration, kept while the skill has data.
+        q_ref of a pose skill; default: the chordal mean orientation of the first
+        demonstration it takes (a refused one fixes nothing), kept while the skill has data.
 
     Notes
     -----
@@ -348,8 +348,11 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         index : int
             Position of the demonstration (indices shift down when an earlier one is removed).
         """
-        demonstration = self._make_demonstration(context, trajectory, times, noise_scale)
-        return self._training.add(demonstration, candidates)
+        demonstration, reference = self._make_demonstration(context, trajectory, times,
+                                                            noise_scale)
+        index = self._training.add(demonstration, candidates)
+        self._frame.adopt(reference)       # a refused demonstration leaves the frame as it is
+        return index
 
     def replace_demonstration(self, index: int, trajectory, context=None, times=None, *,
                               noise_scale: float | None = None) -> None:
@@ -369,10 +372,11 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """
         index = check_index(index, len(self._training))
         old = self._training[index]
-        demonstration = self._make_demonstration(
+        demonstration, reference = self._make_demonstration(
             old.context if context is None else context, trajectory, times,
             old.noise_scale if noise_scale is None else noise_scale)
         self._training.replace(index, demonstration)
+        self._frame.adopt(reference)
 
     def remove_demonstration(self, index: int) -> Demonstration:
         """Remove demonstration ``index`` and return it; later indices shift down by one."""
@@ -382,11 +386,13 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """Index of the demonstration whose context is within ``tolerance``, or None."""
         return self._training.find(context, tolerance)
 
-    def _make_demonstration(self, context, trajectory, times,
-                            noise_scale: float = 1.0) -> Demonstration:
-        """The item of a demonstration given in the skill's space."""
+    def _make_demonstration(self, context, trajectory, times, noise_scale: float = 1.0
+                            ) -> tuple[Demonstration, np.ndarray | None]:
+        """The item of a demonstration given in the skill's space, and the reference
+        orientation to adopt once the skill has taken it (None: keep the reference)."""
         context = check_context(context, self.n_context_dims)
-        return self._training.make(context, self._encode_space(trajectory), times, noise_scale)
+        tangent, reference = self._encode_space(trajectory)
+        return self._training.make(context, tangent, times, noise_scale), reference
 
     # ------------------------------------------------------------------ prediction
     def predict(self, context) -> Prediction:
