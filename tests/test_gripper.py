@@ -79,6 +79,17 @@ def test_samples_are_steps_and_a_different_number_of_switches_is_refused():
     assert len(skill) == len(contexts)
 
 
+def test_a_too_short_trajectory_is_refused_for_its_length_not_its_switches():
+    skill, contexts, _ = taught(n=3)
+    before = skill.predict([0.0, 0.0]).mean
+    for trajectory in (demo([0.0, 0.0], 0.5)[:1], np.zeros((0, 8))):
+        with pytest.raises(ValueError, match=r"pose\+gripper trajectory with at least 2 "
+                                             f"samples, got {len(trajectory)}"):
+            skill.add_demonstration([0.0, 0.0], trajectory)
+    assert len(skill) == len(contexts)
+    np.testing.assert_array_equal(skill.predict([0.0, 0.0]).mean, before)
+
+
 def test_pick_and_place_switches_twice_and_survives_save(tmp_path):
     rng = np.random.default_rng(1)
     skill = Skill(8, 50, space="pose+gripper")

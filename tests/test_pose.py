@@ -1,6 +1,7 @@
 """Pose skills: orientation in the tangent space of a reference (teachable.pose)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -281,3 +282,47 @@ def test_a_refused_first_demonstration_leaves_the_skill_as_it_was(space, make, r
     assert fresh.reference_orientation_ is None
     assert fresh.get_config()["reference_orientation"] is None
     np.testing.assert_array_equal(fresh.predict([0.2, 0.3]).mean[0, 3:7], [1.0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("space, make", [("pose", pose_demo), ("pose+gripper", gripper_demo)])
+def test_bad_pose_trajectories_say_what_came(space, make):
+    skill = Skill(5, 20, space=space)
+    columns = 7 if space == "pose" else 8
+    for trajectory in (make([0.1, 0.2])[:1], np.zeros((0, columns))):
+        with pytest.raises(ValueError, match=re.escape(f"{space} trajectory with at least 2 "
+                                                       f"samples, got {len(trajectory)}")):
+            skill.add_demonstration([0.1, 0.2], trajectory)
+    bad = make([0.1, 0.2])
+    bad[4, 3] = np.nan
+    bad[9, 1] = np.inf
+    with pytest.raises(ValueError, match=r"of finite numbers, got nan at sample 4, column 3 "
+                                         r"\(qw\); 2 non-finite values"):
+        skill.add_demonstration([0.1, 0.2], bad)
+    with pytest.raises(ValueError, match=r"with shape \(n_samples, \d\) of numbers .*got a "
+                                         r"ragged sequence"):
+        skill.add_demonstration([0.1, 0.2], [[0.0] * columns, [0.0]])
+    assert len(skill) == 0 and skill.reference_orientation_ is None
+    skill.add_demonstration([0.1, 0.2], make([0.1, 0.2]))
+    before = skill_state(skill)
+    with pytest.raises(ValueError, match="at least 2 samples, got 1"):
+        skill.replace_demonstration(0, make([0.1, 0.2])[:1])
+    assert skill_state(skill) == before
+
+
+@pytest.mark.parametrize("reference, words", [
+    ("abcd", "reference_orientation to be an array of numbers, got str 'abcd'"),
+    ([True, False, False, False], "reference_orientation to be an array of numbers.*booleans"),
+    ([1.0, 0.0, None, 0.0], "reference_orientation to be an array of numbers"),
+    ([1.0, 0.0, np.nan, 0.0], "reference_orientation as 4 finite numbers"),
+])
+def test_a_reference_orientation_that_is_not_four_numbers_is_named(reference, words):
+    with pytest.raises(ValueError, match=words):
+        Skill(space="pose", reference_orientation=reference)
+
+
+def test_a_given_reference_orientation_is_a_copy_kept_bit_for_bit():
+    reference = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_quat(scalar_first=True)
+    skill = Skill(5, 20, space="pose", reference_orientation=reference)
+    kept = reference.copy()
+    reference[:] = 0.0
+    np.testing.assert_array_equal(skill.reference_orientation_, kept)

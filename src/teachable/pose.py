@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ._validation import _as_float_array
+
 __all__ = ["SPACES", "NORM_TOLERANCE", "PoseFrame", "check_space", "sign_align",
            "mean_orientation", "log_map", "to_tangent", "from_tangent", "geodesic_angle"]
 
@@ -178,7 +180,7 @@ class PoseFrame:
     def __post_init__(self) -> None:
         check_space(self.space)
         if self.reference is not None:
-            reference = np.asarray(self.reference, dtype=float)
+            reference = _as_float_array(self.reference, "reference_orientation")
             if reference.shape != (4,) or not np.all(np.isfinite(reference)):
                 raise ValueError(f"Expected reference_orientation as 4 finite numbers [qw, "
                                  f"qx, qy, qz], got {self.reference!r}")
@@ -206,14 +208,30 @@ class PoseFrame:
         return self.space == "pose+gripper"
 
     def check(self, trajectory) -> np.ndarray:
-        """A pose trajectory (T, n_columns) as float64; a ValueError for the wrong shape."""
-        array = np.asarray(trajectory)
-        if (array.ndim != 2 or array.shape[1] != self.n_columns or array.dtype.kind not in "iuf"
-                or not np.all(np.isfinite(array))):
+        """A pose trajectory (T, n_columns) as float64, T >= 2 and every value finite; a
+        ValueError that says what came otherwise."""
+        columns = f"[px, py, pz, qw, qx, qy, qz{', gripper' if self.has_gripper else ''}]"
+        try:
+            array = np.asarray(trajectory)
+        except (TypeError, ValueError):      # ragged sequences: numpy refuses them
+            array = None
+        if (array is None or array.ndim != 2 or array.shape[1] != self.n_columns
+                or array.dtype.kind not in "iuf"):
+            what = ("a ragged sequence" if array is None
+                    else f"{array.shape} of {array.dtype}")
             raise ValueError(f"Expected a {self.space} trajectory with shape (n_samples, "
-                             f"{self.n_columns}) of finite numbers [px, py, pz, qw, qx, qy, qz"
-                             f"{', gripper' if self.has_gripper else ''}], got "
-                             f"{getattr(array, 'shape', None)} of {array.dtype}")
+                             f"{self.n_columns}) of numbers {columns}, got {what}")
+        if array.shape[0] < 2:
+            raise ValueError(f"Expected a {self.space} trajectory with at least 2 samples, got "
+                             f"{array.shape[0]} (shape {array.shape})")
+        finite = np.isfinite(array)
+        if not np.all(finite):
+            sample, column = (int(i) for i in np.argwhere(~finite)[0])
+            names = columns[1:-1].split(", ")
+            raise ValueError(f"Expected a {self.space} trajectory of finite numbers, got "
+                             f"{array[sample, column]} at sample {sample}, column {column} "
+                             f"({names[column]}); {np.count_nonzero(~finite)} non-finite "
+                             f"values in all")
         return array.astype(float)
 
     def encode(self, trajectory, first: bool) -> tuple[np.ndarray, np.ndarray | None]:
