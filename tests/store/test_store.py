@@ -283,6 +283,32 @@ def test_create_checks(tmp_path):
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
+def store_state(store):
+    """What a refused call must leave as it was: the rows, the items, the skill."""
+    return (n_rows(store.path), store.item_ids, [e.kind for e in store.history()],
+            store.skill.predict([0.4, 0.6]).mean.tolist())
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": float("nan")}),
+     r"Expected fitted\.noise_ to be finite and >= 0, got nan"),
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": 1e-4,
+                             "promp_noise_": [1e-4, float("inf")]}),
+     r"Expected fitted\.promp_noise_ to be finite and >= 0, got inf"),
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": 1e-4,
+                             "promp_noise_": np.array([1e-4, 1e-4])}),
+     r"Expected fitted\.promp_noise_ to be a list"),
+], ids=["fit-nan", "fit-inf", "fit-array"])
+def test_bad_store_arguments_are_named_and_write_nothing(store, call, message):
+    store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
+    store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
+    before = store_state(store)
+    with pytest.raises(ValueError, match=message):
+        call(store)
+    assert store_state(store) == before
+    assert store.record_demonstration([0.2, 0.2], smooth_trajectory([0.2, 0.2])) == 3
+
+
 def test_closed_store(store):
     store.close()
     store.close()  # idempotent

@@ -97,7 +97,12 @@ def check_fit(fitted: Skill | dict, skill: Skill) -> dict:
     if not isinstance(fitted, dict):
         raise ValueError(f"Expected a fitted Skill or a dict of fitted hyperparameters, got "
                          f"{type(fitted).__name__}")
-    fitted = check_fitted(json.loads(json.dumps(fitted, allow_nan=False)))
+    fitted = check_fitted(fitted)        # names a NaN, inf or wrong type before the JSON text
+    try:
+        fitted = json.loads(json.dumps(fitted, allow_nan=False))
+    except (TypeError, ValueError, RecursionError) as error:
+        raise ValueError(f"Expected fitted hyperparameters of JSON values (numbers, strings, "
+                         f"lists, dicts), got ones that are not: {error}") from None
     noise = fitted.get("promp_noise_")
     if noise is not None and n_dims is not None and len(noise) != n_dims:
         raise ValueError(f"Expected fitted promp_noise_ with {n_dims} values (the store's "
