@@ -309,6 +309,21 @@ def test_bad_store_arguments_are_named_and_write_nothing(store, call, message):
     assert store.record_demonstration([0.2, 0.2], smooth_trajectory([0.2, 0.2])) == 3
 
 
+def test_item_of_an_id_that_is_not_a_record_is_a_value_error(store):
+    first = store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
+    second = store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
+    assert store.undo().id == second                      # event 3 is the undo
+    before = store_state(store)
+    for item_id, message in [(999, "got 999$"), (3, r"got 3 \(an event of kind 'undo'"),
+                             ("1", "an item id \\(int\\), got str '1'"), (None, "got None"),
+                             (True, "got bool True"), (1.0, "got float 1.0")]:
+        with pytest.raises(ValueError, match=f"Expected item_id to be .*{message}"):
+            store.item(item_id)
+    assert store_state(store) == before
+    assert store.item(np.int64(first)).id == first and not store.item(second).active
+    assert [item.id for item in store.items(active_only=False)] == [first, second]
+
+
 def test_closed_store(store):
     store.close()
     store.close()  # idempotent

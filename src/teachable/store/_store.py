@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import describe_value
 from ..skill import Skill
 from . import _chain, _recording
 from ._checks import check_config, check_fit
@@ -352,12 +353,26 @@ class SkillStore:
 
     # ------------------------------------------------------------------ reading
     def item(self, item_id: int) -> Item:
-        """One item (active or not), with its arrays."""
+        """One item (active or not), with its arrays.
+
+        Raises
+        ------
+        ValueError
+            If ``item_id`` is not an int, or not the id of an item of this store (an unknown
+            id, or the id of an undo or a fit event), as :meth:`skill_index` for an item that
+            is not active.
+        """
+        if isinstance(item_id, (bool, np.bool_)) or not isinstance(item_id, (int, np.integer)):
+            raise ValueError(f"Expected item_id to be an item id (int), got "
+                             f"{describe_value(item_id)}")
         with self.lock, self._log.database.read():
             state = self._log.current()
-            event = state.events.get(item_id) if isinstance(item_id, (int, np.integer)) else None
+            event = state.events.get(item_id)
             if event is None or event.kind != "record":
-                raise KeyError(f"no item {item_id!r} in {self.path}")
+                kind = ("" if event is None
+                        else f" (an event of kind {event.kind!r}, not a record)")
+                raise ValueError(f"Expected item_id to be the id of an item recorded in "
+                                 f"{self.path}, got {item_id}{kind}")
             return state.make_item(self._log.fetch(int(item_id)))
 
     def items(self, active_only: bool = True) -> list[Item]:
