@@ -25,6 +25,7 @@ __all__ = [
     "check_noise_scale",
     "check_unit_interval",
     "check_dim_names",
+    "check_bool",
 ]
 
 
@@ -247,6 +248,14 @@ def check_random_state(random_state: int | np.random.Generator | None) -> np.ran
         return np.random.default_rng(random_state)
     raise ValueError(f"Expected random_state to be an int, a numpy Generator or None, "
                      f"got {type(random_state).__name__}")
+
+
+def check_bool(value, name: str) -> bool:
+    """Return ``value`` as a bool, raising unless it is True or False (a numpy bool too):
+    ``"no"``, 0 or None would otherwise be read by their truth value."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"Expected {name} to be True or False, got {describe_value(value)}")
+    return bool(value)
 
 
 def check_index(index, size: int, name: str = "index") -> int:

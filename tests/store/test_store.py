@@ -283,6 +283,22 @@ def test_create_checks(tmp_path):
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
+def test_create_and_open_refuse_a_fill_or_flag_of_the_wrong_type(tmp_path):
+    path = tmp_path / "s.db"
+    with pytest.raises(ValueError, match=r"fill to be a callable fill\(store\) or None, "
+                                         r"got int 5"):
+        SkillStore.create(path, make_config(), fill=5)
+    assert list(tmp_path.iterdir()) == []  # nothing created, not even the temporary file
+    SkillStore.create(path, make_config()).close()
+    for flag in ("check", "recover"):
+        for value, shown in (("yes", "str 'yes'"), (1, "int 1"), (None, "None")):
+            with pytest.raises(ValueError, match=f"Expected {flag} to be True or False, "
+                                                 f"got {shown}"):
+                SkillStore.open(path, **{flag: value})
+    with SkillStore.open(path, check=np.bool_(False), recover=False) as store:
+        assert len(store) == 0 and not store.read_only
+
+
 def store_state(store):
     """What a refused call must leave as it was: the rows, the items, the skill."""
     return (n_rows(store.path), store.item_ids, [e.kind for e in store.history()],
@@ -298,7 +314,13 @@ def store_state(store):
     (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": 1e-4,
                              "promp_noise_": np.array([1e-4, 1e-4])}),
      r"Expected fitted\.promp_noise_ to be a list"),
-], ids=["fit-nan", "fit-inf", "fit-array"])
+    (lambda s: s.record_demonstrations(None),
+     r"Expected items to be an iterable of \(context, trajectory, times.*got None"),
+    (lambda s: s.record_demonstrations("abc"), r"Expected items to be an iterable.*got str"),
+    (lambda s: s.record_demonstrations(5), r"Expected items to be an iterable.*got int 5"),
+    (lambda s: s.items(active_only="no"), "Expected active_only to be True or False, got str"),
+], ids=["fit-nan", "fit-inf", "fit-array", "items-none", "items-str", "items-int",
+        "active-only"])
 def test_bad_store_arguments_are_named_and_write_nothing(store, call, message):
     store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
     store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
@@ -321,7 +343,7 @@ def test_item_of_an_id_that_is_not_a_record_is_a_value_error(store):
             store.item(item_id)
     assert store_state(store) == before
     assert store.item(np.int64(first)).id == first and not store.item(second).active
-    assert [item.id for item in store.items(active_only=False)] == [first, second]
+    assert [item.id for item in store.items(active_only=np.bool_(False))] == [first, second]
 
 
 def test_closed_store(store):

@@ -7,7 +7,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .._validation import check_noise_scale
+from .._validation import check_noise_scale, describe_value
 from ..skill import Skill
 from ._checks import at_position, check_fit, check_item, check_new_item
 from ._event_log import EventLog
@@ -22,7 +22,14 @@ def record_items(log: EventLog, items: Iterable[tuple], source: str) -> list[int
         raise ValueError(f"Expected source 'human' or 'exploration', got {source!r}"
                          + ("; record a refinement with record_refinement(replaces, ...)"
                             if source == "refinement" else ""))
-    items = list(items)
+    try:   # a string is iterable, but never a sequence of items
+        iterator = None if isinstance(items, (str, bytes)) else iter(items)
+    except TypeError:
+        iterator = None
+    if iterator is None:
+        raise ValueError(f"Expected items to be an iterable of (context, trajectory, times"
+                         f"[, noise_scale]) tuples, got {describe_value(items)}")
+    items = list(iterator)
     checked = [at_position(len(items), index, check_new_item, item)
                for index, item in enumerate(items)]
     with log.lock, log.write() as state:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import describe_value
+from .._validation import check_bool, describe_value
 from ..skill import Skill
 from . import _chain, _recording
 from ._checks import check_config, check_fit
@@ -87,9 +87,13 @@ class SkillStore:
         StoreError
             If the file exists or cannot be created.
         ValueError
-            If ``skill_config`` does not describe a skill.
+            If ``skill_config`` does not describe a skill, or ``fill`` is neither None nor
+            callable (nothing is created then).
         """
         path = Path(path)
+        if fill is not None and not callable(fill):
+            raise ValueError(f"Expected fill to be a callable fill(store) or None, got "
+                             f"{describe_value(fill)}")
         config = check_config(skill_config)
         publish_store(path, config, None if fill is None
                       else lambda log: fill(cls(log, _token=_CONSTRUCT)))
@@ -115,7 +119,10 @@ class SkillStore:
         StoreError
             If the file is missing, is not an SQLite database, is an SQLite database of another
             application, has another format version, or is damaged.
+        ValueError
+            If ``check`` or ``recover`` is not True or False.
         """
+        check, recover = check_bool(check, "check"), check_bool(recover, "recover")
         return cls(open_log(Path(path), check=check, recover=recover,
                             busy_timeout=cls.busy_timeout), _token=_CONSTRUCT)
 
@@ -383,7 +390,13 @@ class SkillStore:
         active_only : bool
             True (default): the items the skill holds now, in skill index order. False: every
             item ever recorded (replaced and undone ones included), in id order.
+
+        Raises
+        ------
+        ValueError
+            If ``active_only`` is not True or False.
         """
+        active_only = check_bool(active_only, "active_only")
         with self.lock, self._log.database.read():
             state = self._log.current()
             if active_only:
