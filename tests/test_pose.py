@@ -236,14 +236,14 @@ def gripper_demo(context):
 
 
 def skill_state(skill):
-    """What a refused call must leave as it was: data, reference, settings, prediction."""
+    """What a refused call must leave unchanged: data, reference, settings, prediction."""
     reference = skill.reference_orientation_
     return (len(skill), None if reference is None else reference.tolist(), skill.get_config(),
             skill.predict([0.2, 0.3]).mean.tolist())
 
 
 def refused_by_the_training_set(skill, demo):
-    """A refusal after the trajectory was encoded (as a kernel matrix that is not positive
+    """A refusal after the trajectory is encoded (as a kernel matrix that is not positive
     definite is refused)."""
     def refuse(*args, **kwargs):
         raise NotPositiveDefiniteError("refused by the training set")
@@ -265,7 +265,7 @@ REFUSED_FIRST = {
 
 @pytest.mark.parametrize("space, make", [("pose", pose_demo), ("pose+gripper", gripper_demo)])
 @pytest.mark.parametrize("refusal", sorted(REFUSED_FIRST))
-def test_a_refused_first_demonstration_leaves_the_skill_as_it_was(space, make, refusal):
+def test_a_refused_first_demonstration_leaves_the_skill_unchanged(space, make, refusal):
     """The reference orientation is fixed only once the skill has taken the demonstration."""
     demo = make([0.4, -0.2])
     demo[:, 3:7] = Rotation.from_rotvec([[0.0, 0.0, 3.0]] * T).as_quat(scalar_first=True)

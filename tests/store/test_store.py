@@ -300,7 +300,7 @@ def test_create_and_open_refuse_a_fill_or_flag_of_the_wrong_type(tmp_path):
 
 
 def store_state(store):
-    """What a refused call must leave as it was: the rows, the items, the skill."""
+    """What a refused call must leave unchanged: the rows, the items, the skill."""
     return (n_rows(store.path), store.item_ids, [e.kind for e in store.history()],
             store.skill.predict([0.4, 0.6]).mean.tolist())
 
