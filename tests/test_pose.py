@@ -1,12 +1,13 @@
 """Pose skills: orientation in the tangent space of a reference (teachable.pose)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from teachable import Skill
+from teachable import NotPositiveDefiniteError, Skill
 from teachable._config import check_skill_config
 from teachable.pose import from_tangent, geodesic_angle, sign_align, to_tangent
 from teachable.pose_prediction import PosePrediction
@@ -236,3 +237,102 @@ def test_from_tangent_reads_a_read_only_array():
     tangent = to_tangent(pose_demo([0.3, 0.1]), [1.0, 0, 0, 0])
     tangent.flags.writeable = False                 # as a skill holds its demonstrations
     assert same_up_to_sign(from_tangent(tangent, [1.0, 0, 0, 0]), pose_demo([0.3, 0.1])) < 1e-12
+
+
+def gripper_demo(context):
+    """A pose demonstration with a gripper that closes half way."""
+    return np.concatenate([pose_demo(context), np.where(PHASE < 0.5, 0.08, 0.01)[:, None]],
+                          axis=1)
+
+
+def skill_state(skill):
+    """What a refused call must leave unchanged: data, reference, settings, prediction."""
+    reference = skill.reference_orientation_
+    return (len(skill), None if reference is None else reference.tolist(), skill.get_config(),
+            skill.predict([0.2, 0.3]).mean.tolist())
+
+
+def refused_by_the_training_set(skill, demo):
+    """A refusal after the trajectory is encoded (as a kernel matrix that is not positive
+    definite is refused)."""
+    def refuse(*args, **kwargs):
+        raise NotPositiveDefiniteError("refused by the training set")
+
+    skill._training.add = refuse
+    try:
+        skill.add_demonstration([0.2, 0.3], demo)
+    finally:
+        del skill._training.add
+
+
+REFUSED_FIRST = {
+    "times": lambda skill, demo: skill.add_demonstration([0.2, 0.3], demo, times=np.zeros(T)),
+    "one-sample": lambda skill, demo: skill.add_demonstration([0.2, 0.3], demo[:1]),
+    "context-phase": lambda skill, demo: skill.add_demonstration(np.zeros(8), demo),
+    "training-set": refused_by_the_training_set,
+}
+
+
+@pytest.mark.parametrize("space, make", [("pose", pose_demo), ("pose+gripper", gripper_demo)])
+@pytest.mark.parametrize("refusal", sorted(REFUSED_FIRST))
+def test_a_refused_first_demonstration_leaves_the_skill_unchanged(space, make, refusal):
+    """The reference orientation is fixed only once the skill has taken the demonstration."""
+    demo = make([0.4, -0.2])
+    demo[:, 3:7] = Rotation.from_rotvec([[0.0, 0.0, 3.0]] * T).as_quat(scalar_first=True)
+    settings = dict(context_phase=1.0) if refusal == "context-phase" else {}
+    fresh = Skill(5, 20, space=space, **settings)
+    emptied = Skill(5, 20, space=space, **settings)      # a derived reference, then no data
+    emptied.add_demonstration([0.1, 0.1], make([0.1, 0.1]))
+    emptied.remove_demonstration(0)
+    for skill in (fresh, emptied):
+        before = skill_state(skill)
+        with pytest.raises(ValueError):
+            REFUSED_FIRST[refusal](skill, demo)
+        assert skill_state(skill) == before
+    assert fresh.reference_orientation_ is None
+    assert fresh.get_config()["reference_orientation"] is None
+    np.testing.assert_array_equal(fresh.predict([0.2, 0.3]).mean[0, 3:7], [1.0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("space, make", [("pose", pose_demo), ("pose+gripper", gripper_demo)])
+def test_bad_pose_trajectories_say_what_came(space, make):
+    skill = Skill(5, 20, space=space)
+    columns = 7 if space == "pose" else 8
+    for trajectory in (make([0.1, 0.2])[:1], np.zeros((0, columns))):
+        with pytest.raises(ValueError, match=re.escape(f"{space} trajectory with at least 2 "
+                                                       f"samples, got {len(trajectory)}")):
+            skill.add_demonstration([0.1, 0.2], trajectory)
+    bad = make([0.1, 0.2])
+    bad[4, 3] = np.nan
+    bad[9, 1] = np.inf
+    with pytest.raises(ValueError, match=r"of finite numbers, got nan at sample 4, column 3 "
+                                         r"\(qw\); 2 non-finite values"):
+        skill.add_demonstration([0.1, 0.2], bad)
+    with pytest.raises(ValueError, match=r"with shape \(n_samples, \d\) of numbers .*got a "
+                                         r"ragged sequence"):
+        skill.add_demonstration([0.1, 0.2], [[0.0] * columns, [0.0]])
+    assert len(skill) == 0 and skill.reference_orientation_ is None
+    skill.add_demonstration([0.1, 0.2], make([0.1, 0.2]))
+    before = skill_state(skill)
+    with pytest.raises(ValueError, match="at least 2 samples, got 1"):
+        skill.replace_demonstration(0, make([0.1, 0.2])[:1])
+    assert skill_state(skill) == before
+
+
+@pytest.mark.parametrize("reference, words", [
+    ("abcd", "reference_orientation to be an array of numbers, got str 'abcd'"),
+    ([True, False, False, False], "reference_orientation to be an array of numbers.*booleans"),
+    ([1.0, 0.0, None, 0.0], "reference_orientation to be an array of numbers"),
+    ([1.0, 0.0, np.nan, 0.0], "reference_orientation as 4 finite numbers"),
+])
+def test_a_reference_orientation_that_is_not_four_numbers_is_named(reference, words):
+    with pytest.raises(ValueError, match=words):
+        Skill(space="pose", reference_orientation=reference)
+
+
+def test_a_given_reference_orientation_is_a_copy_kept_bit_for_bit():
+    reference = Rotation.from_rotvec([0.1, 0.2, 0.3]).as_quat(scalar_first=True)
+    skill = Skill(5, 20, space="pose", reference_orientation=reference)
+    kept = reference.copy()
+    reference[:] = 0.0
+    np.testing.assert_array_equal(skill.reference_orientation_, kept)

@@ -283,6 +283,69 @@ def test_create_checks(tmp_path):
         assert connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
+def test_create_and_open_refuse_a_fill_or_flag_of_the_wrong_type(tmp_path):
+    path = tmp_path / "s.db"
+    with pytest.raises(ValueError, match=r"fill to be a callable fill\(store\) or None, "
+                                         r"got int 5"):
+        SkillStore.create(path, make_config(), fill=5)
+    assert list(tmp_path.iterdir()) == []  # nothing created, not even the temporary file
+    SkillStore.create(path, make_config()).close()
+    for flag in ("check", "recover"):
+        for value, shown in (("yes", "str 'yes'"), (1, "int 1"), (None, "None")):
+            with pytest.raises(ValueError, match=f"Expected {flag} to be True or False, "
+                                                 f"got {shown}"):
+                SkillStore.open(path, **{flag: value})
+    with SkillStore.open(path, check=np.bool_(False), recover=False) as store:
+        assert len(store) == 0 and not store.read_only
+
+
+def store_state(store):
+    """What a refused call must leave unchanged: the rows, the items, the skill."""
+    return (n_rows(store.path), store.item_ids, [e.kind for e in store.history()],
+            store.skill.predict([0.4, 0.6]).mean.tolist())
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": float("nan")}),
+     r"Expected fitted\.noise_ to be finite and >= 0, got nan"),
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": 1e-4,
+                             "promp_noise_": [1e-4, float("inf")]}),
+     r"Expected fitted\.promp_noise_ to be finite and >= 0, got inf"),
+    (lambda s: s.record_fit({"kernel_": s.config["kernel"], "noise_": 1e-4,
+                             "promp_noise_": np.array([1e-4, 1e-4])}),
+     r"Expected fitted\.promp_noise_ to be a list"),
+    (lambda s: s.record_demonstrations(None),
+     r"Expected items to be an iterable of \(context, trajectory, times.*got None"),
+    (lambda s: s.record_demonstrations("abc"), r"Expected items to be an iterable.*got str"),
+    (lambda s: s.record_demonstrations(5), r"Expected items to be an iterable.*got int 5"),
+    (lambda s: s.items(active_only="no"), "Expected active_only to be True or False, got str"),
+], ids=["fit-nan", "fit-inf", "fit-array", "items-none", "items-str", "items-int",
+        "active-only"])
+def test_bad_store_arguments_are_named_and_write_nothing(store, call, message):
+    store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
+    store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
+    before = store_state(store)
+    with pytest.raises(ValueError, match=message):
+        call(store)
+    assert store_state(store) == before
+    assert store.record_demonstration([0.2, 0.2], smooth_trajectory([0.2, 0.2])) == 3
+
+
+def test_item_of_an_id_that_is_not_a_record_is_a_value_error(store):
+    first = store.record_demonstration([0.0, 0.0], smooth_trajectory([0.0, 0.0]))
+    second = store.record_demonstration([1.0, 0.0], smooth_trajectory([1.0, 0.0]))
+    assert store.undo().id == second                      # event 3 is the undo
+    before = store_state(store)
+    for item_id, message in [(999, "got 999$"), (3, r"got 3 \(an event of kind 'undo'"),
+                             ("1", "an item id \\(int\\), got str '1'"), (None, "got None"),
+                             (True, "got bool True"), (1.0, "got float 1.0")]:
+        with pytest.raises(ValueError, match=f"Expected item_id to be .*{message}"):
+            store.item(item_id)
+    assert store_state(store) == before
+    assert store.item(np.int64(first)).id == first and not store.item(second).active
+    assert [item.id for item in store.items(active_only=np.bool_(False))] == [first, second]
+
+
 def test_closed_store(store):
     store.close()
     store.close()  # idempotent

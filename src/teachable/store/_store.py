@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validation import check_bool, describe_value
 from ..skill import Skill
 from . import _chain, _recording
 from ._checks import check_config, check_fit
@@ -86,9 +87,13 @@ class SkillStore:
         StoreError
             If the file exists or cannot be created.
         ValueError
-            If ``skill_config`` does not describe a skill.
+            If ``skill_config`` does not describe a skill, or ``fill`` is neither None nor
+            callable (nothing is created then).
         """
         path = Path(path)
+        if fill is not None and not callable(fill):
+            raise ValueError(f"Expected fill to be a callable fill(store) or None, got "
+                             f"{describe_value(fill)}")
         config = check_config(skill_config)
         publish_store(path, config, None if fill is None
                       else lambda log: fill(cls(log, _token=_CONSTRUCT)))
@@ -114,7 +119,10 @@ class SkillStore:
         StoreError
             If the file is missing, is not an SQLite database, is an SQLite database of another
             application, has another format version, or is damaged.
+        ValueError
+            If ``check`` or ``recover`` is not True or False.
         """
+        check, recover = check_bool(check, "check"), check_bool(recover, "recover")
         return cls(open_log(Path(path), check=check, recover=recover,
                             busy_timeout=cls.busy_timeout), _token=_CONSTRUCT)
 
@@ -352,12 +360,26 @@ class SkillStore:
 
     # ------------------------------------------------------------------ reading
     def item(self, item_id: int) -> Item:
-        """One item (active or not), with its arrays."""
+        """One item (active or not), with its arrays.
+
+        Raises
+        ------
+        ValueError
+            If ``item_id`` is not an int, or not the id of an item of this store (an unknown
+            id, or the id of an undo or a fit event), as :meth:`skill_index` for an item that
+            is not active.
+        """
+        if isinstance(item_id, (bool, np.bool_)) or not isinstance(item_id, (int, np.integer)):
+            raise ValueError(f"Expected item_id to be an item id (int), got "
+                             f"{describe_value(item_id)}")
         with self.lock, self._log.database.read():
             state = self._log.current()
-            event = state.events.get(item_id) if isinstance(item_id, (int, np.integer)) else None
+            event = state.events.get(item_id)
             if event is None or event.kind != "record":
-                raise KeyError(f"no item {item_id!r} in {self.path}")
+                kind = ("" if event is None
+                        else f" (an event of kind {event.kind!r}, not a record)")
+                raise ValueError(f"Expected item_id to be the id of an item recorded in "
+                                 f"{self.path}, got {item_id}{kind}")
             return state.make_item(self._log.fetch(int(item_id)))
 
     def items(self, active_only: bool = True) -> list[Item]:
@@ -368,7 +390,13 @@ class SkillStore:
         active_only : bool
             True (default): the items the skill holds now, in skill index order. False: every
             item ever recorded (replaced and undone ones included), in id order.
+
+        Raises
+        ------
+        ValueError
+            If ``active_only`` is not True or False.
         """
+        active_only = check_bool(active_only, "active_only")
         with self.lock, self._log.database.read():
             state = self._log.current()
             if active_only:
