@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._validation import check_array, check_unit_interval, describe_value
+from ._validation import check_array, check_bool, check_unit_interval, describe_value
 from .basis import gaussian_basis
 
 __all__ = ["Prediction"]
@@ -134,9 +134,7 @@ class Prediction:
         -------
         covariance : ndarray, shape (n_steps, n_dims, n_steps, n_dims)
         """
-        if not isinstance(predictive, (bool, np.bool_)):
-            raise ValueError(f"Expected predictive to be True or False, got "
-                             f"{describe_value(predictive)}")
+        predictive = check_bool(predictive, "predictive")
         n_basis, D = self.weight_mean.shape
         weights = self.predictive_weight_covariance if predictive else self.weight_covariance
         blocks = weights.reshape(n_basis, D, n_basis, D)

@@ -23,6 +23,7 @@ import numpy as np
 
 from ._validation import (
     check_array,
+    check_bool,
     check_context,
     check_dim_names,
     check_index,
@@ -176,9 +177,7 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
             raise ValueError(f"Expected weight_covariance 'isotropic' or 'learned', got "
                              f"{weight_covariance!r}")
         self.weight_covariance = weight_covariance
-        if not isinstance(normalize, (bool, np.bool_)):
-            raise ValueError(f"Expected normalize to be True or False, got {normalize!r}")
-        self.normalize = bool(normalize)
+        self.normalize = check_bool(normalize, "normalize")
         self.context_phase = check_context_phase(context_phase)
         self.pseudo_count = check_positive(pseudo_count, "pseudo_count")
         self.prior_correlation = check_prior_correlation(prior_correlation, weight_covariance)
@@ -547,10 +546,8 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         """
         if not len(self._training):
             raise ValueError("fit_hyperparameters needs data: call add_demonstration(...) first")
-        for name, flag in (("fit_noise", fit_noise), ("fit_promp_noise", fit_promp_noise)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise ValueError(f"Expected {name} to be True or False, got "
-                                 f"{describe_value(flag)}")
+        fit_noise = check_bool(fit_noise, "fit_noise")
+        fit_promp_noise = check_bool(fit_promp_noise, "fit_promp_noise")
         n_restarts = check_int(n_restarts, "n_restarts", 0)
         check_random_state(random_state)        # refused before the fit changes anything
         fitted = fit_skill(self, bool(fit_noise), n_restarts, random_state,
