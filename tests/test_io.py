@@ -106,6 +106,58 @@ def test_csv_errors(tmp_path, text, message):
         load_demonstrations_csv(path)
 
 
+@pytest.mark.parametrize("text", ["px,py,,pz\n1,2,99,3\n2,3,99,4\n",
+                                  "demo,px,py,\na,1,2,3\na,2,3,4\n",
+                                  "demo,x0,,x1\na,1,5,2\na,2,,3\n"],
+                         ids=["named", "trailing", "numbered"])
+def test_csv_column_without_a_name_but_with_values_is_refused(tmp_path, text):
+    path = tmp_path / "unnamed.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=r"Expected a name in the header row for column \d+ "
+                                         r"of .*unnamed\.csv.*got an empty name"):
+        load_demonstrations_csv(path)
+
+
+def test_csv_empty_column_without_a_name_is_ignored(tmp_path):
+    path = tmp_path / "trailing.csv"          # e.g. a spreadsheet's trailing comma
+    path.write_text("demo,px,py,\na,1,2,\na,2,3,\n")
+    (demo,) = load_demonstrations_csv(path)
+    assert demo.dim_names == ("px", "py")
+    np.testing.assert_array_equal(demo.trajectory, [[1, 2], [2, 3]])
+
+
+def test_csv_that_is_not_utf8_is_refused_by_name_and_a_bom_is_accepted(tmp_path):
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes("demo,x0\nb\u00e9,1\nb\u00e9,2\n".encode("latin-1"))
+    with pytest.raises(ValueError, match=r"Expected a UTF-8 text file of demonstrations, got "
+                                         r".*latin\.csv, whose byte 9 \(line 2\)"):
+        load_demonstrations_csv(latin)
+    excel = tmp_path / "excel.csv"
+    excel.write_bytes("\ufeffdemo,x0\na,1\na,2\n".encode("utf-8"))
+    (demo,) = load_demonstrations_csv(excel)
+    assert demo.label == "a" and demo.trajectory.tolist() == [[1.0], [2.0]]
+
+
+@pytest.mark.parametrize("labels", [("a", "a"), (" a", "a"), ("1", "")],
+                         ids=["equal", "spaces", "default"])
+def test_csv_writer_refuses_labels_that_would_merge(tmp_path, labels):
+    demos = [RawDemonstration(np.full((3, 2), float(i)), label=label)
+             for i, label in enumerate(labels)]
+    path = tmp_path / "merged.csv"
+    with pytest.raises(ValueError, match="Expected a distinct label for every demonstration"):
+        save_demonstrations_csv(demos, path)
+    assert not path.exists()
+    # The NPZ format keeps them apart.
+    back = load_demonstrations_npz(save_demonstrations_npz(demos, tmp_path / "kept.npz"))
+    assert [d.n_samples for d in back] == [3, 3]
+
+
+def test_csv_writer_strips_labels_as_the_reader_does(tmp_path):
+    demos = [RawDemonstration(np.ones((3, 2)), label=" b "), RawDemonstration(np.zeros((3, 2)))]
+    back = load_demonstrations_csv(save_demonstrations_csv(demos, tmp_path / "d.csv"))
+    assert [(d.label, d.n_samples) for d in back] == [("b", 3), ("1", 3)]
+
+
 def test_raw_demonstration_copies_inputs(rng):
     trajectory = rng.standard_normal((10, 2))
     context = np.array([1.0, 2.0])

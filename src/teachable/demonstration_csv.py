@@ -61,13 +61,29 @@ def load_demonstrations_csv(path: str | os.PathLike) -> list[RawDemonstration]:
         In the order of the file; ``context`` is None when there are no ``c`` columns.
     """
     path = readable_file(path)
-    with path.open(newline="") as handle:
+    with path.open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.reader(handle)
         try:
             return _read_csv_rows(reader, path)
         except csv.Error as error:
             raise ValueError(f"Expected a CSV file of demonstrations, got {path}, which the "
                              f"CSV reader refuses on line {reader.line_num}: {error}") from None
+        except UnicodeDecodeError:
+            raise ValueError(_not_utf8(path)) from None
+
+
+def _not_utf8(path: Path) -> str:
+    """What a CSV file that is not UTF-8 is refused with: where its first such byte is."""
+    data = path.read_bytes()
+    try:
+        data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        where = f"byte {error.start} (line {line}), {data[error.start:error.start + 1]!r},"
+    else:  # pragma: no cover - the file changed while it was read
+        where = "a byte"
+    return (f"Expected a UTF-8 text file of demonstrations, got {path}, whose {where} is not "
+            f"UTF-8: save it as UTF-8 (e.g. a spreadsheet's 'CSV UTF-8')")
 
 
 def _csv_columns(header: list[str], path: Path):
@@ -83,10 +99,11 @@ def _csv_columns(header: list[str], path: Path):
     if not x_columns and not named:
         raise ValueError(f"Expected trajectory columns x0 .. x{{D-1}} (or named ones, e.g. "
                          f"px, py, pz) in {path}, got {header}")
-    known = ({"demo", "t"} | {header[i] for i in x_columns + c_columns} if x_columns
+    known = ({"demo", "t", ""} | {header[i] for i in x_columns + c_columns} if x_columns
              else set(header))
     unknown = [name for name in header if name not in known]
-    if unknown or len(set(header)) != len(header):
+    named_columns = [name for name in header if name]
+    if unknown or len(set(named_columns)) != len(named_columns):
         raise ValueError(f"Expected only the columns demo, t, x0.., c0.. in {path}, got "
                          f"unknown or repeated columns {unknown or header}")
     dim_names = tuple(header[i] for i in named) if named else None
@@ -103,6 +120,8 @@ class _Rows:
         self.header, self.path = header, path
         (self.demo_column, self.t_column, self.x_columns, self.c_columns,
          self.dim_names) = _csv_columns(header, path)
+        #: Columns without a name: they must hold no value (e.g. a trailing comma).
+        self.unnamed = [i for i, name in enumerate(header) if not name]
         self.groups: dict[str, dict] = {}
         self.current: str | None = None
 
@@ -118,6 +137,12 @@ class _Rows:
         if len(row) != len(self.header):
             raise ValueError(f"Expected {len(self.header)} values on line {line} of "
                              f"{self.path}, got {len(row)}")
+        for column in self.unnamed:
+            if row[column].strip():
+                raise ValueError(f"Expected a name in the header row for column {column + 1} "
+                                 f"of {self.path}, which holds values (e.g. {row[column]!r} "
+                                 f"on line {line}), got an empty name: name the column or "
+                                 f"remove it")
         label = self.path.stem if self.demo_column is None else row[self.demo_column].strip()
         if label != self.current and label in self.groups:
             raise ValueError(f"Expected the rows of demo {label!r} to be contiguous in "
@@ -183,8 +208,17 @@ def save_demonstrations_csv(demonstrations, path: str | os.PathLike) -> Path:
     Labels default to the position in the list. Dimensions that every demonstration names
     alike (``dim_names``, e.g. a pose's ``px .. qz``) are written under their names, else as
     ``x0 ..``.
+
+    Raises
+    ------
+    ValueError
+        If two demonstrations would get the same label in the file (equal labels, labels
+        equal but for leading or trailing spaces, which the reader strips, or a label equal
+        to another's default, its position): the file keeps one demonstration per label, so
+        they would read back as one. Nothing is written then.
     """
     demonstrations = check_collection(demonstrations)
+    labels = _distinct_labels(demonstrations)
     n_dims = demonstrations[0].n_dims
     with_times = demonstrations[0].times is not None
     n_context = None if demonstrations[0].context is None else demonstrations[0].context.size
@@ -192,13 +226,28 @@ def save_demonstrations_csv(demonstrations, path: str | os.PathLike) -> Path:
     header = (["demo"] + (["t"] if with_times else []) + list(names)
               + [f"c{k}" for k in range(n_context or 0)])
     path = Path(path)
-    with path.open("w", newline="") as handle:
+    with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
-        for index, demo in enumerate(demonstrations):
-            label = demo.label or str(index)
+        for demo, label in zip(demonstrations, labels, strict=True):
             context = [] if demo.context is None else [repr(float(v)) for v in demo.context]
             for step in range(demo.n_samples):
                 writer.writerow([label] + ([repr(float(demo.times[step]))] if with_times else [])
                                 + [repr(float(v)) for v in demo.trajectory[step]] + context)
     return path
+
+
+def _distinct_labels(demonstrations: list[RawDemonstration]) -> list[str]:
+    """The label each demonstration gets in a CSV file (its own, stripped as the reader strips
+    it, else its position), or a ValueError if two would be the same."""
+    labels = [demo.label.strip() or str(index) for index, demo in enumerate(demonstrations)]
+    first: dict[str, int] = {}
+    for index, label in enumerate(labels):
+        if label in first:
+            raise ValueError(f"Expected a distinct label for every demonstration (a CSV file "
+                             f"groups its rows by label), got {label!r} for demonstrations "
+                             f"{first[label]} ({demonstrations[first[label]].label!r}) and "
+                             f"{index} ({demonstrations[index].label!r}): relabel them, or "
+                             f"write an .npz file, which keeps them apart")
+        first[label] = index
+    return labels
