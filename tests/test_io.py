@@ -214,12 +214,46 @@ def test_npz_errors(tmp_path, arrays, message):
         load_demonstrations_npz(path)
 
 
+@pytest.mark.parametrize("arrays, message", [
+    (dict(trajectories=np.ones((3, 10, 2)), contexts=np.array(1.0)),
+     r"Expected contexts with shape \(n_demos, n_context_dims\).*got shape \(\)"),
+    (dict(trajectories=np.ones((3, 10, 2)), times=np.array(1.0)),
+     r"Expected times with shape \(n_demos, n_samples\).*got shape \(\)"),
+    (dict(trajectories=np.zeros((0, 10, 2))), "Expected at least one demonstration in .*none"),
+], ids=["scalar-contexts", "scalar-times", "no-demonstrations"])
+def test_npz_scalars_and_no_demonstrations_are_refused(tmp_path, arrays, message):
+    path = tmp_path / "bad.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match=message):
+        load_demonstrations_npz(path)
+    np.save(tmp_path / "empty.npy", np.zeros((0, 10, 2)))
+    with pytest.raises(ValueError, match="Expected at least one demonstration in .*empty.npy"):
+        load_demonstrations_npz(tmp_path / "empty.npy")
+
+
+def test_npz_one_context_number_per_demonstration_is_read(tmp_path):
+    np.savez(tmp_path / "c.npz", trajectories=np.ones((3, 10, 2)), contexts=np.array([1., 2, 3]))
+    assert [d.context.tolist() for d in load_demonstrations_npz(tmp_path / "c.npz")] == [
+        [1.0], [2.0], [3.0]]
+
+
+def test_truncated_npz_is_reported_as_a_damaged_archive(tmp_path, rng):
+    whole = save_demonstrations_npz(ragged(rng), tmp_path / "whole.npz")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(whole.read_bytes()[:200])
+    with pytest.raises(ValueError, match=r"could not read .*cut\.npz: it starts like an \.npz "
+                                         r"\(zip\) archive but is not a complete one"):
+        load_demonstrations_npz(cut)
+
+
 def test_load_demonstrations_errors(tmp_path):
     with pytest.raises(ValueError, match=r"\.csv, \.npz or \.npy"):
         load_demonstrations(tmp_path / "demos.txt")
     (tmp_path / "junk.npz").write_bytes(b"not a zip file")
     with pytest.raises(ValueError, match="could not read"):
         load_demonstrations(tmp_path / "junk.npz")
+    with pytest.raises(TypeError, match="Expected path to be a str or an os.PathLike"):
+        load_demonstrations(None)
 
 
 # ---------------------------------------------------------------------------- predictions

@@ -42,8 +42,12 @@ def load_demonstrations_npz(path: str | os.PathLike) -> list[RawDemonstration]:
                          f"{sorted(unknown)}")
     trajectories = _trajectories(arrays, indexed["trajectory"], path)
     n = len(trajectories)
+    if n == 0:
+        raise ValueError(f"Expected at least one demonstration in {path}, got none")
     times = _times(arrays, indexed["times"], n, path)
-    contexts = list(np.asarray(arrays["contexts"])) if "contexts" in arrays else [None] * n
+    contexts = ([None] * n if "contexts" not in arrays
+                else list(_per_demonstration(arrays["contexts"], "contexts",
+                                             "(n_demos, n_context_dims)", 1, path)))
     labels = ([str(v) for v in np.asarray(arrays["labels"]).ravel()] if "labels" in arrays
               else [str(i) for i in range(n)])
     for name, values in (("times", times), ("contexts", contexts), ("labels", labels)):
@@ -80,8 +84,19 @@ def _times(arrays: dict, indexed: dict[int, np.ndarray], n: int, path: Path) -> 
     if "times" in arrays:
         if indexed:
             raise ValueError(f"Expected either 'times' or 'times_<i>' in {path}, got both")
-        return list(np.asarray(arrays["times"]))
+        return list(_per_demonstration(arrays["times"], "times", "(n_demos, n_samples)", 2,
+                                       path))
     return _indexed(indexed, "times", path) if indexed else [None] * n
+
+
+def _per_demonstration(values, name: str, shape: str, ndim: int, path: Path) -> np.ndarray:
+    """``values`` (the file's ``contexts`` or ``times``) as an array of one row per
+    demonstration, at least ``ndim``-dimensional, or a ValueError naming ``name``."""
+    values = np.asarray(values)
+    if values.ndim < ndim:
+        raise ValueError(f"Expected {name} with shape {shape}, one row per demonstration, in "
+                         f"{path}, got shape {values.shape}")
+    return values
 
 
 def _dim_names(arrays: dict, path: Path) -> tuple[str, ...] | None:
@@ -98,7 +113,13 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` file by name, or of an ``.npy`` file as ``trajectories``; every
     header is checked (:func:`teachable._config.array_header`) before an array is read."""
     try:
-        if zipfile.is_zipfile(path):
+        zipped = zipfile.is_zipfile(path)
+        if not zipped:
+            with path.open("rb") as handle:
+                if handle.read(2) == b"PK":     # how a zip archive's records start
+                    raise ValueError("it starts like an .npz (zip) archive but is not a "
+                                     "complete one: the file is damaged or truncated")
+        if zipped:
             with zipfile.ZipFile(path) as archive:
                 npz_headers(archive, str(path))
         else:
