@@ -171,6 +171,18 @@ def test_raw_demonstration_copies_inputs(rng):
         RawDemonstration(np.zeros((5, 2)), dim_names=("a", "b", "c"))
 
 
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(dim_names="ab"), "Expected dim_names as a sequence of non-empty strings, got 'ab'"),
+    (dict(dim_names=[1, 2]), r"Expected dim_names as a sequence of non-empty strings, got \[1"),
+    (dict(dim_names=("a", "a")), r"Expected n_dims distinct dim_names, got \['a', 'a'\]"),
+    (dict(label=5), "Expected label to be a str, got 5 of type int"),
+], ids=["string", "ints", "repeated", "label"])
+def test_raw_demonstration_checks_names_and_label(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RawDemonstration(np.zeros((5, 2)), **kwargs)
+    assert RawDemonstration(np.zeros((5, 2)), dim_names=["a", "b"]).dim_names == ("a", "b")
+
+
 # ---------------------------------------------------------------------------- NPZ
 @pytest.mark.parametrize("with_times, with_context", [(True, True), (False, False)])
 def test_npz_round_trip(tmp_path, rng, with_times, with_context):

@@ -51,7 +51,6 @@ Predictions, JSON
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 from .demonstration_csv import load_demonstrations_csv, save_demonstrations_csv
 from .demonstration_npz import load_demonstrations_npz, save_demonstrations_npz
@@ -61,7 +60,7 @@ from .prediction_export import (
     export_prediction_json,
     prediction_to_dict,
 )
-from .raw_demonstration import RawDemonstration
+from .raw_demonstration import RawDemonstration, readable_file
 from .real_data import load_real_task, real_tasks
 
 __all__ = [
@@ -92,7 +91,7 @@ def __getattr__(name: str):
 
 def load_demonstrations(path: str | os.PathLike) -> list[RawDemonstration]:
     """Read demonstrations from ``.csv``, ``.npz`` or ``.npy`` (chosen by the suffix)."""
-    path = Path(path)
+    path = readable_file(path)
     suffix = path.suffix.lower()
     if suffix == ".csv":
         return load_demonstrations_csv(path)

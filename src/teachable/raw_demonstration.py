@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import check_context, check_times, check_trajectory
+from ._validation import check_context, check_dim_names, check_times, check_trajectory
 
 __all__ = ["RawDemonstration", "check_collection", "readable_file"]
 
@@ -41,9 +41,15 @@ class RawDemonstration:
             object.__setattr__(self, "context", check_context(self.context))
         if self.times is not None:
             object.__setattr__(self, "times", check_times(self.times, trajectory.shape[0]))
-        if self.dim_names is not None and len(self.dim_names) != trajectory.shape[1]:
-            raise ValueError(f"Expected {trajectory.shape[1]} dim_names, got "
-                             f"{len(self.dim_names)}")
+        if not isinstance(self.label, str):
+            raise ValueError(f"Expected label to be a str, got {self.label!r} of type "
+                             f"{type(self.label).__name__}")
+        if self.dim_names is not None:
+            names = check_dim_names(self.dim_names, None)
+            if len(names) != trajectory.shape[1]:
+                raise ValueError(f"Expected {trajectory.shape[1]} dim_names, got "
+                                 f"{len(names)}")
+            object.__setattr__(self, "dim_names", names)
 
     @property
     def n_samples(self) -> int:
@@ -84,7 +90,10 @@ def check_collection(demonstrations) -> list[RawDemonstration]:
 
 def readable_file(path: str | os.PathLike) -> Path:
     """``path`` as a Path, or a ValueError if it is a folder (a missing file is the open's
-    FileNotFoundError)."""
+    FileNotFoundError; a ``path`` that is not a str or an os.PathLike is a TypeError)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"Expected path to be a str or an os.PathLike (a file of "
+                        f"demonstrations), got {path!r}")
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"Expected a file of demonstrations, got {path}, which is a folder")
