@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 from conftest import smooth_trajectory
@@ -107,6 +109,28 @@ def test_save_load_round_trip(tmp_path, rng):
     (tmp_path / "junk.npz").write_bytes(b"not a skill")
     with pytest.raises(ValueError, match="Expected a skill file"):
         Skill.load(tmp_path / "junk.npz")
+
+
+def test_load_says_what_is_wrong_with_the_path_and_names_it(tmp_path, rng):
+    with pytest.raises(FileNotFoundError, match="no file exists.*missing.npz"):
+        Skill.load(tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="got .* which is a folder"):
+        Skill.load(tmp_path)
+    with pytest.raises(TypeError, match="Expected path to be a str or an os.PathLike"):
+        Skill.load(None)
+    skill, _ = taught_skill(rng)
+    skill.save(tmp_path / "good.npz")
+    with np.load(tmp_path / "good.npz") as data:
+        arrays = {key: data[key] for key in data.files}
+    config = json.loads(str(arrays["config"]))
+    for name, change, message in (
+            ("bad.npz", {"context_phase": "abc"}, "settings the skill refuses: .*context_phase"),
+            ("old.npz", {"format_version": None}, "format version 1 in .*old.npz, got none")):
+        edited = {key: value for key, value in {**config, **change}.items() if value is not None}
+        np.savez(tmp_path / name, **{**arrays, "config": np.array(json.dumps(edited))})
+        with pytest.raises(ValueError, match=message) as caught:
+            Skill.load(tmp_path / name)
+        assert str(tmp_path / name) in str(caught.value)
 
 
 def test_never_writes_into_caller_arrays(rng):

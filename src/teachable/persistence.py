@@ -8,7 +8,9 @@ new key has the old behaviour as its default).
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import zipfile
 from pathlib import Path
 
@@ -122,7 +124,27 @@ def save_skill(skill, path: str | Path) -> None:
 
 def load_skill(cls, path: str | Path):
     """Read a skill written by :func:`save_skill`; the arrays' sizes are checked from their
-    headers before anything is read."""
+    headers before anything is read.
+
+    Raises
+    ------
+    TypeError
+        If ``path`` is not a str or an os.PathLike.
+    FileNotFoundError
+        If there is no file at ``path``.
+    ValueError
+        Naming ``path``: it is a folder, not a skill file, or one whose settings or
+        demonstrations the skill refuses.
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"Expected path to be a str or an os.PathLike (a skill file written by "
+                        f"Skill.save), got {path!r}")
+    if Path(path).is_dir():
+        raise ValueError(f"Expected a skill file written by Skill.save, got {path}, which is "
+                         f"a folder")
+    if not Path(path).exists():
+        raise FileNotFoundError(errno.ENOENT, "Expected a skill file written by Skill.save, "
+                                "got a path where no file exists", str(path))
     try:
         if not zipfile.is_zipfile(path):
             raise ValueError("it is not an .npz archive (a zip file)")
@@ -139,8 +161,14 @@ def load_skill(cls, path: str | Path):
                          f"{path}: {error}") from None
     version = config.pop("format_version", None)
     if version != FORMAT_VERSION:
-        raise ValueError(f"Expected skill format version {FORMAT_VERSION}, got {version}")
-    skill = skill_from_config(cls, config)
+        raise ValueError(f"Expected skill format version {FORMAT_VERSION} in {path}, got "
+                         + ("none (the file's config has no 'format_version')" if version is None
+                            else repr(version)))
+    try:
+        skill = skill_from_config(cls, config)
+    except ValueError as error:
+        raise ValueError(f"Expected a skill file written by Skill.save, got {path} whose "
+                         f"settings the skill refuses: {error}") from None
     for index, (context, trajectory, scale) in enumerate(
             zip(contexts, trajectories, scales, strict=True)):
         try:
