@@ -72,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ImportError, OSError) as error:   # OSError: e.g. permission denied
         print(f"teachable {args.command}: error: {error}", file=sys.stderr)
         return 1
+    except MemoryError as error:    # e.g. settings far too large for this machine
+        print(f"teachable {args.command}: error: out of memory"
+              + (f": {error}" if str(error) else ""), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

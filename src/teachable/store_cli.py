@@ -111,6 +111,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                              f"(they are fixed when a store is created), got "
                              f"{sorted(given)}")
         return None
+    _check_sizes(given, args.model)
     signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
     names = {demo.dim_names for _, demo, _ in items}
     dim_names = names.pop() if len(names) == 1 else None
@@ -125,6 +126,23 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                 "prior_correlation": GOAL_PRIOR_CORRELATION if phase == 1.0 else 0.0, **given}
     return Skill(kernel=ConstantKernel(signal) * RBF(np.full(n_context, length)),
                  dim_names=dim_names, **settings).get_config()
+
+
+def _check_sizes(given: dict, model: str) -> None:
+    """Refuse an ``--n-basis`` or ``--n-steps`` outside the bounds a skill file may hold
+    (:data:`~teachable._config.MAX_N_BASIS`, :data:`~teachable._config.MAX_N_STEPS`), before
+    a skill of that size is built."""
+    from ._config import _MAX_BASIS_ELEMENTS, MAX_N_BASIS, MAX_N_STEPS
+
+    defaults = (5, 50) if model == "thesis" else (15, 100)
+    n_basis, n_steps = given.get("n_basis", defaults[0]), given.get("n_steps", defaults[1])
+    for option, value, low, high in (("--n-basis", n_basis, 1, MAX_N_BASIS),
+                                     ("--n-steps", n_steps, 2, MAX_N_STEPS)):
+        if not low <= value <= high:
+            raise ValueError(f"Expected {option} in [{low}, {high}], got {value}")
+    if n_basis * n_steps > _MAX_BASIS_ELEMENTS:
+        raise ValueError(f"Expected --n-basis * --n-steps <= {_MAX_BASIS_ELEMENTS}, got "
+                         f"{n_basis} * {n_steps}")
 
 
 def _context_phase(items: list) -> float | None:
@@ -231,7 +249,11 @@ def _read_items(args) -> list:
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
         demonstrations += [(source, demo) for demo in _load(source, args)]
+    if not demonstrations:
+        raise ValueError(f"Expected at least one demonstration in {', '.join(args.files)}, "
+                         f"got none")
     demonstrations = robot_cli.with_context_values(demonstrations, args)
+    _check_context_dims(args.context_dims, demonstrations)
     items = [(source, demo, _context_of(demo, args.context, args.context_dims))
              for source, demo in demonstrations]
     first_source, first, first_context = items[0]
@@ -242,6 +264,17 @@ def _read_items(args) -> list:
                              f"{first_source}), got {demo.n_dims} and {context.size} for "
                              f"{demo.label!r} of {source}")
     return items
+
+
+def _check_context_dims(context_dims: int | None, demonstrations: list) -> None:
+    """Refuse a ``--context-dims`` K outside 1 .. D, D the fewest dimensions of the
+    demonstrations' trajectories."""
+    if context_dims is None:
+        return
+    n_dims = min(demo.n_dims for _, demo in demonstrations)
+    if not 1 <= context_dims <= n_dims:
+        raise ValueError(f"Expected --context-dims in [1, {n_dims}] (the first K of the "
+                         f"trajectories' {n_dims} dimensions), got {context_dims}")
 
 
 def _check_fits_store(store: SkillStore, items: list, args) -> None:
@@ -285,7 +318,7 @@ def run_export(args) -> int:
         if len(store) and "fitted" not in store.config:
             print(f"teachable export: warning: {args.store}'s hyperparameters were never fitted "
                   f"to its items (teachable store-fit writes a fitted copy)", file=sys.stderr)
-    dims = skill.dim_names if args.dims is None else args.dims.split(",")
+    dims = skill.dim_names if args.dims is None else _dims_option(args.dims, skill.n_dims)
     try:
         writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
     except OSError as error:
@@ -293,6 +326,19 @@ def run_export(args) -> int:
     print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
           f"{prediction.context.tolist()})")
     return 0
+
+
+def _dims_option(text: str, n_dims: int | None) -> list[str]:
+    """``--dims``: ``n_dims`` distinct non-empty comma-separated names (any number while the
+    store holds no demonstration, whose dimensions are not known yet)."""
+    names = [name.strip() for name in text.split(",")]
+    if (not all(names) or len(set(names)) != len(names)
+            or (n_dims is not None and len(names) != n_dims)):
+        count = "" if n_dims is None else f"{n_dims} "
+        raise ValueError(f"Expected --dims with {count}distinct non-empty comma-separated "
+                         f"names (one per dimension of the store's trajectories), got "
+                         f"{text!r}")
+    return names
 
 
 @store_errors

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -210,3 +211,59 @@ def test_store_info_says_whether_the_gate_trusts_the_fit_and_why_not(tmp_path, r
     capsys.readouterr()
     assert main(["store-info", "--store", str(tmp_path / "n.db")]) == 0
     assert "trust  " not in capsys.readouterr().out       # never fitted: nothing to judge
+
+
+@pytest.mark.parametrize("arrays, message", [
+    (dict(trajectories=np.ones((3, 10, 2)), contexts=np.array(1.0)),
+     r"Expected contexts with shape \(n_demos, n_context_dims\)"),
+    (dict(trajectories=np.zeros((0, 10, 2))), "Expected at least one demonstration in"),
+], ids=["scalar-contexts", "no-demonstrations"])
+def test_import_of_a_bad_npz_is_one_error_line(tmp_path, capsys, arrays, message):
+    source = tmp_path / "bad.npz"
+    np.savez(source, **arrays)
+    assert main(["import", str(source), "--store", str(tmp_path / "s.db")]) == 1
+    error = capsys.readouterr().err
+    assert error.startswith("teachable import: error: ") and error.count("\n") == 1
+    assert re.search(message, error) and not (tmp_path / "s.db").exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--n-basis", "100000"], r"Expected --n-basis in \[1, 1000\], got 100000"),
+    (["--n-steps", "1000000"], r"Expected --n-steps in \[2, 100000\], got 1000000"),
+    (["--n-basis", "1000", "--n-steps", "100000"], r"Expected --n-basis \* --n-steps <="),
+    (["--context", "start", "--context-dims", "-1"],
+     r"Expected --context-dims in \[1, 2\] .*, got -1"),
+    (["--context", "start", "--context-dims", "0"], r"Expected --context-dims in \[1, 2\]"),
+    (["--context", "end", "--context-dims", "5"], r"Expected --context-dims in \[1, 2\]"),
+], ids=["n-basis", "n-steps", "product", "context-dims-negative", "context-dims-zero",
+        "context-dims-too-many"])
+def test_import_options_out_of_range_are_refused_by_name(tmp_path, files, capsys, extra,
+                                                         message):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit", *extra]) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and re.search(message, error), error
+    assert not store_path.exists()
+
+
+def test_import_context_dims_in_range_is_used(tmp_path, files, capsys):
+    _, first, _ = files
+    assert main(["import", str(first), "--store", str(tmp_path / "s.db"), "--model", "thesis",
+                 "--no-fit", "--context", "start", "--context-dims", "1"]) == 0
+    with SkillStore.open(tmp_path / "s.db") as store:
+        assert store.n_context_dims == 1
+
+
+def test_export_dims_of_the_wrong_count_are_refused_by_name(tmp_path, files, capsys):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit"]) == 0
+    for dims in ("a,b,c", "a,a", "a,"):
+        assert main(["export", "--store", str(store_path), "--context", "0.4", "0.6",
+                     "--out", str(tmp_path / "p.csv"), "--dims", dims]) == 1
+        error = capsys.readouterr().err
+        assert "Expected --dims with 2 distinct non-empty comma-separated names" in error
+        assert f"got {dims!r}" in error and not (tmp_path / "p.csv").exists()
