@@ -194,9 +194,10 @@ def _checked_skill(skill: Skill, items: list) -> Skill:
     return skill
 
 
-def _fit_new_store(skill: Skill, args) -> dict:
-    """The new store's settings with hyperparameters fitted to the imported items (held by
-    ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
+def _fit(skill: Skill, args) -> Skill:
+    """``skill`` with its hyperparameters fitted to the demonstrations it holds (``--restarts``,
+    ``--seed``); each hyperparameter that ends at a bound is printed as a warning, and so is a
+    fit the safety gate does not trust."""
     from .hyperparameters import HyperparameterBoundWarning
 
     with warnings.catch_warnings(record=True) as caught:
@@ -205,14 +206,53 @@ def _fit_new_store(skill: Skill, args) -> dict:
     print_warnings(caught, args.command, skill)
     print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
           f"{skill.noise_:.3g}")
-    return skill.get_config()
+    return skill
+
+
+def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], int | None]:
+    """Record the items into an existing store and refit its skill to all its active items
+    (these included), as the import that created a store fits it: when the store's skill
+    holds a fit (from an import or ``teachable store-fit``) or held fewer than 2 items, so
+    that none could be fitted, and ``--no-fit`` is not given. A store of 2 or more items that
+    was never fitted keeps its hyperparameters as given, and a stale fit kept with
+    ``--no-fit`` is warned about, each with the command that fits it.
+
+    The fit is computed before anything is written, so a refused item or a failed fit
+    records nothing; the items and the fit event are then two transactions. Returns the
+    items' ids and the fit event's id (None: no fit).
+    """
+    skill = _checked_skill(store.build_skill(), items)
+    n_before, was_fitted = len(skill) - len(items), skill.fitted_
+    refit = len(skill) >= 2 and not args.no_fit and (was_fitted or n_before < 2)
+    fitted = _fit(skill, args) if refit else None
+    ids = _record(store, items, args)
+    if fitted is None:
+        if len(skill) >= 2 and (was_fitted or not args.no_fit):
+            held = ("its fit is from before these items (--no-fit)" if was_fitted else
+                    f"its hyperparameters were never fitted to its {n_before} items (it was "
+                    f"created without a fit), so they are kept as given")
+            print(f"teachable import: warning: {store.path.name}: {held}; fit them to all "
+                  f"{len(skill)} with teachable store-fit --store {store.path} --in-place",
+                  file=sys.stderr)
+        return ids, None
+    try:
+        return ids, store.record_fit(fitted)
+    except ValueError as error:
+        raise ValueError(f"recorded items {ids[0]}..{ids[-1]} in {store.path}, but the store "
+                         f"refuses their fit ({error}): fit it with teachable store-fit "
+                         f"--store {store.path} --in-place") from None
 
 
 @store_errors
 def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
-    store: one that appears only once they are all in)."""
+    store: one that appears only once they are all in).
+
+    Unless ``--no-fit``, the hyperparameters are fitted to the store's active items once at
+    least 2 are in: those of a new store are its settings; an existing store's fitted skill
+    is refitted to all its active items and the fit recorded as a fit event after the items
+    (:func:`_record_with_fit`), so its fit and the gate's trust in it follow what it holds."""
     from .skill import Skill
     from .store import SkillStore, StoreError
     from .store._database import unreachable
@@ -230,17 +270,19 @@ def run_import(args) -> int:
             _check_duplicates(None, items)
         skill = _checked_skill(Skill.from_config(config), items)
         if len(items) >= 2 and not args.no_fit:
-            config = _fit_new_store(skill, args)
+            config = _fit(skill, args).get_config()
         with SkillStore.create(store_path, config,
                                fill=lambda store: _record(store, items, args)) as store:
             ids, n_active = [item.id for item in store.items(active_only=False)], len(store)
+        fit_event = None
     else:
         with SkillStore.open(store_path) as store:
             _check_fits_store(store, items, args)
-            _checked_skill(store.build_skill(), items)
-            ids, n_active = _record(store, items, args), len(store)
+            ids, fit_event = _record_with_fit(store, items, args)
+            n_active = len(store)
     print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
-          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations")
+          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations"
+          + ("" if fit_event is None else f"; the fit to them is event {fit_event}"))
     return 0
 
 
@@ -452,17 +494,25 @@ def _register_import(subparsers) -> None:
     parser.add_argument("--source", choices=("human", "exploration"), default="human")
     parser.add_argument("--allow-duplicates", action="store_true",
                         help="record a demonstration even if the store already holds it")
+    fit = parser.add_argument_group(
+        "the fit", "An import fits the hyperparameters to the store's active items once it "
+                   "holds at least 2: a new store's settings; an existing store's fit, "
+                   "recorded as a fit event after the items (as teachable store-fit "
+                   "--in-place records one), unless the store holds 2 or more items and was "
+                   "never fitted (created with --no-fit), whose hyperparameters stay as "
+                   "given.")
+    fit.add_argument("--no-fit", action="store_true",
+                     help="keep the hyperparameters (a new store's as given, an existing "
+                          "store's as they are) instead of fitting them")
+    fit.add_argument("--restarts", type=int, default=2,
+                     help="extra optimiser starts of the fit (default 2)")
+    fit.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
     group = parser.add_argument_group("skill settings (only when the store is created)")
     group.add_argument("--model", choices=MODELS, default="calibrated",
                        help="calibrated (default): learned weight covariance, standardized "
                             "units, an ARD kernel, predictions through the context when it is "
                             "the start or end position, hyperparameters fitted to the imported "
                             "items; thesis: the thesis' isotropic model in data units")
-    group.add_argument("--no-fit", action="store_true",
-                       help="keep the given hyperparameters (do not fit them to the items)")
-    group.add_argument("--restarts", type=int, default=2,
-                       help="extra optimiser starts of the fit (default 2)")
-    group.add_argument("--seed", type=int, default=0, help="seed of those starts (default 0)")
     for name, (kind, text) in _SETTINGS.items():
         group.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None, help=text)
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,

@@ -267,3 +267,52 @@ def test_export_dims_of_the_wrong_count_are_refused_by_name(tmp_path, files, cap
         error = capsys.readouterr().err
         assert "Expected --dims with 2 distinct non-empty comma-separated names" in error
         assert f"got {dims!r}" in error and not (tmp_path / "p.csv").exists()
+
+
+@pytest.mark.slow
+def test_import_into_an_existing_store_refits_it_to_all_its_items(tmp_path, rng, capsys):
+    demos = [RawDemonstration(smooth_trajectory(g, 40), context=g, label=f"v{i}")
+             for i, g in enumerate(rng.uniform(0, 1, (9, 2)))]
+    first = save_demonstrations_csv(demos[:3], tmp_path / "first.csv")
+    more = save_demonstrations_csv(demos[3:], tmp_path / "more.csv")
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path)]) == 0
+    capsys.readouterr()
+    assert main(["store-info", "--store", str(store_path)]) == 0
+    assert "3 demonstrations: fewer than 6" in capsys.readouterr().out
+    assert main(["import", str(more), "--store", str(store_path)]) == 0
+    out = capsys.readouterr().out
+    assert "fitted to 9 demonstrations" in out and "the fit to them is event 10" in out
+    with SkillStore.open(store_path) as store:
+        assert [event.kind for event in store.history()][-1] == "fit"
+        refitted = store.build_skill()
+        refitted.fit_hyperparameters(n_restarts=2, random_state=0)
+        np.testing.assert_allclose(store.skill.uncertainty(demos[0].context[None]),
+                                   refitted.uncertainty(demos[0].context[None]), rtol=1e-6)
+    assert main(["store-info", "--store", str(store_path)]) == 0
+    assert "fewer than 6" not in capsys.readouterr().out
+    # --no-fit keeps the store's fit: no fit event.
+    extra = save_demonstrations_csv([RawDemonstration(smooth_trajectory([0.3, 0.7], 40),
+                                                      context=[0.3, 0.7])], tmp_path / "x.csv")
+    assert main(["import", str(extra), "--store", str(store_path), "--no-fit"]) == 0
+    out, err = capsys.readouterr()
+    assert "fitted" not in out
+    assert (f"warning: s.db: its fit is from before these items (--no-fit); fit them to all "
+            f"10 with teachable store-fit --store {store_path} --in-place") in err
+    with SkillStore.open(store_path) as store:
+        assert [event.kind for event in store.history()].count("fit") == 1
+
+
+def test_import_into_a_store_never_fitted_keeps_its_hyperparameters(tmp_path, files, capsys):
+    _, first, second = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit"]) == 0
+    capsys.readouterr()
+    assert main(["import", str(second), "--store", str(store_path)]) == 0
+    out, err = capsys.readouterr()
+    assert "fitted" not in out and "never fitted to its 2 items" in err
+    assert f"teachable store-fit --store {store_path} --in-place" in err
+    with SkillStore.open(store_path) as store:
+        assert "fit" not in [event.kind for event in store.history()]
+        assert not store.skill.fitted_
