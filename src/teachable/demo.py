@@ -68,8 +68,11 @@ def run_demo(out: Path) -> list[Path]:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("demo", help="teach a 2-D skill from 3 demonstrations and "
-                                                "write figures")
+    parser = subparsers.add_parser(
+        "demo", help="teach a 2-D skill from 3 demonstrations and write figures",
+        description="Teach a 2-D reaching skill from 3 synthetic demonstrations and write two "
+                    "figures to --out: the basis functions (basis.png) and the predicted paths "
+                    "with their 2-sigma bands for new goals (prediction.png).")
     parser.add_argument("--out", type=Path, default=Path("results/demo"),
                         help="output folder (default: results/demo)")
     parser.set_defaults(func=lambda args: [print(f"wrote {p}") for p in run_demo(args.out)]

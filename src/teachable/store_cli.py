@@ -491,7 +491,9 @@ def _register_import(subparsers) -> None:
     parser.add_argument("--context-dims", type=int, default=None,
                         help="with start/end: use the first K dimensions (default all; "
                              "of a pose the position px, py, pz)")
-    parser.add_argument("--source", choices=("human", "exploration"), default="human")
+    parser.add_argument("--source", choices=("human", "exploration"), default="human",
+                        help="who produced the demonstrations: a person (human, default) or "
+                             "the robot exploring on its own (exploration)")
     parser.add_argument("--allow-duplicates", action="store_true",
                         help="record a demonstration even if the store already holds it")
     fit = parser.add_argument_group(
@@ -524,12 +526,22 @@ def _register_import(subparsers) -> None:
 
 def _register_export(subparsers) -> None:
     parser = subparsers.add_parser(
-        "export", help="write the predicted trajectory for a context as CSV or JSON",
+        "export", help="write the predicted trajectory for a context as CSV, JSON, a ROS 2 "
+                       "bag or a FollowJointTrajectory goal",
         description="Predict the trajectory for a context from a skill store and write it for "
-                    "a robot controller (columns and keys: docs/store.md).")
-    parser.add_argument("--store", required=True)
-    parser.add_argument("--context", type=float, nargs="+", required=True)
-    parser.add_argument("--out", required=True, help="FILE.csv or FILE.json")
+                    "a robot controller: as CSV or JSON (columns and keys: docs/store.md), or, "
+                    "timed within joint limits, as a ROS 2 bag (--format ros2-bag) or a "
+                    "FollowJointTrajectory goal (--format ros2-goal; docs/robots.md).")
+    parser.add_argument("--store", required=True, help="the skill store to predict from (an "
+                                                       "SQLite file, e.g. one teachable import "
+                                                       "wrote)")
+    parser.add_argument("--context", type=float, nargs="+", required=True, metavar="C",
+                        help="the context to predict for: one number per context dimension "
+                             "of the store")
+    parser.add_argument("--out", required=True,
+                        help="the file to write: .csv or .json (overwritten if it exists); "
+                             "a .mcap file or a bag folder for ros2-bag (never overwritten); "
+                             "a .yaml file for ros2-goal")
     parser.add_argument("--duration", type=float, default=None,
                         help="seconds the movement takes (adds a time column)")
     parser.add_argument("--dims", default=None,

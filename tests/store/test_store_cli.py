@@ -316,3 +316,17 @@ def test_import_into_a_store_never_fitted_keeps_its_hyperparameters(tmp_path, fi
     with SkillStore.open(store_path) as store:
         assert "fit" not in [event.kind for event in store.history()]
         assert not store.skill.fitted_
+
+
+def test_help_texts_name_the_export_formats_and_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["export", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "a ROS 2 bag (--format ros2-bag)" in text and ".mcap file or a bag folder" in text
+    assert "the skill store to predict from" in text and "one number per context" in text
+    with pytest.raises(SystemExit):
+        main(["import", "--help"])
+    assert "who produced the demonstrations" in " ".join(capsys.readouterr().out.split())
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    assert "basis.png" in capsys.readouterr().out

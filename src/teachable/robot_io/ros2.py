@@ -140,7 +140,9 @@ def _write_bag(path: Path, plan: ExecutionPlan, topic: str, msgtype: str, typest
     decision in its ``custom_data``."""
     rosbag2 = require("rosbags.rosbag2")
     if path.exists():
-        raise ValueError(f"Expected a new file for the bag, got {path}, which exists")
+        raise ValueError(f"Expected a new file for the bag, got {path}, which exists: a bag "
+                         f"is never overwritten (it may be a recording); remove it or choose "
+                         f"another name")
     single = path.suffix.lower() == ".mcap"
     with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
         folder = Path(scratch) / (path.stem if single else path.name)
