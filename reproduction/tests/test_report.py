@@ -100,3 +100,11 @@ def test_figures_name_at_most_six_strategies():
     assert named[:3] == ["self-exploration", "active-request",
                          "self-exploration, through-goal"]
     assert labelled_strategies(names[:4]) == names[:4]   # few strategies: all named
+
+
+@pytest.mark.parametrize("seeds, said", [([3], "1 seed in 1.5 s"), ([0, 1], "2 seeds in 1.5 s")])
+def test_experiment_says_seed_or_seeds(tmp_path, monkeypatch, capsys, seeds, said):
+    monkeypatch.setattr(experiments_cli, "run_experiment",
+                        lambda *args, **kwargs: {"summary": {"seeds": seeds}, "seconds": 1.5})
+    assert main(["experiment", "sine", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert capsys.readouterr().out.startswith(f"sine: {said}; report ")

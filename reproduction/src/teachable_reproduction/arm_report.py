@@ -26,7 +26,7 @@ def _at(curve: dict, i: int, scale: float = 1.0, digits: int = 3,
 
 def seeds_text(summary: dict, config: dict) -> str:
     seeds = summary["seeds"]
-    return (f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]})"
+    return (f"{len(seeds)} seed{'' if len(seeds) == 1 else 's'} ({seeds[0]}-{seeds[-1]})"
             + (" — quick form" if config.get("quick") else ""))
 
 

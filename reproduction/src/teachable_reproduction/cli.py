@@ -80,8 +80,9 @@ def _run_one(args) -> int:
     with scheduler_backend(args.scheduler):
         result = run_experiment(args.name, seeds=args.seeds, out=args.out, quick=args.quick,
                                 jobs=args.jobs, progress=not args.no_progress)
-    print(f"{args.name}: {len(result['summary']['seeds'])} seeds in {result['seconds']:.1f} s; "
-          f"report {args.out / args.name / 'report.md'}")
+    n_seeds = len(result['summary']['seeds'])
+    print(f"{args.name}: {n_seeds} seed{'' if n_seeds == 1 else 's'} in "
+          f"{result['seconds']:.1f} s; report {args.out / args.name / 'report.md'}")
     return 0
 
 
@@ -98,7 +99,8 @@ def _reproduce(args) -> int:
             summaries[name] = result["summary"]
             sections.append(result["report"])
             timings.append((name, len(result["summary"]["seeds"]), result["seconds"]))
-            print(f"{name}: {timings[-1][1]} seeds in {timings[-1][2]:.1f} s")
+            print(f"{name}: {timings[-1][1]} seed{'' if timings[-1][1] == 1 else 's'} in "
+                  f"{timings[-1][2]:.1f} s")
     where = (f" on the Dask cluster at {args.scheduler}" if args.scheduler
              else f" on {os.cpu_count()} cores" if os.cpu_count() else "")
     lines = ["# teachable: reproduction of the thesis' experiments", ""]
@@ -121,12 +123,18 @@ def _reproduce(args) -> int:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("experiment", help="run one of the thesis' experiments")
+    parser = subparsers.add_parser(
+        "experiment", help="run one of the thesis' experiments",
+        description="Run one experiment of the thesis' reproduction (docs/experiments.md) and "
+                    "write its results, figures and report.md under --out/NAME.")
     parser.add_argument("name", choices=experiment_names(), metavar="NAME",
                         help="one of: " + ", ".join(experiment_names()))
     _common_arguments(parser)
     parser.set_defaults(func=_run_one)
-    parser = subparsers.add_parser("reproduce", help="run every experiment and write "
-                                                     "results/REPORT.md")
+    parser = subparsers.add_parser(
+        "reproduce", help="run every experiment and write results/REPORT.md",
+        description="Run every experiment of the thesis' reproduction (docs/experiments.md), "
+                    "each as teachable experiment runs it, and write REPORT.md, which joins "
+                    "their reports, under --out.")
     _common_arguments(parser)
     parser.set_defaults(func=_reproduce)
