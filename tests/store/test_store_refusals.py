@@ -82,7 +82,7 @@ def test_an_import_the_skill_refuses_in_part_records_nothing(tmp_path, capsys):
     assert _contents(store) == before       # demo a is not in the store
     fixed = _csv(tmp_path / "ab.csv", {"a": _ramp(0.3), "b": _ramp(0.6)})
     assert _import(capsys, fixed, "--store", store)[0] == 0
-    assert _contents(store)[0] == before[0] + 2
+    assert _contents(store)[0] == before[0] + 3     # the two items, then the fit to all three
 
 
 def test_an_import_of_one_context_twice_without_noise_records_nothing(tmp_path, capsys):
