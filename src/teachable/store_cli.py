@@ -194,19 +194,21 @@ def _checked_skill(skill: Skill, items: list) -> Skill:
     return skill
 
 
-def _fit(skill: Skill, args) -> Skill:
-    """``skill`` with its hyperparameters fitted to the demonstrations it holds (``--restarts``,
-    ``--seed``); each hyperparameter that ends at a bound is printed as a warning, and so is a
-    fit the safety gate does not trust."""
+def _fit(skill: Skill, args):
+    """Fit ``skill``'s hyperparameters to the demonstrations it holds (``--restarts``,
+    ``--seed``); returns the function that reports the fit: each hyperparameter that ends at
+    a bound as a warning, a fit the safety gate does not trust, and the fit itself."""
     from .hyperparameters import HyperparameterBoundWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
-    print_warnings(caught, args.command, skill)
-    print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
-          f"{skill.noise_:.3g}")
-    return skill
+
+    def report() -> None:
+        print_warnings(caught, args.command, skill)
+        print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
+              f"{skill.noise_:.3g}")
+    return report
 
 
 def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], int | None]:
@@ -218,15 +220,15 @@ def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], i
     ``--no-fit`` is warned about, each with the command that fits it.
 
     The fit is computed before anything is written, so a refused item or a failed fit
-    records nothing; the items and the fit event are then two transactions. Returns the
-    items' ids and the fit event's id (None: no fit).
+    records nothing; the items and the fit event are then two transactions, and the fit is
+    reported once both are in. Returns the items' ids and the fit event's id (None: no fit).
     """
     skill = _checked_skill(store.build_skill(), items)
     n_before, was_fitted = len(skill) - len(items), skill.fitted_
     refit = len(skill) >= 2 and not args.no_fit and (was_fitted or n_before < 2)
-    fitted = _fit(skill, args) if refit else None
+    report = _fit(skill, args) if refit else None
     ids = _record(store, items, args)
-    if fitted is None:
+    if report is None:
         if len(skill) >= 2 and (was_fitted or not args.no_fit):
             held = ("its fit is from before these items (--no-fit)" if was_fitted else
                     f"its hyperparameters were never fitted to its {n_before} items (it was "
@@ -236,11 +238,13 @@ def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], i
                   file=sys.stderr)
         return ids, None
     try:
-        return ids, store.record_fit(fitted)
+        event = store.record_fit(skill)
     except ValueError as error:
         raise ValueError(f"recorded items {ids[0]}..{ids[-1]} in {store.path}, but the store "
                          f"refuses their fit ({error}): fit it with teachable store-fit "
                          f"--store {store.path} --in-place") from None
+    report()
+    return ids, event
 
 
 @store_errors
@@ -270,7 +274,8 @@ def run_import(args) -> int:
             _check_duplicates(None, items)
         skill = _checked_skill(Skill.from_config(config), items)
         if len(items) >= 2 and not args.no_fit:
-            config = _fit(skill, args).get_config()
+            _fit(skill, args)()
+            config = skill.get_config()
         with SkillStore.create(store_path, config,
                                fill=lambda store: _record(store, items, args)) as store:
             ids, n_active = [item.id for item in store.items(active_only=False)], len(store)
