@@ -216,7 +216,7 @@ def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], i
     (these included), as the import that created a store fits it: when the store's skill
     holds a fit (from an import or ``teachable store-fit``) or held fewer than 2 items, so
     that none could be fitted, and ``--no-fit`` is not given. A store of 2 or more items that
-    was never fitted keeps its hyperparameters as given, and a stale fit kept with
+    never fitted keeps its hyperparameters as given, and a stale fit kept with
     ``--no-fit`` is warned about, each with the command that fits it.
 
     The fit is computed before anything is written, so a refused item or a failed fit
@@ -231,8 +231,8 @@ def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], i
     if report is None:
         if len(skill) >= 2 and (was_fitted or not args.no_fit):
             held = ("its fit is from before these items (--no-fit)" if was_fitted else
-                    f"its hyperparameters were never fitted to its {n_before} items (it was "
-                    f"created without a fit), so they are kept as given")
+                    f"its hyperparameters are as given, never fitted to its {n_before} "
+                    f"items (a store created without a fit), and stay so")
             print(f"teachable import: warning: {store.path.name}: {held}; fit them to all "
                   f"{len(skill)} with teachable store-fit --store {store.path} --in-place",
                   file=sys.stderr)
@@ -505,8 +505,8 @@ def _register_import(subparsers) -> None:
         "the fit", "An import fits the hyperparameters to the store's active items once it "
                    "holds at least 2: a new store's settings; an existing store's fit, "
                    "recorded as a fit event after the items (as teachable store-fit "
-                   "--in-place records one), unless the store holds 2 or more items and was "
-                   "never fitted (created with --no-fit), whose hyperparameters stay as "
+                   "--in-place records one), unless the store holds 2 or more items, never "
+                   "fitted (created with --no-fit), whose hyperparameters stay as "
                    "given.")
     fit.add_argument("--no-fit", action="store_true",
                      help="keep the hyperparameters (a new store's as given, an existing "

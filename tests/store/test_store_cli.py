@@ -311,7 +311,7 @@ def test_import_into_a_store_never_fitted_keeps_its_hyperparameters(tmp_path, fi
     capsys.readouterr()
     assert main(["import", str(second), "--store", str(store_path)]) == 0
     out, err = capsys.readouterr()
-    assert "fitted" not in out and "never fitted to its 2 items" in err
+    assert "fitted" not in out and "are as given, never fitted to its 2 items" in err
     assert f"teachable store-fit --store {store_path} --in-place" in err
     with SkillStore.open(store_path) as store:
         assert "fit" not in [event.kind for event in store.history()]
