@@ -106,6 +106,58 @@ def test_csv_errors(tmp_path, text, message):
         load_demonstrations_csv(path)
 
 
+@pytest.mark.parametrize("text", ["px,py,,pz\n1,2,99,3\n2,3,99,4\n",
+                                  "demo,px,py,\na,1,2,3\na,2,3,4\n",
+                                  "demo,x0,,x1\na,1,5,2\na,2,,3\n"],
+                         ids=["named", "trailing", "numbered"])
+def test_csv_column_without_a_name_but_with_values_is_refused(tmp_path, text):
+    path = tmp_path / "unnamed.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=r"Expected a name in the header row for column \d+ "
+                                         r"of .*unnamed\.csv.*got an empty name"):
+        load_demonstrations_csv(path)
+
+
+def test_csv_empty_column_without_a_name_is_ignored(tmp_path):
+    path = tmp_path / "trailing.csv"          # e.g. a spreadsheet's trailing comma
+    path.write_text("demo,px,py,\na,1,2,\na,2,3,\n")
+    (demo,) = load_demonstrations_csv(path)
+    assert demo.dim_names == ("px", "py")
+    np.testing.assert_array_equal(demo.trajectory, [[1, 2], [2, 3]])
+
+
+def test_csv_that_is_not_utf8_is_refused_by_name_and_a_bom_is_accepted(tmp_path):
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes("demo,x0\nb\u00e9,1\nb\u00e9,2\n".encode("latin-1"))
+    with pytest.raises(ValueError, match=r"Expected a UTF-8 text file of demonstrations, got "
+                                         r".*latin\.csv, whose byte 9 \(line 2\)"):
+        load_demonstrations_csv(latin)
+    excel = tmp_path / "excel.csv"
+    excel.write_bytes("\ufeffdemo,x0\na,1\na,2\n".encode("utf-8"))
+    (demo,) = load_demonstrations_csv(excel)
+    assert demo.label == "a" and demo.trajectory.tolist() == [[1.0], [2.0]]
+
+
+@pytest.mark.parametrize("labels", [("a", "a"), (" a", "a"), ("1", "")],
+                         ids=["equal", "spaces", "default"])
+def test_csv_writer_refuses_labels_that_would_merge(tmp_path, labels):
+    demos = [RawDemonstration(np.full((3, 2), float(i)), label=label)
+             for i, label in enumerate(labels)]
+    path = tmp_path / "merged.csv"
+    with pytest.raises(ValueError, match="Expected a distinct label for every demonstration"):
+        save_demonstrations_csv(demos, path)
+    assert not path.exists()
+    # The NPZ format keeps them apart.
+    back = load_demonstrations_npz(save_demonstrations_npz(demos, tmp_path / "kept.npz"))
+    assert [d.n_samples for d in back] == [3, 3]
+
+
+def test_csv_writer_strips_labels_as_the_reader_does(tmp_path):
+    demos = [RawDemonstration(np.ones((3, 2)), label=" b "), RawDemonstration(np.zeros((3, 2)))]
+    back = load_demonstrations_csv(save_demonstrations_csv(demos, tmp_path / "d.csv"))
+    assert [(d.label, d.n_samples) for d in back] == [("b", 3), ("1", 3)]
+
+
 def test_raw_demonstration_copies_inputs(rng):
     trajectory = rng.standard_normal((10, 2))
     context = np.array([1.0, 2.0])
@@ -117,6 +169,18 @@ def test_raw_demonstration_copies_inputs(rng):
         RawDemonstration(np.zeros((2, 2, 2)))
     with pytest.raises(ValueError, match="Expected 2 dim_names, got 3"):
         RawDemonstration(np.zeros((5, 2)), dim_names=("a", "b", "c"))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(dim_names="ab"), "Expected dim_names as a sequence of non-empty strings, got 'ab'"),
+    (dict(dim_names=[1, 2]), r"Expected dim_names as a sequence of non-empty strings, got \[1"),
+    (dict(dim_names=("a", "a")), r"Expected n_dims distinct dim_names, got \['a', 'a'\]"),
+    (dict(label=5), "Expected label to be a str, got 5 of type int"),
+], ids=["string", "ints", "repeated", "label"])
+def test_raw_demonstration_checks_names_and_label(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RawDemonstration(np.zeros((5, 2)), **kwargs)
+    assert RawDemonstration(np.zeros((5, 2)), dim_names=["a", "b"]).dim_names == ("a", "b")
 
 
 # ---------------------------------------------------------------------------- NPZ
@@ -162,12 +226,46 @@ def test_npz_errors(tmp_path, arrays, message):
         load_demonstrations_npz(path)
 
 
+@pytest.mark.parametrize("arrays, message", [
+    (dict(trajectories=np.ones((3, 10, 2)), contexts=np.array(1.0)),
+     r"Expected contexts with shape \(n_demos, n_context_dims\).*got shape \(\)"),
+    (dict(trajectories=np.ones((3, 10, 2)), times=np.array(1.0)),
+     r"Expected times with shape \(n_demos, n_samples\).*got shape \(\)"),
+    (dict(trajectories=np.zeros((0, 10, 2))), "Expected at least one demonstration in .*none"),
+], ids=["scalar-contexts", "scalar-times", "no-demonstrations"])
+def test_npz_scalars_and_no_demonstrations_are_refused(tmp_path, arrays, message):
+    path = tmp_path / "bad.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match=message):
+        load_demonstrations_npz(path)
+    np.save(tmp_path / "empty.npy", np.zeros((0, 10, 2)))
+    with pytest.raises(ValueError, match="Expected at least one demonstration in .*empty.npy"):
+        load_demonstrations_npz(tmp_path / "empty.npy")
+
+
+def test_npz_one_context_number_per_demonstration_is_read(tmp_path):
+    np.savez(tmp_path / "c.npz", trajectories=np.ones((3, 10, 2)), contexts=np.array([1., 2, 3]))
+    assert [d.context.tolist() for d in load_demonstrations_npz(tmp_path / "c.npz")] == [
+        [1.0], [2.0], [3.0]]
+
+
+def test_truncated_npz_is_reported_as_a_damaged_archive(tmp_path, rng):
+    whole = save_demonstrations_npz(ragged(rng), tmp_path / "whole.npz")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(whole.read_bytes()[:200])
+    with pytest.raises(ValueError, match=r"could not read .*cut\.npz: it starts like an \.npz "
+                                         r"\(zip\) archive but is not a complete one"):
+        load_demonstrations_npz(cut)
+
+
 def test_load_demonstrations_errors(tmp_path):
     with pytest.raises(ValueError, match=r"\.csv, \.npz or \.npy"):
         load_demonstrations(tmp_path / "demos.txt")
     (tmp_path / "junk.npz").write_bytes(b"not a zip file")
     with pytest.raises(ValueError, match="could not read"):
         load_demonstrations(tmp_path / "junk.npz")
+    with pytest.raises(TypeError, match="Expected path to be a str or an os.PathLike"):
+        load_demonstrations(None)
 
 
 # ---------------------------------------------------------------------------- predictions

@@ -113,6 +113,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                              f"(they are fixed when a store is created), got "
                              f"{sorted(given)}")
         return None
+    _check_sizes(given, args.model)
     signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
     names = {demo.dim_names for _, demo, _ in items}
     dim_names = names.pop() if len(names) == 1 else None
@@ -127,6 +128,23 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                 "prior_correlation": GOAL_PRIOR_CORRELATION if phase == 1.0 else 0.0, **given}
     return Skill(kernel=ConstantKernel(signal) * RBF(np.full(n_context, length)),
                  dim_names=dim_names, **settings).get_config()
+
+
+def _check_sizes(given: dict, model: str) -> None:
+    """Refuse an ``--n-basis`` or ``--n-steps`` outside the bounds a skill file may hold
+    (:data:`~teachable._config.MAX_N_BASIS`, :data:`~teachable._config.MAX_N_STEPS`), before
+    a skill of that size is built."""
+    from ._config import _MAX_BASIS_ELEMENTS, MAX_N_BASIS, MAX_N_STEPS
+
+    defaults = (5, 50) if model == "thesis" else (15, 100)
+    n_basis, n_steps = given.get("n_basis", defaults[0]), given.get("n_steps", defaults[1])
+    for option, value, low, high in (("--n-basis", n_basis, 1, MAX_N_BASIS),
+                                     ("--n-steps", n_steps, 2, MAX_N_STEPS)):
+        if not low <= value <= high:
+            raise ValueError(f"Expected {option} in [{low}, {high}], got {value}")
+    if n_basis * n_steps > _MAX_BASIS_ELEMENTS:
+        raise ValueError(f"Expected --n-basis * --n-steps <= {_MAX_BASIS_ELEMENTS}, got "
+                         f"{n_basis} * {n_steps}")
 
 
 def _context_phase(items: list) -> float | None:
@@ -178,25 +196,69 @@ def _checked_skill(skill: Skill, items: list) -> Skill:
     return skill
 
 
-def _fit_new_store(skill: Skill, args) -> dict:
-    """The new store's settings with hyperparameters fitted to the imported items (held by
-    ``skill``); each hyperparameter that ends at a bound is printed as a warning."""
+def _fit(skill: Skill, args):
+    """Fit ``skill``'s hyperparameters to the demonstrations it holds (``--restarts``,
+    ``--seed``); returns the function that reports the fit: each hyperparameter that ends at
+    a bound as a warning, a fit the safety gate does not trust, and the fit itself."""
     from .hyperparameters import HyperparameterBoundWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", HyperparameterBoundWarning)
         skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
-    print_warnings(caught, args.command, skill)
-    print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
-          f"{skill.noise_:.3g}")
-    return skill.get_config()
+
+    def report() -> None:
+        print_warnings(caught, args.command, skill)
+        print(f"fitted to {len(skill)} demonstrations: kernel_ {skill.kernel_}, noise_ "
+              f"{skill.noise_:.3g}")
+    return report
+
+
+def _record_with_fit(store: SkillStore, items: list, args) -> tuple[list[int], int | None]:
+    """Record the items into an existing store and refit its skill to all its active items
+    (these included), as the import that created a store fits it: when the store's skill
+    holds a fit (from an import or ``teachable store-fit``) or held fewer than 2 items, so
+    that none could be fitted, and ``--no-fit`` is not given. A store of 2 or more items that
+    never fitted keeps its hyperparameters as given, and a stale fit kept with
+    ``--no-fit`` is warned about, each with the command that fits it.
+
+    The fit is computed before anything is written, so a refused item or a failed fit
+    records nothing; the items and the fit event are then two transactions, and the fit is
+    reported once both are in. Returns the items' ids and the fit event's id (None: no fit).
+    """
+    skill = _checked_skill(store.build_skill(), items)
+    n_before, was_fitted = len(skill) - len(items), skill.fitted_
+    refit = len(skill) >= 2 and not args.no_fit and (was_fitted or n_before < 2)
+    report = _fit(skill, args) if refit else None
+    ids = _record(store, items, args)
+    if report is None:
+        if len(skill) >= 2 and (was_fitted or not args.no_fit):
+            held = ("its fit is from before these items (--no-fit)" if was_fitted else
+                    f"its hyperparameters are as given, never fitted to its {n_before} "
+                    f"items (a store created without a fit), and stay so")
+            print(f"teachable import: warning: {store.path.name}: {held}; fit them to all "
+                  f"{len(skill)} with teachable store-fit --store {store.path} --in-place",
+                  file=sys.stderr)
+        return ids, None
+    try:
+        event = store.record_fit(skill)
+    except ValueError as error:
+        raise ValueError(f"recorded items {ids[0]}..{ids[-1]} in {store.path}, but the store "
+                         f"refuses their fit ({error}): fit it with teachable store-fit "
+                         f"--store {store.path} --in-place") from None
+    report()
+    return ids, event
 
 
 @store_errors
 def run_import(args) -> int:
     """Record the files' demonstrations into the store, all of them or none: every one is
     read and checked by the skill first, then they are recorded in one transaction (into a new
-    store: one that appears only once they are all in)."""
+    store: one that appears only once they are all in).
+
+    Unless ``--no-fit``, the hyperparameters are fitted to the store's active items once at
+    least 2 are in: those of a new store are its settings; an existing store's fitted skill
+    is refitted to all its active items and the fit recorded as a fit event after the items
+    (:func:`_record_with_fit`), so its fit and the gate's trust in it follow what it holds."""
     from .skill import Skill
     from .store import SkillStore, StoreError
     from .store._database import unreachable
@@ -214,17 +276,20 @@ def run_import(args) -> int:
             _check_duplicates(None, items)
         skill = _checked_skill(Skill.from_config(config), items)
         if len(items) >= 2 and not args.no_fit:
-            config = _fit_new_store(skill, args)
+            _fit(skill, args)()
+            config = skill.get_config()
         with SkillStore.create(store_path, config,
                                fill=lambda store: _record(store, items, args)) as store:
             ids, n_active = [item.id for item in store.items(active_only=False)], len(store)
+        fit_event = None
     else:
         with SkillStore.open(store_path) as store:
             _check_fits_store(store, items, args)
-            _checked_skill(store.build_skill(), items)
-            ids, n_active = _record(store, items, args), len(store)
+            ids, fit_event = _record_with_fit(store, items, args)
+            n_active = len(store)
     print(f"{'added to' if exists else 'created'} {store_path}: recorded {len(ids)} items "
-          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations")
+          f"(ids {ids[0]}..{ids[-1]}); the skill has {n_active} demonstrations"
+          + ("" if fit_event is None else f"; the fit to them is event {fit_event}"))
     return 0
 
 
@@ -233,7 +298,11 @@ def _read_items(args) -> list:
     demonstrations = []
     for source in tqdm(args.files, desc="reading", unit="file", disable=None):
         demonstrations += [(source, demo) for demo in _load(source, args)]
+    if not demonstrations:
+        raise ValueError(f"Expected at least one demonstration in {', '.join(args.files)}, "
+                         f"got none")
     demonstrations = robot_cli.with_context_values(demonstrations, args)
+    _check_context_dims(args.context_dims, demonstrations)
     items = [(source, demo, _context_of(demo, args.context, args.context_dims))
              for source, demo in demonstrations]
     first_source, first, first_context = items[0]
@@ -244,6 +313,17 @@ def _read_items(args) -> list:
                              f"{first_source}), got {demo.n_dims} and {context.size} for "
                              f"{demo.label!r} of {source}")
     return items
+
+
+def _check_context_dims(context_dims: int | None, demonstrations: list) -> None:
+    """Refuse a ``--context-dims`` K outside 1 .. D, D the fewest dimensions of the
+    demonstrations' trajectories."""
+    if context_dims is None:
+        return
+    n_dims = min(demo.n_dims for _, demo in demonstrations)
+    if not 1 <= context_dims <= n_dims:
+        raise ValueError(f"Expected --context-dims in [1, {n_dims}] (the first K of the "
+                         f"trajectories' {n_dims} dimensions), got {context_dims}")
 
 
 def _check_fits_store(store: SkillStore, items: list, args) -> None:
@@ -287,7 +367,7 @@ def run_export(args) -> int:
         if len(store) and "fitted" not in store.config:
             print(f"teachable export: warning: {args.store}'s hyperparameters were never fitted "
                   f"to its items (teachable store-fit writes a fitted copy)", file=sys.stderr)
-    dims = skill.dim_names if args.dims is None else args.dims.split(",")
+    dims = skill.dim_names if args.dims is None else _dims_option(args.dims, skill.n_dims)
     try:
         writers[out.suffix.lower()](prediction, out, duration=args.duration, dim_names=dims)
     except OSError as error:
@@ -295,6 +375,19 @@ def run_export(args) -> int:
     print(f"wrote {out} (uncertainty {prediction.uncertainty:.4g} at context "
           f"{prediction.context.tolist()})")
     return 0
+
+
+def _dims_option(text: str, n_dims: int | None) -> list[str]:
+    """``--dims``: ``n_dims`` distinct non-empty comma-separated names (any number while the
+    store holds no demonstration, whose dimensions are not known yet)."""
+    names = [name.strip() for name in text.split(",")]
+    if (not all(names) or len(set(names)) != len(names)
+            or (n_dims is not None and len(names) != n_dims)):
+        count = "" if n_dims is None else f"{n_dims} "
+        raise ValueError(f"Expected --dims with {count}distinct non-empty comma-separated "
+                         f"names (one per dimension of the store's trajectories), got "
+                         f"{text!r}")
+    return names
 
 
 @store_errors
@@ -405,21 +498,31 @@ def _register_import(subparsers) -> None:
     parser.add_argument("--context-dims", type=int, default=None,
                         help="with start/end: use the first K dimensions (default all; "
                              "of a pose the position px, py, pz)")
-    parser.add_argument("--source", choices=("human", "exploration"), default="human")
+    parser.add_argument("--source", choices=("human", "exploration"), default="human",
+                        help="who produced the demonstrations: a person (human, default) or "
+                             "the robot exploring on its own (exploration)")
     parser.add_argument("--allow-duplicates", action="store_true",
                         help="record a demonstration even if the store already holds it")
+    fit = parser.add_argument_group(
+        "the fit", "An import fits the hyperparameters to the store's active items once it "
+                   "holds at least 2: a new store's settings; an existing store's fit, "
+                   "recorded as a fit event after the items (as teachable store-fit "
+                   "--in-place records one), unless the store holds 2 or more items, never "
+                   "fitted (created with --no-fit), whose hyperparameters stay as "
+                   "given.")
+    fit.add_argument("--no-fit", action="store_true",
+                     help="keep the hyperparameters (a new store's as given, an existing "
+                          "store's as they are) instead of fitting them")
+    fit.add_argument("--restarts", type=int, default=2,
+                     help="extra optimiser starts of the fit (default 2)")
+    fit.add_argument("--seed", type=nonnegative_integer, default=0,
+                     help="seed of those starts (>= 0, default 0)")
     group = parser.add_argument_group("skill settings (only when the store is created)")
     group.add_argument("--model", choices=MODELS, default="calibrated",
                        help="calibrated (default): learned weight covariance, standardized "
                             "units, an ARD kernel, predictions through the context when it is "
                             "the start or end position, hyperparameters fitted to the imported "
                             "items; thesis: the thesis' isotropic model in data units")
-    group.add_argument("--no-fit", action="store_true",
-                       help="keep the given hyperparameters (do not fit them to the items)")
-    group.add_argument("--restarts", type=int, default=2,
-                       help="extra optimiser starts of the fit (default 2)")
-    group.add_argument("--seed", type=nonnegative_integer, default=0,
-                       help="seed of those starts (>= 0, default 0)")
     for name, (kind, text) in _SETTINGS.items():
         group.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None, help=text)
     group.add_argument("--prior-mean", choices=("zero", "mean"), default=None,
@@ -431,12 +534,22 @@ def _register_import(subparsers) -> None:
 
 def _register_export(subparsers) -> None:
     parser = subparsers.add_parser(
-        "export", help="write the predicted trajectory for a context as CSV or JSON",
+        "export", help="write the predicted trajectory for a context as CSV, JSON, a ROS 2 "
+                       "bag or a FollowJointTrajectory goal",
         description="Predict the trajectory for a context from a skill store and write it for "
-                    "a robot controller (columns and keys: docs/store.md).")
-    parser.add_argument("--store", required=True)
-    parser.add_argument("--context", type=float, nargs="+", required=True)
-    parser.add_argument("--out", required=True, help="FILE.csv or FILE.json")
+                    "a robot controller: as CSV or JSON (columns and keys: docs/store.md), or, "
+                    "timed within joint limits, as a ROS 2 bag (--format ros2-bag) or a "
+                    "FollowJointTrajectory goal (--format ros2-goal; docs/robots.md).")
+    parser.add_argument("--store", required=True, help="the skill store to predict from (an "
+                                                       "SQLite file, e.g. one teachable import "
+                                                       "wrote)")
+    parser.add_argument("--context", type=float, nargs="+", required=True, metavar="C",
+                        help="the context to predict for: one number per context dimension "
+                             "of the store")
+    parser.add_argument("--out", required=True,
+                        help="the file to write: .csv or .json (overwritten if it exists); "
+                             "a .mcap file or a bag folder for ros2-bag (never overwritten); "
+                             "a .yaml file for ros2-goal")
     parser.add_argument("--duration", type=float, default=None,
                         help="seconds the movement takes (adds a time column)")
     parser.add_argument("--dims", default=None,

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -242,7 +243,6 @@ def test_store_fit_refuses_a_negative_seed(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("options, message", [
-    (["--n-basis", "100000"], r"Expected n_basis in [1, 1000], got 100000"),
     (["--n-basis", "60", "--n-steps", "50", "--ridge", "0"],
      "Expected ridge large enough that Phi^T Phi + ridge I is positive definite"),
 ])
@@ -254,3 +254,122 @@ def test_import_refuses_basis_sizes_in_one_line(tmp_path, files, capsys, options
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not store_path.exists()
+
+
+@pytest.mark.parametrize("arrays, message", [
+    (dict(trajectories=np.ones((3, 10, 2)), contexts=np.array(1.0)),
+     r"Expected contexts with shape \(n_demos, n_context_dims\)"),
+    (dict(trajectories=np.zeros((0, 10, 2))), "Expected at least one demonstration in"),
+], ids=["scalar-contexts", "no-demonstrations"])
+def test_import_of_a_bad_npz_is_one_error_line(tmp_path, capsys, arrays, message):
+    source = tmp_path / "bad.npz"
+    np.savez(source, **arrays)
+    assert main(["import", str(source), "--store", str(tmp_path / "s.db")]) == 1
+    error = capsys.readouterr().err
+    assert error.startswith("teachable import: error: ") and error.count("\n") == 1
+    assert re.search(message, error) and not (tmp_path / "s.db").exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--n-basis", "100000"], r"Expected --n-basis in \[1, 1000\], got 100000"),
+    (["--n-steps", "1000000"], r"Expected --n-steps in \[2, 100000\], got 1000000"),
+    (["--n-basis", "1000", "--n-steps", "100000"], r"Expected --n-basis \* --n-steps <="),
+    (["--context", "start", "--context-dims", "-1"],
+     r"Expected --context-dims in \[1, 2\] .*, got -1"),
+    (["--context", "start", "--context-dims", "0"], r"Expected --context-dims in \[1, 2\]"),
+    (["--context", "end", "--context-dims", "5"], r"Expected --context-dims in \[1, 2\]"),
+], ids=["n-basis", "n-steps", "product", "context-dims-negative", "context-dims-zero",
+        "context-dims-too-many"])
+def test_import_options_out_of_range_are_refused_by_name(tmp_path, files, capsys, extra,
+                                                         message):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit", *extra]) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and re.search(message, error), error
+    assert not store_path.exists()
+
+
+def test_import_context_dims_in_range_is_used(tmp_path, files, capsys):
+    _, first, _ = files
+    assert main(["import", str(first), "--store", str(tmp_path / "s.db"), "--model", "thesis",
+                 "--no-fit", "--context", "start", "--context-dims", "1"]) == 0
+    with SkillStore.open(tmp_path / "s.db") as store:
+        assert store.n_context_dims == 1
+
+
+def test_export_dims_of_the_wrong_count_are_refused_by_name(tmp_path, files, capsys):
+    _, first, _ = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit"]) == 0
+    for dims in ("a,b,c", "a,a", "a,"):
+        assert main(["export", "--store", str(store_path), "--context", "0.4", "0.6",
+                     "--out", str(tmp_path / "p.csv"), "--dims", dims]) == 1
+        error = capsys.readouterr().err
+        assert "Expected --dims with 2 distinct non-empty comma-separated names" in error
+        assert f"got {dims!r}" in error and not (tmp_path / "p.csv").exists()
+
+
+@pytest.mark.slow
+def test_import_into_an_existing_store_refits_it_to_all_its_items(tmp_path, rng, capsys):
+    demos = [RawDemonstration(smooth_trajectory(g, 40), context=g, label=f"v{i}")
+             for i, g in enumerate(rng.uniform(0, 1, (9, 2)))]
+    first = save_demonstrations_csv(demos[:3], tmp_path / "first.csv")
+    more = save_demonstrations_csv(demos[3:], tmp_path / "more.csv")
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path)]) == 0
+    capsys.readouterr()
+    assert main(["store-info", "--store", str(store_path)]) == 0
+    assert "3 demonstrations: fewer than 6" in capsys.readouterr().out
+    assert main(["import", str(more), "--store", str(store_path)]) == 0
+    out = capsys.readouterr().out
+    assert "fitted to 9 demonstrations" in out and "the fit to them is event 10" in out
+    with SkillStore.open(store_path) as store:
+        assert [event.kind for event in store.history()][-1] == "fit"
+        refitted = store.build_skill()
+        refitted.fit_hyperparameters(n_restarts=2, random_state=0)
+        np.testing.assert_allclose(store.skill.uncertainty(demos[0].context[None]),
+                                   refitted.uncertainty(demos[0].context[None]), rtol=1e-6)
+    assert main(["store-info", "--store", str(store_path)]) == 0
+    assert "fewer than 6" not in capsys.readouterr().out
+    # --no-fit keeps the store's fit: no fit event.
+    extra = save_demonstrations_csv([RawDemonstration(smooth_trajectory([0.3, 0.7], 40),
+                                                      context=[0.3, 0.7])], tmp_path / "x.csv")
+    assert main(["import", str(extra), "--store", str(store_path), "--no-fit"]) == 0
+    out, err = capsys.readouterr()
+    assert "fitted" not in out
+    assert (f"warning: s.db: its fit is from before these items (--no-fit); fit them to all "
+            f"10 with teachable store-fit --store {store_path} --in-place") in err
+    with SkillStore.open(store_path) as store:
+        assert [event.kind for event in store.history()].count("fit") == 1
+
+
+def test_import_into_a_store_never_fitted_keeps_its_hyperparameters(tmp_path, files, capsys):
+    _, first, second = files
+    store_path = tmp_path / "s.db"
+    assert main(["import", str(first), "--store", str(store_path), "--model", "thesis",
+                 "--no-fit"]) == 0
+    capsys.readouterr()
+    assert main(["import", str(second), "--store", str(store_path)]) == 0
+    out, err = capsys.readouterr()
+    assert "fitted" not in out and "are as given, never fitted to its 2 items" in err
+    assert f"teachable store-fit --store {store_path} --in-place" in err
+    with SkillStore.open(store_path) as store:
+        assert "fit" not in [event.kind for event in store.history()]
+        assert not store.skill.fitted_
+
+
+def test_help_texts_name_the_export_formats_and_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["export", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "a ROS 2 bag (--format ros2-bag)" in text and ".mcap file or a bag folder" in text
+    assert "the skill store to predict from" in text and "one number per context" in text
+    with pytest.raises(SystemExit):
+        main(["import", "--help"])
+    assert "who produced the demonstrations" in " ".join(capsys.readouterr().out.split())
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    assert "basis.png" in capsys.readouterr().out
