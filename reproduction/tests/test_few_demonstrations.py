@@ -8,7 +8,7 @@ import pytest
 
 from teachable.basis import phase
 from teachable_reproduction.common import load_config
-from teachable_reproduction.few_demonstrations import ReachTeacher, grid_goals
+from teachable_reproduction.few_demonstrations import ReachTeacher, band_scores, grid_goals
 
 from .helpers import quick_result
 
@@ -50,12 +50,36 @@ def test_quick_form_writes_its_outputs_and_its_counts_follow_the_rows(result):
         assert calibrated["n_certain"] == sum(certain)
         assert calibrated["n_false"] == sum(c and f for c, f in zip(certain, failed, strict=True))
         assert 0 <= calibrated["certified"]["low"] <= calibrated["certified"]["high"] <= 27
-        for method in entry["methods"].values():
+        for name, method in entry["methods"].items():
             assert method["path_rmse"]["low"] >= 0
+            assert 0.0 <= method["coverage95"]["low"] <= method["coverage95"]["high"] <= 1.0
+            with (folder / "goals.csv").open() as handle:
+                per_goal = [float(r["coverage95"]) for r in csv.DictReader(handle)
+                            if r["method"] == name and r["m"] == m]
+            assert method["coverage95"]["mean"] == pytest.approx(np.mean(per_goal), rel=1e-12)
+        nlpd = {name: method["nlpd"]["mean"] for name, method in entry["methods"].items()}
+        assert entry["nlpd_below_every_baseline"] == all(
+            nlpd["calibrated"] < v for n, v in nlpd.items() if n != "calibrated")
+    assert set(summary["targets"]) >= {"coverage95_in_0.90_0.98_at_every_m",
+                                       "nlpd_below_every_baseline_at_every_m"}
     assert "Few demonstrations" in result["report"]
+    assert "predictive band against a new demonstration" in result["report"]
 
 
 def test_with_three_demonstrations_of_a_3d_goal_the_gate_certifies_nothing(result):
     calibrated = result["summary"]["by_m"]["3"]["methods"]["calibrated"]
     assert calibrated["n_certain"] == 0
     assert calibrated["untrusted"] == len(result["summary"]["seeds"])
+
+
+def test_band_scores_count_coordinates_inside_the_band_and_their_density():
+    mean = np.zeros((2, 4, 3))
+    variance = np.full((2, 4, 3), 0.25)                     # sigma 0.5: the band is +-0.98
+    new = np.zeros((2, 4, 3))
+    new[0, 0, 0], new[0, 1, 1] = 0.97, 0.99                 # one inside, one outside
+    scores = band_scores(new, mean, variance)
+    assert scores["coverage95"] == pytest.approx([11 / 12, 1.0])
+    z2 = new[0] ** 2 / 0.25
+    expected = np.mean(0.5 * np.log(2 * np.pi * 0.25) + 0.5 * z2)
+    assert scores["nlpd"][0] == pytest.approx(expected, rel=1e-12)
+    assert scores["nlpd"][1] == pytest.approx(0.5 * np.log(2 * np.pi * 0.25), rel=1e-12)

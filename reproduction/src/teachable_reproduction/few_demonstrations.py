@@ -11,7 +11,11 @@ certifies, how many of those fail the user's test against the teacher's ideal pa
 certainty), and every method's path error against the same ideal paths -- the thesis' model
 (fitted, through the goal, its gate from the same test), scikit-learn's GPR on the flattened
 trajectories, movement_primitives' ProMP conditioned on the goal, and the context-free mean. The
-teacher's own demonstrations of the grid goals are judged by the same test (its floor).
+teacher's own demonstrations of the grid goals are judged by the same test (its floor). Every
+method's predictive band (where a new demonstration is expected) is judged against a new
+demonstration of the teacher at every grid goal: the share of its coordinates inside the band
+at 1.96 sigma (95 % coverage) and the Gaussian negative log predictive density per coordinate
+(NLPD, in metres).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
@@ -36,6 +41,10 @@ from teachable.teaching.gate import Gate
 from .common import clipped_mean_ci, format_interval, seed_rng, write_csv
 
 __all__ = ["ReachTeacher", "run_seed", "summarize", "write_outputs", "report"]
+
+#: Random streams of the new demonstrations that judge the bands: this plus m (the training
+#: draws use the stream m, the teacher's floor 0).
+NEW_DEMONSTRATION_STREAM = 1000
 
 #: The methods whose path error is compared; the first two have a gate.
 METHODS = ("calibrated", "thesis", "GPR, flat", "ProMP, goal", "mean")
@@ -124,15 +133,21 @@ def _fit_skill(config: dict, learned: bool, goals, demonstrations) -> tuple[Skil
 
 
 def _gated(config, skill: Skill, grid: np.ndarray) -> dict:
-    """The gate of ``skill`` on the grid: its threshold, what it certifies, the mean paths."""
+    """The gate of ``skill`` on the grid: its threshold, what it certifies, the mean paths
+    and the predictive bands' variances (where a new demonstration is expected)."""
     unc_max = acceptance_threshold(skill, _test(config))
     certain = Gate(unc_max).judge(skill.uncertainty(grid), skill=skill).certain
-    paths = np.array([skill.predict(goal).mean for goal in grid])
-    return {"unc_max": unc_max, "certain": np.asarray(certain, dtype=bool), "paths": paths,
+    predictions = [skill.predict(goal) for goal in grid]
+    return {"unc_max": unc_max, "certain": np.asarray(certain, dtype=bool),
+            "paths": np.array([p.mean for p in predictions]),
+            "variances": np.array([p.predictive_variance for p in predictions]),
             "untrusted": bool(skill.untrusted_fit_)}
 
 
-def _gpr_paths(on_phase: np.ndarray, goals: np.ndarray, grid: np.ndarray) -> np.ndarray:
+def _gpr_paths(on_phase: np.ndarray, goals: np.ndarray,
+               grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """scikit-learn's GPR on the flattened paths: mean paths and predictive variances (its
+    white noise included), each (K, T, D)."""
     m, T, D = on_phase.shape
     spread = np.maximum(goals.std(axis=0), 1e-3)      # started at the data's scale: from
     kernel = (ConstantKernel(1.0) * RBF(spread)       # RBF(1.0) on metres it collapses
@@ -142,10 +157,15 @@ def _gpr_paths(on_phase: np.ndarray, goals: np.ndarray, grid: np.ndarray) -> np.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         model.fit(goals, on_phase.reshape(m, T * D))
-    return model.predict(grid).reshape(len(grid), T, D)
+    mean, std = model.predict(grid, return_std=True)
+    return mean.reshape(len(grid), T, D), np.maximum(std.reshape(len(grid), T, D) ** 2, 1e-12)
 
 
-def _promp_paths(on_phase: np.ndarray, n_basis: int, grid: np.ndarray) -> np.ndarray | None:
+def _promp_paths(on_phase: np.ndarray, n_basis: int,
+                 grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """movement_primitives' ProMP conditioned on each goal: mean paths and variances (the
+    conditioned trajectory's plus the ProMP's own noise), each (K, T, D); None without the
+    package."""
     try:
         from movement_primitives.promp import ProMP
     except ImportError:
@@ -154,8 +174,37 @@ def _promp_paths(on_phase: np.ndarray, n_basis: int, grid: np.ndarray) -> np.nda
     times = np.tile(phase_grid(T), (m, 1))
     promp = ProMP(n_dims=D, n_weights_per_dim=n_basis)
     promp.imitate(times, on_phase)
-    return np.array([promp.condition_position(goal, np.zeros((D, D)), t=1.0, t_max=1.0)
-                     .mean_trajectory(phase_grid(T)) for goal in grid])
+    noise = float(getattr(promp, "variance", 0.0))
+    conditioned = [promp.condition_position(goal, np.zeros((D, D)), t=1.0, t_max=1.0)
+                   for goal in grid]
+    return (np.array([c.mean_trajectory(phase_grid(T)) for c in conditioned]),
+            np.array([np.maximum(c.var_trajectory(phase_grid(T)) + noise, 1e-12)
+                      for c in conditioned]))
+
+
+#: The band's half width in standard deviations (a 95 % central interval).
+Z_95 = float(stats.norm.ppf(0.975))
+
+
+def band_scores(new: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> dict:
+    """Per goal: the share of a new demonstration's coordinates inside the band (mean +-
+    1.96 sigma) and the Gaussian NLPD per coordinate.
+
+    Parameters
+    ----------
+    new, mean, variance : ndarray, shape (K, T, D)
+        The new demonstrations (on the phase grid), the predicted mean paths and the
+        predictive variances.
+
+    Returns
+    -------
+    scores : dict
+        ``coverage95`` and ``nlpd``, lists of K floats.
+    """
+    z2 = (new - mean) ** 2 / variance
+    nlpd = 0.5 * np.log(2.0 * np.pi * variance) + 0.5 * z2
+    return {"coverage95": np.mean(z2 <= Z_95 ** 2, axis=(1, 2)).tolist(),
+            "nlpd": np.mean(nlpd, axis=(1, 2)).tolist()}
 
 
 def _verdict(paths: np.ndarray, ideal: np.ndarray, grid: np.ndarray, test: AcceptanceTest):
@@ -174,23 +223,30 @@ def _one_m(config: dict, seed: int, m: int, grid: np.ndarray, ideal: np.ndarray)
     s = config["skill"]
     encoder = ProMPEncoder(s["n_basis"], s["n_steps"], s["ridge"])
     on_phase = np.array([encoder.to_phase(d) for d in demonstrations])
+    # A new demonstration at every grid goal, from a stream of its own (the training draws
+    # above are those of the seed and m alone).
+    new_rng = seed_rng(seed, NEW_DEMONSTRATION_STREAM + m)
+    new = np.array([encoder.to_phase(teacher.demonstrate(goal, new_rng)) for goal in grid])
     out = {"m": m, "methods": {}}
-    paths = {}
+    paths, bands = {}, {}
     for name, learned in (("calibrated", True), ("thesis", False)):
         skill, n_warnings = _fit_skill(config, learned, goals, demonstrations)
         gated = _gated(config, skill, grid)
-        paths[name] = gated["paths"]
+        paths[name], bands[name] = gated["paths"], gated["variances"]
         out["methods"][name] = {"unc_max": gated["unc_max"], "untrusted": gated["untrusted"],
                                 "warnings": n_warnings, "certain": gated["certain"].tolist()}
-    paths["GPR, flat"] = _gpr_paths(on_phase, goals, grid)
+    paths["GPR, flat"], bands["GPR, flat"] = _gpr_paths(on_phase, goals, grid)
     promp = _promp_paths(on_phase, s["n_basis"], grid)
     if promp is not None:
-        paths["ProMP, goal"] = promp
+        paths["ProMP, goal"], bands["ProMP, goal"] = promp
     paths["mean"] = np.repeat(on_phase.mean(axis=0)[None], len(grid), axis=0)
+    bands["mean"] = np.repeat(np.maximum(on_phase.var(axis=0, ddof=1), 1e-12)[None],
+                              len(grid), axis=0)
     for name, predicted in paths.items():
         rmse, failed = _verdict(predicted, ideal, grid, test)
         entry = out["methods"].setdefault(name, {})
-        entry.update(rmse=rmse.tolist(), failed=failed.tolist())
+        entry.update(rmse=rmse.tolist(), failed=failed.tolist(),
+                     **band_scores(new, predicted, bands[name]))
     return out
 
 
@@ -210,7 +266,9 @@ def run_seed(config: dict, seed: int) -> dict:
 
 def _method_summary(entries: list[dict], gated: bool) -> dict:
     rmse = [float(np.median(e["rmse"])) for e in entries]
-    out = {"path_rmse": clipped_mean_ci(rmse, 0.0)}
+    out = {"path_rmse": clipped_mean_ci(rmse, 0.0),
+           "coverage95": clipped_mean_ci([np.mean(e["coverage95"]) for e in entries], 0.0, 1.0),
+           "nlpd": clipped_mean_ci([np.mean(e["nlpd"]) for e in entries])}
     if gated:
         certain = [np.asarray(e["certain"]) for e in entries]
         failed = [np.asarray(e["failed"]) for e in entries]
@@ -243,23 +301,31 @@ def summarize(runs: list[dict], config: dict) -> dict:
         calibrated, thesis = (methods[n]["path_rmse"]["mean"] for n in GATED)
         baselines = [methods[n]["path_rmse"]["mean"] for n in ("GPR, flat", "ProMP, goal")
                      if n in methods]
+        nlpd = {n: e["nlpd"]["mean"] for n, e in methods.items()}
         summary["by_m"][str(m)] = {
             "methods": methods,
             "error_over_thesis": calibrated / thesis if thesis > 0 else None,
-            "error_over_best_baseline": calibrated / min(baselines) if baselines else None}
+            "error_over_best_baseline": calibrated / min(baselines) if baselines else None,
+            "nlpd_below_every_baseline": all(nlpd["calibrated"] < v for n, v in nlpd.items()
+                                             if n != "calibrated")}
     by_m = summary["by_m"].values()
     summary["targets"] = {
         "false_certainty_at_most_0.05_at_every_m": all(
             (b["methods"]["calibrated"]["false_certainty"] or 0.0) <= 0.05 for b in by_m),
         "error_at_most_1.1x_thesis_at_every_m": all(
-            b["error_over_thesis"] is not None and b["error_over_thesis"] <= 1.1 for b in by_m)}
+            b["error_over_thesis"] is not None and b["error_over_thesis"] <= 1.1 for b in by_m),
+        "coverage95_in_0.90_0.98_at_every_m": all(
+            0.90 <= b["methods"]["calibrated"]["coverage95"]["mean"] <= 0.98 for b in by_m),
+        "nlpd_below_every_baseline_at_every_m": all(b["nlpd_below_every_baseline"]
+                                                    for b in by_m)}
     return summary
 
 
 def write_outputs(summary, runs, config, out: Path) -> list[Path]:
     rows = [{"seed": r["seed"], "m": run["m"], "method": name, "goal": g,
              "path_rmse": e["rmse"][g], "failed": e["failed"][g],
-             "certain": e["certain"][g] if "certain" in e else ""}
+             "certain": e["certain"][g] if "certain" in e else "",
+             "coverage95": e["coverage95"][g], "nlpd": e["nlpd"][g]}
             for r in runs for run in r["runs"] for name, e in run["methods"].items()
             for g in range(len(e["rmse"]))]
     files = [write_csv(rows, out / "goals.csv")]
@@ -331,11 +397,25 @@ def report(summary: dict, config: dict) -> str:
         lines.append(f"| {m} | {_ci(cal['certified'])} | {fc(cal)} | {cal['untrusted']} of "
                      f"{len(seeds)} | {_ci(the['certified'])} | {fc(the)} | "
                      + " | ".join(errors) + " |")
+    lines += ["", "Each method's predictive band against a new demonstration of the teacher at "
+              "every grid goal: 95 % coverage (ideal 0.95) / mean NLPD per coordinate (metres; "
+              "lower is better), mean [95 % CI] over seeds:", "",
+              "| m | " + " | ".join(METHODS) + " |", "|---" * (len(METHODS) + 1) + "|"]
+    for m, entry in summary["by_m"].items():
+        methods = entry["methods"]
+        lines.append(f"| {m} | " + " | ".join(
+            f"{_ci(methods[n]['coverage95'], digits=3)} / {_ci(methods[n]['nlpd'], digits=2)}"
+            if n in methods else "–" for n in METHODS) + " |")
     targets = summary["targets"]
-    lines += ["", f"Targets: false certainty of the calibrated gate at most 5 % at every m: "
-              f"{'met' if targets['false_certainty_at_most_0.05_at_every_m'] else 'not met'}; "
-              f"its path error at most 1.1x the thesis model's at every m: "
-              f"{'met' if targets['error_at_most_1.1x_thesis_at_every_m'] else 'not met'}.", "",
+
+    def met(key: str) -> str:
+        return "met" if targets[key] else "not met"
+    lines += ["", "Targets: false certainty of the calibrated gate at most 5 % at every m: "
+              f"{met('false_certainty_at_most_0.05_at_every_m')}; its path error at most 1.1x "
+              f"the thesis model's at every m: {met('error_at_most_1.1x_thesis_at_every_m')}; "
+              "its band's 95 % coverage in [0.90, 0.98] at every m: "
+              f"{met('coverage95_in_0.90_0.98_at_every_m')}; its NLPD below every baseline's "
+              f"at every m: {met('nlpd_below_every_baseline_at_every_m')}.", "",
               "The calibrated gate trusts no fit of fewer than 2 (d + 1) = 8 demonstrations of a "
               "3-D context (`Skill.untrusted_fit_`; the goal is a point of every predicted "
               "path, so the context cannot be dropped); its band's width comes from "
