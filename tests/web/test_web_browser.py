@@ -131,6 +131,32 @@ def stroke(page, goal, n: int = 40, bow: float = 0.8):
     return [client_point(page, x, y) for x, y in points]
 
 
+def draw(cdp, points, touch: bool = False, interval: float = 0.016) -> None:
+    """A stroke through client ``points``, one event every ``interval`` seconds of event time
+    (the timestamps the page records, however busy the machine is), by mouse or by touch."""
+    start = time.time()
+    for i, (x, y) in enumerate(points):
+        kind = ("Start" if i == 0 else "Move") if touch else (
+            "mousePressed" if i == 0 else "mouseMoved")
+        stamp = start + i * interval
+        if touch:
+            cdp.send("Input.dispatchTouchEvent", {"type": f"touch{kind}", "timestamp": stamp,
+                                                  "touchPoints": [{"x": x, "y": y}]})
+        else:
+            cdp.send("Input.dispatchMouseEvent", {"type": kind, "x": x, "y": y,
+                                                  "button": "left", "buttons": 1,
+                                                  "clickCount": 1, "timestamp": stamp})
+    stamp = start + len(points) * interval
+    if touch:
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": [],
+                                              "timestamp": stamp})
+    else:
+        x, y = points[-1]
+        cdp.send("Input.dispatchMouseEvent", {"type": "mouseReleased", "x": x, "y": y,
+                                              "button": "left", "buttons": 0,
+                                              "clickCount": 1, "timestamp": stamp})
+
+
 def mean_path(page) -> np.ndarray:
     """The predicted mean path drawn on the sheet, in sheet cm (read from the SVG)."""
     points = page.get_attribute("#mean-path", "points").split()
@@ -161,12 +187,8 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     before = goal_uncertainty(page, 0)
     assert before > UNC_MAX and table_uncertainty(page, 0) == pytest.approx(before, abs=1e-3)
     goal = goal_context(page, 0)
-    points = stroke(page, goal)
-    page.mouse.move(*points[0])
-    page.mouse.down()
-    for point in points[1:]:
-        page.mouse.move(*point)
-    page.mouse.up()
+    cdp = context.new_cdp_session(page)
+    draw(cdp, stroke(page, goal))
     wait_for_events(page, 1)
     after = goal_uncertainty(page, 0)
     assert after < UNC_MAX < before, (before, after)
@@ -177,6 +199,7 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
         (item,) = store.items()
         assert item.source == "human" and item.context.tolist() == goal
         assert len(item.trajectory) >= 30 and item.times is not None
+        np.testing.assert_allclose(np.diff(item.times), 0.016, atol=1e-3)   # the events' times
         assert np.linalg.norm(item.trajectory[-1] - goal) < 0.1
         assert np.linalg.norm(item.trajectory[0] - [5.0, 0.0]) < 0.1
 
@@ -184,14 +207,7 @@ def test_teach_in_a_real_browser(server, browser, tmp_path):
     requested = int(page.get_attribute("#request-marker .next-request", "data-goal"))
     assert requested != 0
     before_request = goal_uncertainty(page, requested)
-    cdp = context.new_cdp_session(page)
-    points = stroke(page, goal_context(page, requested), bow=-0.5)
-    cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": [
-        {"x": points[0][0], "y": points[0][1]}]})
-    for x, y in points[1:]:
-        cdp.send("Input.dispatchTouchEvent", {"type": "touchMove",
-                                              "touchPoints": [{"x": x, "y": y}]})
-    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    draw(cdp, stroke(page, goal_context(page, requested), bow=-0.5), touch=True)
     wait_for_events(page, 2)
     assert goal_uncertainty(page, requested) < UNC_MAX < before_request
     assert page.get_attribute("#request-marker .next-request", "data-goal") != str(requested)
