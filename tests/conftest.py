@@ -1,6 +1,9 @@
 import numpy as np
 import pytest
 
+from teachable import HyperparameterBoundWarning, Skill
+from teachable.worlds import DrawingTeacher
+
 
 @pytest.fixture
 def rng():
@@ -41,3 +44,22 @@ def assert_replays_as_written(store, expected) -> None:
         np.testing.assert_allclose(prediction.mean, mean, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(prediction.variance, variance, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal([g.context for g in store.goals()], expected["goals"])
+
+
+def unrelated_drawings(seed: int = 0):
+    """Twelve (context, drawing) pairs whose drawings' goals have nothing to do with their
+    contexts."""
+    rng = np.random.default_rng(seed)
+    teacher = DrawingTeacher(random_state=seed)
+    return [(c, teacher.demonstrate(rng.uniform(2, 8, 2))) for c in rng.uniform(2, 8, (12, 2))]
+
+
+def collapsed_skill(seed: int = 0) -> Skill:
+    """A skill fitted to :func:`unrelated_drawings`: the fit's amplitude runs to its lower
+    bound and the band shrinks to the same small value everywhere."""
+    skill = Skill(n_basis=5, n_steps=50, normalize=True)
+    for c, drawing in unrelated_drawings(seed):
+        skill.add_demonstration(c, drawing)
+    with pytest.warns(HyperparameterBoundWarning, match="k1__constant_value"):
+        skill.fit_hyperparameters()
+    return skill

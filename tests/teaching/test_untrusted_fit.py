@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import collapsed_skill, unrelated_drawings
 
 from teachable import HyperparameterBoundWarning, Skill
 from teachable.hyperparameters import untrusted_at_bounds
@@ -34,25 +35,6 @@ class CountingWorld(DrawingWorld):
     def execute(self, trajectory, speed=1.0):
         self.calls += 1
         return super().execute(trajectory, speed)
-
-
-def unrelated_drawings(seed: int = 0):
-    """Twelve (context, drawing) pairs whose drawings' goals have nothing to do with their
-    contexts."""
-    rng = np.random.default_rng(seed)
-    teacher = DrawingTeacher(random_state=seed)
-    return [(c, teacher.demonstrate(rng.uniform(2, 8, 2))) for c in rng.uniform(2, 8, (12, 2))]
-
-
-def collapsed_skill(seed: int = 0) -> Skill:
-    """A skill fitted to :func:`unrelated_drawings`: the fit's amplitude runs to its lower
-    bound and the band shrinks to the same small value everywhere."""
-    skill = Skill(n_basis=5, n_steps=50, normalize=True)
-    for c, drawing in unrelated_drawings(seed):
-        skill.add_demonstration(c, drawing)
-    with pytest.warns(HyperparameterBoundWarning, match="k1__constant_value"):
-        skill.fit_hyperparameters()
-    return skill
 
 
 def test_a_collapsed_fit_is_named_and_its_band_would_pass_the_threshold():

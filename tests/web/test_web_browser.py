@@ -451,7 +451,7 @@ def test_the_page_explains_what_it_shows(server, browser, tmp_path):
 def test_the_page_says_why_nothing_is_certain_on_a_collapsed_fit(tmp_path, browser):
     """A store whose model's fit collapsed (Skill.untrusted_fit_): every goal's unc is below
     the trigger, yet the page marks none certain and says why."""
-    from test_untrusted_fit import collapsed_skill
+    from conftest import collapsed_skill
 
 
     skill = collapsed_skill()
