@@ -173,6 +173,13 @@ def test_quick_learning_curve_is_shared_by_every_method(result):
             assert stats["error"]["low"] >= 0.0
     assert set(entry["targets"]["3"]) == {"coverage95_in_0.90_0.98", "nlpd_below_every_baseline",
                                           "error_within_1.05_of_gpr_and_promp"}
+    for m, methods in entry["m"].items():
+        best = min(methods[n]["error"]["mean"] for n in curve["path_baselines"])
+        low, high = entry["error_ratio_interval"][m]
+        assert low <= methods["calibrated"]["error"]["mean"] / best <= high
+        assert entry["targets"][m]["error_within_1.05_of_gpr_and_promp"] == (
+            methods["calibrated"]["error"]["mean"] <= 1.05 * best)
+    assert "error ratio" in result["report"]
     assert "learning curve" in result["report"]
     assert (out / "real-holdout" / "learning_curve.png").exists()
 
@@ -212,7 +219,7 @@ def test_quick_pose_comparison_follows_its_folds(result):
 
 
 def test_paired_ratio_interval_resamples_folds_in_pairs():
-    from teachable_reproduction.holdout_pose import paired_ratio_interval
+    from teachable_reproduction.common import paired_ratio_interval
 
     baseline = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
     # The same errors: every resample's ratio is exactly 1.

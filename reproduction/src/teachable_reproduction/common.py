@@ -42,7 +42,7 @@ from teachable.teaching.acceptance import (
 from teachable.teaching.observers import SessionObserver
 
 __all__ = ["load_config", "make_skill", "seed_rng", "run_seeds", "mean_ci", "format_interval",
-           "pad", "curve_stats", "write_json", "write_csv"]
+           "pad", "curve_stats", "write_json", "write_csv", "paired_ratio_interval"]
 
 
 def load_config(name: str, overrides: dict | None = None, quick: bool = False) -> dict:
@@ -161,6 +161,36 @@ def clipped_mean_ci(values, low: float = -np.inf, high: float = np.inf) -> dict[
     entry.update(low=float(np.clip(entry["low"], low, high)),
                  high=float(np.clip(entry["high"], low, high)))
     return entry
+
+
+#: Resamples and seed of the paired bootstrap of the headline's ratio to the baseline.
+BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10_000, 0
+
+
+def paired_ratio_interval(mine, baseline, *, level: float = 0.95,
+                          n_resamples: int = BOOTSTRAP_RESAMPLES,
+                          seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile interval of ``mean(mine) / mean(baseline)`` over the folds, resampled in
+    pairs (the same held-out demonstrations for both), seeded.
+
+    Parameters
+    ----------
+    mine, baseline : array-like, shape (n_folds,)
+        Per-fold errors of two methods on the same folds.
+
+    Returns
+    -------
+    (low, high) : tuple of float
+    """
+    mine, baseline = np.asarray(mine, dtype=float), np.asarray(baseline, dtype=float)
+    if mine.shape != baseline.shape or mine.ndim != 1 or not mine.size:
+        raise ValueError(f"Expected two per-fold arrays of one shape (n_folds,), got "
+                         f"{mine.shape} and {baseline.shape}")
+    draws = np.random.default_rng(seed).integers(0, mine.size, (n_resamples, mine.size))
+    ratios = mine[draws].mean(axis=1) / baseline[draws].mean(axis=1)
+    tail = 50.0 * (1.0 - level)
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return float(low), float(high)
 
 
 def format_interval(entry: dict | None, digits: int = 3, low: float = -np.inf,

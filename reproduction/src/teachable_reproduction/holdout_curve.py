@@ -23,7 +23,13 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from teachable.io import load_real_task
 from teachable.promp import ProMPEncoder
 
-from .common import clipped_mean_ci, format_interval
+from .common import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    clipped_mean_ci,
+    format_interval,
+    paired_ratio_interval,
+)
 from .holdout_methods import CURVE_METHODS, Fold, context_spread, scores
 
 __all__ = ["CONTEXT_MODES", "mode_contexts", "training_subset", "context_r2", "run_unit",
@@ -205,9 +211,13 @@ def summarize_curve(runs: list[dict], levels: list[float]) -> dict:
     for run in runs:
         entry = {"n_demonstrations": run["n_demonstrations"], "context_r2": run["context_r2"],
                  "m": {}, "targets": {}}
+        entry["error_ratio_interval"] = {}
         for m, methods in run["curve"].items():
             entry["m"][m] = {name: _stats(rows, at95) for name, rows in methods.items()}
             entry["targets"][m] = _targets(entry["m"][m])
+            best = min(PATH_BASELINES, key=lambda n: entry["m"][m][n]["error"]["mean"])
+            entry["error_ratio_interval"][m] = paired_ratio_interval(
+                [r["error"] for r in methods["calibrated"]], [r["error"] for r in methods[best]])
             for name, rows in methods.items():
                 pooled.setdefault(run["mode"], {}).setdefault(m, {}).setdefault(
                     name, []).extend(rows)
@@ -242,10 +252,14 @@ def _best_baseline(methods: dict, quantity: str, names) -> tuple[str, float]:
 def _key_table(summary: dict) -> list[str]:
     lines = ["Calibrated against the best baseline, per task, mode and m (coverage / NLPD / "
              "path error; the NLPD's best among every baseline, the error's among GPR flat "
-             "and the ProMP; targets: c coverage in 0.90-0.98, n NLPD below every baseline, "
-             "e error within 1.05x; a capital letter is met, '-' is not):", "",
+             "and the ProMP; error ratio: the calibrated error over the best path baseline's "
+             "with its 95 % interval, a paired bootstrap over the folds "
+             f"({BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}); targets: c coverage in "
+             "0.90-0.98, n NLPD below every baseline, e error within 1.05x; a capital letter "
+             "is met, '-' is not):", "",
              "| task | context | m | calibrated | best NLPD baseline | best path baseline "
-             "| R^2 of PC1-3 (variance share) | targets |", "|---|---|---|---|---|---|---|---|"]
+             "| error ratio | R^2 of PC1-3 (variance share) | targets |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for mode, tasks in summary["tasks"].items():
         for task, entry in tasks.items():
             r2 = ", ".join(f"{r:.2f} ({v:.0%})" for r, v in zip(
@@ -257,11 +271,13 @@ def _key_table(summary: dict) -> list[str]:
                 path_name, error = _best_baseline(methods, "error", summary["path_baselines"])
                 met = "".join(letter.upper() if ok else "-" for letter, ok in
                               zip("cne", entry["targets"][m].values(), strict=True))
+                low, high = entry["error_ratio_interval"][m]
                 lines.append(
                     f"| {task.split('/')[1]} | {mode} | {m} | "
                     f"{mine['coverage95']['mean']:.2f} / {mine['nlpd_mean']['mean']:.2f} / "
                     f"{mine['error']['mean']:.2f} | {nlpd:.2f} ({nlpd_name}) | {error:.2f} "
-                    f"({path_name}) | {r2} | {met} |")
+                    f"({path_name}) | {mine['error']['mean'] / error:.3f} [{low:.2f}, "
+                    f"{high:.2f}] | {r2} | {met} |")
     return lines + [""]
 
 

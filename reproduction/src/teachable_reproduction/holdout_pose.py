@@ -18,10 +18,15 @@ import numpy as np
 
 from teachable.pose_holdout import Z_95, holdout_task
 
-from .common import clipped_mean_ci
+from .common import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    clipped_mean_ci,
+    paired_ratio_interval,
+)
 
 __all__ = ["HEADLINE", "BASELINE", "run_pose_unit", "summarize_pose", "pose_rows",
-           "report_pose", "paired_ratio_interval"]
+           "report_pose"]
 
 #: The configuration the targets are for, and the baseline they compare against.
 HEADLINE = "teachable pose (calibrated)"
@@ -40,36 +45,6 @@ def run_pose_unit(config: dict, task: str) -> dict:
                           folds=config["folds"], sign_check=True)
     return {"pose": True, "task": task, "folds": result["folds"],
             "methods": result["per_fold"], "sign_flip_change": result["sign_flip_change"]}
-
-
-#: Resamples and seed of the paired bootstrap of the headline's ratio to the baseline.
-BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10_000, 0
-
-
-def paired_ratio_interval(mine, baseline, *, level: float = 0.95,
-                          n_resamples: int = BOOTSTRAP_RESAMPLES,
-                          seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
-    """Percentile interval of ``mean(mine) / mean(baseline)`` over the folds, resampled in
-    pairs (the same held-out demonstrations for both), seeded.
-
-    Parameters
-    ----------
-    mine, baseline : array-like, shape (n_folds,)
-        Per-fold errors of two methods on the same folds.
-
-    Returns
-    -------
-    (low, high) : tuple of float
-    """
-    mine, baseline = np.asarray(mine, dtype=float), np.asarray(baseline, dtype=float)
-    if mine.shape != baseline.shape or mine.ndim != 1 or not mine.size:
-        raise ValueError(f"Expected two per-fold arrays of one shape (n_folds,), got "
-                         f"{mine.shape} and {baseline.shape}")
-    draws = np.random.default_rng(seed).integers(0, mine.size, (n_resamples, mine.size))
-    ratios = mine[draws].mean(axis=1) / baseline[draws].mean(axis=1)
-    tail = 50.0 * (1.0 - level)
-    low, high = np.percentile(ratios, [tail, 100.0 - tail])
-    return float(low), float(high)
 
 
 def _method_summary(rows: list[dict]) -> dict:
