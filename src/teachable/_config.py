@@ -17,7 +17,8 @@ import zipfile
 import numpy as np
 
 __all__ = ["DOCUMENTED_KEYS", "MAX_N_BASIS", "MAX_N_STEPS", "MAX_N_DIMS", "MAX_CONFIG_BYTES",
-           "MAX_ARRAY_ELEMENTS", "parse_skill_config", "check_skill_config", "check_fitted",
+           "MAX_ARRAY_ELEMENTS", "check_basis_size", "parse_skill_config", "check_skill_config",
+           "check_fitted",
            "parse_fitted",
            "array_header", "npz_headers", "check_skill_headers", "check_skill_arrays"]
 
@@ -42,6 +43,27 @@ MAX_ARRAY_ELEMENTS = 1 << 27
 MAX_UNTRUSTED = 1_000
 #: Largest basis matrix (n_steps x n_basis) a file may ask for.
 _MAX_BASIS_ELEMENTS = 1 << 24
+
+
+def check_basis_size(n_basis: int | None, n_steps: int | None,
+                     names: tuple[str, str] = ("n_basis", "n_steps")) -> None:
+    """Refuse a basis larger than a skill may hold: ``n_basis`` in [1, :data:`MAX_N_BASIS`],
+    ``n_steps`` in [2, :data:`MAX_N_STEPS`], ``n_basis * n_steps`` at most 2**24 entries.
+
+    Parameters
+    ----------
+    n_basis, n_steps : int or None
+        The sizes (None: not given, not checked).
+    names : tuple of str
+        What the error calls them (e.g. the CLI's ``--n-basis``, ``--n-steps``).
+    """
+    for name, value, low, high in ((names[0], n_basis, 1, MAX_N_BASIS),
+                                   (names[1], n_steps, 2, MAX_N_STEPS)):
+        if value is not None and not low <= value <= high:
+            raise ValueError(f"Expected {name} in [{low}, {high}], got {value}")
+    if n_basis is not None and n_steps is not None and n_basis * n_steps > _MAX_BASIS_ELEMENTS:
+        raise ValueError(f"Expected {names[0]} * {names[1]} <= {_MAX_BASIS_ELEMENTS} (the basis "
+                         f"matrix's entries), got {n_basis} * {n_steps}")
 
 
 def _integer(value, name: str, low: int, high: int) -> int:
@@ -194,10 +216,7 @@ def check_skill_config(config, extra: tuple[str, ...] = ()) -> dict:
     for key, check in _CORE.items():
         if key in config:
             checked[key] = check(config[key])
-    n_basis, n_steps = checked.get("n_basis", 5), checked.get("n_steps", 50)
-    if n_basis * n_steps > _MAX_BASIS_ELEMENTS:
-        raise ValueError(f"Expected n_basis * n_steps <= {_MAX_BASIS_ELEMENTS}, got "
-                         f"{n_basis} * {n_steps}")
+    check_basis_size(checked.get("n_basis", 5), checked.get("n_steps", 50))
     return checked
 
 

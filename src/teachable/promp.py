@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from ._config import _MAX_BASIS_ELEMENTS, MAX_N_BASIS, MAX_N_STEPS
+from ._config import check_basis_size
 from ._validation import check_array, check_int, check_nonnegative, check_times, check_trajectory
 from .basis import default_width, gaussian_basis, phase
 
@@ -224,11 +224,9 @@ class ProMPEncoder:
     basis: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        check_int(self.n_basis, "n_basis", 1, MAX_N_BASIS)
-        check_int(self.n_steps, "n_steps", 2, MAX_N_STEPS)
-        if self.n_basis * self.n_steps > _MAX_BASIS_ELEMENTS:
-            raise ValueError(f"Expected n_basis * n_steps <= {_MAX_BASIS_ELEMENTS} (the basis "
-                             f"matrix's entries), got {self.n_basis} * {self.n_steps}")
+        check_int(self.n_basis, "n_basis", 1)
+        check_int(self.n_steps, "n_steps", 2)
+        check_basis_size(self.n_basis, self.n_steps)   # before the basis is allocated
         check_nonnegative(self.ridge, "ridge")
         width = default_width(self.n_basis) if self.width is None else self.width
         basis = gaussian_basis(phase(self.n_steps), self.n_basis, width)

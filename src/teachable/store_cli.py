@@ -98,6 +98,7 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
     or the end position, and where it is the end the prior's basis-function correlation
     :data:`~teachable.gp.coregionalization.GOAL_PRIOR_CORRELATION`) or the thesis' (isotropic,
     data units)."""
+    from ._config import check_basis_size
     from .gp.coregionalization import GOAL_PRIOR_CORRELATION
     from .gp.kernels import squared_exponential
     from .gp.numpy_kernels import RBF, ConstantKernel
@@ -113,7 +114,9 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                              f"(they are fixed when a store is created), got "
                              f"{sorted(given)}")
         return None
-    _check_sizes(given, args.model)
+    # Refused before a skill of that size is built, by the options' names (a default size
+    # is within the bounds, and so is one given size with the other's default).
+    check_basis_size(given.get("n_basis"), given.get("n_steps"), ("--n-basis", "--n-steps"))
     signal, length = given.pop("signal_variance", 1.0), given.pop("length_scale", 1.0)
     names = {demo.dim_names for _, demo, _ in items}
     dim_names = names.pop() if len(names) == 1 else None
@@ -128,23 +131,6 @@ def _skill_config(args, exists: bool, items: list) -> dict | None:
                 "prior_correlation": GOAL_PRIOR_CORRELATION if phase == 1.0 else 0.0, **given}
     return Skill(kernel=ConstantKernel(signal) * RBF(np.full(n_context, length)),
                  dim_names=dim_names, **settings).get_config()
-
-
-def _check_sizes(given: dict, model: str) -> None:
-    """Refuse an ``--n-basis`` or ``--n-steps`` outside the bounds a skill file may hold
-    (:data:`~teachable._config.MAX_N_BASIS`, :data:`~teachable._config.MAX_N_STEPS`), before
-    a skill of that size is built."""
-    from ._config import _MAX_BASIS_ELEMENTS, MAX_N_BASIS, MAX_N_STEPS
-
-    defaults = (5, 50) if model == "thesis" else (15, 100)
-    n_basis, n_steps = given.get("n_basis", defaults[0]), given.get("n_steps", defaults[1])
-    for option, value, low, high in (("--n-basis", n_basis, 1, MAX_N_BASIS),
-                                     ("--n-steps", n_steps, 2, MAX_N_STEPS)):
-        if not low <= value <= high:
-            raise ValueError(f"Expected {option} in [{low}, {high}], got {value}")
-    if n_basis * n_steps > _MAX_BASIS_ELEMENTS:
-        raise ValueError(f"Expected --n-basis * --n-steps <= {_MAX_BASIS_ELEMENTS}, got "
-                         f"{n_basis} * {n_steps}")
 
 
 def _context_phase(items: list) -> float | None:
