@@ -68,6 +68,17 @@ def _object_array(array: np.ndarray) -> np.ndarray | None:
     return None
 
 
+def _vector(value, name: str, shape_hint: str) -> np.ndarray:
+    """A float64 copy of a number (as shape (1,)) or of a non-empty 1-D array of numbers;
+    ``shape_hint`` is the shape the error names, e.g. ``"(n_context_dims,)"``."""
+    array = _as_float_array(value, name)
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or array.size == 0:
+        raise ValueError(f"Expected {name} with shape {shape_hint}, got {array.shape}")
+    return array
+
+
 def _check_finite(array: np.ndarray, name: str) -> None:
     if not np.all(np.isfinite(array)):
         bad = int(np.count_nonzero(~np.isfinite(array)))
@@ -112,11 +123,7 @@ def check_nonnegative_values(value, name: str) -> np.ndarray:
     -------
     values : ndarray, shape (K,)
     """
-    array = _as_float_array(value, name)
-    if array.ndim == 0:
-        array = array.reshape(1)
-    if array.ndim != 1 or array.size == 0:
-        raise ValueError(f"Expected {name} with shape (K,) (or a number), got {array.shape}")
+    array = _vector(value, name, "(K,) (or a number)")
     _check_finite(array, name)
     if np.any(array < 0):
         raise ValueError(f"Expected {name} >= 0, got {int(np.count_nonzero(array < 0))} "
@@ -138,11 +145,7 @@ def check_context(context, n_context_dims: int | None = None, name: str = "conte
     -------
     context : ndarray, shape (n_context_dims,)
     """
-    array = _as_float_array(context, name)
-    if array.ndim == 0:
-        array = array.reshape(1)
-    if array.ndim != 1 or array.size == 0:
-        raise ValueError(f"Expected {name} with shape (n_context_dims,), got {array.shape}")
+    array = _vector(context, name, "(n_context_dims,)")
     if n_context_dims is not None and array.shape[0] != n_context_dims:
         raise ValueError(f"Expected {name} with shape ({n_context_dims},) like the skill's "
                          f"earlier contexts, got {array.shape}")
