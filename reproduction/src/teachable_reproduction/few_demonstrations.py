@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
@@ -39,6 +38,7 @@ from teachable.teaching import AcceptanceTest, acceptance_threshold
 from teachable.teaching.gate import Gate
 
 from .common import clipped_mean_ci, format_interval, seed_rng, write_csv
+from .holdout_methods import scores
 
 __all__ = ["ReachTeacher", "run_seed", "summarize", "write_outputs", "report"]
 
@@ -182,13 +182,10 @@ def _promp_paths(on_phase: np.ndarray, n_basis: int,
                       for c in conditioned]))
 
 
-#: The band's half width in standard deviations (a 95 % central interval).
-Z_95 = float(stats.norm.ppf(0.975))
-
-
 def band_scores(new: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> dict:
     """Per goal: the share of a new demonstration's coordinates inside the band (mean +-
-    1.96 sigma) and the Gaussian NLPD per coordinate.
+    1.96 sigma) and the Gaussian NLPD per coordinate, as real-holdout scores a held-out
+    demonstration (:func:`.holdout_methods.scores`).
 
     Parameters
     ----------
@@ -201,10 +198,10 @@ def band_scores(new: np.ndarray, mean: np.ndarray, variance: np.ndarray) -> dict
     scores : dict
         ``coverage95`` and ``nlpd``, lists of K floats.
     """
-    z2 = (new - mean) ** 2 / variance
-    nlpd = 0.5 * np.log(2.0 * np.pi * variance) + 0.5 * z2
-    return {"coverage95": np.mean(z2 <= Z_95 ** 2, axis=(1, 2)).tolist(),
-            "nlpd": np.mean(nlpd, axis=(1, 2)).tolist()}
+    rows = [scores(truth, m, v, [0.95], truth.shape[1])
+            for truth, m, v in zip(new, mean, variance, strict=True)]
+    return {"coverage95": [row["coverage"][0] for row in rows],
+            "nlpd": [row["nlpd"] for row in rows]}
 
 
 def _verdict(paths: np.ndarray, ideal: np.ndarray, grid: np.ndarray, test: AcceptanceTest):

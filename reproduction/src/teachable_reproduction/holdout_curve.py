@@ -215,7 +215,7 @@ def summarize_curve(runs: list[dict], levels: list[float]) -> dict:
         for m, methods in run["curve"].items():
             entry["m"][m] = {name: _stats(rows, at95) for name, rows in methods.items()}
             entry["targets"][m] = _targets(entry["m"][m])
-            best = min(PATH_BASELINES, key=lambda n: entry["m"][m][n]["error"]["mean"])
+            best, _ = _best_baseline(entry["m"][m], "error", PATH_BASELINES)
             entry["error_ratio_interval"][m] = paired_ratio_interval(
                 [r["error"] for r in methods["calibrated"]], [r["error"] for r in methods[best]])
             for name, rows in methods.items():
