@@ -8,12 +8,14 @@ import argparse
 import functools
 import math
 import sys
+import warnings
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .skill import Skill
 
-__all__ = ["store_errors", "print_warnings", "positive_number", "nonnegative_integer"]
+__all__ = ["store_errors", "fit_with_warnings", "print_warnings", "positive_number",
+           "nonnegative_integer"]
 
 
 def store_errors(command):
@@ -33,6 +35,18 @@ def store_errors(command):
                   f"{error.strerror or error}", file=sys.stderr)
             return 1
     return wrapper
+
+
+def fit_with_warnings(skill: Skill, **options) -> list:
+    """Fit ``skill``'s hyperparameters (``options``: those of
+    :meth:`~teachable.Skill.fit_hyperparameters`) and return the warnings the fit raised, for
+    :func:`print_warnings` to report once the command has done its work."""
+    from .hyperparameters import HyperparameterBoundWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", HyperparameterBoundWarning)
+        skill.fit_hyperparameters(**options)
+    return caught
 
 
 def print_warnings(caught, command: str, skill: Skill) -> None:

@@ -550,8 +550,7 @@ class Skill(ManyContextQueries, PoseSpaceMixin):
         fit_promp_noise = check_bool(fit_promp_noise, "fit_promp_noise")
         n_restarts = check_int(n_restarts, "n_restarts", 0)
         check_random_state(random_state)        # refused before the fit changes anything
-        fitted = fit_skill(self, bool(fit_noise), n_restarts, random_state,
-                           bool(fit_promp_noise))
+        fitted = fit_skill(self, fit_noise, n_restarts, random_state, fit_promp_noise)
         if fitted.promp_noise is not None:
             self._predictor.fitted_promp_noise = fitted.promp_noise
         self._fitted = True

@@ -12,13 +12,18 @@ from __future__ import annotations
 
 import hashlib
 import sys
-import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._cli_reporting import nonnegative_integer, positive_number, print_warnings, store_errors
+from ._cli_reporting import (
+    fit_with_warnings,
+    nonnegative_integer,
+    positive_number,
+    print_warnings,
+    store_errors,
+)
 from ._progress import tqdm
 from .robot_io import cli as robot_cli
 from .store_fit_cli import add_fit_command
@@ -186,11 +191,7 @@ def _fit(skill: Skill, args):
     """Fit ``skill``'s hyperparameters to the demonstrations it holds (``--restarts``,
     ``--seed``); returns the function that reports the fit: each hyperparameter that ends at
     a bound as a warning, a fit the safety gate does not trust, and the fit itself."""
-    from .hyperparameters import HyperparameterBoundWarning
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", HyperparameterBoundWarning)
-        skill.fit_hyperparameters(n_restarts=args.restarts, random_state=args.seed)
+    caught = fit_with_warnings(skill, n_restarts=args.restarts, random_state=args.seed)
 
     def report() -> None:
         print_warnings(caught, args.command, skill)

@@ -8,14 +8,9 @@ store as a fit event (``--in-place``) or into a new store (``--out``).
 from __future__ import annotations
 
 import os
-import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from ._cli_reporting import nonnegative_integer, print_warnings, store_errors
-
-if TYPE_CHECKING:
-    pass
+from ._cli_reporting import fit_with_warnings, nonnegative_integer, print_warnings, store_errors
 
 __all__ = ["run_fit", "check_fit_target", "add_fit_command"]
 
@@ -25,7 +20,6 @@ def run_fit(args) -> int:
     """Fit the kernel hyperparameters (and the noise) to a store's active items, and record the
     fit in the store itself (``--in-place``) or write the whole log into a new store with it
     (``--out``)."""
-    from .hyperparameters import HyperparameterBoundWarning
     from .store import SkillStore, StoreError
 
     check_fit_target(args)
@@ -36,10 +30,8 @@ def run_fit(args) -> int:
                              f"hyperparameters needs at least 2")
         before, kernel_before, noise_before = (skill.log_marginal_likelihood(), skill.kernel_,
                                                skill.noise_)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", HyperparameterBoundWarning)
-            skill.fit_hyperparameters(fit_noise=not args.keep_noise, n_restarts=args.restarts,
-                                      random_state=args.seed)
+        caught = fit_with_warnings(skill, fit_noise=not args.keep_noise,
+                                   n_restarts=args.restarts, random_state=args.seed)
         after = skill.log_marginal_likelihood()
         if args.in_place:
             event = store.record_fit(skill)
