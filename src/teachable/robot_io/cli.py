@@ -1,5 +1,6 @@
 """The robot sources of ``teachable import`` and the timed formats of ``teachable export``: the
-arguments they add and what they do, called from :mod:`teachable.store_cli`.
+arguments they add and what they do, called from :mod:`teachable.store_import_cli` and
+:mod:`teachable.store_cli`.
 
     teachable import run1/ run2.mcap --store S --topic /joint_states --joints j1,j2 \\
         --context-value 0.4 0.1 --context-value 0.5 0.2
