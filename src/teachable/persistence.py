@@ -76,14 +76,9 @@ def restore_fitted(skill, fitted: dict) -> None:
     """Use the fitted hyperparameters of :func:`fitted_settings` (checked, or ValueError naming
     the key) on ``skill`` and refactor it (a kernel matrix that is not positive definite is a
     ValueError and leaves the skill as it was)."""
-    fitted = check_fitted(fitted)
-    promp_noise = None
-    if fitted.get("promp_noise_") is not None:
-        promp_noise = np.array(fitted["promp_noise_"], dtype=float)
-        if (promp_noise.ndim != 1 or not np.all(np.isfinite(promp_noise))
-                or np.any(promp_noise < 0)):
-            raise ValueError(f"Expected fitted promp_noise_ as non-negative numbers, got "
-                             f"{fitted['promp_noise_']!r}")
+    fitted = check_fitted(fitted)     # promp_noise_: a list of finite numbers >= 0
+    promp_noise = (None if fitted.get("promp_noise_") is None
+                   else np.array(fitted["promp_noise_"], dtype=float))
     skill.set_fitted(kernel_from_dict(fitted["kernel_"]), fitted["noise_"], promp_noise,
                      check_positive(fitted.get("pseudo_count_", skill.pseudo_count),
                                     "pseudo_count_"), fitted.get("untrusted_", ()),
